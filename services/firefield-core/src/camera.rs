@@ -1,0 +1,335 @@
+//! Pinhole camera with plumb_bob (Brown–Conrady) distortion, in the OpenCV / ROS conventions
+//! of SPEC section 1: optical frame (z forward, x right, y down), pixel centres at integer
+//! `(u, v)`, a point takes the pixel at column `round(u)`, row `round(v)`.
+
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+
+/// Why a camera model could not be built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CameraError {
+    #[error("image size {width}x{height} is empty")]
+    EmptyImage { width: u32, height: u32 },
+    #[error("camera parameter {name} = {value} is not finite")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("focal length {name} = {value} must be positive")]
+    BadFocalLength { name: &'static str, value: f64 },
+}
+
+/// plumb_bob distortion coefficients `k1 k2 p1 p2 k3`, as in a ROS `camera_info`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlumbBob {
+    pub k1: f64,
+    pub k2: f64,
+    pub p1: f64,
+    pub p2: f64,
+    pub k3: f64,
+}
+
+impl PlumbBob {
+    /// Applies the distortion to normalised image coordinates `(x', y')`.
+    #[must_use]
+    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
+        (xd, yd)
+    }
+
+    /// The largest squared normalised radius up to which the radial polynomial is monotonic.
+    ///
+    /// Beyond it the model folds back on itself and a point far outside the field of view can
+    /// land inside the image; such points get no pixel. Returns `f64::INFINITY` when the model
+    /// is monotonic over every radius a real lens sees (up to r = 20, about 87°).
+    #[must_use]
+    pub fn monotonic_r2(&self) -> f64 {
+        // d/dr [r (1 + k1 r² + k2 r⁴ + k3 r⁶)] = 1 + 3 k1 s + 5 k2 s² + 7 k3 s³ with s = r².
+        let slope = |s: f64| 1.0 + s * (3.0 * self.k1 + s * (5.0 * self.k2 + s * 7.0 * self.k3));
+        const S_MAX: f64 = 400.0;
+        const STEPS: u32 = 40_000;
+        let mut previous = 0.0;
+        for i in 1..=STEPS {
+            let s = S_MAX * f64::from(i) / f64::from(STEPS);
+            if slope(s) <= 0.0 {
+                // Refine the root between the last good sample and this one.
+                let (mut lo, mut hi) = (previous, s);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if slope(mid) > 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                return lo;
+            }
+            previous = s;
+        }
+        f64::INFINITY
+    }
+}
+
+/// A pinhole camera with its image size and plumb_bob distortion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraModel {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    skew: f64,
+    distortion: PlumbBob,
+    /// Cached [`PlumbBob::monotonic_r2`].
+    max_r2: f64,
+}
+
+impl CameraModel {
+    /// Builds a camera from `camera_info`-style intrinsics; every number must be finite and the
+    /// focal lengths positive.
+    pub fn new(
+        width: u32,
+        height: u32,
+        camera_matrix: [f64; 9],
+        distortion: PlumbBob,
+    ) -> Result<Self, CameraError> {
+        if width == 0 || height == 0 {
+            return Err(CameraError::EmptyImage { width, height });
+        }
+        let names = ["fx", "skew", "cx", "k[3]", "fy", "cy", "k[6]", "k[7]", "k[8]"];
+        for (name, value) in names.iter().zip(camera_matrix) {
+            if !value.is_finite() {
+                return Err(CameraError::NotFinite { name, value });
+            }
+        }
+        for (name, value) in [
+            ("k1", distortion.k1),
+            ("k2", distortion.k2),
+            ("p1", distortion.p1),
+            ("p2", distortion.p2),
+            ("k3", distortion.k3),
+        ] {
+            if !value.is_finite() {
+                return Err(CameraError::NotFinite { name, value });
+            }
+        }
+        let [fx, skew, cx, _, fy, cy, ..] = camera_matrix;
+        if fx <= 0.0 {
+            return Err(CameraError::BadFocalLength {
+                name: "fx",
+                value: fx,
+            });
+        }
+        if fy <= 0.0 {
+            return Err(CameraError::BadFocalLength {
+                name: "fy",
+                value: fy,
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            skew,
+            distortion,
+            max_r2: distortion.monotonic_r2(),
+        })
+    }
+
+    /// An undistorted pinhole camera.
+    pub fn pinhole(
+        width: u32,
+        height: u32,
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+    ) -> Result<Self, CameraError> {
+        Self::new(
+            width,
+            height,
+            [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            PlumbBob::default(),
+        )
+    }
+
+    #[must_use]
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    #[must_use]
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    #[must_use]
+    pub fn fx(&self) -> f64 {
+        self.fx
+    }
+
+    #[must_use]
+    pub fn fy(&self) -> f64 {
+        self.fy
+    }
+
+    #[must_use]
+    pub fn cx(&self) -> f64 {
+        self.cx
+    }
+
+    #[must_use]
+    pub fn cy(&self) -> f64 {
+        self.cy
+    }
+
+    #[must_use]
+    pub fn distortion(&self) -> PlumbBob {
+        self.distortion
+    }
+
+    /// Continuous pixel coordinates `(u, v)` of a point in the optical frame, or `None` when the
+    /// point is not in front of the camera (`z ≤ 0`), not finite, or beyond the radius where the
+    /// distortion model is valid.
+    #[must_use]
+    pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
+        if !(p.z > 0.0) || !p.x.is_finite() || !p.y.is_finite() || !p.z.is_finite() {
+            return None;
+        }
+        let x = p.x / p.z;
+        let y = p.y / p.z;
+        if x * x + y * y > self.max_r2 {
+            return None;
+        }
+        let (xd, yd) = self.distortion.distort(x, y);
+        let u = self.fx * xd + self.skew * yd + self.cx;
+        let v = self.fy * yd + self.cy;
+        Some((u, v))
+    }
+
+    /// The pixel `(col, row)` a point lands on (`round(u)`, `round(v)`, ties to even as NumPy
+    /// rounds), or `None` when it is behind the camera or outside the image.
+    #[must_use]
+    pub fn pixel(&self, p: &Point3<f64>) -> Option<(u32, u32)> {
+        let (u, v) = self.project(p)?;
+        let col = u.round_ties_even();
+        let row = v.round_ties_even();
+        if col >= 0.0 && row >= 0.0 && col < f64::from(self.width) && row < f64::from(self.height)
+        {
+            Some((col as u32, row as u32))
+        } else {
+            None
+        }
+    }
+
+    /// The optical-frame ray direction (z = 1) through the undistorted pixel `(u, v)`; inverse of
+    /// [`Self::project`] when there is no distortion. Used to back-project depth images, which are
+    /// rectified.
+    #[must_use]
+    pub fn unproject_rectified(&self, u: f64, v: f64, z: f64) -> Point3<f64> {
+        let y = (v - self.cy) / self.fy;
+        let x = (u - self.cx - self.skew * y) / self.fx;
+        Point3::new(x * z, y * z, z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> CameraModel {
+        CameraModel::new(
+            160,
+            120,
+            [144.0, 0.0, 79.5, 0.0, 144.0, 59.5, 0.0, 0.0, 1.0],
+            PlumbBob {
+                k1: -0.18,
+                k2: 0.04,
+                p1: 0.001,
+                p2: -0.0007,
+                k3: 0.0,
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn optical_axis_hits_the_principal_point() {
+        let c = camera();
+        let (u, v) = c.project(&Point3::new(0.0, 0.0, 2.0)).unwrap();
+        assert!((u - 79.5).abs() < 1e-12 && (v - 59.5).abs() < 1e-12);
+        // 79.5 and 59.5 round to even: column 80, row 60.
+        assert_eq!(c.pixel(&Point3::new(0.0, 0.0, 2.0)), Some((80, 60)));
+    }
+
+    #[test]
+    fn points_behind_or_outside_get_no_pixel() {
+        let c = camera();
+        assert_eq!(c.pixel(&Point3::new(0.0, 0.0, -1.0)), None);
+        assert_eq!(c.pixel(&Point3::new(0.0, 0.0, 0.0)), None);
+        assert_eq!(c.pixel(&Point3::new(5.0, 0.0, 1.0)), None);
+        assert_eq!(c.pixel(&Point3::new(f64::NAN, 0.0, 1.0)), None);
+    }
+
+    #[test]
+    fn distortion_matches_the_opencv_formula() {
+        let d = PlumbBob {
+            k1: 0.1,
+            k2: 0.01,
+            p1: 0.002,
+            p2: 0.003,
+            k3: 0.001,
+        };
+        let (x, y) = (0.3, -0.2);
+        let r2: f64 = 0.13;
+        let radial = 1.0 + 0.1 * r2 + 0.01 * r2 * r2 + 0.001 * r2 * r2 * r2;
+        let xd = x * radial + 2.0 * 0.002 * x * y + 0.003 * (r2 + 2.0 * x * x);
+        let yd = y * radial + 0.002 * (r2 + 2.0 * y * y) + 2.0 * 0.003 * x * y;
+        let (ax, ay) = d.distort(x, y);
+        assert!((ax - xd).abs() < 1e-15 && (ay - yd).abs() < 1e-15);
+    }
+
+    #[test]
+    fn folding_distortion_limits_the_valid_radius() {
+        // 1 + 3 k1 s = 0 at s = 1/0.9: beyond r² = 1.11 the model folds back.
+        let d = PlumbBob {
+            k1: -0.3,
+            ..PlumbBob::default()
+        };
+        let s = d.monotonic_r2();
+        assert!((s - 1.0 / 0.9).abs() < 1e-6, "{s}");
+        assert!(camera().distortion().monotonic_r2().is_infinite());
+        let c = CameraModel::new(640, 480, [100.0, 0.0, 320.0, 0.0, 100.0, 240.0, 0.0, 0.0, 1.0], d)
+            .unwrap();
+        // A point at 60° off axis (r = 1.73) would fold back near the centre; it is rejected.
+        assert_eq!(c.project(&Point3::new(1.73, 0.0, 1.0)), None);
+    }
+
+    #[test]
+    fn bad_intrinsics_are_refused() {
+        let k = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0];
+        assert!(matches!(
+            CameraModel::new(10, 10, k, PlumbBob::default()),
+            Err(CameraError::BadFocalLength { name: "fx", .. })
+        ));
+        let k = [1.0, 0.0, f64::NAN, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0];
+        assert!(matches!(
+            CameraModel::new(10, 10, k, PlumbBob::default()),
+            Err(CameraError::NotFinite { name: "cx", .. })
+        ));
+        assert!(CameraModel::pinhole(0, 10, 1.0, 1.0, 0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn rectified_unprojection_inverts_projection() {
+        let c = CameraModel::pinhole(640, 480, 380.0, 381.0, 320.5, 239.5).unwrap();
+        let p = Point3::new(0.4, -0.3, 2.5);
+        let (u, v) = c.project(&p).unwrap();
+        let q = c.unproject_rectified(u, v, p.z);
+        assert!((p - q).norm() < 1e-12);
+    }
+}
