@@ -45,9 +45,9 @@ impl PlumbBob {
     #[must_use]
     pub fn monotonic_r2(&self) -> f64 {
         // d/dr [r (1 + k1 r² + k2 r⁴ + k3 r⁶)] = 1 + 3 k1 s + 5 k2 s² + 7 k3 s³ with s = r².
-        let slope = |s: f64| 1.0 + s * (3.0 * self.k1 + s * (5.0 * self.k2 + s * 7.0 * self.k3));
         const S_MAX: f64 = 400.0;
         const STEPS: u32 = 40_000;
+        let slope = |s: f64| 1.0 + s * (3.0 * self.k1 + s * (5.0 * self.k2 + s * 7.0 * self.k3));
         let mut previous = 0.0;
         for i in 1..=STEPS {
             let s = S_MAX * f64::from(i) / f64::from(STEPS);
@@ -97,7 +97,9 @@ impl CameraModel {
         if width == 0 || height == 0 {
             return Err(CameraError::EmptyImage { width, height });
         }
-        let names = ["fx", "skew", "cx", "k[3]", "fy", "cy", "k[6]", "k[7]", "k[8]"];
+        let names = [
+            "fx", "skew", "cx", "k[3]", "fy", "cy", "k[6]", "k[7]", "k[8]",
+        ];
         for (name, value) in names.iter().zip(camera_matrix) {
             if !value.is_finite() {
                 return Err(CameraError::NotFinite { name, value });
@@ -218,8 +220,7 @@ impl CameraModel {
         let (u, v) = self.project(p)?;
         let col = u.round_ties_even();
         let row = v.round_ties_even();
-        if col >= 0.0 && row >= 0.0 && col < f64::from(self.width) && row < f64::from(self.height)
-        {
+        if col >= 0.0 && row >= 0.0 && col < f64::from(self.width) && row < f64::from(self.height) {
             Some((col as u32, row as u32))
         } else {
             None
@@ -303,8 +304,13 @@ mod tests {
         let s = d.monotonic_r2();
         assert!((s - 1.0 / 0.9).abs() < 1e-6, "{s}");
         assert!(camera().distortion().monotonic_r2().is_infinite());
-        let c = CameraModel::new(640, 480, [100.0, 0.0, 320.0, 0.0, 100.0, 240.0, 0.0, 0.0, 1.0], d)
-            .unwrap();
+        let c = CameraModel::new(
+            640,
+            480,
+            [100.0, 0.0, 320.0, 0.0, 100.0, 240.0, 0.0, 0.0, 1.0],
+            d,
+        )
+        .unwrap();
         // A point at 60° off axis (r = 1.73) would fold back near the centre; it is rejected.
         assert_eq!(c.project(&Point3::new(1.73, 0.0, 1.0)), None);
     }

@@ -1,5 +1,22 @@
 //! The method of "Understanding Fire Through Thermal Radiation Fields for Mobile Robots" as
 //! pure, synchronous Rust, with the conventions of SPEC.md. No I/O, no async, no clock: time
 //! and inputs are arguments, so every stage is tested in microseconds and replays exactly.
+//!
+//! Stages, in pipeline order: [`camera`] and [`registration`] (thermal–depth fusion),
+//! [`dbscan`] and [`detect`] (hot clusters and the fire fit), [`fire`] (Stefan–Boltzmann and
+//! inverse-square model), [`field`] with [`los`] and [`grid`] (Algorithm 1), [`plan`] (cost map
+//! and A*), [`exposure`] (what a path costs the robot in heat), [`firemap`] (fire memory).
+
+#![cfg_attr(test, allow(clippy::float_cmp))] // tests compare exact, expected values
 
 pub mod camera;
+pub mod dbscan;
+pub mod detect;
+pub mod exposure;
+pub mod field;
+pub mod fire;
+pub mod firemap;
+pub mod grid;
+pub mod los;
+pub mod plan;
+pub mod registration;

@@ -1,0 +1,603 @@
+//! The fire-aware occupancy grid of SPEC section 1.4 (the paper's Algorithm 1): height grid,
+//! local ground, obstacles, line of sight, heat-flux field, blended occupancy, and the robot
+//! footprint's obstacle inflation (SPEC section 2).
+
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+
+use crate::fire::{Caution, Fire};
+use crate::grid::{Cell, GridError, GridSpec};
+use crate::los;
+
+/// Radius around the robot whose observed cells define the local ground, m.
+pub const GROUND_RADIUS_M: f64 = 10.0;
+/// Percentile of the local cell heights taken as the ground.
+pub const GROUND_PERCENTILE: f64 = 20.0;
+
+/// Why a field could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FieldError {
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error("{name} must be finite, got {value}")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("{name} must not be negative, got {value}")]
+    Negative { name: &'static str, value: f64 },
+}
+
+/// The parameters of the field, validated on construction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FieldParams {
+    caution: Caution,
+    h_robot_m: f64,
+    robot_radius_m: f64,
+}
+
+impl FieldParams {
+    /// `h_robot_m`: anything taller above the local ground is an obstacle; `robot_radius_m`:
+    /// obstacles are inflated by it (0 reproduces the paper).
+    pub fn new(caution: Caution, h_robot_m: f64, robot_radius_m: f64) -> Result<Self, FieldError> {
+        for (name, value) in [("h_robot_m", h_robot_m), ("robot_radius_m", robot_radius_m)] {
+            if !value.is_finite() {
+                return Err(FieldError::NotFinite { name, value });
+            }
+            if value < 0.0 {
+                return Err(FieldError::Negative { name, value });
+            }
+        }
+        Ok(Self {
+            caution,
+            h_robot_m,
+            robot_radius_m,
+        })
+    }
+
+    #[must_use]
+    pub fn caution(&self) -> Caution {
+        self.caution
+    }
+
+    #[must_use]
+    pub fn h_robot_m(&self) -> f64 {
+        self.h_robot_m
+    }
+
+    #[must_use]
+    pub fn robot_radius_m(&self) -> f64 {
+        self.robot_radius_m
+    }
+
+    #[must_use]
+    pub fn q_danger_w_m2(&self) -> f64 {
+        self.caution.q_danger_w_m2()
+    }
+}
+
+impl Default for FieldParams {
+    /// Caution 1, a 0.5 m robot height, no inflation.
+    fn default() -> Self {
+        Self {
+            caution: Caution::default(),
+            h_robot_m: 0.5,
+            robot_radius_m: 0.0,
+        }
+    }
+}
+
+/// What happened to the points given to [`HeightGrid::insert`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InsertStats {
+    /// Points that fell inside the grid.
+    pub n_inside: usize,
+    /// Finite points outside the grid.
+    pub n_outside: usize,
+    /// Points with a NaN or infinite coordinate, dropped.
+    pub n_invalid: usize,
+}
+
+impl std::ops::AddAssign for InsertStats {
+    fn add_assign(&mut self, rhs: Self) {
+        self.n_inside += rhs.n_inside;
+        self.n_outside += rhs.n_outside;
+        self.n_invalid += rhs.n_invalid;
+    }
+}
+
+/// The maximum height seen in every cell, `-inf` where nothing was observed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeightGrid {
+    spec: GridSpec,
+    height_m: Vec<f32>,
+}
+
+impl HeightGrid {
+    #[must_use]
+    pub fn new(spec: GridSpec) -> Self {
+        Self {
+            spec,
+            height_m: vec![f32::NEG_INFINITY; spec.len()],
+        }
+    }
+
+    #[must_use]
+    pub fn spec(&self) -> &GridSpec {
+        &self.spec
+    }
+
+    /// The heights, row-major.
+    #[must_use]
+    pub fn heights_m(&self) -> &[f32] {
+        &self.height_m
+    }
+
+    /// Raises each point's cell to the point's height (map frame).
+    pub fn insert<'a>(&mut self, points: impl IntoIterator<Item = &'a Point3<f64>>) -> InsertStats {
+        let mut stats = InsertStats::default();
+        for p in points {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                stats.n_invalid += 1;
+                continue;
+            }
+            let Some(cell) = self.spec.cell_of(p.x, p.y) else {
+                stats.n_outside += 1;
+                continue;
+            };
+            stats.n_inside += 1;
+            let h = &mut self.height_m[self.spec.index(cell)];
+            *h = h.max(p.z as f32);
+        }
+        stats
+    }
+
+    /// Number of cells that have been observed.
+    #[must_use]
+    pub fn n_observed(&self) -> usize {
+        self.height_m.iter().filter(|h| h.is_finite()).count()
+    }
+
+    /// The local ground: the 20th percentile (linear interpolation, NumPy's default) of the
+    /// observed cell heights whose cell centres lie within 10 m of the robot; `None` when no
+    /// observed cell is that close.
+    #[must_use]
+    pub fn local_ground_m(&self, robot_x_m: f64, robot_y_m: f64) -> Option<f64> {
+        let r2 = GROUND_RADIUS_M * GROUND_RADIUS_M;
+        let mut local: Vec<f64> = self
+            .height_m
+            .iter()
+            .enumerate()
+            .filter(|(_, h)| h.is_finite())
+            .filter_map(|(i, h)| {
+                let (x, y) = self.spec.centre(self.spec.cell(i));
+                let (dx, dy) = (x - robot_x_m, y - robot_y_m);
+                (dx * dx + dy * dy <= r2).then_some(f64::from(*h))
+            })
+            .collect();
+        percentile_linear(&mut local, GROUND_PERCENTILE)
+    }
+
+    /// Cells whose height exceeds the ground by more than `h_robot_m`.
+    #[must_use]
+    pub fn obstacles(&self, ground_m: Option<f64>, h_robot_m: f64) -> Vec<bool> {
+        match ground_m {
+            Some(g) => self
+                .height_m
+                .iter()
+                .map(|h| f64::from(*h) - g > h_robot_m)
+                .collect(),
+            None => vec![false; self.spec.len()],
+        }
+    }
+}
+
+/// The `q`-th percentile of `values` with linear interpolation between order statistics (NumPy's
+/// default method); reorders `values`. `None` for an empty slice.
+#[must_use]
+pub fn percentile_linear(values: &mut [f64], q: f64) -> Option<f64> {
+    let n = values.len();
+    if n == 0 {
+        return None;
+    }
+    let rank = (q / 100.0).clamp(0.0, 1.0) * (n - 1) as f64;
+    let lo = rank.floor() as usize;
+    let frac = rank - lo as f64;
+    let (_, &mut lo_value, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
+    if frac == 0.0 || upper.is_empty() {
+        return Some(lo_value);
+    }
+    // The next order statistic is the minimum of the part above `lo`.
+    let hi_value = upper.iter().copied().fold(f64::INFINITY, f64::min);
+    // NumPy's lerp, written as it computes it so the results agree to the last bit.
+    let diff = hi_value - lo_value;
+    Some(if frac >= 0.5 {
+        hi_value - diff * (1.0 - frac)
+    } else {
+        lo_value + diff * frac
+    })
+}
+
+/// Marks every cell whose centre lies within `radius_m` of an obstacle cell's centre (exact
+/// Euclidean distance transform, linear in the number of cells).
+#[must_use]
+pub fn inflate(spec: &GridSpec, obstacle: &[bool], radius_m: f64) -> Vec<bool> {
+    if !(radius_m > 0.0) {
+        return obstacle.to_vec();
+    }
+    let r_cells2 = (radius_m / spec.resolution_m()).powi(2) * (1.0 + 1e-9);
+    squared_distance_cells(spec, obstacle)
+        .into_iter()
+        .map(|d2| d2 <= r_cells2)
+        .collect()
+}
+
+/// Squared Euclidean distance, in cells², from every cell to the nearest `true` cell
+/// (Felzenszwalb & Huttenlocher's separable transform); `f64::INFINITY` when there is none.
+#[must_use]
+pub fn squared_distance_cells(spec: &GridSpec, mask: &[bool]) -> Vec<f64> {
+    let (w, h) = (spec.width(), spec.height());
+    // Pass 1, along each column: distance to the nearest marked cell in that column.
+    let mut column = vec![f64::INFINITY; w * h];
+    let mut f = vec![0.0; h.max(w)];
+    let mut out = vec![0.0; h.max(w)];
+    let mut scratch = Scratch::new(h.max(w));
+    for col in 0..w {
+        for row in 0..h {
+            f[row] = if mask[row * w + col] {
+                0.0
+            } else {
+                f64::INFINITY
+            };
+        }
+        scratch.transform(&f[..h], &mut out[..h]);
+        for row in 0..h {
+            column[row * w + col] = out[row];
+        }
+    }
+    // Pass 2, along each row.
+    let mut result = vec![0.0; w * h];
+    for row in 0..h {
+        scratch.transform(&column[row * w..(row + 1) * w], &mut out[..w]);
+        result[row * w..(row + 1) * w].copy_from_slice(&out[..w]);
+    }
+    result
+}
+
+/// Buffers of the 1D lower-envelope transform.
+struct Scratch {
+    v: Vec<usize>,
+    z: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        Self {
+            v: vec![0; n],
+            z: vec![0.0; n + 1],
+        }
+    }
+
+    /// `out[q] = min_p (q − p)² + f[p]`, with `f[p] = ∞` for unmarked cells.
+    fn transform(&mut self, f: &[f64], out: &mut [f64]) {
+        let n = f.len();
+        // Only finite samples take part in the envelope.
+        let mut k: isize = -1;
+        for q in 0..n {
+            if !f[q].is_finite() {
+                continue;
+            }
+            let fq = f[q] + (q * q) as f64;
+            loop {
+                if k < 0 {
+                    k = 0;
+                    self.v[0] = q;
+                    self.z[0] = f64::NEG_INFINITY;
+                    self.z[1] = f64::INFINITY;
+                    break;
+                }
+                let p = self.v[k as usize];
+                let fp = f[p] + (p * p) as f64;
+                let s = (fq - fp) / (2.0 * (q as f64 - p as f64));
+                if s <= self.z[k as usize] {
+                    k -= 1;
+                    continue;
+                }
+                k += 1;
+                self.v[k as usize] = q;
+                self.z[k as usize] = s;
+                self.z[k as usize + 1] = f64::INFINITY;
+                break;
+            }
+        }
+        if k < 0 {
+            out.fill(f64::INFINITY);
+            return;
+        }
+        let mut j = 0usize;
+        for (q, o) in out.iter_mut().enumerate() {
+            while self.z[j + 1] < q as f64 {
+                j += 1;
+            }
+            let p = self.v[j];
+            let d = q as f64 - p as f64;
+            *o = d * d + f[p];
+        }
+    }
+}
+
+/// How line of sight between a fire and a cell is decided.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LineOfSight {
+    /// The paper's: one Bresenham line from the fire's cell to every cell; blocked when an
+    /// obstacle cell lies strictly between the two.
+    #[default]
+    Bresenham,
+    /// No occlusion at all (every cell sees every fire).
+    None,
+}
+
+/// The heat-flux field of several fires: per cell, the sum of `q(r)` over the fires it sees,
+/// `r` the 2D distance from the cell centre to the fire centre. Also returns the cells inside any
+/// fire's hemisphere (lethal whatever the threshold).
+#[must_use]
+pub fn heat_flux(
+    spec: &GridSpec,
+    obstacle: &[bool],
+    fires: &[Fire],
+    mode: LineOfSight,
+) -> (Vec<f32>, Vec<bool>) {
+    let mut flux = vec![0.0f64; spec.len()];
+    let mut inside = vec![false; spec.len()];
+    for fire in fires {
+        let fire_cell = spec.cell_of(fire.x_m, fire.y_m);
+        for (i, (q, lethal)) in flux.iter_mut().zip(inside.iter_mut()).enumerate() {
+            let cell = spec.cell(i);
+            let (x, y) = spec.centre(cell);
+            let visible = match (mode, fire_cell) {
+                (LineOfSight::None, _) => true,
+                (LineOfSight::Bresenham, Some(from)) => los::clear(spec, obstacle, from, cell),
+                // A fire outside the map: trace from where its line enters the map.
+                (LineOfSight::Bresenham, None) => {
+                    los::clear_from_outside(spec, obstacle, (fire.x_m, fire.y_m), cell)
+                }
+            };
+            if fire.contains(x, y) {
+                *lethal = true;
+            }
+            if visible {
+                *q += fire.flux_at_w_m2(x, y);
+            }
+        }
+    }
+    (flux.into_iter().map(|q| q as f32).collect(), inside)
+}
+
+/// The blended occupancy `O = max(O_geom, min(T / q_danger, 1))`, with geometric obstacles
+/// (already inflated) and the inside of every fire at 1.
+#[must_use]
+pub fn blend_occupancy(
+    obstacle: &[bool],
+    heat_flux_w_m2: &[f32],
+    inside_fire: &[bool],
+    q_danger_w_m2: f64,
+) -> Vec<f32> {
+    obstacle
+        .iter()
+        .zip(heat_flux_w_m2)
+        .zip(inside_fire)
+        .map(|((&obstacle, &q), &inside)| {
+            if obstacle || inside {
+                1.0
+            } else {
+                (f64::from(q) / q_danger_w_m2).min(1.0) as f32
+            }
+        })
+        .collect()
+}
+
+/// Everything Algorithm 1 produces, for one set of inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    pub spec: GridSpec,
+    pub params: FieldParams,
+    /// Local ground height, `None` when nothing was observed within 10 m of the robot.
+    pub ground_m: Option<f64>,
+    /// Geometric obstacles (not inflated): these block radiation.
+    pub obstacle: Vec<bool>,
+    /// Obstacles inflated by the robot radius: these block the robot.
+    pub inflated: Vec<bool>,
+    pub heat_flux_w_m2: Vec<f32>,
+    pub inside_fire: Vec<bool>,
+    pub occupancy: Vec<f32>,
+    pub fires: Vec<Fire>,
+}
+
+impl Field {
+    /// Runs Algorithm 1 on a height grid: ground around the robot, obstacles, inflation, heat
+    /// flux of every fire with line of sight, blend.
+    #[must_use]
+    pub fn compute(
+        heights: &HeightGrid,
+        robot_xy_m: (f64, f64),
+        fires: &[Fire],
+        params: FieldParams,
+        mode: LineOfSight,
+    ) -> Self {
+        let spec = *heights.spec();
+        let ground_m = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
+        let obstacle = heights.obstacles(ground_m, params.h_robot_m());
+        let inflated = inflate(&spec, &obstacle, params.robot_radius_m());
+        let (heat_flux_w_m2, inside_fire) = heat_flux(&spec, &obstacle, fires, mode);
+        let occupancy = blend_occupancy(
+            &inflated,
+            &heat_flux_w_m2,
+            &inside_fire,
+            params.q_danger_w_m2(),
+        );
+        Self {
+            spec,
+            params,
+            ground_m,
+            obstacle,
+            inflated,
+            heat_flux_w_m2,
+            inside_fire,
+            occupancy,
+            fires: fires.to_vec(),
+        }
+    }
+
+    /// Number of geometric obstacle cells.
+    #[must_use]
+    pub fn n_obstacle_cells(&self) -> usize {
+        self.obstacle.iter().filter(|&&o| o).count()
+    }
+
+    /// Number of lethal cells (occupancy 1).
+    #[must_use]
+    pub fn n_lethal_cells(&self) -> usize {
+        self.occupancy.iter().filter(|&&o| o >= 1.0).count()
+    }
+
+    /// Heat flux at a cell.
+    #[must_use]
+    pub fn heat_flux_at(&self, cell: Cell) -> f32 {
+        self.heat_flux_w_m2[self.spec.index(cell)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentile_matches_numpy_linear() {
+        // np.percentile([1, 2, 3, 4, 10], 20) = 1.8; np.percentile([5], 20) = 5.
+        assert!(
+            (percentile_linear(&mut [10.0, 2.0, 4.0, 1.0, 3.0], 20.0).unwrap() - 1.8).abs() < 1e-12
+        );
+        assert_eq!(percentile_linear(&mut [5.0], 20.0), Some(5.0));
+        assert_eq!(percentile_linear(&mut [], 20.0), None);
+        // np.percentile(range(11), 20) = 2.0 exactly (no interpolation).
+        let mut v: Vec<f64> = (0..11).map(f64::from).rev().collect();
+        assert_eq!(percentile_linear(&mut v, 20.0), Some(2.0));
+    }
+
+    #[test]
+    fn ground_is_local_to_the_robot() {
+        let spec = GridSpec::square(40.0, 1.0, None).unwrap();
+        let mut h = HeightGrid::new(spec);
+        // Ground at 0 near the robot, a raised plateau at 5 m beyond 10 m.
+        let mut pts = Vec::new();
+        for i in -20..20 {
+            for j in -20..20 {
+                let (x, y) = (f64::from(i) + 0.5, f64::from(j) + 0.5);
+                let z = if x > 5.0 { 5.0 } else { 0.0 };
+                pts.push(Point3::new(x, y, z));
+            }
+        }
+        pts.push(Point3::new(f64::NAN, 0.0, 0.0));
+        pts.push(Point3::new(100.0, 0.0, 0.0));
+        let stats = h.insert(&pts);
+        assert_eq!((stats.n_invalid, stats.n_outside), (1, 1));
+        // Nothing above 0 lies within 10 m of (-10, 0); nothing at 0 within 10 m of (17, 0).
+        assert_eq!(h.local_ground_m(-10.0, 0.0), Some(0.0));
+        assert_eq!(h.local_ground_m(17.0, 0.0), Some(5.0));
+        let obstacles = h.obstacles(h.local_ground_m(-10.0, 0.0), 0.5);
+        assert_eq!(obstacles.iter().filter(|&&o| o).count(), 15 * 40);
+        assert!(
+            !h.obstacles(h.local_ground_m(17.0, 0.0), 0.5)
+                .iter()
+                .any(|&o| o)
+        );
+        assert!(HeightGrid::new(spec).local_ground_m(0.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn inflation_is_a_disk_of_the_robot_radius() {
+        let spec = GridSpec::new(21, 21, 0.1, 0.0, 0.0).unwrap();
+        let mut obstacle = vec![false; spec.len()];
+        obstacle[spec.index((10, 10))] = true;
+        let inflated = inflate(&spec, &obstacle, 0.3);
+        for (i, &cell) in inflated.iter().enumerate() {
+            let (r, c) = spec.cell(i);
+            let d2 = (r as f64 - 10.0).powi(2) + (c as f64 - 10.0).powi(2);
+            assert_eq!(cell, d2 <= 9.0, "cell {r},{c}");
+        }
+        assert_eq!(inflate(&spec, &obstacle, 0.0), obstacle);
+        assert!(
+            !inflate(&spec, &vec![false; spec.len()], 1.0)
+                .iter()
+                .any(|&b| b)
+        );
+    }
+
+    #[test]
+    fn distance_transform_equals_brute_force() {
+        let spec = GridSpec::new(13, 9, 1.0, 0.0, 0.0).unwrap();
+        let mask: Vec<bool> = (0..spec.len()).map(|i| (i * 7919) % 23 == 0).collect();
+        let d = squared_distance_cells(&spec, &mask);
+        for (i, &got) in d.iter().enumerate() {
+            let (r, c) = spec.cell(i);
+            let brute = (0..spec.len())
+                .filter(|&j| mask[j])
+                .map(|j| {
+                    let (rj, cj) = spec.cell(j);
+                    (r as f64 - rj as f64).powi(2) + (c as f64 - cj as f64).powi(2)
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(got, brute);
+        }
+    }
+
+    #[test]
+    fn a_wall_casts_a_heat_shadow() {
+        let spec = GridSpec::square(10.0, 0.1, None).unwrap();
+        let mut obstacle = vec![false; spec.len()];
+        // A wall along y = 1 m from x = -2 to 2.
+        for col in 30..70 {
+            obstacle[spec.index((60, col))] = true;
+        }
+        let fire = Fire::from_radius(0.0, 0.0, 0.3).unwrap();
+        let (flux, inside) = heat_flux(&spec, &obstacle, &[fire], LineOfSight::Bresenham);
+        let behind = spec.cell_of(0.0, 2.0).unwrap();
+        let open = spec.cell_of(0.0, -2.0).unwrap();
+        assert_eq!(flux[spec.index(behind)], 0.0);
+        assert!((f64::from(flux[spec.index(open)]) - fire.flux_at_w_m2(0.05, -1.95)).abs() < 1e-2);
+        assert!(inside[spec.index(spec.cell_of(0.0, 0.0).unwrap())]);
+        let (open_flux, _) = heat_flux(&spec, &obstacle, &[fire], LineOfSight::None);
+        assert!(open_flux[spec.index(behind)] > 0.0);
+    }
+
+    #[test]
+    fn fires_add_up() {
+        let spec = GridSpec::square(10.0, 0.1, None).unwrap();
+        let obstacle = vec![false; spec.len()];
+        let a = Fire::from_power(-2.0, 0.0, 50_000.0).unwrap();
+        let b = Fire::from_power(2.0, 0.0, 20_000.0).unwrap();
+        let (fa, _) = heat_flux(&spec, &obstacle, &[a], LineOfSight::Bresenham);
+        let (fb, _) = heat_flux(&spec, &obstacle, &[b], LineOfSight::Bresenham);
+        let (fab, _) = heat_flux(&spec, &obstacle, &[a, b], LineOfSight::Bresenham);
+        for i in 0..spec.len() {
+            assert!((fab[i] - (fa[i] + fb[i])).abs() <= 1e-3 * fab[i].max(1.0));
+        }
+    }
+
+    #[test]
+    fn occupancy_blends_obstacles_fire_and_flux() {
+        let o = blend_occupancy(
+            &[true, false, false, false],
+            &[0.0, 1250.0, 9000.0, 10.0],
+            &[false, false, false, true],
+            2500.0,
+        );
+        assert_eq!(o, vec![1.0, 0.5, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn params_are_validated() {
+        let c = Caution::default();
+        assert!(FieldParams::new(c, -0.1, 0.0).is_err());
+        assert!(FieldParams::new(c, 0.5, f64::NAN).is_err());
+        assert!(FieldParams::new(c, 0.5, 0.3).is_ok());
+    }
+}

@@ -1,0 +1,580 @@
+//! Cost map and A* (SPEC section 1.5): `C = ∞` where `O ≥ 1`, else `C = 1 + β·O`; 8-connected
+//! moves cost their length in metres times `C` of the cell entered; a diagonal move needs both
+//! cells it cuts past to be passable; the octile heuristic makes A* return Dijkstra's optimum.
+//! A start inside a hazard gets an escape plan (SPEC section 2).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::grid::{Cell, GridError, GridSpec};
+
+/// Default weight β of the occupancy in the cost.
+pub const DEFAULT_BETA: f64 = 10.0;
+
+/// Why no plan was made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error("beta must be finite and not negative, got {0}")]
+    BadBeta(f64),
+    #[error("occupancy at cell ({row}, {col}) is {value}, not a number in [0, 1]")]
+    BadOccupancy { row: usize, col: usize, value: f32 },
+    #[error("{what} ({x_m}, {y_m}) is not finite")]
+    NotFinite {
+        what: &'static str,
+        x_m: f64,
+        y_m: f64,
+    },
+    #[error("start ({x_m}, {y_m}) is outside the map")]
+    StartOutsideMap { x_m: f64, y_m: f64 },
+    #[error("goal ({x_m}, {y_m}) is outside the map")]
+    GoalOutsideMap { x_m: f64, y_m: f64 },
+    #[error("goal ({x_m}, {y_m}) is in a lethal cell ({row}, {col}) with occupancy {occupancy}")]
+    GoalInHazard {
+        x_m: f64,
+        y_m: f64,
+        row: usize,
+        col: usize,
+        occupancy: f32,
+    },
+    #[error("no path from cell ({}, {}) to cell ({}, {})", start.0, start.1, goal.0, goal.1)]
+    NoPath { start: Cell, goal: Cell },
+}
+
+impl PlanError {
+    /// The status word of SPEC's `plan/status` (and the `plan` command) for this outcome.
+    #[must_use]
+    pub fn status(&self) -> &'static str {
+        match self {
+            Self::StartOutsideMap { .. } => "start_outside_map",
+            Self::GoalOutsideMap { .. } => "goal_outside_map",
+            Self::GoalInHazard { .. } => "goal_in_hazard",
+            Self::NoPath { .. } => "no_path",
+            Self::Grid(_)
+            | Self::BadBeta(_)
+            | Self::BadOccupancy { .. }
+            | Self::NotFinite { .. } => "invalid_input",
+        }
+    }
+}
+
+/// Traversal cost per metre of every cell; `f64::INFINITY` is lethal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CostMap {
+    spec: GridSpec,
+    occupancy: Vec<f32>,
+    cost: Vec<f64>,
+    beta: f64,
+}
+
+impl CostMap {
+    /// Builds the cost map of an occupancy grid (values in [0, 1]; anything ≥ 1 is lethal).
+    pub fn new(spec: GridSpec, occupancy: Vec<f32>, beta: f64) -> Result<Self, PlanError> {
+        if !(beta.is_finite() && beta >= 0.0) {
+            return Err(PlanError::BadBeta(beta));
+        }
+        spec.check_len(occupancy.len())?;
+        if let Some(i) = occupancy.iter().position(|o| !(0.0..=1.0).contains(o)) {
+            let (row, col) = spec.cell(i);
+            return Err(PlanError::BadOccupancy {
+                row,
+                col,
+                value: occupancy[i],
+            });
+        }
+        let cost = occupancy
+            .iter()
+            .map(|&o| {
+                if o >= 1.0 {
+                    f64::INFINITY
+                } else {
+                    1.0 + beta * f64::from(o)
+                }
+            })
+            .collect();
+        Ok(Self {
+            spec,
+            occupancy,
+            cost,
+            beta,
+        })
+    }
+
+    #[must_use]
+    pub fn spec(&self) -> &GridSpec {
+        &self.spec
+    }
+
+    #[must_use]
+    pub fn occupancy(&self) -> &[f32] {
+        &self.occupancy
+    }
+
+    /// Cost per metre of each cell, row-major.
+    #[must_use]
+    pub fn costs(&self) -> &[f64] {
+        &self.cost
+    }
+
+    #[must_use]
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    #[must_use]
+    pub fn is_lethal(&self, cell: Cell) -> bool {
+        self.cost[self.spec.index(cell)].is_infinite()
+    }
+
+    /// Plans from map point `start` to map point `goal`.
+    pub fn plan(&self, start: (f64, f64), goal: (f64, f64)) -> Result<Plan, PlanError> {
+        for (what, (x_m, y_m)) in [("start", start), ("goal", goal)] {
+            if !(x_m.is_finite() && y_m.is_finite()) {
+                return Err(PlanError::NotFinite { what, x_m, y_m });
+            }
+        }
+        let start_cell = self
+            .spec
+            .cell_of(start.0, start.1)
+            .ok_or(PlanError::StartOutsideMap {
+                x_m: start.0,
+                y_m: start.1,
+            })?;
+        let goal_cell = self
+            .spec
+            .cell_of(goal.0, goal.1)
+            .ok_or(PlanError::GoalOutsideMap {
+                x_m: goal.0,
+                y_m: goal.1,
+            })?;
+        if self.is_lethal(goal_cell) {
+            return Err(PlanError::GoalInHazard {
+                x_m: goal.0,
+                y_m: goal.1,
+                row: goal_cell.0,
+                col: goal_cell.1,
+                occupancy: self.occupancy[self.spec.index(goal_cell)],
+            });
+        }
+        self.plan_cells(start_cell, goal_cell)
+    }
+
+    /// Plans between two cells of the grid (the goal must not be lethal).
+    pub fn plan_cells(&self, start: Cell, goal: Cell) -> Result<Plan, PlanError> {
+        let escape = self.is_lethal(start);
+        if !escape {
+            return astar(&self.spec, &self.cost, start, goal, false);
+        }
+        // Escape: the lethal region the robot stands in becomes traversable at the highest finite
+        // cost, so the plan is the cheapest way out of it and on to the goal.
+        let mut cost = self.cost.clone();
+        let escape_cost = 1.0 + self.beta;
+        for i in lethal_component(&self.spec, &self.cost, start) {
+            cost[i] = escape_cost;
+        }
+        astar(&self.spec, &cost, start, goal, true)
+    }
+}
+
+/// The 8-connected component of lethal cells containing `start` (row-major indices).
+fn lethal_component(spec: &GridSpec, cost: &[f64], start: Cell) -> Vec<usize> {
+    let mut seen = vec![false; spec.len()];
+    let mut stack = vec![spec.index(start)];
+    let mut out = Vec::new();
+    seen[spec.index(start)] = true;
+    while let Some(i) = stack.pop() {
+        out.push(i);
+        let (r, c) = spec.cell(i);
+        for (dr, dc) in NEIGHBOURS {
+            let Some(n) = neighbour(spec, (r, c), dr, dc) else {
+                continue;
+            };
+            let j = spec.index(n);
+            if !seen[j] && cost[j].is_infinite() {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    out
+}
+
+/// A plan on the grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Cells from start to goal, both included.
+    pub cells: Vec<Cell>,
+    /// Sum of the move costs.
+    pub cost: f64,
+    /// Length of the cell path, m.
+    pub length_m: f64,
+    /// Cells A* took off the open list.
+    pub expanded: usize,
+    /// The start was in a hazard and the plan begins by leaving it.
+    pub escape: bool,
+}
+
+impl Plan {
+    /// Map coordinates of the cell centres.
+    #[must_use]
+    pub fn poses(&self, spec: &GridSpec) -> Vec<(f64, f64)> {
+        self.cells.iter().map(|&c| spec.centre(c)).collect()
+    }
+
+    /// Highest occupancy along the path.
+    #[must_use]
+    pub fn max_occupancy(&self, spec: &GridSpec, occupancy: &[f32]) -> f32 {
+        self.cells
+            .iter()
+            .map(|&c| occupancy[spec.index(c)])
+            .fold(0.0, f32::max)
+    }
+}
+
+pub(crate) const NEIGHBOURS: [(i8, i8); 8] = [
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+    (0, -1),
+    (0, 1),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+];
+
+pub(crate) fn neighbour(spec: &GridSpec, (r, c): Cell, dr: i8, dc: i8) -> Option<Cell> {
+    let r = r.checked_add_signed(isize::from(dr))?;
+    let c = c.checked_add_signed(isize::from(dc))?;
+    (r < spec.height() && c < spec.width()).then_some((r, c))
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Open {
+    f: f64,
+    g: f64,
+    index: usize,
+}
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on f; among equal f, the deeper node (larger g) first.
+        other
+            .f
+            .total_cmp(&self.f)
+            .then_with(|| self.g.total_cmp(&other.g))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// A* with the octile heuristic on per-cell costs (per metre).
+fn astar(
+    spec: &GridSpec,
+    cost: &[f64],
+    start: Cell,
+    goal: Cell,
+    escape: bool,
+) -> Result<Plan, PlanError> {
+    let res = spec.resolution_m();
+    let diagonal = res * std::f64::consts::SQRT_2;
+    let heuristic = |(r, c): Cell| {
+        let dr = r.abs_diff(goal.0) as f64;
+        let dc = c.abs_diff(goal.1) as f64;
+        res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
+    };
+    let n = spec.len();
+    let mut g = vec![f64::INFINITY; n];
+    let mut parent = vec![usize::MAX; n];
+    let mut closed = vec![false; n];
+    let mut open = BinaryHeap::new();
+    let start_index = spec.index(start);
+    let goal_index = spec.index(goal);
+    g[start_index] = 0.0;
+    open.push(Open {
+        f: heuristic(start),
+        g: 0.0,
+        index: start_index,
+    });
+    let mut expanded = 0usize;
+    while let Some(Open {
+        g: g_here, index, ..
+    }) = open.pop()
+    {
+        if closed[index] {
+            continue;
+        }
+        closed[index] = true;
+        expanded += 1;
+        if index == goal_index {
+            break;
+        }
+        let here = spec.cell(index);
+        for (dr, dc) in NEIGHBOURS {
+            let Some(next) = neighbour(spec, here, dr, dc) else {
+                continue;
+            };
+            let j = spec.index(next);
+            if closed[j] || cost[j].is_infinite() {
+                continue;
+            }
+            let step = if dr != 0 && dc != 0 {
+                // Both cells the diagonal cuts past must be passable.
+                let side_a = spec.index((next.0, here.1));
+                let side_b = spec.index((here.0, next.1));
+                if cost[side_a].is_infinite() || cost[side_b].is_infinite() {
+                    continue;
+                }
+                diagonal
+            } else {
+                res
+            };
+            let candidate = g_here + step * cost[j];
+            if candidate < g[j] {
+                g[j] = candidate;
+                parent[j] = index;
+                open.push(Open {
+                    f: candidate + heuristic(next),
+                    g: candidate,
+                    index: j,
+                });
+            }
+        }
+    }
+    if !closed[goal_index] {
+        return Err(PlanError::NoPath { start, goal });
+    }
+    let mut cells = vec![goal];
+    let mut at = goal_index;
+    let mut length_m = 0.0;
+    while at != start_index {
+        let p = parent[at];
+        let (a, b) = (spec.cell(at), spec.cell(p));
+        length_m += if a.0 != b.0 && a.1 != b.1 {
+            diagonal
+        } else {
+            res
+        };
+        cells.push(b);
+        at = p;
+    }
+    cells.reverse();
+    Ok(Plan {
+        cells,
+        cost: g[goal_index],
+        length_m,
+        expanded,
+        escape,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A plain Dijkstra on SPEC's graph, written independently of the A* above.
+    fn dijkstra(
+        spec: &GridSpec,
+        occupancy: &[f32],
+        beta: f64,
+        start: Cell,
+        goal: Cell,
+    ) -> Option<f64> {
+        let w = spec.width() as i64;
+        let h = spec.height() as i64;
+        let cost = |r: i64, c: i64| -> Option<f64> {
+            if r < 0 || c < 0 || r >= h || c >= w {
+                return None;
+            }
+            let o = f64::from(occupancy[(r * w + c) as usize]);
+            (o < 1.0).then_some(1.0 + beta * o)
+        };
+        let mut dist = vec![f64::INFINITY; spec.len()];
+        let mut done = vec![false; spec.len()];
+        let s = spec.index(start);
+        dist[s] = 0.0;
+        loop {
+            // O(n²) selection: slow and obviously right.
+            let mut best = None;
+            for i in 0..spec.len() {
+                if !done[i] && dist[i].is_finite() && best.is_none_or(|b: usize| dist[i] < dist[b])
+                {
+                    best = Some(i);
+                }
+            }
+            let u = best?;
+            if u == spec.index(goal) {
+                return Some(dist[u]);
+            }
+            done[u] = true;
+            let (r, c) = ((u / spec.width()) as i64, (u % spec.width()) as i64);
+            for dr in -1..=1 {
+                for dc in -1..=1 {
+                    if dr == 0 && dc == 0 {
+                        continue;
+                    }
+                    let Some(cv) = cost(r + dr, c + dc) else {
+                        continue;
+                    };
+                    let len = if dr != 0 && dc != 0 {
+                        if cost(r + dr, c).is_none() || cost(r, c + dc).is_none() {
+                            continue;
+                        }
+                        spec.resolution_m() * 2f64.sqrt()
+                    } else {
+                        spec.resolution_m()
+                    };
+                    let v = ((r + dr) * w + (c + dc)) as usize;
+                    dist[v] = dist[v].min(dist[u] + len * cv);
+                }
+            }
+        }
+    }
+
+    fn free(n: usize) -> (GridSpec, Vec<f32>) {
+        (
+            GridSpec::new(n, n, 0.1, 0.0, 0.0).unwrap(),
+            vec![0.0; n * n],
+        )
+    }
+
+    #[test]
+    fn straight_and_diagonal_costs() {
+        let (spec, occ) = free(10);
+        let map = CostMap::new(spec, occ, 10.0).unwrap();
+        let p = map.plan_cells((0, 0), (0, 9)).unwrap();
+        assert!((p.cost - 0.9).abs() < 1e-12 && (p.length_m - 0.9).abs() < 1e-12);
+        assert_eq!(p.cells.len(), 10);
+        let p = map.plan_cells((0, 0), (9, 9)).unwrap();
+        assert!((p.cost - 0.9 * 2f64.sqrt()).abs() < 1e-12);
+        let p = map.plan_cells((3, 3), (3, 3)).unwrap();
+        assert_eq!((p.cells.len(), p.cost), (1, 0.0));
+    }
+
+    #[test]
+    fn diagonals_do_not_cut_corners() {
+        // . #
+        // # .   : the two free cells touch only diagonally, past two walls.
+        let spec = GridSpec::new(2, 2, 1.0, 0.0, 0.0).unwrap();
+        let map = CostMap::new(spec, vec![0.0, 1.0, 1.0, 0.0], 1.0).unwrap();
+        assert!(matches!(
+            map.plan_cells((0, 0), (1, 1)),
+            Err(PlanError::NoPath { .. })
+        ));
+    }
+
+    #[test]
+    fn entering_a_cell_costs_its_occupancy() {
+        let spec = GridSpec::new(3, 1, 1.0, 0.0, 0.0).unwrap();
+        let map = CostMap::new(spec, vec![0.9, 0.5, 0.0], 10.0).unwrap();
+        // Start's own cost is not paid: 1·(1 + 5) + 1·1.
+        let p = map.plan_cells((0, 0), (0, 2)).unwrap();
+        assert!((p.cost - 7.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_have_distinct_statuses() {
+        let (spec, mut occ) = free(10);
+        occ[spec.index((5, 5))] = 1.0;
+        let map = CostMap::new(spec, occ, 10.0).unwrap();
+        let goal_lethal = map.plan((0.05, 0.05), (0.55, 0.55)).unwrap_err();
+        assert_eq!(goal_lethal.status(), "goal_in_hazard");
+        assert_eq!(
+            map.plan((-1.0, 0.0), (0.05, 0.05)).unwrap_err().status(),
+            "start_outside_map"
+        );
+        assert_eq!(
+            map.plan((0.05, 0.05), (5.0, 0.0)).unwrap_err().status(),
+            "goal_outside_map"
+        );
+        assert_eq!(
+            map.plan((f64::NAN, 0.0), (0.05, 0.05))
+                .unwrap_err()
+                .status(),
+            "invalid_input"
+        );
+        assert!(CostMap::new(spec, vec![0.0; 3], 1.0).is_err());
+        assert!(CostMap::new(spec, vec![f32::NAN; 100], 1.0).is_err());
+        assert!(CostMap::new(spec, vec![0.0; 100], -1.0).is_err());
+    }
+
+    #[test]
+    fn a_lethal_start_gets_an_escape_plan() {
+        // A lethal blob around the start; the goal beyond it.
+        let (spec, mut occ) = free(20);
+        for r in 5..10 {
+            for c in 5..10 {
+                occ[spec.index((r, c))] = 1.0;
+            }
+        }
+        let map = CostMap::new(spec, occ.clone(), 10.0).unwrap();
+        let p = map.plan_cells((7, 7), (7, 19)).unwrap();
+        assert!(p.escape);
+        assert_eq!(p.cells.first(), Some(&(7, 7)));
+        assert_eq!(p.cells.last(), Some(&(7, 19)));
+        // It leaves the blob by the shortest way (two cells to the right) and never re-enters.
+        let lethal_steps = p
+            .cells
+            .iter()
+            .filter(|&&c| occ[spec.index(c)] >= 1.0)
+            .count();
+        assert_eq!(lethal_steps, 3);
+        // A wall of other lethal cells that is not connected to the start still blocks.
+        let mut occ2 = occ;
+        for r in 0..20 {
+            occ2[spec.index((r, 15))] = 1.0;
+        }
+        let map = CostMap::new(spec, occ2, 10.0).unwrap();
+        assert!(matches!(
+            map.plan_cells((7, 7), (7, 19)),
+            Err(PlanError::NoPath { .. })
+        ));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn astar_equals_dijkstra_on_random_grids(
+            w in 2usize..14, h in 2usize..14,
+            cells in proptest::collection::vec(prop_oneof![3 => 0.0f32..1.0, 1 => Just(1.0f32)], 14 * 14),
+            beta in 0.0f64..20.0,
+            s in (0usize..14, 0usize..14), t in (0usize..14, 0usize..14),
+        ) {
+            let spec = GridSpec::new(w, h, 0.1, 0.0, 0.0).unwrap();
+            let mut occ = cells[..w * h].to_vec();
+            let start = (s.0 % h, s.1 % w);
+            let goal = (t.0 % h, t.1 % w);
+            occ[spec.index(start)] = 0.0;
+            occ[spec.index(goal)] = 0.0;
+            let map = CostMap::new(spec, occ.clone(), beta).unwrap();
+            let reference = dijkstra(&spec, &occ, beta, start, goal);
+            match (map.plan_cells(start, goal), reference) {
+                (Ok(plan), Some(best)) => {
+                    prop_assert!((plan.cost - best).abs() <= 1e-9 * best.max(1.0), "{} vs {}", plan.cost, best);
+                    // The path is connected, passable and costs what it claims.
+                    let mut total = 0.0;
+                    for pair in plan.cells.windows(2) {
+                        let (a, b) = (pair[0], pair[1]);
+                        prop_assert!(a.0.abs_diff(b.0) <= 1 && a.1.abs_diff(b.1) <= 1 && a != b);
+                        let o = f64::from(occ[spec.index(b)]);
+                        prop_assert!(o < 1.0);
+                        let len = if a.0 != b.0 && a.1 != b.1 { 0.1 * 2f64.sqrt() } else { 0.1 };
+                        total += len * (1.0 + beta * o);
+                    }
+                    prop_assert!((total - plan.cost).abs() <= 1e-9 * total.max(1.0));
+                }
+                (Err(PlanError::NoPath { .. }), None) => {}
+                (got, want) => prop_assert!(false, "A* {got:?}, Dijkstra {want:?}"),
+            }
+        }
+    }
+}

@@ -1,0 +1,332 @@
+//! Thermal–depth registration (SPEC section 1.1): every depth point is moved into the thermal
+//! camera frame with `thermal_from_depth`, projected with the thermal intrinsics and
+//! distortion, and takes the temperature of the pixel it lands on.
+
+use nalgebra::{Isometry3, Point3};
+use serde::{Deserialize, Serialize};
+
+use crate::camera::CameraModel;
+
+/// Default scale of 16-bit thermal counts: 0.1 K per count (decikelvin, as on Spot CAM+IR).
+pub const DEFAULT_SCALE_K_PER_COUNT: f64 = 0.1;
+
+/// Why a frame could not be registered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RegistrationError {
+    #[error("thermal image has {len} pixels, expected {width} × {height}")]
+    ImageSize { len: usize, width: u32, height: u32 },
+    #[error(
+        "thermal image is {image_width} × {image_height} but its camera_info says {camera_width} × {camera_height}"
+    )]
+    CameraMismatch {
+        image_width: u32,
+        image_height: u32,
+        camera_width: u32,
+        camera_height: u32,
+    },
+    #[error("thermal scale must be a positive finite number of kelvin per count, got {0}")]
+    BadScale(f64),
+    #[error("depth image has {len} pixels, expected {width} × {height}")]
+    DepthSize { len: usize, width: u32, height: u32 },
+    #[error("depth scale must be a positive finite number of metres per unit, got {0}")]
+    BadDepthScale(f64),
+}
+
+/// A thermal image in kelvin, row-major. NaN pixels have no reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThermalImage {
+    width: u32,
+    height: u32,
+    kelvin: Vec<f32>,
+}
+
+impl ThermalImage {
+    pub fn from_kelvin(
+        width: u32,
+        height: u32,
+        kelvin: Vec<f32>,
+    ) -> Result<Self, RegistrationError> {
+        if kelvin.len() as u64 != u64::from(width) * u64::from(height) {
+            return Err(RegistrationError::ImageSize {
+                len: kelvin.len(),
+                width,
+                height,
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            kelvin,
+        })
+    }
+
+    /// An image of 16-bit counts, `scale_k_per_count` kelvin each. Saturated pixels keep their
+    /// (saturated) temperature: they are still hot.
+    pub fn from_counts(
+        width: u32,
+        height: u32,
+        counts: &[u16],
+        scale_k_per_count: f64,
+    ) -> Result<Self, RegistrationError> {
+        if !(scale_k_per_count.is_finite() && scale_k_per_count > 0.0) {
+            return Err(RegistrationError::BadScale(scale_k_per_count));
+        }
+        let kelvin = counts
+            .iter()
+            .map(|&c| (f64::from(c) * scale_k_per_count) as f32)
+            .collect();
+        Self::from_kelvin(width, height, kelvin)
+    }
+
+    #[must_use]
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    #[must_use]
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Temperature of pixel `(col, row)`.
+    #[must_use]
+    pub fn at(&self, col: u32, row: u32) -> Option<f32> {
+        if col >= self.width || row >= self.height {
+            return None;
+        }
+        self.kelvin
+            .get(row as usize * self.width as usize + col as usize)
+            .copied()
+    }
+}
+
+/// What registration did with the points of one frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RegistrationStats {
+    /// Points given (pixels, for a depth image).
+    pub n_points_in: usize,
+    /// Dropped: NaN / infinite coordinates or zero depth.
+    pub n_invalid: usize,
+    /// Valid points behind the thermal camera or outside its image.
+    pub n_outside_view: usize,
+    /// Valid points on a thermal pixel with no reading (NaN).
+    pub n_no_reading: usize,
+    /// Valid points that took a temperature.
+    pub n_with_temperature: usize,
+    /// Points hotter than the hot threshold.
+    pub n_hot: usize,
+}
+
+/// The temperature-annotated cloud of one frame, in the depth frame, in input order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registered {
+    /// The valid input points.
+    pub points: Vec<Point3<f64>>,
+    /// Temperature of each point, NaN where it has none.
+    pub temperature_k: Vec<f64>,
+    pub stats: RegistrationStats,
+}
+
+/// Whether a depth point is usable: finite, and not at zero depth.
+#[must_use]
+pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.z != 0.0
+}
+
+/// Registers a depth cloud (depth optical frame) with a thermal image.
+pub fn register(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    image: &ThermalImage,
+    hot_k: f64,
+) -> Result<Registered, RegistrationError> {
+    if (image.width, image.height) != (camera.width(), camera.height()) {
+        return Err(RegistrationError::CameraMismatch {
+            image_width: image.width,
+            image_height: image.height,
+            camera_width: camera.width(),
+            camera_height: camera.height(),
+        });
+    }
+    let mut stats = RegistrationStats {
+        n_points_in: points.len(),
+        ..RegistrationStats::default()
+    };
+    let mut kept = Vec::with_capacity(points.len());
+    let mut temperature_k = Vec::with_capacity(points.len());
+    for p in points {
+        if !is_valid_depth_point(p) {
+            stats.n_invalid += 1;
+            continue;
+        }
+        kept.push(*p);
+        let in_thermal = thermal_from_depth * p;
+        let t = match camera.pixel(&in_thermal) {
+            None => {
+                stats.n_outside_view += 1;
+                f64::NAN
+            }
+            Some((col, row)) => {
+                let t = image.at(col, row).map_or(f64::NAN, f64::from);
+                if t.is_nan() {
+                    stats.n_no_reading += 1;
+                } else {
+                    stats.n_with_temperature += 1;
+                    if t > hot_k {
+                        stats.n_hot += 1;
+                    }
+                }
+                t
+            }
+        };
+        temperature_k.push(t);
+    }
+    Ok(Registered {
+        points: kept,
+        temperature_k,
+        stats,
+    })
+}
+
+/// Back-projects a rectified depth image (row-major units of `depth_scale_m`, 0 = no depth) into
+/// the depth optical frame: pixel `(u, v)` holding `d` is `z = d·scale`,
+/// `x = (u − cx)·z/fx`, `y = (v − cy)·z/fy`. Zero pixels become points at zero depth, which
+/// [`register`] counts as invalid, so the counts cover every pixel.
+pub fn depth_image_points(
+    depth: &[u16],
+    camera: &CameraModel,
+    depth_scale_m: f64,
+) -> Result<Vec<Point3<f64>>, RegistrationError> {
+    if !(depth_scale_m.is_finite() && depth_scale_m > 0.0) {
+        return Err(RegistrationError::BadDepthScale(depth_scale_m));
+    }
+    let (w, h) = (camera.width(), camera.height());
+    if depth.len() as u64 != u64::from(w) * u64::from(h) {
+        return Err(RegistrationError::DepthSize {
+            len: depth.len(),
+            width: w,
+            height: h,
+        });
+    }
+    Ok(depth
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| {
+            let (u, v) = ((i % w as usize) as f64, (i / w as usize) as f64);
+            let z = f64::from(d) * depth_scale_m;
+            if d == 0 {
+                Point3::new(0.0, 0.0, 0.0)
+            } else {
+                camera.unproject_rectified(u, v, z)
+            }
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::PlumbBob;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use proptest::prelude::*;
+
+    fn camera() -> CameraModel {
+        CameraModel::new(
+            160,
+            120,
+            [144.0, 0.0, 79.5, 0.0, 144.0, 59.5, 0.0, 0.0, 1.0],
+            PlumbBob {
+                k1: -0.18,
+                k2: 0.04,
+                p1: 0.001,
+                p2: -0.0007,
+                k3: 0.0,
+            },
+        )
+        .unwrap()
+    }
+
+    /// A thermal image whose pixel value encodes its position.
+    fn coded_image() -> ThermalImage {
+        let kelvin = (0..160 * 120).map(|i| 300.0 + i as f32 * 0.01).collect();
+        ThermalImage::from_kelvin(160, 120, kelvin).unwrap()
+    }
+
+    #[test]
+    fn counts_scale_to_kelvin_and_saturation_stays_hot() {
+        let img = ThermalImage::from_counts(2, 1, &[2931, 4656], 0.1).unwrap();
+        assert!((img.at(0, 0).unwrap() - 293.1).abs() < 1e-4);
+        // 192.5 °C, the paper camera's ceiling, is still above 100 °C.
+        assert!(f64::from(img.at(1, 0).unwrap()) > 373.15);
+        assert!(ThermalImage::from_counts(2, 1, &[1, 2], 0.0).is_err());
+        assert!(ThermalImage::from_kelvin(2, 2, vec![0.0; 3]).is_err());
+    }
+
+    #[test]
+    fn invalid_and_outside_points_are_counted() {
+        let cam = camera();
+        let img = coded_image();
+        let pts = [
+            Point3::new(0.0, 0.0, 2.0),
+            Point3::new(f64::NAN, 0.0, 1.0),
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.0, 0.0, -2.0),
+            Point3::new(50.0, 0.0, 1.0),
+        ];
+        let r = register(&pts, &Isometry3::identity(), &cam, &img, 373.15).unwrap();
+        assert_eq!(r.points.len(), 3);
+        assert_eq!(r.stats.n_points_in, 5);
+        assert_eq!(r.stats.n_invalid, 2);
+        assert_eq!(r.stats.n_outside_view, 2);
+        assert_eq!(r.stats.n_with_temperature, 1);
+        // The optical axis lands on (80, 60) (79.5 and 59.5 round to even).
+        assert_eq!(r.temperature_k[0], f64::from(img.at(80, 60).unwrap()));
+        assert!(r.temperature_k[1].is_nan() && r.temperature_k[2].is_nan());
+    }
+
+    #[test]
+    fn wrong_image_size_is_refused() {
+        let img = ThermalImage::from_kelvin(10, 10, vec![300.0; 100]).unwrap();
+        assert!(matches!(
+            register(&[], &Isometry3::identity(), &camera(), &img, 373.15),
+            Err(RegistrationError::CameraMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn depth_images_back_project_every_pixel() {
+        let cam = CameraModel::pinhole(4, 3, 2.0, 2.0, 1.5, 1.0).unwrap();
+        let mut depth = vec![1000u16; 12];
+        depth[5] = 0;
+        let pts = depth_image_points(&depth, &cam, 0.001).unwrap();
+        assert_eq!(pts.len(), 12);
+        // Pixel (u=1, v=1) is index 5: no depth.
+        assert!(!is_valid_depth_point(&pts[5]));
+        // Pixel (u=3, v=2): x = (3 − 1.5)/2, y = (2 − 1)/2 at z = 1.
+        assert!((pts[11] - Point3::new(0.75, 0.5, 1.0)).norm() < 1e-12);
+        assert!(depth_image_points(&depth[..5], &cam, 0.001).is_err());
+        assert!(depth_image_points(&depth, &cam, f64::NAN).is_err());
+    }
+
+    proptest! {
+        /// A point placed on the ray of a pixel centre (through the extrinsic) takes that pixel.
+        #[test]
+        fn registration_round_trips_a_projected_point(
+            col in 0u32..160, row in 0u32..120, depth in 0.3f64..30.0,
+            tx in -0.2f64..0.2, ty in -0.2f64..0.2, tz in -0.2f64..0.2,
+            roll in -0.3f64..0.3, pitch in -0.3f64..0.3, yaw in -0.3f64..0.3,
+        ) {
+            let cam = CameraModel::pinhole(160, 120, 144.0, 144.0, 79.5, 59.5).unwrap();
+            let thermal_from_depth = Isometry3::from_parts(
+                Translation3::from(Vector3::new(tx, ty, tz)),
+                UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+            );
+            let in_thermal = cam.unproject_rectified(f64::from(col), f64::from(row), depth);
+            let in_depth = thermal_from_depth.inverse() * in_thermal;
+            let img = coded_image();
+            let r = register(&[in_depth], &thermal_from_depth, &cam, &img, 373.15).unwrap();
+            prop_assert_eq!(r.temperature_k[0], f64::from(img.at(col, row).unwrap()));
+        }
+    }
+}
