@@ -1,0 +1,423 @@
+//! Every Zenoh key expression of firefield, built in one place (SPEC §3).
+//!
+//! Layout: `firefield/{robot_id}/{group}/{name}`. Each function below documents the payload
+//! published on its key; payloads are CBOR maps encoded with [`crate::codec`]
+//! (Zenoh encoding [`crate::codec::ENCODING`]). [`RobotId`] guarantees that no key can be
+//! reshaped by a robot name.
+//!
+//! ```
+//! use firefield_proto::{keys, RobotId};
+//! let spot = RobotId::new("spot1")?;
+//! assert_eq!(keys::occupancy(&spot), "firefield/spot1/field/occupancy");
+//! assert_eq!(keys::alive(&spot, keys::Service::Planner), "firefield/spot1/alive/planner");
+//! let parsed = keys::parse("firefield/spot1/field/occupancy").unwrap();
+//! assert_eq!(parsed.topic(), Some(keys::Topic::Occupancy));
+//! # Ok::<(), firefield_proto::ProtoError>(())
+//! ```
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::robot_id::is_segment_byte;
+use crate::{ProtoError, RobotId};
+
+/// First segment of every key.
+pub const ROOT: &str = "firefield";
+
+/// Group of the liveliness tokens, `firefield/{robot_id}/alive/{service}`.
+pub const ALIVE_GROUP: &str = "alive";
+
+/// A data key of SPEC §3 (everything but the liveliness tokens), with the payload it carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topic {
+    /// `state/pose`: [`crate::msg::Pose`].
+    Pose,
+    /// `sensors/thermal`: [`crate::msg::ThermalImage`].
+    Thermal,
+    /// `sensors/depth`: [`crate::msg::DepthImage`].
+    Depth,
+    /// `sensors/lidar`: [`crate::msg::PointCloud`] without temperature, map frame.
+    Lidar,
+    /// `perception/hot_clusters`: [`crate::msg::HotClusters`].
+    HotClusters,
+    /// `perception/thermal_cloud`: [`crate::msg::PointCloud`] with temperature, map frame.
+    ThermalCloud,
+    /// `field/occupancy`: [`crate::msg::Grid`], encoding `occupancy_u8`.
+    Occupancy,
+    /// `field/heat_flux`: [`crate::msg::Grid`], encoding `f32_le`, W/m².
+    HeatFlux,
+    /// `field/fires`: [`crate::msg::Fires`].
+    Fires,
+    /// `field/operator_fires`: [`crate::msg::OperatorFire`].
+    OperatorFires,
+    /// `plan/goal`: [`crate::msg::Goal`].
+    Goal,
+    /// `plan/path`: [`crate::msg::Path`].
+    Path,
+    /// `plan/status`: [`crate::msg::Status`].
+    Status,
+    /// `plan/stop`: [`crate::msg::Stop`].
+    Stop,
+    /// `config/field`: [`crate::msg::FieldConfig`].
+    FieldConfig,
+}
+
+impl Topic {
+    /// Every topic, in SPEC order.
+    pub const ALL: [Self; 15] = [
+        Self::Pose,
+        Self::Thermal,
+        Self::Depth,
+        Self::Lidar,
+        Self::HotClusters,
+        Self::ThermalCloud,
+        Self::Occupancy,
+        Self::HeatFlux,
+        Self::Fires,
+        Self::OperatorFires,
+        Self::Goal,
+        Self::Path,
+        Self::Status,
+        Self::Stop,
+        Self::FieldConfig,
+    ];
+
+    /// `(group, name)` of the key.
+    #[must_use]
+    pub const fn parts(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Pose => ("state", "pose"),
+            Self::Thermal => ("sensors", "thermal"),
+            Self::Depth => ("sensors", "depth"),
+            Self::Lidar => ("sensors", "lidar"),
+            Self::HotClusters => ("perception", "hot_clusters"),
+            Self::ThermalCloud => ("perception", "thermal_cloud"),
+            Self::Occupancy => ("field", "occupancy"),
+            Self::HeatFlux => ("field", "heat_flux"),
+            Self::Fires => ("field", "fires"),
+            Self::OperatorFires => ("field", "operator_fires"),
+            Self::Goal => ("plan", "goal"),
+            Self::Path => ("plan", "path"),
+            Self::Status => ("plan", "status"),
+            Self::Stop => ("plan", "stop"),
+            Self::FieldConfig => ("config", "field"),
+        }
+    }
+
+    /// The group segment (`field` for [`Topic::Occupancy`]).
+    #[must_use]
+    pub const fn group(self) -> &'static str {
+        self.parts().0
+    }
+
+    /// The name segment (`occupancy` for [`Topic::Occupancy`]).
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        self.parts().1
+    }
+
+    /// `group/name`, the key relative to `firefield/{robot_id}/`.
+    #[must_use]
+    pub fn suffix(self) -> String {
+        let (group, name) = self.parts();
+        format!("{group}/{name}")
+    }
+
+    /// The full key for `robot`.
+    #[must_use]
+    pub fn key(self, robot: &RobotId) -> String {
+        let (group, name) = self.parts();
+        format!("{ROOT}/{robot}/{group}/{name}")
+    }
+
+    /// Name of the payload type in [`crate::msg`] (`"Grid"` for [`Topic::Occupancy`]).
+    #[must_use]
+    pub const fn payload(self) -> &'static str {
+        match self {
+            Self::Pose => "Pose",
+            Self::Thermal => "ThermalImage",
+            Self::Depth => "DepthImage",
+            Self::Lidar | Self::ThermalCloud => "PointCloud",
+            Self::HotClusters => "HotClusters",
+            Self::Occupancy | Self::HeatFlux => "Grid",
+            Self::Fires => "Fires",
+            Self::OperatorFires => "OperatorFire",
+            Self::Goal => "Goal",
+            Self::Path => "Path",
+            Self::Status => "Status",
+            Self::Stop => "Stop",
+            Self::FieldConfig => "FieldConfig",
+        }
+    }
+
+    /// The topic with this group and name, if any.
+    #[must_use]
+    pub fn from_parts(group: &str, name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.parts() == (group, name))
+    }
+}
+
+impl fmt::Display for Topic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (group, name) = self.parts();
+        write!(f, "{group}/{name}")
+    }
+}
+
+/// A firefield service (SPEC §3 table); each declares the liveliness token [`alive`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Service {
+    /// Thermal–depth fusion and fire detection, on the robot.
+    Perception,
+    /// Fire model, fire memory, occupancy and heat flux, on the edge.
+    Field,
+    /// A* planning, on the edge.
+    Planner,
+    /// Operator gateway.
+    Gateway,
+    /// The simulated robot.
+    Sim,
+    /// MCAP recorder.
+    Recorder,
+}
+
+impl Service {
+    /// Every service.
+    pub const ALL: [Self; 6] = [
+        Self::Perception,
+        Self::Field,
+        Self::Planner,
+        Self::Gateway,
+        Self::Sim,
+        Self::Recorder,
+    ];
+
+    /// The key segment, e.g. `planner`.
+    #[must_use]
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Perception => "perception",
+            Self::Field => "field",
+            Self::Planner => "planner",
+            Self::Gateway => "gateway",
+            Self::Sim => "sim",
+            Self::Recorder => "recorder",
+        }
+    }
+}
+
+impl fmt::Display for Service {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Service {
+    type Err = ProtoError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|service| service.as_str() == s)
+            .ok_or_else(|| ProtoError::Invalid {
+                field: "service".to_owned(),
+                reason: format!(
+                    "unknown service {s:?} (perception, field, planner, gateway, sim, recorder)"
+                ),
+            })
+    }
+}
+
+/// `firefield/{robot}/state/pose`. Payload: [`crate::msg::Pose`].
+#[must_use]
+pub fn pose(robot: &RobotId) -> String {
+    Topic::Pose.key(robot)
+}
+
+/// `firefield/{robot}/sensors/thermal`. Payload: [`crate::msg::ThermalImage`].
+#[must_use]
+pub fn thermal(robot: &RobotId) -> String {
+    Topic::Thermal.key(robot)
+}
+
+/// `firefield/{robot}/sensors/depth`. Payload: [`crate::msg::DepthImage`].
+#[must_use]
+pub fn depth(robot: &RobotId) -> String {
+    Topic::Depth.key(robot)
+}
+
+/// `firefield/{robot}/sensors/lidar`. Payload: [`crate::msg::PointCloud`] (map frame,
+/// `has_temperature = false`).
+#[must_use]
+pub fn lidar(robot: &RobotId) -> String {
+    Topic::Lidar.key(robot)
+}
+
+/// `firefield/{robot}/perception/hot_clusters`. Payload: [`crate::msg::HotClusters`].
+#[must_use]
+pub fn hot_clusters(robot: &RobotId) -> String {
+    Topic::HotClusters.key(robot)
+}
+
+/// `firefield/{robot}/perception/thermal_cloud`. Payload: [`crate::msg::PointCloud`] (map
+/// frame, downsampled, `has_temperature = true`).
+#[must_use]
+pub fn thermal_cloud(robot: &RobotId) -> String {
+    Topic::ThermalCloud.key(robot)
+}
+
+/// `firefield/{robot}/field/occupancy`. Payload: [`crate::msg::Grid`] with encoding
+/// `occupancy_u8` (`round(O·254)`, 254 lethal, 255 unknown).
+#[must_use]
+pub fn occupancy(robot: &RobotId) -> String {
+    Topic::Occupancy.key(robot)
+}
+
+/// `firefield/{robot}/field/heat_flux`. Payload: [`crate::msg::Grid`] with encoding `f32_le`
+/// (W/m² per cell).
+#[must_use]
+pub fn heat_flux(robot: &RobotId) -> String {
+    Topic::HeatFlux.key(robot)
+}
+
+/// `firefield/{robot}/field/fires`. Payload: [`crate::msg::Fires`] (the edge's fire map).
+#[must_use]
+pub fn fires(robot: &RobotId) -> String {
+    Topic::Fires.key(robot)
+}
+
+/// `firefield/{robot}/field/operator_fires`. Payload: [`crate::msg::OperatorFire`] (an
+/// operator adds or clears a fire).
+#[must_use]
+pub fn operator_fires(robot: &RobotId) -> String {
+    Topic::OperatorFires.key(robot)
+}
+
+/// `firefield/{robot}/plan/goal`. Payload: [`crate::msg::Goal`].
+#[must_use]
+pub fn goal(robot: &RobotId) -> String {
+    Topic::Goal.key(robot)
+}
+
+/// `firefield/{robot}/plan/path`. Payload: [`crate::msg::Path`].
+#[must_use]
+pub fn path(robot: &RobotId) -> String {
+    Topic::Path.key(robot)
+}
+
+/// `firefield/{robot}/plan/status`. Payload: [`crate::msg::Status`].
+#[must_use]
+pub fn status(robot: &RobotId) -> String {
+    Topic::Status.key(robot)
+}
+
+/// `firefield/{robot}/plan/stop`. Payload: [`crate::msg::Stop`] (operator stop command).
+#[must_use]
+pub fn stop(robot: &RobotId) -> String {
+    Topic::Stop.key(robot)
+}
+
+/// `firefield/{robot}/config/field`. Payload: [`crate::msg::FieldConfig`].
+#[must_use]
+pub fn field_config(robot: &RobotId) -> String {
+    Topic::FieldConfig.key(robot)
+}
+
+/// `firefield/{robot}/alive/{service}`: a liveliness token, no payload.
+#[must_use]
+pub fn alive(robot: &RobotId, service: Service) -> String {
+    format!("{ROOT}/{robot}/{ALIVE_GROUP}/{service}")
+}
+
+/// `firefield/{robot}/**`: everything about one robot.
+#[must_use]
+pub fn all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/**")
+}
+
+/// `firefield/{robot}/alive/*`: the liveliness tokens of one robot's services.
+#[must_use]
+pub fn robot_alive(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/{ALIVE_GROUP}/*")
+}
+
+/// `firefield/**`: everything of every robot (the recorder).
+#[must_use]
+pub fn fleet_all() -> String {
+    format!("{ROOT}/**")
+}
+
+/// `firefield/*/field/**`: the field outputs of a whole fleet.
+#[must_use]
+pub fn fleet_field() -> String {
+    format!("{ROOT}/*/field/**")
+}
+
+/// `firefield/*/alive/*`: every liveliness token of a whole fleet.
+#[must_use]
+pub fn fleet_alive() -> String {
+    format!("{ROOT}/*/{ALIVE_GROUP}/*")
+}
+
+/// A concrete key split into its parts (see [`parse`]).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ParsedKey {
+    /// The robot segment.
+    pub robot_id: RobotId,
+    /// The group segment (`field`, `alive`, ...).
+    pub group: String,
+    /// The name segment (`occupancy`, `planner`, ...).
+    pub name: String,
+}
+
+impl ParsedKey {
+    /// The data topic of this key, if it is one of SPEC §3.
+    #[must_use]
+    pub fn topic(&self) -> Option<Topic> {
+        Topic::from_parts(&self.group, &self.name)
+    }
+
+    /// The service of a liveliness key (`firefield/{robot}/alive/{service}`).
+    #[must_use]
+    pub fn service(&self) -> Option<Service> {
+        if self.group == ALIVE_GROUP {
+            self.name.parse().ok()
+        } else {
+            None
+        }
+    }
+
+    /// Rebuilds the key.
+    #[must_use]
+    pub fn key(&self) -> String {
+        format!("{ROOT}/{}/{}/{}", self.robot_id, self.group, self.name)
+    }
+}
+
+/// Splits a concrete key `firefield/{robot_id}/{group}/{name}`.
+///
+/// Returns `None` for anything else: another root, wildcards, a different number of
+/// segments, an invalid robot id, or segments with characters other than `A-Z a-z 0-9 _ -`.
+/// Unknown groups and names are accepted (see [`ParsedKey::topic`]), so that a newer
+/// service's keys can still be recorded and routed.
+#[must_use]
+pub fn parse(key: &str) -> Option<ParsedKey> {
+    let mut segments = key.split('/');
+    let (Some(root), Some(robot), Some(group), Some(name), None) = (
+        segments.next(),
+        segments.next(),
+        segments.next(),
+        segments.next(),
+        segments.next(),
+    ) else {
+        return None;
+    };
+    let segment_ok = |s: &str| !s.is_empty() && s.bytes().all(is_segment_byte);
+    if root != ROOT || !segment_ok(group) || !segment_ok(name) {
+        return None;
+    }
+    Some(ParsedKey {
+        robot_id: RobotId::new(robot).ok()?,
+        group: group.to_owned(),
+        name: name.to_owned(),
+    })
+}
