@@ -1,1 +1,89 @@
-fn main() {}
+//! `firefield`: every stage of the method on files (and, later, the services).
+//!
+//! Exit status: 0 success; 1 bad input (unreadable file, wrong format, invalid number); 2 bad
+//! command line; 3 the stage ran but has no result (a plan with no path, a goal in a hazard, a
+//! start outside the map). Errors are one line on stderr; results go to stdout.
+
+mod args;
+mod commands;
+mod files;
+mod output;
+
+use std::process::ExitCode;
+
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+
+/// Fire-aware robot navigation: thermal–depth fusion, fire detection, radiant heat fields and
+/// thermally safe planning (after "Understanding Fire Through Thermal Radiation Fields for
+/// Mobile Robots").
+#[derive(Debug, Parser)]
+#[command(name = "firefield", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The fire model: power, radius, heat flux at a distance and the safe distance.
+    Model(commands::model::Args),
+    /// Registers a depth frame with a thermal image into a temperature-annotated cloud.
+    Fuse(commands::fuse::Args),
+    /// Finds the hot clusters of a temperature-annotated cloud and fits the fire.
+    Cluster(commands::cluster::Args),
+    /// Builds the fire-aware occupancy grid (Algorithm 1) from LiDAR and fires.
+    Field(commands::field::Args),
+    /// Plans a thermally safe path with A* on an occupancy grid.
+    Plan(commands::plan::Args),
+    /// Draws the outputs of `field` (and a plan) as a PNG.
+    Render(commands::render::Args),
+    /// Runs every stage on a built-in scene (the paper's wall experiment) and writes the files.
+    Example(commands::example::Args),
+}
+
+/// clap's error as one line: the paragraph before its usage and tips, whitespace folded.
+fn one_line(err: &clap::Error) -> String {
+    let text = err.render().to_string();
+    let head: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    head.join(" ").trim_start_matches("error: ").to_owned()
+}
+
+fn main() -> ExitCode {
+    // Negative numbers are values (`--robot -5,0`, `--caution -1` is refused by its parser).
+    let command = Cli::command().mut_subcommands(|c| c.allow_negative_numbers(true));
+    let parsed = command
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
+        Ok(cli) => cli,
+        Err(err) if !err.use_stderr() => {
+            // --help and --version.
+            let _ = err.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(err) => {
+            eprintln!("firefield: error: {}", one_line(&err));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        Command::Model(a) => commands::model::run(&a),
+        Command::Fuse(a) => commands::fuse::run(&a),
+        Command::Cluster(a) => commands::cluster::run(&a),
+        Command::Field(a) => commands::field::run(&a),
+        Command::Plan(a) => commands::plan::run(&a),
+        Command::Render(a) => commands::render::run(&a),
+        Command::Example(a) => commands::example::run(&a),
+    };
+    match result {
+        Ok(outcome) => outcome.finish(),
+        Err(err) => {
+            eprintln!("firefield: error: {err:#}");
+            ExitCode::from(1)
+        }
+    }
+}

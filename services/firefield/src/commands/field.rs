@@ -1,0 +1,252 @@
+//! `firefield field`: the fire-aware occupancy grid of Algorithm 1 (SPEC section 1.4).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
+use firefield_core::fire::{Caution, Fire};
+use firefield_core::grid::GridSpec;
+use serde::{Deserialize, Serialize};
+
+use super::cluster::DetectArgs;
+use crate::args;
+use crate::files;
+use crate::output::Outcome;
+
+/// The name of the summary `field` writes beside its grids, read back by `render`.
+pub const SUMMARY_FILE: &str = "field.json";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// LiDAR points in the map frame (PLY, x y z).
+    #[arg(long)]
+    lidar: PathBuf,
+    /// Robot position X,Y: the local ground is taken within 10 m of it.
+    #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
+    robot: (f64, f64),
+    /// A fire X,Y,RADIUS_M: a hemisphere of that radius (repeatable).
+    #[arg(long = "fire", value_name = "X,Y,RADIUS_M", value_parser = args::xy_positive, allow_hyphen_values = true)]
+    fires: Vec<(f64, f64, f64)>,
+    /// A fire X,Y,POWER_W of known power (repeatable).
+    #[arg(long = "fire-power", value_name = "X,Y,POWER_W", value_parser = args::xy_positive, allow_hyphen_values = true)]
+    fire_powers: Vec<(f64, f64, f64)>,
+    /// A temperature-annotated cloud (map frame): detect the fire in it and use it.
+    #[arg(long)]
+    hot_cloud: Option<PathBuf>,
+    /// With --hot-cloud, use every cluster as a fire, not only the largest.
+    #[arg(long, requires = "hot_cloud")]
+    all_clusters: bool,
+    #[command(flatten)]
+    detect: DetectArgs,
+    /// Caution φ: the danger threshold is 2500 W/m² / max(0.1, φ).
+    #[arg(long, default_value_t = 1.0, value_parser = args::non_negative)]
+    caution: f64,
+    /// Anything taller than this above the local ground is an obstacle, m.
+    #[arg(long, default_value_t = 0.5, value_parser = args::non_negative)]
+    h_robot_m: f64,
+    /// Obstacles are inflated by this radius, m (0 reproduces the paper).
+    #[arg(long, default_value_t = 0.0, value_parser = args::non_negative)]
+    robot_radius_m: f64,
+    /// Side of the square map, m.
+    #[arg(long, default_value_t = 20.0, value_parser = args::positive)]
+    size_m: f64,
+    /// Cell size, m.
+    #[arg(long, default_value_t = 0.1, value_parser = args::positive)]
+    resolution_m: f64,
+    /// Map coordinates X,Y of the outer corner of cell (0, 0); by default the map is centred on
+    /// (0, 0).
+    #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
+    origin: Option<(f64, f64)>,
+    /// How radiation is occluded: the paper's per-cell Bresenham rays, or not at all.
+    #[arg(long, value_enum, default_value_t = LosArg::Bresenham)]
+    line_of_sight: LosArg,
+    /// Directory for height.npy, obstacle.npy, heat_flux.npy, occupancy.npy and field.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum LosArg {
+    Bresenham,
+    None,
+}
+
+/// The grid geometry, as written to field.json.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GridSummary {
+    pub width: usize,
+    pub height: usize,
+    pub resolution_m: f64,
+    pub origin_x_m: f64,
+    pub origin_y_m: f64,
+}
+
+impl GridSummary {
+    pub fn spec(&self) -> Result<GridSpec> {
+        Ok(GridSpec::new(
+            self.width,
+            self.height,
+            self.resolution_m,
+            self.origin_x_m,
+            self.origin_y_m,
+        )?)
+    }
+}
+
+/// A fire the field used, as written to field.json.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FireSummary {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub radius_m: f64,
+    pub power_w: f64,
+    pub safe_distance_m: f64,
+    /// "radius" (--fire), "power" (--fire-power) or "detected" (--hot-cloud).
+    pub source: String,
+}
+
+impl FireSummary {
+    pub fn fire(&self) -> Fire {
+        Fire {
+            x_m: self.x_m,
+            y_m: self.y_m,
+            radius_m: self.radius_m,
+            power_w: self.power_w,
+        }
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct DetectionSummary {
+    n_points: usize,
+    n_hot: usize,
+    n_clusters: usize,
+    fire: Option<u32>,
+}
+
+/// The summary of `field`, printed and written to field.json.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Summary {
+    pub grid: GridSummary,
+    pub robot: (f64, f64),
+    /// Local ground height, or null when nothing was observed within 10 m of the robot.
+    pub ground_height_m: Option<f64>,
+    pub caution: f64,
+    pub q_danger_w_m2: f64,
+    pub h_robot_m: f64,
+    pub robot_radius_m: f64,
+    pub line_of_sight: String,
+    pub n_lidar_points: usize,
+    pub n_lidar_outside: usize,
+    pub n_lidar_invalid: usize,
+    pub n_observed_cells: usize,
+    pub n_obstacle_cells: usize,
+    pub n_inflated_cells: usize,
+    pub n_lethal_cells: usize,
+    pub max_heat_flux_w_m2: f64,
+    pub fires: Vec<FireSummary>,
+    #[serde(skip_deserializing)]
+    detection: Option<DetectionSummary>,
+    #[serde(skip_deserializing)]
+    out: PathBuf,
+}
+
+pub fn run(a: &Args) -> Result<Outcome> {
+    let spec = GridSpec::square(a.size_m, a.resolution_m, a.origin)?;
+    let params = FieldParams::new(Caution::new(a.caution)?, a.h_robot_m, a.robot_radius_m)?;
+    let q_danger = params.q_danger_w_m2();
+
+    let mut fires = Vec::new();
+    for &(x, y, r) in &a.fires {
+        fires.push((Fire::from_radius(x, y, r)?, "radius"));
+    }
+    for &(x, y, p) in &a.fire_powers {
+        fires.push((Fire::from_power(x, y, p)?, "power"));
+    }
+    let mut detection = None;
+    if let Some(hot) = &a.hot_cloud {
+        let d = a.detect.detect(hot)?;
+        if a.all_clusters {
+            fires.extend(d.clusters.iter().map(|c| (c.fire(), "detected")));
+        } else if let Some(f) = d.fire() {
+            fires.push((f, "detected"));
+        }
+        detection = Some(DetectionSummary {
+            n_points: d.n_points,
+            n_hot: d.n_hot,
+            n_clusters: d.clusters.len(),
+            fire: d.fire,
+        });
+    }
+
+    let lidar = files::read_ply(&a.lidar)?;
+    let mut heights = HeightGrid::new(spec);
+    let stats = heights.insert(&lidar.points);
+    let mode = match a.line_of_sight {
+        LosArg::Bresenham => LineOfSight::Bresenham,
+        LosArg::None => LineOfSight::None,
+    };
+    let models: Vec<Fire> = fires.iter().map(|(f, _)| *f).collect();
+    let field = Field::compute(&heights, a.robot, &models, params, mode);
+
+    write_grids(&a.out, &spec, &heights, &field)?;
+    let summary = Summary {
+        grid: GridSummary {
+            width: spec.width(),
+            height: spec.height(),
+            resolution_m: spec.resolution_m(),
+            origin_x_m: spec.origin_x_m(),
+            origin_y_m: spec.origin_y_m(),
+        },
+        robot: a.robot,
+        ground_height_m: field.ground_m,
+        caution: a.caution,
+        q_danger_w_m2: q_danger,
+        h_robot_m: a.h_robot_m,
+        robot_radius_m: a.robot_radius_m,
+        line_of_sight: format!("{mode:?}").to_lowercase(),
+        n_lidar_points: lidar.points.len(),
+        n_lidar_outside: stats.n_outside,
+        n_lidar_invalid: stats.n_invalid,
+        n_observed_cells: heights.n_observed(),
+        n_obstacle_cells: field.n_obstacle_cells(),
+        n_inflated_cells: field.inflated.iter().filter(|&&b| b).count(),
+        n_lethal_cells: field.n_lethal_cells(),
+        max_heat_flux_w_m2: field
+            .heat_flux_w_m2
+            .iter()
+            .copied()
+            .fold(0.0f32, f32::max)
+            .into(),
+        fires: fires
+            .iter()
+            .map(|(f, source)| FireSummary {
+                x_m: f.x_m,
+                y_m: f.y_m,
+                radius_m: f.radius_m,
+                power_w: f.power_w,
+                safe_distance_m: f.safe_distance_m(q_danger),
+                source: (*source).to_owned(),
+            })
+            .collect(),
+        detection,
+        out: a.out.clone(),
+    };
+    let json = serde_json::to_vec_pretty(&summary)?;
+    files::write(&a.out.join(SUMMARY_FILE), &json)?;
+    Outcome::new(&summary, a.json)
+}
+
+fn write_grids(dir: &Path, spec: &GridSpec, heights: &HeightGrid, field: &Field) -> Result<()> {
+    files::create_dir(dir)?;
+    let shape = [spec.height(), spec.width()];
+    files::write_npy(&dir.join("height.npy"), &shape, heights.heights_m())?;
+    let obstacle: Vec<u8> = field.obstacle.iter().map(|&o| u8::from(o)).collect();
+    files::write_npy(&dir.join("obstacle.npy"), &shape, &obstacle)?;
+    files::write_npy(&dir.join("heat_flux.npy"), &shape, &field.heat_flux_w_m2)?;
+    files::write_npy(&dir.join("occupancy.npy"), &shape, &field.occupancy)?;
+    Ok(())
+}

@@ -1,0 +1,147 @@
+//! `firefield plan`: A* on the cost map of an occupancy grid (SPEC section 1.5).
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
+use firefield_core::grid::{Cell, GridSpec};
+use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
+use firefield_io::NpyData;
+use serde::Serialize;
+
+use crate::args;
+use crate::files;
+use crate::output::Outcome;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Occupancy grid (rows go up in y): float in [0, 1], or uint8 as on the wire (round(O·254),
+    /// 254 lethal, 255 unknown, taken as free).
+    #[arg(long)]
+    occupancy: PathBuf,
+    /// Cell size, m.
+    #[arg(long, value_parser = args::positive)]
+    resolution_m: f64,
+    /// Map coordinates X,Y of the outer corner of cell (0, 0).
+    #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
+    origin: (f64, f64),
+    /// Start X,Y in the map frame.
+    #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
+    start: (f64, f64),
+    /// Goal X,Y in the map frame.
+    #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
+    goal: (f64, f64),
+    /// Weight β of the occupancy in the cost C = 1 + β·O.
+    #[arg(long, default_value_t = DEFAULT_BETA, value_parser = args::non_negative)]
+    beta: f64,
+    /// Heat-flux grid (W/m², same shape): report the path's peak flux and heat dose.
+    #[arg(long)]
+    heat_flux: Option<PathBuf>,
+    /// Walking speed for the heat dose, m/s.
+    #[arg(long, default_value_t = NOMINAL_SPEED_M_S, value_parser = args::positive)]
+    speed_m_s: f64,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Summary {
+    /// "ok", "start_in_hazard" (an escape plan), or the failure: "no_path", "goal_in_hazard",
+    /// "start_outside_map", "goal_outside_map".
+    status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    message: Option<String>,
+    start: (f64, f64),
+    goal: (f64, f64),
+    start_cell: Option<Cell>,
+    goal_cell: Option<Cell>,
+    beta: f64,
+    cells: Vec<Cell>,
+    poses: Vec<(f64, f64)>,
+    cost: Option<f64>,
+    length_m: Option<f64>,
+    max_occupancy: Option<f32>,
+    expanded: usize,
+    escape: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    max_heat_flux_w_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    heat_dose_j_m2: Option<f64>,
+}
+
+pub fn run(a: &Args) -> Result<Outcome> {
+    let (rows, cols, array) = files::read_grid_npy(&a.occupancy)?;
+    let spec = GridSpec::new(cols, rows, a.resolution_m, a.origin.0, a.origin.1)?;
+    let occupancy: Vec<f32> = match &array.data {
+        NpyData::U8(v) => v
+            .iter()
+            .map(|&b| if b == 255 { 0.0 } else { f32::from(b) / 254.0 })
+            .collect(),
+        NpyData::F32(v) => v.clone(),
+        _ => array.to_f64().into_iter().map(|v| v as f32).collect(),
+    };
+    let heat_flux = match &a.heat_flux {
+        None => None,
+        Some(path) => {
+            let (r, c, flux) = files::read_grid_npy(path)?;
+            if (r, c) != (rows, cols) {
+                bail!(
+                    "{}: heat flux is {r} × {c}, occupancy is {rows} × {cols}",
+                    path.display()
+                );
+            }
+            Some(
+                flux.to_f64()
+                    .into_iter()
+                    .map(|v| v as f32)
+                    .collect::<Vec<f32>>(),
+            )
+        }
+    };
+    let map = CostMap::new(spec, occupancy, a.beta)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.occupancy.display()))?;
+    let mut summary = Summary {
+        status: "ok",
+        message: None,
+        start: a.start,
+        goal: a.goal,
+        start_cell: spec.cell_of(a.start.0, a.start.1),
+        goal_cell: spec.cell_of(a.goal.0, a.goal.1),
+        beta: a.beta,
+        cells: Vec::new(),
+        poses: Vec::new(),
+        cost: None,
+        length_m: None,
+        max_occupancy: None,
+        expanded: 0,
+        escape: false,
+        max_heat_flux_w_m2: None,
+        heat_dose_j_m2: None,
+    };
+    match map.plan(a.start, a.goal) {
+        Ok(plan) => {
+            summary.status = if plan.escape { "start_in_hazard" } else { "ok" };
+            summary.poses = plan.poses(&spec);
+            summary.cost = Some(plan.cost);
+            summary.length_m = Some(plan.length_m);
+            summary.max_occupancy = Some(plan.max_occupancy(&spec, map.occupancy()));
+            summary.expanded = plan.expanded;
+            summary.escape = plan.escape;
+            if let Some(flux) = &heat_flux {
+                let e = exposure::along_poses(&spec, flux, &summary.poses, a.speed_m_s);
+                summary.max_heat_flux_w_m2 = Some(e.max_heat_flux_w_m2);
+                summary.heat_dose_j_m2 = Some(e.heat_dose_j_m2);
+            }
+            summary.cells = plan.cells;
+            Outcome::new(&summary, a.json)
+        }
+        Err(e @ PlanError::NotFinite { .. }) => Err(e.into()),
+        Err(e) => {
+            summary.status = e.status();
+            let message = e.to_string();
+            summary.message = Some(message.clone());
+            Ok(Outcome::new(&summary, a.json)?.failed(message))
+        }
+    }
+}

@@ -1,0 +1,72 @@
+//! How a command reports: a JSON summary on stdout (`--json`), or the same as `key: value` lines.
+
+use std::process::ExitCode;
+
+use serde::Serialize;
+use serde_json::Value;
+
+/// The result of a command.
+#[derive(Debug)]
+pub struct Outcome {
+    summary: Value,
+    json: bool,
+    /// The stage ran but has no result: one line for stderr, exit status 3.
+    failure: Option<String>,
+}
+
+impl Outcome {
+    pub fn new(summary: &impl Serialize, json: bool) -> anyhow::Result<Self> {
+        Ok(Self {
+            summary: serde_json::to_value(summary)?,
+            json,
+            failure: None,
+        })
+    }
+
+    pub fn failed(mut self, message: String) -> Self {
+        self.failure = Some(message);
+        self
+    }
+
+    pub fn finish(self) -> ExitCode {
+        if self.json {
+            println!("{}", self.summary);
+        } else {
+            print_text(&self.summary, "");
+        }
+        match self.failure {
+            Some(message) => {
+                eprintln!("firefield: {message}");
+                ExitCode::from(3)
+            }
+            None => ExitCode::SUCCESS,
+        }
+    }
+}
+
+/// Prints a JSON value as indented `key: value` lines; short arrays of numbers stay on one line.
+fn print_text(value: &Value, indent: &str) {
+    let Value::Object(map) = value else {
+        println!("{indent}{value}");
+        return;
+    };
+    for (key, v) in map {
+        match v {
+            Value::Object(_) => {
+                println!("{indent}{key}:");
+                print_text(v, &format!("{indent}  "));
+            }
+            Value::Array(items) if items.iter().any(Value::is_object) => {
+                println!("{indent}{key}:");
+                for (i, item) in items.iter().enumerate() {
+                    println!("{indent}  [{i}]");
+                    print_text(item, &format!("{indent}    "));
+                }
+            }
+            Value::Array(items) if items.len() > 12 => {
+                println!("{indent}{key}: [{} items]", items.len());
+            }
+            _ => println!("{indent}{key}: {v}"),
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! Shared helpers of the integration tests: run the real `firefield` binary and read its files.
+
+#![allow(dead_code)] // each test binary uses its own subset
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test helpers
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use firefield_io::NpyArray;
+
+/// What one run of the binary did.
+#[derive(Debug)]
+pub struct Run {
+    pub status: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Run {
+    /// The stdout as JSON; panics with the run's output when it is not.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_str(&self.stdout)
+            .unwrap_or_else(|e| panic!("stdout is not JSON ({e}): {self:?}"))
+    }
+
+    #[track_caller]
+    pub fn assert_ok(&self) -> &Self {
+        assert_eq!(self.status, Some(0), "{self:?}");
+        self
+    }
+
+    /// Asserts a failure with exit status `code` and exactly one line on stderr containing `needle`.
+    #[track_caller]
+    pub fn assert_error(&self, code: i32, needle: &str) {
+        assert_eq!(self.status, Some(code), "{self:?}");
+        let lines: Vec<&str> = self.stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "expected one line on stderr: {self:?}");
+        assert!(
+            lines[0].contains(needle),
+            "stderr {:?} does not mention {needle:?}",
+            lines[0]
+        );
+    }
+}
+
+pub fn firefield(args: &[&str]) -> Run {
+    let out = Command::new(env!("CARGO_BIN_EXE_firefield"))
+        .args(args)
+        .output()
+        .expect("run firefield");
+    Run {
+        status: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// `tests/data/...` in the repository.
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data")
+        .join(name)
+}
+
+pub fn conformance(name: &str) -> PathBuf {
+    data("conformance").join(name)
+}
+
+pub fn path_str(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+pub fn npy(path: &Path) -> NpyArray {
+    firefield_io::read_npy(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn npy_f64(path: &Path) -> Vec<f64> {
+    npy(path).to_f64()
+}
+
+pub fn case(name: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(conformance(name)).expect("case json");
+    serde_json::from_str(&text).expect("case is JSON")
+}
+
+pub fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("{v} is not a number"))
+}
+
+/// `"X,Y"` of a JSON pair.
+pub fn xy(v: &serde_json::Value) -> String {
+    format!("{},{}", f(&v[0]), f(&v[1]))
+}
+
+/// Relative closeness for physics values.
+#[track_caller]
+pub fn assert_close(got: f64, want: f64, rel: f64, what: &str) {
+    let tol = rel * want.abs().max(1e-12);
+    assert!(
+        (got - want).abs() <= tol,
+        "{what}: got {got}, want {want} (tolerance {tol})"
+    );
+}
+
+/// Whether two labelings are the same partition (cluster ids may be permuted; -1 and -2 fixed).
+pub fn same_partition(a: &[i64], b: &[i64]) -> bool {
+    use std::collections::HashMap;
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut fwd: HashMap<i64, i64> = HashMap::new();
+    let mut back: HashMap<i64, i64> = HashMap::new();
+    for (&x, &y) in a.iter().zip(b) {
+        if x < 0 || y < 0 {
+            if x != y {
+                return false;
+            }
+            continue;
+        }
+        if *fwd.entry(x).or_insert(y) != y || *back.entry(y).or_insert(x) != x {
+            return false;
+        }
+    }
+    true
+}
+
+/// Asserts two grids are equal, reporting the number of differing cells and the first one
+/// (never the whole grid).
+#[track_caller]
+pub fn assert_same_grid(got: &[f64], want: &[f64], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths differ");
+    let differ: Vec<usize> = (0..got.len())
+        .filter(|&i| !(got[i] == want[i] || (got[i].is_nan() && want[i].is_nan())))
+        .collect();
+    if let Some(&i) = differ.first() {
+        panic!(
+            "{what}: {} cells differ, the first at index {i}: {} vs {}",
+            differ.len(),
+            got[i],
+            want[i]
+        );
+    }
+}
