@@ -5,7 +5,7 @@
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
-use crate::fire::{Caution, Fire};
+use crate::fire::{CHI, Caution, Fire};
 use crate::grid::{Cell, GridError, GridSpec};
 use crate::los;
 
@@ -347,24 +347,27 @@ pub fn heat_flux(
 ) -> (Vec<f32>, Vec<bool>) {
     let mut flux = vec![0.0f64; spec.len()];
     let mut inside = vec![false; spec.len()];
+    let (w, h) = (spec.width(), spec.height());
     for fire in fires {
-        let fire_cell = spec.cell_of(fire.x_m, fire.y_m);
-        for (i, (q, lethal)) in flux.iter_mut().zip(inside.iter_mut()).enumerate() {
-            let cell = spec.cell(i);
-            let (x, y) = spec.centre(cell);
-            let visible = match (mode, fire_cell) {
-                (LineOfSight::None, _) => true,
-                (LineOfSight::Bresenham, Some(from)) => los::clear(spec, obstacle, from, cell),
-                // A fire outside the map: trace from where its line enters the map.
-                (LineOfSight::Bresenham, None) => {
-                    los::clear_from_outside(spec, obstacle, (fire.x_m, fire.y_m), cell)
+        let rays = (mode == LineOfSight::Bresenham)
+            .then(|| los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m)));
+        let r2 = fire.radius_m * fire.radius_m;
+        // q(r) = P χ / (4π r²), with r clamped to the hemisphere's radius.
+        let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+        for row in 0..h {
+            let (_, y) = spec.centre((row, 0));
+            let dy = y - fire.y_m;
+            for col in 0..w {
+                let (x, _) = spec.centre((row, col));
+                let dx = x - fire.x_m;
+                let d2 = dx * dx + dy * dy;
+                let i = row * w + col;
+                if d2 < r2 {
+                    inside[i] = true;
                 }
-            };
-            if fire.contains(x, y) {
-                *lethal = true;
-            }
-            if visible {
-                *q += fire.flux_at_w_m2(x, y);
+                if rays.as_ref().is_none_or(|rays| rays.clear((row, col))) {
+                    flux[i] += k / d2.max(r2);
+                }
             }
         }
     }

@@ -259,6 +259,25 @@ mod tests {
         assert!((fire.flux_at_distance_w_m2(d) - qd).abs() < 1e-9);
     }
 
+    proptest::proptest! {
+        /// Outside the hemisphere q(r)·r² is the same at every distance, and q(d_safe) = q_danger.
+        #[test]
+        fn flux_follows_the_inverse_square(
+            power_w in 1.0f64..1e7, r1 in 0.0f64..50.0, r2 in 0.0f64..50.0, caution in 0.0f64..10.0,
+        ) {
+            let fire = Fire::from_power(0.0, 0.0, power_w).unwrap();
+            let (r1, r2) = (r1.max(fire.radius_m), r2.max(fire.radius_m));
+            let a = fire.flux_at_distance_w_m2(r1) * r1 * r1;
+            let b = fire.flux_at_distance_w_m2(r2) * r2 * r2;
+            proptest::prop_assert!((a - b).abs() <= 1e-9 * a);
+            let qd = q_danger_w_m2(caution);
+            let d = fire.safe_distance_m(qd);
+            if d >= fire.radius_m {
+                proptest::prop_assert!((fire.flux_at_distance_w_m2(d) / qd - 1.0).abs() < 1e-9);
+            }
+        }
+    }
+
     #[test]
     fn caution_scales_the_threshold_with_a_floor() {
         assert_eq!(q_danger_w_m2(1.0), 2500.0);

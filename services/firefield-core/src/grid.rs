@@ -4,9 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Largest grid accepted, in cells (a 200 m map at 2 cm). Guards every allocation made from a
-/// size that came from outside.
-pub const MAX_CELLS: usize = 100_000_000;
+/// Largest grid accepted, in cells (5000 × 5000: a 500 m map at 0.1 m). Guards every
+/// allocation made from a size that came from outside: the field and the planner keep a few
+/// dozen bytes per cell.
+pub const MAX_CELLS: usize = 25_000_000;
 
 /// Why a grid specification is invalid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

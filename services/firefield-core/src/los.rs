@@ -60,24 +60,115 @@ pub fn clear(spec: &GridSpec, obstacle: &[bool], from: Cell, to: Cell) -> bool {
     clear_signed(spec, obstacle, (from.0 as i64, from.1 as i64), to)
 }
 
-/// Line of sight from a source outside the grid (an operator's fire beyond the map edge) to a
-/// cell: the line is traced from the source's virtual cell. A source more than four map sizes
-/// away is taken as visible (its flux is negligible and the line would be long).
-#[must_use]
-pub fn clear_from_outside(
-    spec: &GridSpec,
-    obstacle: &[bool],
-    source_xy_m: (f64, f64),
-    to: Cell,
-) -> bool {
-    let res = spec.resolution_m();
-    let col = ((source_xy_m.0 - spec.origin_x_m()) / res).floor();
-    let row = ((source_xy_m.1 - spec.origin_y_m()) / res).floor();
-    let span = 4.0 * spec.width().max(spec.height()) as f64;
-    if !(col.abs() <= span && row.abs() <= span) {
-        return true;
+/// Line of sight from one source cell to every cell of a grid, as [`clear_signed`] decides it,
+/// made fast for the per-cell rays of the field: a summed-area table of the obstacles answers in
+/// O(1) when no obstacle lies in the ray's bounding box (the usual case), and otherwise the
+/// interior of the Bresenham line is walked with an early exit.
+#[derive(Debug)]
+pub struct Rays<'a> {
+    obstacle: &'a [bool],
+    /// Inclusive prefix sums, `(h + 1) × (w + 1)`.
+    sums: Vec<u32>,
+    width: i64,
+    height: i64,
+    from: (i64, i64),
+    /// The source is so far off the grid that it is taken as visible everywhere.
+    far: bool,
+}
+
+impl<'a> Rays<'a> {
+    /// Rays from the cell holding map point `source_xy_m`, which may lie off the grid (then
+    /// traced from its virtual cell; more than four map sizes away it is taken as visible).
+    #[must_use]
+    pub fn new(spec: &GridSpec, obstacle: &'a [bool], source_xy_m: (f64, f64)) -> Self {
+        let res = spec.resolution_m();
+        let col = ((source_xy_m.0 - spec.origin_x_m()) / res).floor();
+        let row = ((source_xy_m.1 - spec.origin_y_m()) / res).floor();
+        let span = 4.0 * spec.width().max(spec.height()) as f64;
+        let far = !(col.abs() <= span && row.abs() <= span);
+        let (w, h) = (spec.width(), spec.height());
+        let mut sums = vec![0u32; (w + 1) * (h + 1)];
+        for r in 0..h {
+            let mut run = 0u32;
+            for c in 0..w {
+                run += u32::from(obstacle[r * w + c]);
+                sums[(r + 1) * (w + 1) + c + 1] = sums[r * (w + 1) + c + 1] + run;
+            }
+        }
+        Self {
+            obstacle,
+            sums,
+            width: w as i64,
+            height: h as i64,
+            from: if far {
+                (0, 0)
+            } else {
+                (row as i64, col as i64)
+            },
+            far,
+        }
     }
-    clear_signed(spec, obstacle, (row as i64, col as i64), to)
+
+    fn is_obstacle(&self, r: i64, c: i64) -> bool {
+        r >= 0
+            && c >= 0
+            && r < self.height
+            && c < self.width
+            && self.obstacle[(r * self.width + c) as usize]
+    }
+
+    /// Obstacle cells in rows `r0..=r1`, columns `c0..=c1`, clipped to the grid.
+    fn count(&self, r0: i64, r1: i64, c0: i64, c1: i64) -> u32 {
+        let (r0, c0) = (r0.max(0), c0.max(0));
+        let (r1, c1) = (r1.min(self.height - 1), c1.min(self.width - 1));
+        if r0 > r1 || c0 > c1 {
+            return 0;
+        }
+        let w1 = self.width + 1;
+        let at = |r: i64, c: i64| self.sums[(r * w1 + c) as usize];
+        at(r1 + 1, c1 + 1) + at(r0, c0) - at(r0, c1 + 1) - at(r1 + 1, c0)
+    }
+
+    /// Whether no obstacle lies strictly between the source and `to` on the Bresenham line.
+    #[must_use]
+    pub fn clear(&self, to: Cell) -> bool {
+        if self.far {
+            return true;
+        }
+        let (r0, c0) = self.from;
+        let (r1, c1) = (to.0 as i64, to.1 as i64);
+        let in_box = self.count(r0.min(r1), r0.max(r1), c0.min(c1), c0.max(c1));
+        let ends = u32::from(self.is_obstacle(r0, c0)) + u32::from(self.is_obstacle(r1, c1));
+        if in_box == ends {
+            return true;
+        }
+        let dr = (r1 - r0).abs();
+        let dc = (c1 - c0).abs();
+        let sr = if r1 - r0 > 0 { 1 } else { -1 };
+        let sc = if c1 - c0 > 0 { 1 } else { -1 };
+        // skimage's loop: emit, then move along the minor axis while d ≥ 0, then one major step.
+        // Point k is the state after k steps; the interior is k = 1 .. major − 1.
+        let (major, minor, s_major, s_minor, steep) = if dr > dc {
+            (dr, dc, sr, sc, true)
+        } else {
+            (dc, dr, sc, sr, false)
+        };
+        let (mut a, mut b) = if steep { (r0, c0) } else { (c0, r0) };
+        let mut d = 2 * minor - major;
+        for _ in 1..major {
+            while d >= 0 {
+                b += s_minor;
+                d -= 2 * major;
+            }
+            a += s_major;
+            d += 2 * minor;
+            let (r, c) = if steep { (a, b) } else { (b, a) };
+            if self.is_obstacle(r, c) {
+                return false;
+            }
+        }
+        true
+    }
 }
 
 #[cfg(test)]
@@ -135,12 +226,36 @@ mod tests {
         assert!(clear(&spec, &obstacle, (0, 1), (0, 2)));
     }
 
+    proptest::proptest! {
+        /// The fast rays decide exactly as the plain Bresenham walk, from inside and outside.
+        #[test]
+        fn rays_equal_the_plain_walk(
+            w in 1usize..30, h in 1usize..30,
+            cells in proptest::collection::vec(proptest::bool::weighted(0.15), 900),
+            sx in -40.0f64..70.0, sy in -40.0f64..70.0,
+        ) {
+            let spec = GridSpec::new(w, h, 1.0, 0.0, 0.0).unwrap();
+            let obstacle = &cells[..w * h];
+            let rays = Rays::new(&spec, obstacle, (sx, sy));
+            let from = (sy.floor() as i64, sx.floor() as i64);
+            // Beyond four map sizes a source is visible by definition.
+            let far = from.0.abs().max(from.1.abs()) > 4 * w.max(h) as i64;
+            for i in 0..spec.len() {
+                let to = spec.cell(i);
+                let want = far || clear_signed(&spec, obstacle, from, to);
+                proptest::prop_assert_eq!(rays.clear(to), want, "to {:?}", to);
+            }
+        }
+    }
+
     #[test]
     fn a_source_outside_the_map_is_traced_from_outside() {
         let spec = GridSpec::new(5, 1, 1.0, 0.0, 0.0).unwrap();
         let obstacle = vec![false, false, true, false, false];
-        assert!(!clear_from_outside(&spec, &obstacle, (-3.5, 0.5), (0, 4)));
-        assert!(clear_from_outside(&spec, &obstacle, (-3.5, 0.5), (0, 1)));
-        assert!(clear_from_outside(&spec, &obstacle, (1e9, 0.5), (0, 0)));
+        let rays = Rays::new(&spec, &obstacle, (-3.5, 0.5));
+        assert!(!rays.clear((0, 4)));
+        assert!(rays.clear((0, 1)));
+        // Far away: taken as visible.
+        assert!(Rays::new(&spec, &obstacle, (1e9, 0.5)).clear((0, 4)));
     }
 }

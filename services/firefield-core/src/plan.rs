@@ -292,6 +292,7 @@ fn astar(
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
     let n = spec.len();
+    let (w, h) = (spec.width(), spec.height());
     let mut g = vec![f64::INFINITY; n];
     let mut parent = vec![usize::MAX; n];
     let mut closed = vec![false; n];
@@ -317,36 +318,52 @@ fn astar(
         if index == goal_index {
             break;
         }
-        let here = spec.cell(index);
-        for (dr, dc) in NEIGHBOURS {
-            let Some(next) = neighbour(spec, here, dr, dc) else {
-                continue;
-            };
-            let j = spec.index(next);
-            if closed[j] || cost[j].is_infinite() {
-                continue;
+        let (r, c) = (index / w, index % w);
+        // Each candidate move: passable target, not closed, cheaper than known.
+        let mut relax = |j: usize, nr: usize, nc: usize, step: f64| {
+            if closed[j] {
+                return;
             }
-            let step = if dr != 0 && dc != 0 {
-                // Both cells the diagonal cuts past must be passable.
-                let side_a = spec.index((next.0, here.1));
-                let side_b = spec.index((here.0, next.1));
-                if cost[side_a].is_infinite() || cost[side_b].is_infinite() {
-                    continue;
-                }
-                diagonal
-            } else {
-                res
-            };
             let candidate = g_here + step * cost[j];
             if candidate < g[j] {
                 g[j] = candidate;
                 parent[j] = index;
                 open.push(Open {
-                    f: candidate + heuristic(next),
+                    f: candidate + heuristic((nr, nc)),
                     g: candidate,
                     index: j,
                 });
             }
+        };
+        let passable = |j: usize| cost[j].is_finite();
+        let north = r + 1 < h && passable(index + w);
+        let south = r > 0 && passable(index - w);
+        let east = c + 1 < w && passable(index + 1);
+        let west = c > 0 && passable(index - 1);
+        if north {
+            relax(index + w, r + 1, c, res);
+        }
+        if south {
+            relax(index - w, r - 1, c, res);
+        }
+        if east {
+            relax(index + 1, r, c + 1, res);
+        }
+        if west {
+            relax(index - 1, r, c - 1, res);
+        }
+        // A diagonal needs both cells it cuts past to be passable (which also keeps it on the grid).
+        if north && east && passable(index + w + 1) {
+            relax(index + w + 1, r + 1, c + 1, diagonal);
+        }
+        if north && west && passable(index + w - 1) {
+            relax(index + w - 1, r + 1, c - 1, diagonal);
+        }
+        if south && east && passable(index - w + 1) {
+            relax(index - w + 1, r - 1, c + 1, diagonal);
+        }
+        if south && west && passable(index - w - 1) {
+            relax(index - w - 1, r - 1, c - 1, diagonal);
         }
     }
     if !closed[goal_index] {
