@@ -276,6 +276,27 @@ impl PartialOrd for Open {
     }
 }
 
+/// The cells from start to goal by the parent links, and the path's length.
+fn trace_back(spec: &GridSpec, parent: &[usize], start: usize, goal: usize) -> (Vec<Cell>, f64) {
+    let res = spec.resolution_m();
+    let mut cells = vec![spec.cell(goal)];
+    let mut at = goal;
+    let mut length_m = 0.0;
+    while at != start {
+        let p = parent[at];
+        let (a, b) = (spec.cell(at), spec.cell(p));
+        length_m += if a.0 != b.0 && a.1 != b.1 {
+            res * std::f64::consts::SQRT_2
+        } else {
+            res
+        };
+        cells.push(b);
+        at = p;
+    }
+    cells.reverse();
+    (cells, length_m)
+}
+
 /// A* with the octile heuristic on per-cell costs (per metre).
 fn astar(
     spec: &GridSpec,
@@ -369,21 +390,7 @@ fn astar(
     if !closed[goal_index] {
         return Err(PlanError::NoPath { start, goal });
     }
-    let mut cells = vec![goal];
-    let mut at = goal_index;
-    let mut length_m = 0.0;
-    while at != start_index {
-        let p = parent[at];
-        let (a, b) = (spec.cell(at), spec.cell(p));
-        length_m += if a.0 != b.0 && a.1 != b.1 {
-            diagonal
-        } else {
-            res
-        };
-        cells.push(b);
-        at = p;
-    }
-    cells.reverse();
+    let (cells, length_m) = trace_back(spec, &parent, start_index, goal_index);
     Ok(Plan {
         cells,
         cost: g[goal_index],
