@@ -316,7 +316,8 @@ mod tests {
 
     #[test]
     fn the_largest_grid_fits_the_image_cap() {
-        let l = layout(&spec(100_000, 1000), u32::MAX);
+        // The longest grid the core accepts: 25 M cells in one long strip.
+        let l = layout(&spec(25_000, 1000), u32::MAX);
         assert!(l.map_width <= MAX_MAP_SIDE_PX);
         assert!(l.width <= MAX_IMAGE_SIDE_PX && l.height <= MAX_IMAGE_SIDE_PX);
         let l = layout(&spec(4096, 4096), 1);
