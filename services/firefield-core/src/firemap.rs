@@ -155,6 +155,18 @@ impl ThermalView {
     }
 }
 
+/// What decides whether the thermal camera of a frame looked at a map point unobstructed.
+pub trait Sees {
+    /// Whether the point was in view and unoccluded (so a fire there, unseen, is out).
+    fn sees(&self, point_in_map: &Point3<f64>) -> bool;
+}
+
+impl Sees for ThermalView {
+    fn sees(&self, point_in_map: &Point3<f64>) -> bool {
+        self.visibility(point_in_map) == Visibility::Visible
+    }
+}
+
 /// What one update changed.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct FireMapChange {
@@ -241,7 +253,7 @@ impl FireMap {
         &mut self,
         now_ns: u64,
         observations: &[Observation],
-        view: Option<&ThermalView>,
+        view: Option<&dyn Sees>,
     ) -> FireMapChange {
         let mut change = FireMapChange::default();
         let mut matched = vec![false; self.fires.len()];
@@ -305,7 +317,7 @@ impl FireMap {
                     continue;
                 }
                 let centre = Point3::new(t.fire.x_m, t.fire.y_m, t.z_m);
-                if view.visibility(&centre) == Visibility::Visible {
+                if view.sees(&centre) {
                     t.cold_frames += 1;
                     if t.cold_frames >= threshold {
                         change.cleared.push(t.id);
@@ -383,8 +395,15 @@ mod tests {
             view.visibility(&Point3::new(0.0, 0.0, 0.3)),
             Visibility::Visible
         );
-        assert!(map.observe(2, &[], Some(&view)).cleared.is_empty());
-        assert_eq!(map.observe(3, &[], Some(&view)).cleared, vec![0]);
+        assert!(
+            map.observe(2, &[], Some(&view as &dyn Sees))
+                .cleared
+                .is_empty()
+        );
+        assert_eq!(
+            map.observe(3, &[], Some(&view as &dyn Sees)).cleared,
+            vec![0]
+        );
         assert!(map.fires().is_empty());
     }
 
@@ -398,7 +417,7 @@ mod tests {
             Visibility::OutsideView
         );
         for t in 2..10 {
-            assert!(map.observe(t, &[], Some(&view)).is_empty());
+            assert!(map.observe(t, &[], Some(&view as &dyn Sees)).is_empty());
         }
         // A wall 1 m in front of the camera occludes a fire at the origin.
         let mut map = FireMap::new(FireMapParams::default());
@@ -415,7 +434,7 @@ mod tests {
             Visibility::Occluded
         );
         for t in 2..10 {
-            assert!(map.observe(t, &[], Some(&view)).is_empty());
+            assert!(map.observe(t, &[], Some(&view as &dyn Sees)).is_empty());
         }
         assert_eq!(map.fires().len(), 1);
     }
@@ -426,7 +445,11 @@ mod tests {
         let id = map.add_operator(1, 0.0, 0.0, 50_000.0).unwrap();
         let view = view_towards_origin();
         for t in 2..10 {
-            assert!(map.observe(t, &[], Some(&view)).cleared.is_empty());
+            assert!(
+                map.observe(t, &[], Some(&view as &dyn Sees))
+                    .cleared
+                    .is_empty()
+            );
         }
         // Re-observing it does not move it.
         map.observe(11, &[obs(0.3, 0.0, 0.2)], None);

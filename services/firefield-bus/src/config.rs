@@ -1,0 +1,372 @@
+//! [`BusConfig`]: how a service joins the Zenoh network, and its translation into a
+//! [`zenoh::Config`].
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::Duration;
+
+use firefield_proto::{Limits, RobotId};
+use zenoh::config::EndPoint;
+
+use crate::error::{BusError, one_line};
+
+/// The Zenoh modes a service may run in.
+pub const MODES: [&str; 3] = ["peer", "router", "client"];
+
+/// The link protocols this build of the bus speaks (the `transport_*` features of the `zenoh`
+/// dependency in the workspace `Cargo.toml`; keep the two in step).
+pub const PROTOCOLS: [&str; 1] = ["tcp"];
+
+/// How long [`crate::Bus::subscribe`] waits by default for the latest values of late-joined
+/// state topics.
+pub const DEFAULT_HISTORY_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// How a service joins the bus: an optional Zenoh JSON5 file, with the command-line settings
+/// applied on top of it.
+///
+/// Precedence, setting by setting:
+/// - `mode`: `Some` replaces the file's `mode`; `None` keeps the file's (Zenoh's default:
+///   `peer`).
+/// - `listen` / `connect`: a non-empty list replaces the file's `listen/endpoints` /
+///   `connect/endpoints`; an empty one keeps the file's (Zenoh's default for a peer: listen on
+///   `tcp/[::]:0`, connect nowhere).
+/// - multicast scouting is on when `multicast_scouting` is `true`, or when the file sets
+///   `scouting/multicast/enabled: true`; otherwise it is off (unlike Zenoh's default, so that a
+///   test or a demo never discovers strangers on the LAN).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BusConfig {
+    /// A Zenoh configuration file (`.json5`, `.json`, `.yaml` or `.yml`).
+    pub zenoh_config: Option<PathBuf>,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`, `tcp/127.0.0.1:0`.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. `tcp/192.0.2.7:7447` (a router).
+    pub connect: Vec<String>,
+    /// The robot whose keys this service publishes and subscribes, `firefield/{robot_id}/...`.
+    pub robot_id: RobotId,
+    /// `"peer"`, `"router"` or `"client"`.
+    pub mode: Option<String>,
+    /// Discover peers and routers by UDP multicast (default `false`).
+    pub multicast_scouting: bool,
+    /// Bounds applied to every decoded payload.
+    pub limits: Limits,
+    /// How long a new subscriber waits for the latest values of late-joined state topics
+    /// (default [`DEFAULT_HISTORY_TIMEOUT`]). Replies usually arrive in milliseconds; the
+    /// timeout only matters when a publisher stops answering.
+    pub history_timeout: Duration,
+}
+
+impl BusConfig {
+    /// Zenoh's defaults (peer, listening on every interface) with multicast scouting off.
+    #[must_use]
+    pub fn new(robot_id: RobotId) -> Self {
+        Self {
+            zenoh_config: None,
+            listen: Vec::new(),
+            connect: Vec::new(),
+            robot_id,
+            mode: None,
+            multicast_scouting: false,
+            limits: Limits::DEFAULT,
+            history_timeout: DEFAULT_HISTORY_TIMEOUT,
+        }
+    }
+
+    /// A peer listening on `tcp/127.0.0.1:0` (a free port, see [`crate::Bus::locators`]),
+    /// multicast scouting off: what in-process tests and the demo use.
+    #[must_use]
+    pub fn loopback_test(robot_id: RobotId) -> Self {
+        Self {
+            listen: vec!["tcp/127.0.0.1:0".to_owned()],
+            mode: Some("peer".to_owned()),
+            ..Self::new(robot_id)
+        }
+    }
+
+    /// The [`zenoh::Config`] this configuration stands for (the file, then the settings on
+    /// top).
+    pub fn to_zenoh(&self) -> Result<zenoh::Config, BusError> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => load_file(path)?,
+            None => zenoh::Config::default(),
+        };
+        if let Some(mode) = &self.mode {
+            if !MODES.contains(&mode.as_str()) {
+                return Err(BusError::Setting {
+                    setting: "mode",
+                    value: mode.clone(),
+                    reason: "expected peer, router or client".to_owned(),
+                });
+            }
+            insert(&mut config, "mode", &json_string(mode), "mode", mode)?;
+        }
+        endpoints(
+            &mut config,
+            "listen/endpoints",
+            "listen endpoint",
+            &self.listen,
+        )?;
+        endpoints(
+            &mut config,
+            "connect/endpoints",
+            "connect endpoint",
+            &self.connect,
+        )?;
+        let key = "scouting/multicast/enabled";
+        let file_enables = config.get_json(key).is_ok_and(|v| v.trim() == "true");
+        let enabled = self.multicast_scouting || file_enables;
+        insert(
+            &mut config,
+            key,
+            if enabled { "true" } else { "false" },
+            "multicast scouting",
+            &enabled.to_string(),
+        )?;
+        Ok(config)
+    }
+}
+
+fn load_file(path: &Path) -> Result<zenoh::Config, BusError> {
+    let refuse = |reason: String| BusError::ConfigFile {
+        path: path.to_owned(),
+        reason,
+    };
+    // Zenoh picks the parser by extension (and would panic on a non-UTF-8 one): check first.
+    let extension = path.extension().and_then(|e| e.to_str());
+    if !matches!(extension, Some("json5" | "json" | "yaml" | "yml")) {
+        return Err(refuse(
+            "expected a .json5, .json, .yaml or .yml file".to_owned(),
+        ));
+    }
+    // Read it ourselves first, so that a missing file gives the plain io error.
+    let text = std::fs::read_to_string(path).map_err(|e| refuse(one_line(e)))?;
+    if text.trim().is_empty() {
+        return Err(refuse("the file is empty".to_owned()));
+    }
+    zenoh::Config::from_file(path).map_err(|e| refuse(tidy_parse_error(&one_line(e))))
+}
+
+/// Zenoh reports JSON5 errors in two shapes, neither meant for a log line; this rewrites both
+/// as `line L, column C: what` and leaves anything else as it is.
+fn tidy_parse_error(reason: &str) -> String {
+    // Syntax (pest): `--> 2:26 | 2 | listen: [ } | ^--- | = expected array, ...`.
+    if let Some(rest) = reason.strip_prefix("--> ") {
+        let position = rest.split_whitespace().next().unwrap_or_default();
+        if let (Some((line, column)), Some((_, what))) =
+            (position.split_once(':'), rest.rsplit_once("| = "))
+        {
+            return format!("line {line}, column {column}: {what}");
+        }
+    }
+    // Schema (serde): `JSON error: Message { msg: "unknown field ...", location: Some(Location
+    // { line: 1, column: 17 }) }`.
+    if let Some(rest) = reason.strip_prefix("JSON error: Message { msg: \"") {
+        if let Some((what, location)) = rest.split_once("\", location: ") {
+            let number = |name: &str| {
+                location
+                    .split_once(name)
+                    .and_then(|(_, after)| after.split(|c: char| !c.is_ascii_digit()).next())
+                    .filter(|n| !n.is_empty())
+            };
+            let what = what.replace("\\\"", "\"");
+            return match (number("line: "), number("column: ")) {
+                (Some(line), Some(column)) => format!("line {line}, column {column}: {what}"),
+                _ => what,
+            };
+        }
+    }
+    reason.to_owned()
+}
+
+fn endpoints(
+    config: &mut zenoh::Config,
+    key: &str,
+    setting: &'static str,
+    list: &[String],
+) -> Result<(), BusError> {
+    if list.is_empty() {
+        return Ok(());
+    }
+    for endpoint in list {
+        let refuse = |reason| BusError::Setting {
+            setting,
+            value: endpoint.clone(),
+            reason,
+        };
+        let parsed = EndPoint::from_str(endpoint).map_err(|e| refuse(one_line(e)))?;
+        let protocol = parsed.protocol();
+        if !PROTOCOLS.contains(&protocol.as_str()) {
+            return Err(refuse(format!(
+                "this build speaks only {}, not {protocol}",
+                PROTOCOLS.join(", ")
+            )));
+        }
+    }
+    let json = serde_json::to_string(list).map_err(|e| BusError::Setting {
+        setting,
+        value: list.join(","),
+        reason: one_line(e),
+    })?;
+    insert(config, key, &json, setting, &list.join(","))
+}
+
+fn insert(
+    config: &mut zenoh::Config,
+    key: &str,
+    json5: &str,
+    setting: &'static str,
+    value: &str,
+) -> Result<(), BusError> {
+    config
+        .insert_json5(key, json5)
+        .map_err(|e| BusError::Setting {
+            setting,
+            value: value.to_owned(),
+            reason: one_line(e),
+        })
+}
+
+fn json_string(s: &str) -> String {
+    serde_json::Value::String(s.to_owned()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spot() -> RobotId {
+        RobotId::new("spot1").unwrap()
+    }
+
+    #[test]
+    fn loopback_config_listens_on_loopback_with_scouting_off() {
+        let config = BusConfig::loopback_test(spot()).to_zenoh().unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"peer\"");
+        assert_eq!(
+            config.get_json("listen/endpoints").unwrap(),
+            "[\"tcp/127.0.0.1:0\"]"
+        );
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "false"
+        );
+    }
+
+    #[test]
+    fn settings_replace_the_file_and_scouting_follows_the_rule() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("zenoh.json5");
+        std::fs::write(
+            &path,
+            "{ mode: 'client', connect: { endpoints: ['tcp/127.0.0.1:7447'] },\n\
+             scouting: { multicast: { enabled: true } } }",
+        )
+        .unwrap();
+        let mut cfg = BusConfig::new(spot());
+        cfg.zenoh_config = Some(path.clone());
+        let config = cfg.to_zenoh().unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"client\"");
+        assert_eq!(
+            config.get_json("connect/endpoints").unwrap(),
+            "[\"tcp/127.0.0.1:7447\"]"
+        );
+        // The file turns scouting on: `multicast_scouting: false` does not turn it off.
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "true"
+        );
+
+        cfg.mode = Some("peer".to_owned());
+        cfg.connect = vec!["tcp/127.0.0.2:7448".to_owned()];
+        let config = cfg.to_zenoh().unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"peer\"");
+        assert_eq!(
+            config.get_json("connect/endpoints").unwrap(),
+            "[\"tcp/127.0.0.2:7448\"]"
+        );
+
+        // A file silent about scouting leaves it off.
+        std::fs::write(&path, "{ mode: 'peer' }").unwrap();
+        cfg.mode = None;
+        let config = cfg.to_zenoh().unwrap();
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "false"
+        );
+        cfg.multicast_scouting = true;
+        let config = cfg.to_zenoh().unwrap();
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "true"
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let mut cfg = BusConfig::new(spot());
+        cfg.mode = Some("banana".to_owned());
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(e.contains("mode") && e.contains("banana"), "{e}");
+
+        let mut cfg = BusConfig::new(spot());
+        cfg.listen = vec!["tcp/127.0.0.1:0".to_owned(), "nonsense".to_owned()];
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(e.starts_with("invalid listen endpoint \"nonsense\""), "{e}");
+
+        let mut cfg = BusConfig::new(spot());
+        cfg.listen = vec!["udp/127.0.0.1:0".to_owned()];
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid listen endpoint \"udp/127.0.0.1:0\": this build speaks only tcp, not udp"
+        );
+
+        let mut cfg = BusConfig::new(spot());
+        cfg.connect = vec!["tcp/".to_owned()];
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(e.starts_with("invalid connect endpoint \"tcp/\""), "{e}");
+    }
+
+    #[test]
+    fn parse_errors_read_as_one_line() {
+        assert_eq!(
+            tidy_parse_error(
+                "--> 2:26 | 2 | listen: { endpoints: [ } | ^--- | = expected array, boolean, \
+                 null, number, object, or string"
+            ),
+            "line 2, column 26: expected array, boolean, null, number, object, or string"
+        );
+        assert_eq!(
+            tidy_parse_error(
+                "JSON error: Message { msg: \"unknown variant `moon`, expected one of `router`, \
+                 `peer`, `client`\", location: Some(Location { line: 1, column: 9 }) }"
+            ),
+            "line 1, column 9: unknown variant `moon`, expected one of `router`, `peer`, `client`"
+        );
+        assert_eq!(tidy_parse_error("Empty config file"), "Empty config file");
+    }
+
+    #[test]
+    fn bad_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut cfg = BusConfig::new(spot());
+        for (name, text) in [
+            ("missing.json5", None),
+            ("broken.json5", Some("{ mode: 'peer', ")),
+            ("empty.json5", Some("  \n")),
+            ("unknown.json5", Some("{ no_such_setting: 1 }")),
+            ("zenoh.txt", Some("{}")),
+        ] {
+            let path = dir.path().join(name);
+            if let Some(text) = text {
+                std::fs::write(&path, text).unwrap();
+            }
+            cfg.zenoh_config = Some(path.clone());
+            let e = cfg.to_zenoh().unwrap_err().to_string();
+            assert!(
+                e.starts_with(&format!("zenoh config {}: ", path.display())),
+                "{e}"
+            );
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+}

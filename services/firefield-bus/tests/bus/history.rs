@@ -1,0 +1,107 @@
+//! Late joiners see the latest state at once, without a new put.
+
+use firefield_bus::CBOR;
+use firefield_proto::codec;
+use firefield_proto::keys::{self, Topic};
+use firefield_proto::msg::{Goal, Grid, GridSpec, Header};
+
+use crate::common::{STAMP_NS, connect_to, listener, spot, within};
+
+fn grid(stamp_ns: u64, first_cell: u8) -> Grid {
+    let spec = GridSpec {
+        width: 3,
+        height: 2,
+        resolution_m: 0.5,
+        origin_x_m: -1.0,
+        origin_y_m: 2.0,
+    };
+    Grid::occupancy_from_u8(
+        Header::map(stamp_ns, &spot()),
+        spec,
+        vec![first_cell, 0, 127, 254, 255, 3],
+    )
+    .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_late_subscriber_gets_the_last_grid_without_a_new_put() {
+    let a = listener().await;
+    let grids = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+        .await
+        .unwrap();
+    within("put 1", grids.put(&grid(STAMP_NS, 1)))
+        .await
+        .unwrap();
+    let latest = grid(STAMP_NS + 1, 2);
+    within("put 2", grids.put(&latest)).await.unwrap();
+
+    // Only now does the other session exist.
+    let b = connect_to(&a).await;
+    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    // At once: the history was fetched before `subscribe` returned.
+    assert_eq!(late.try_recv(), Some(latest.clone()));
+    assert_eq!(late.try_recv(), None, "only the latest value is kept");
+    assert_eq!(late.dropped(), 0);
+
+    // Any Zenoh client can read it with a plain get.
+    let replies = within("get", b.session().get(keys::occupancy(&spot())))
+        .await
+        .unwrap();
+    let reply = within("reply", replies.recv_async()).await.unwrap();
+    let sample = reply.result().unwrap();
+    assert_eq!(sample.encoding(), &CBOR);
+    let back: Grid = codec::decode(&sample.payload().to_bytes()).unwrap();
+    assert_eq!(back, latest);
+
+    // Live samples follow the history.
+    let newer = grid(STAMP_NS + 2, 9);
+    within("put 3", grids.put(&newer)).await.unwrap();
+    assert_eq!(within("live", late.recv()).await, Some(newer));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_latest_value_is_served_inside_one_session_too() {
+    // The demo runs every service on one session.
+    let a = listener().await;
+    let grids = within("publisher", a.publisher::<Grid>(Topic::HeatFlux, true))
+        .await
+        .unwrap();
+    let latest = grid(STAMP_NS, 4);
+    within("put", grids.put(&latest)).await.unwrap();
+    let mut late = within("subscribe", a.subscribe::<Grid>(Topic::HeatFlux, 1))
+        .await
+        .unwrap();
+    assert_eq!(late.try_recv(), Some(latest));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn events_are_not_replayed_and_empty_history_returns_fast() {
+    let a = listener().await;
+    let goals = within("publisher", a.publisher::<Goal>(Topic::Goal, false))
+        .await
+        .unwrap();
+    let goal = Goal {
+        stamp_ns: STAMP_NS,
+        frame_id: "map".to_owned(),
+        robot_id: "spot1".to_owned(),
+        goal_id: "g1".to_owned(),
+        x_m: 3.0,
+        y_m: 4.0,
+    };
+    within("put", goals.put(&goal)).await.unwrap();
+    let b = connect_to(&a).await;
+    let started = std::time::Instant::now();
+    let mut late = within("subscribe", b.subscribe::<Goal>(Topic::Goal, 4))
+        .await
+        .unwrap();
+    // No queryable answers for an event topic: the history query ends at once, not at its
+    // timeout.
+    assert!(
+        started.elapsed() < firefield_bus::DEFAULT_HISTORY_TIMEOUT,
+        "{:?}",
+        started.elapsed()
+    );
+    assert_eq!(late.try_recv(), None, "a goal must not be replayed");
+}

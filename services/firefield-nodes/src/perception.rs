@@ -1,0 +1,212 @@
+//! Perception (robot side): registers each thermal frame with the depth frame taken with it,
+//! moves the annotated points into the map, finds the hot clusters and publishes them with the
+//! camera's view (so the edge can clear fires it saw cold), plus a downsampled thermal cloud.
+
+use std::collections::HashMap;
+
+use firefield_core::dbscan::DbscanParams;
+use firefield_core::detect::{self, DEFAULT_HOT_K};
+use firefield_core::registration::{self, ThermalImage as CoreThermal};
+use firefield_proto::RobotId;
+use firefield_proto::msg::{
+    DepthImage, Header, HotCluster, HotClusters, PointCloud, ThermalImage, ThermalView,
+};
+use nalgebra::Point3;
+
+use crate::NodeError;
+use crate::convert::{camera, isometry, transform};
+
+/// Perception's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerceptionParams {
+    pub hot_k: f64,
+    pub dbscan: DbscanParams,
+    /// A thermal and a depth frame pair when their stamps differ by at most this.
+    pub max_pair_skew_ns: u64,
+    /// Voxel of the published thermal cloud, m (the hottest point of each voxel is kept).
+    pub cloud_voxel_m: f64,
+    /// Most points in the published thermal cloud.
+    pub max_cloud_points: usize,
+    /// Range up to which the thermal camera is trusted to see a fire, m.
+    pub max_range_m: f64,
+}
+
+impl Default for PerceptionParams {
+    fn default() -> Self {
+        Self {
+            hot_k: DEFAULT_HOT_K,
+            dbscan: DbscanParams::default(),
+            max_pair_skew_ns: 100_000_000,
+            cloud_voxel_m: 0.1,
+            max_cloud_points: 20_000,
+            max_range_m: 8.0,
+        }
+    }
+}
+
+/// What perception publishes for one registered frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerceptionOutput {
+    pub hot_clusters: HotClusters,
+    pub thermal_cloud: PointCloud,
+}
+
+/// The perception node.
+#[derive(Debug)]
+pub struct Perception {
+    robot: RobotId,
+    params: PerceptionParams,
+    thermal: Option<ThermalImage>,
+    depth: Option<DepthImage>,
+}
+
+impl Perception {
+    #[must_use]
+    pub fn new(robot: RobotId, params: PerceptionParams) -> Self {
+        Self {
+            robot,
+            params,
+            thermal: None,
+            depth: None,
+        }
+    }
+
+    /// A thermal frame: processed with the waiting depth frame if their stamps pair.
+    pub fn on_thermal(
+        &mut self,
+        thermal: ThermalImage,
+    ) -> Result<Option<PerceptionOutput>, NodeError> {
+        self.thermal = Some(thermal);
+        self.try_pair()
+    }
+
+    /// A depth frame: processed with the waiting thermal frame if their stamps pair.
+    pub fn on_depth(&mut self, depth: DepthImage) -> Result<Option<PerceptionOutput>, NodeError> {
+        self.depth = Some(depth);
+        self.try_pair()
+    }
+
+    fn try_pair(&mut self) -> Result<Option<PerceptionOutput>, NodeError> {
+        let (Some(t), Some(d)) = (&self.thermal, &self.depth) else {
+            return Ok(None);
+        };
+        if t.stamp_ns.abs_diff(d.stamp_ns) > self.params.max_pair_skew_ns {
+            // Keep the newer one waiting for its partner.
+            if t.stamp_ns < d.stamp_ns {
+                self.thermal = None;
+            } else {
+                self.depth = None;
+            }
+            return Ok(None);
+        }
+        let (Some(t), Some(d)) = (self.thermal.take(), self.depth.take()) else {
+            return Ok(None);
+        };
+        self.process(&t, &d).map(Some)
+    }
+
+    /// Registration, map transform, detection and the thermal cloud of one pair of frames.
+    pub fn process(
+        &self,
+        thermal: &ThermalImage,
+        depth: &DepthImage,
+    ) -> Result<PerceptionOutput, NodeError> {
+        let thermal_camera = camera(&thermal.intrinsics, thermal.width, thermal.height)?;
+        let image = CoreThermal::from_kelvin(thermal.width, thermal.height, thermal.kelvin()?)?;
+        let depth_camera = camera(&depth.intrinsics, depth.width, depth.height)?;
+        let points = registration::depth_image_points(
+            &depth.depth_counts()?,
+            &depth_camera,
+            depth.depth_scale_m,
+        )?;
+        let registered = registration::register(
+            &points,
+            &isometry(&depth.thermal_from_depth),
+            &thermal_camera,
+            &image,
+            self.params.hot_k,
+        )?;
+        let map_from_depth = isometry(&depth.map_from_robot) * isometry(&depth.robot_from_depth);
+        let in_map: Vec<Point3<f64>> = registered
+            .points
+            .iter()
+            .map(|p| map_from_depth * p)
+            .collect();
+        let detection = detect::detect(
+            &in_map,
+            &registered.temperature_k,
+            self.params.hot_k,
+            self.params.dbscan,
+        )?;
+        let map_from_thermal =
+            isometry(&thermal.map_from_robot) * isometry(&thermal.robot_from_thermal);
+        let stamp = thermal.stamp_ns.max(depth.stamp_ns);
+        let clusters = detection
+            .clusters
+            .iter()
+            .map(|c| HotCluster {
+                id: c.id,
+                n_points: c.n_points as u32,
+                centroid: c.centroid,
+                min: c.min,
+                max: c.max,
+                max_temperature_k: c.max_temperature_k,
+            })
+            .collect();
+        let hot_clusters = HotClusters {
+            stamp_ns: stamp,
+            frame_id: firefield_proto::msg::MAP_FRAME.to_owned(),
+            robot_id: self.robot.as_str().to_owned(),
+            clusters,
+            fire: detection.fire,
+            n_hot: detection.n_hot as u32,
+            view: Some(ThermalView {
+                map_from_thermal: transform(&map_from_thermal),
+                width: thermal.width,
+                height: thermal.height,
+                intrinsics: thermal.intrinsics,
+                max_range_m: self.params.max_range_m,
+            }),
+        };
+        let cloud = self.downsample(&in_map, &registered.temperature_k);
+        let thermal_cloud = PointCloud::from_xyzt(Header::map(stamp, &self.robot), &cloud)?;
+        Ok(PerceptionOutput {
+            hot_clusters,
+            thermal_cloud,
+        })
+    }
+
+    /// The hottest point of every voxel, points without a reading left out, capped in number.
+    fn downsample(&self, points: &[Point3<f64>], temperature_k: &[f64]) -> Vec<[f32; 4]> {
+        let voxel = self.params.cloud_voxel_m.max(1e-3);
+        let mut best: HashMap<[i64; 3], [f32; 4]> = HashMap::new();
+        for (p, &t) in points.iter().zip(temperature_k) {
+            if !t.is_finite() {
+                continue;
+            }
+            let key = [
+                (p.x / voxel).floor() as i64,
+                (p.y / voxel).floor() as i64,
+                (p.z / voxel).floor() as i64,
+            ];
+            let candidate = [p.x as f32, p.y as f32, p.z as f32, t as f32];
+            best.entry(key)
+                .and_modify(|b| {
+                    if candidate[3] > b[3] {
+                        *b = candidate;
+                    }
+                })
+                .or_insert(candidate);
+        }
+        let mut out: Vec<[f32; 4]> = best.into_values().collect();
+        // Deterministic order (replays compare bytes), hottest first when capping.
+        out.sort_by(|a, b| {
+            b[3].total_cmp(&a[3])
+                .then(a[0].total_cmp(&b[0]))
+                .then(a[1].total_cmp(&b[1]))
+                .then(a[2].total_cmp(&b[2]))
+        });
+        out.truncate(self.params.max_cloud_points);
+        out
+    }
+}

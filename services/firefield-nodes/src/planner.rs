@@ -1,0 +1,272 @@
+//! The planner service's logic (edge): plans on every new goal and every new grid, reports the
+//! path with its exposure and the state of the goal (SPEC section 4, `plan/status`).
+
+use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
+use firefield_core::grid::GridSpec;
+use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
+use firefield_proto::RobotId;
+use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pose, Status};
+
+use crate::NodeError;
+use crate::convert::grid_spec;
+
+/// The robot is at the goal within this distance, m.
+pub const DEFAULT_REACHED_TOLERANCE_M: f64 = 0.3;
+
+/// What the planner publishes after an input.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlannerOutput {
+    pub path: Option<Path>,
+    pub status: Option<Status>,
+}
+
+/// The planner node.
+#[derive(Debug)]
+pub struct PlannerNode {
+    robot: RobotId,
+    beta: f64,
+    speed_m_s: f64,
+    reached_tolerance_m: f64,
+    goal: Option<Goal>,
+    grid: Option<(GridSpec, Vec<f32>)>,
+    heat_flux: Option<(GridSpec, Vec<f32>)>,
+    pose: Option<(f64, f64)>,
+    state: Option<PlanState>,
+    last_cells: Vec<(usize, usize)>,
+    replans: u32,
+}
+
+impl PlannerNode {
+    #[must_use]
+    pub fn new(robot: RobotId) -> Self {
+        Self {
+            robot,
+            beta: DEFAULT_BETA,
+            speed_m_s: NOMINAL_SPEED_M_S,
+            reached_tolerance_m: DEFAULT_REACHED_TOLERANCE_M,
+            goal: None,
+            grid: None,
+            heat_flux: None,
+            pose: None,
+            state: None,
+            last_cells: Vec::new(),
+            replans: 0,
+        }
+    }
+
+    /// Times a plan for the current goal changed after the first one.
+    #[must_use]
+    pub fn replans(&self) -> u32 {
+        self.replans
+    }
+
+    #[must_use]
+    pub fn state(&self) -> Option<PlanState> {
+        self.state
+    }
+
+    #[must_use]
+    pub fn goal(&self) -> Option<&Goal> {
+        self.goal.as_ref()
+    }
+
+    /// A new goal replaces the current one and is planned at once.
+    pub fn on_goal(&mut self, now_ns: u64, goal: Goal) -> PlannerOutput {
+        self.goal = Some(goal);
+        self.last_cells.clear();
+        self.replans = 0;
+        self.state = None;
+        self.plan(now_ns)
+    }
+
+    /// The operator cancels the goal (`DELETE .../goal`) or stops the robot.
+    pub fn on_cancel(&mut self, now_ns: u64, state: PlanState, message: &str) -> PlannerOutput {
+        let Some(goal) = self.goal.take() else {
+            return PlannerOutput::default();
+        };
+        self.last_cells.clear();
+        PlannerOutput {
+            path: None,
+            status: Some(self.status(now_ns, &goal.goal_id, state, message.to_owned())),
+        }
+    }
+
+    /// `field/occupancy`: replan on the new grid.
+    pub fn on_occupancy(&mut self, now_ns: u64, grid: &Grid) -> Result<PlannerOutput, NodeError> {
+        let spec = grid_spec(grid)?;
+        // Unknown cells (255) are taken as free, as the paper's unobserved cells are.
+        let occupancy = grid.occupancy_f32(0.0)?;
+        self.grid = Some((spec, occupancy));
+        Ok(self.plan(now_ns))
+    }
+
+    /// `field/heat_flux`: used for the exposure report of the next plan.
+    pub fn on_heat_flux(&mut self, grid: &Grid) -> Result<(), NodeError> {
+        self.heat_flux = Some((grid_spec(grid)?, grid.heat_flux_w_m2()?));
+        Ok(())
+    }
+
+    /// `config/field`: β of the cost.
+    pub fn on_config(&mut self, now_ns: u64, config: &FieldConfig) -> PlannerOutput {
+        if config.beta.is_finite()
+            && config.beta >= 0.0
+            && config.beta.to_bits() != self.beta.to_bits()
+        {
+            self.beta = config.beta;
+            return self.plan(now_ns);
+        }
+        PlannerOutput::default()
+    }
+
+    /// `state/pose`: the start of the next plan; reports `reached` at the goal.
+    pub fn on_pose(&mut self, now_ns: u64, pose: &Pose) -> PlannerOutput {
+        let first = self.pose.is_none();
+        self.pose = Some((pose.x_m, pose.y_m));
+        let Some(goal) = &self.goal else {
+            return PlannerOutput::default();
+        };
+        if (pose.x_m - goal.x_m).hypot(pose.y_m - goal.y_m) <= self.reached_tolerance_m {
+            let goal_id = goal.goal_id.clone();
+            self.goal = None;
+            self.state = Some(PlanState::Reached);
+            return PlannerOutput {
+                path: None,
+                status: Some(self.status(
+                    now_ns,
+                    &goal_id,
+                    PlanState::Reached,
+                    "the robot is at the goal".into(),
+                )),
+            };
+        }
+        if first {
+            self.plan(now_ns)
+        } else {
+            PlannerOutput::default()
+        }
+    }
+
+    fn status(&self, now_ns: u64, goal_id: &str, state: PlanState, message: String) -> Status {
+        let h = Header::map(now_ns, &self.robot);
+        Status {
+            stamp_ns: h.stamp_ns,
+            frame_id: h.frame_id,
+            robot_id: h.robot_id,
+            goal_id: goal_id.to_owned(),
+            state,
+            message,
+        }
+    }
+
+    /// Plans from the robot to the goal on the current grid.
+    fn plan(&mut self, now_ns: u64) -> PlannerOutput {
+        let Some(goal) = self.goal.clone() else {
+            return PlannerOutput::default();
+        };
+        let (Some((spec, occupancy)), Some(start)) = (&self.grid, self.pose) else {
+            return self.report(
+                now_ns,
+                &goal.goal_id,
+                PlanState::Planning,
+                "waiting for the map and the robot's pose".into(),
+                None,
+            );
+        };
+        let map = match CostMap::new(*spec, occupancy.clone(), self.beta) {
+            Ok(map) => map,
+            Err(e) => {
+                return self.report(
+                    now_ns,
+                    &goal.goal_id,
+                    PlanState::NoPath,
+                    e.to_string(),
+                    None,
+                );
+            }
+        };
+        match map.plan(start, (goal.x_m, goal.y_m)) {
+            Ok(plan) => {
+                let mut poses = plan.poses(spec);
+                // The path starts at the robot and ends at the goal itself, not at cell centres.
+                if let Some(first) = poses.first_mut() {
+                    *first = start;
+                }
+                if let Some(last) = poses.last_mut() {
+                    *last = (goal.x_m, goal.y_m);
+                }
+                let e = match &self.heat_flux {
+                    Some((fspec, flux)) if fspec == spec => {
+                        exposure::along_poses(spec, flux, &poses, self.speed_m_s)
+                    }
+                    _ => exposure::Exposure::default(),
+                };
+                if !self.last_cells.is_empty() && self.last_cells != plan.cells {
+                    self.replans += 1;
+                }
+                let changed = self.last_cells != plan.cells;
+                self.last_cells.clone_from(&plan.cells);
+                let h = Header::map(now_ns, &self.robot);
+                let path = Path {
+                    stamp_ns: h.stamp_ns,
+                    frame_id: h.frame_id,
+                    robot_id: h.robot_id,
+                    goal_id: goal.goal_id.clone(),
+                    poses: poses.iter().map(|&(x, y)| [x, y]).collect(),
+                    length_m: e.length_m,
+                    cost: plan.cost,
+                    max_heat_flux_w_m2: e.max_heat_flux_w_m2,
+                    heat_dose_j_m2: e.heat_dose_j_m2,
+                };
+                let (state, message) = if plan.escape {
+                    (
+                        PlanState::StartInHazard,
+                        format!(
+                            "the robot is in a hazard: escaping along {:.1} m",
+                            e.length_m
+                        ),
+                    )
+                } else {
+                    (
+                        PlanState::Following,
+                        format!(
+                            "{:.1} m, peak {:.0} W/m², dose {:.0} J/m²",
+                            e.length_m, e.max_heat_flux_w_m2, e.heat_dose_j_m2
+                        ),
+                    )
+                };
+                let status_changed = self.state != Some(state);
+                self.state = Some(state);
+                PlannerOutput {
+                    path: changed.then_some(path),
+                    status: (changed || status_changed)
+                        .then(|| self.status(now_ns, &goal.goal_id, state, message)),
+                }
+            }
+            Err(e) => {
+                let state = match e {
+                    PlanError::GoalInHazard { .. } => PlanState::GoalInHazard,
+                    _ => PlanState::NoPath,
+                };
+                self.last_cells.clear();
+                self.report(now_ns, &goal.goal_id, state, e.to_string(), None)
+            }
+        }
+    }
+
+    /// A status (only when the state changed) and maybe a path.
+    fn report(
+        &mut self,
+        now_ns: u64,
+        goal_id: &str,
+        state: PlanState,
+        message: String,
+        path: Option<Path>,
+    ) -> PlannerOutput {
+        let changed = self.state != Some(state);
+        self.state = Some(state);
+        PlannerOutput {
+            path,
+            status: changed.then(|| self.status(now_ns, goal_id, state, message)),
+        }
+    }
+}

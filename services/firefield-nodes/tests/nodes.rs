@@ -1,0 +1,287 @@
+//! The field and planner nodes on synthetic messages: what goes in, what comes out.
+
+#![allow(clippy::unwrap_used, clippy::float_cmp, clippy::naive_bytecount)]
+
+use firefield_core::field::FieldParams;
+use firefield_core::grid::GridSpec;
+use firefield_nodes::convert::transform;
+use firefield_nodes::field::{FieldNode, FieldOutput};
+use firefield_nodes::planner::{PlannerNode, PlannerOutput};
+use firefield_proto::RobotId;
+use firefield_proto::msg::{
+    FieldConfig, Goal, Grid, Header, HotCluster, HotClusters, Intrinsics, OperatorFire,
+    OperatorFireAction, PlanState, PointCloud, Pose, ThermalView,
+};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+
+fn robot() -> RobotId {
+    RobotId::new("spot1").unwrap()
+}
+
+fn spec() -> GridSpec {
+    GridSpec::square(20.0, 0.1, None).unwrap()
+}
+
+/// Flat ground and a 1.5 m wall along y = 1 from x = -2 to 2.
+fn lidar() -> PointCloud {
+    let mut pts = Vec::new();
+    for i in 0..200 {
+        for j in 0..200 {
+            pts.push([i as f32 * 0.1 - 9.95, j as f32 * 0.1 - 9.95, 0.0]);
+        }
+    }
+    for i in 0..40 {
+        pts.push([i as f32 * 0.1 - 1.95, 1.05, 1.5]);
+    }
+    PointCloud::from_xyz(Header::map(1, &robot()), &pts).unwrap()
+}
+
+fn cluster(x: f64, y: f64, n: u32) -> HotCluster {
+    HotCluster {
+        id: 0,
+        n_points: n,
+        centroid: [x, y, 0.3],
+        min: [x - 0.25, y - 0.2, 0.0],
+        max: [x + 0.25, y + 0.2, 0.5],
+        max_temperature_k: 465.65,
+    }
+}
+
+/// A camera at `eye` looking along +x.
+fn view(eye: [f64; 3]) -> ThermalView {
+    let rotation =
+        UnitQuaternion::from_matrix(&Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0));
+    ThermalView {
+        map_from_thermal: transform(&Isometry3::from_parts(
+            Translation3::from(Vector3::from(eye)),
+            rotation,
+        )),
+        width: 160,
+        height: 120,
+        intrinsics: Intrinsics::pinhole(172.0, 172.0, 79.5, 59.5),
+        max_range_m: 8.0,
+    }
+}
+
+fn clusters(now: u64, list: Vec<HotCluster>, view: Option<ThermalView>) -> HotClusters {
+    HotClusters {
+        stamp_ns: now,
+        frame_id: "map".into(),
+        robot_id: "spot1".into(),
+        fire: if list.is_empty() { None } else { Some(0) },
+        n_hot: list.iter().map(|c| c.n_points).sum(),
+        clusters: list,
+        view,
+    }
+}
+
+#[test]
+fn field_node_builds_the_grid_and_publishes_only_changes() {
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    let out = node.update(10).unwrap();
+    let occupancy = out.occupancy.expect("first grid");
+    assert_eq!((occupancy.width, occupancy.height), (200, 200));
+    assert_eq!(
+        occupancy
+            .occupancy_u8()
+            .unwrap()
+            .iter()
+            .filter(|&&v| v == 254)
+            .count(),
+        40
+    );
+    assert!(out.heat_flux.is_some() && out.fires.is_some());
+    // Nothing changed: nothing to publish.
+    assert_eq!(node.update(11).unwrap(), FieldOutput::default());
+    // A fire: every output changes.
+    node.on_hot_clusters(12, &clusters(12, vec![cluster(0.0, 0.0, 400)], None))
+        .unwrap();
+    let out = node.update(12).unwrap();
+    let fires = out.fires.expect("fires changed");
+    assert_eq!(fires.fires.len(), 1);
+    // Extents 0.5 × 0.4 × 0.5: the two largest circumscribe R = √(0.5² + 0.5²) / 2.
+    assert!((fires.fires[0].radius_m - 0.5f64.hypot(0.5) / 2.0).abs() < 1e-9);
+    let flux = out.heat_flux.unwrap().heat_flux_w_m2().unwrap();
+    let spec = spec();
+    // In front of the fire there is heat; behind the wall, none.
+    assert!(flux[spec.index(spec.cell_of(0.0, -1.5).unwrap())] > 1000.0);
+    assert_eq!(flux[spec.index(spec.cell_of(0.0, 2.0).unwrap())], 0.0);
+    // Small clusters (outliers) are not fires.
+    node.on_hot_clusters(13, &clusters(13, vec![cluster(5.0, 5.0, 2)], None))
+        .unwrap();
+    assert_eq!(node.fire_map().fires().len(), 1);
+}
+
+#[test]
+fn field_node_clears_a_fire_seen_cold_but_not_one_behind_a_wall() {
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    node.on_hot_clusters(
+        1,
+        &clusters(
+            1,
+            vec![cluster(0.0, 0.0, 400), cluster(0.0, 3.0, 300)],
+            None,
+        ),
+    )
+    .unwrap();
+    node.update(1).unwrap();
+    assert_eq!(node.fire_map().fires().len(), 2);
+    // A camera at (-4, 0) looks along +x: it sees (0, 0) but the fire at (0, 3) is out of its
+    // view. Two cold frames clear the first.
+    for t in 2..4 {
+        node.on_hot_clusters(t, &clusters(t, vec![], Some(view([-4.0, 0.0, 0.6]))))
+            .unwrap();
+    }
+    let left: Vec<f64> = node.fire_map().fires().iter().map(|f| f.fire.y_m).collect();
+    assert_eq!(left.len(), 1);
+    assert!((left[0] - 3.0).abs() < 1e-9);
+    // A fire at (3, 1.8) seen from (-3, 0.6) looking along +x: in the frustum, but the wall
+    // (y = 1, x from -2 to 2) lies between them on the grid. Kept; without the wall, cleared.
+    let flat = PointCloud::from_xyz(
+        Header::map(1, &robot()),
+        &lidar()
+            .xyz()
+            .unwrap()
+            .into_iter()
+            .filter(|p| p[2] < 1.0)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let fire_behind_wall = |scan: &PointCloud| {
+        let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+        node.on_lidar(scan).unwrap();
+        node.on_hot_clusters(1, &clusters(1, vec![cluster(3.0, 1.8, 300)], None))
+            .unwrap();
+        node.update(1).unwrap();
+        for t in 2..6 {
+            node.on_hot_clusters(t, &clusters(t, vec![], Some(view([-3.0, 0.6, 0.6]))))
+                .unwrap();
+        }
+        node.fire_map().fires().len()
+    };
+    assert_eq!(fire_behind_wall(&lidar()), 1, "occluded by the wall: kept");
+    assert_eq!(
+        fire_behind_wall(&flat),
+        0,
+        "in plain view and cold: cleared"
+    );
+}
+
+#[test]
+fn field_node_takes_operator_fires_and_live_config() {
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    node.update(1).unwrap();
+    let add = OperatorFire {
+        stamp_ns: 2,
+        frame_id: "map".into(),
+        robot_id: "spot1".into(),
+        action: OperatorFireAction::Add {
+            fire_id: None,
+            x_m: 5.0,
+            y_m: -5.0,
+            power_w: 50_000.0,
+        },
+    };
+    let id = node.on_operator_fire(2, &add).unwrap().unwrap();
+    let out = node.update(2).unwrap();
+    assert_eq!(
+        out.fires.unwrap().fires[0].source,
+        firefield_proto::msg::FireSource::Operator
+    );
+    let config = FieldConfig {
+        stamp_ns: 3,
+        frame_id: "map".into(),
+        robot_id: "spot1".into(),
+        caution: 3.0,
+        beta: 10.0,
+        h_robot_m: 0.5,
+        robot_radius_m: 0.3,
+    };
+    node.on_config(&config).unwrap();
+    let out = node.update(3).unwrap();
+    let fires = out.fires.unwrap();
+    assert!((fires.q_danger_w_m2 - 2500.0 / 3.0).abs() < 1e-9);
+    // Inflation by 0.3 m widens the wall: 40 cells long, 1 + 2·3 rows, plus the rounded ends.
+    let lethal = out
+        .occupancy
+        .unwrap()
+        .occupancy_u8()
+        .unwrap()
+        .iter()
+        .filter(|&&v| v == 254)
+        .count();
+    assert!(lethal > 40 * 7, "{lethal}");
+    let clear = OperatorFire {
+        action: OperatorFireAction::Clear { fire_id: id },
+        ..add
+    };
+    node.on_operator_fire(4, &clear).unwrap();
+    assert!(node.fire_map().fires().is_empty());
+    assert!(node.on_operator_fire(5, &clear).is_err(), "no such fire");
+}
+
+fn grid_with_fire() -> (Grid, Grid) {
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    node.on_hot_clusters(1, &clusters(1, vec![cluster(0.0, 0.0, 400)], None))
+        .unwrap();
+    let out = node.update(1).unwrap();
+    (out.occupancy.unwrap(), out.heat_flux.unwrap())
+}
+
+fn pose(x: f64, y: f64) -> Pose {
+    Pose::new(Header::map(1, &robot()), x, y, 0.0, 0.0)
+}
+
+fn goal(x: f64, y: f64) -> Goal {
+    Goal {
+        stamp_ns: 1,
+        frame_id: "map".into(),
+        robot_id: "spot1".into(),
+        goal_id: "g1".into(),
+        x_m: x,
+        y_m: y,
+    }
+}
+
+#[test]
+fn planner_plans_follows_and_reaches() {
+    let (occ, flux) = grid_with_fire();
+    let mut p = PlannerNode::new(robot());
+    // A goal before the map: planning, no path.
+    let out = p.on_goal(1, goal(5.0, -1.6));
+    assert_eq!(out.status.unwrap().state, PlanState::Planning);
+    assert!(out.path.is_none());
+    p.on_heat_flux(&flux).unwrap();
+    p.on_occupancy(2, &occ).unwrap();
+    let out = p.on_pose(3, &pose(-5.0, -1.6));
+    let path = out.path.expect("a path once the pose is known");
+    assert_eq!(out.status.unwrap().state, PlanState::Following);
+    assert_eq!(path.poses.first(), Some(&[-5.0, -1.6]));
+    assert_eq!(path.poses.last(), Some(&[5.0, -1.6]));
+    assert!(path.max_heat_flux_w_m2 < 2500.0);
+    assert!(path.heat_dose_j_m2 > 0.0);
+    // The same grid again: no new path, no new status.
+    assert_eq!(p.on_occupancy(4, &occ).unwrap(), PlannerOutput::default());
+    let out = p.on_pose(5, &pose(4.9, -1.55));
+    assert_eq!(out.status.unwrap().state, PlanState::Reached);
+    assert!(p.goal().is_none());
+}
+
+#[test]
+fn planner_refuses_a_goal_in_the_fire_and_reports_no_path() {
+    let (occ, _) = grid_with_fire();
+    let mut p = PlannerNode::new(robot());
+    p.on_occupancy(1, &occ).unwrap();
+    p.on_pose(1, &pose(-5.0, 0.0));
+    let out = p.on_goal(2, goal(0.0, 0.1));
+    let status = out.status.unwrap();
+    assert_eq!(status.state, PlanState::GoalInHazard);
+    assert!(status.message.contains("lethal"), "{}", status.message);
+    // Walled in: the wall plus a ring of lethal cells around the goal.
+    let out = p.on_cancel(3, PlanState::Cancelled, "cancelled by the operator");
+    assert_eq!(out.status.unwrap().state, PlanState::Cancelled);
+}

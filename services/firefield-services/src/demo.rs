@@ -1,0 +1,362 @@
+//! The demo: sim, perception, field and planner in one process, each on its own Zenoh session
+//! (connected over loopback TCP), on a shared simulated clock running faster than real time. It
+//! drives the robot to the scenario's goal and summarises the mission.
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use firefield_bus::{Bus, BusConfig, Clock, SimClock, Subscriber};
+use firefield_core::grid::GridSpec;
+use firefield_nodes::convert::grid_spec;
+use firefield_nodes::perception::PerceptionParams;
+use firefield_proto::keys::Topic;
+use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, Path, PlanState, Status};
+use firefield_sim::Scenario;
+use serde::Serialize;
+
+use crate::robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
+use crate::{FieldOptions, ServiceError, ShutdownHandle, run_field, run_planner};
+
+/// How the demo runs.
+#[derive(Debug, Clone)]
+pub struct DemoOptions {
+    /// Simulated seconds per real second.
+    pub speedup: f64,
+    /// Give up after this much real time.
+    pub timeout: Duration,
+    /// Start of the simulated clock, ns since the Unix epoch.
+    pub start_ns: u64,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        Self {
+            speedup: 10.0,
+            timeout: Duration::from_secs(120),
+            start_ns: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)),
+        }
+    }
+}
+
+/// An estimated fire at the end of the mission.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FireSummary {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub radius_m: f64,
+    pub power_w: f64,
+    pub safe_distance_m: f64,
+}
+
+/// What the demo prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct DemoSummary {
+    pub scenario: String,
+    pub reached_goal: bool,
+    /// The last plan status.
+    pub final_state: Option<String>,
+    pub sim_time_s: f64,
+    /// Length of the trajectory the robot walked, m.
+    pub path_length_m: f64,
+    /// Closest approach to a fire device (lit or not), m.
+    pub min_fire_distance_m: Option<f64>,
+    /// Peak of the estimated heat-flux field along the executed trajectory, W/m².
+    pub max_heat_flux_w_m2: f64,
+    /// Peak of the simulator's true heat flux received along it, W/m².
+    pub max_true_heat_flux_w_m2: f64,
+    /// ∫ q dt of the estimated field along the executed trajectory, J/m².
+    pub heat_dose_j_m2: f64,
+    /// ∫ q dt of the true flux the robot received, J/m².
+    pub true_heat_dose_j_m2: f64,
+    /// Times the plan for the goal changed after the first one.
+    pub replans: usize,
+    pub q_danger_w_m2: f64,
+    pub fires: Vec<FireSummary>,
+    #[serde(skip)]
+    pub trajectory: Vec<(f64, f64)>,
+    #[serde(skip)]
+    pub last_path: Vec<(f64, f64)>,
+    #[serde(skip)]
+    pub occupancy: Option<(GridSpec, Vec<f32>)>,
+    #[serde(skip)]
+    pub heat_flux: Option<(GridSpec, Vec<f32>)>,
+}
+
+struct Timed<T> {
+    stamp_ns: u64,
+    value: T,
+}
+
+/// The demo's view of the mission, as an operator tool would watch it.
+struct Observer {
+    statuses: Subscriber<Status>,
+    paths: Subscriber<Path>,
+    fluxes: Subscriber<Grid>,
+    occupancies: Subscriber<Grid>,
+    fires: Subscriber<Fires>,
+    flux_history: Vec<Timed<(GridSpec, Vec<f32>)>>,
+    last_fires: Option<Fires>,
+    last_occupancy: Option<(GridSpec, Vec<f32>)>,
+    final_state: Option<PlanState>,
+    path_count: usize,
+    last_path: Vec<(f64, f64)>,
+}
+
+impl Observer {
+    async fn new(hub: &Bus) -> Result<Self, ServiceError> {
+        Ok(Self {
+            statuses: hub.subscribe(Topic::Status, 64).await?,
+            paths: hub.subscribe(Topic::Path, 64).await?,
+            fluxes: hub.subscribe(Topic::HeatFlux, 64).await?,
+            occupancies: hub.subscribe(Topic::Occupancy, 4).await?,
+            fires: hub.subscribe(Topic::Fires, 16).await?,
+            flux_history: Vec::new(),
+            last_fires: None,
+            last_occupancy: None,
+            final_state: None,
+            path_count: 0,
+            last_path: Vec::new(),
+        })
+    }
+
+    /// Watches until the goal is reached or refused, the simulated time is over, or the real
+    /// time runs out.
+    async fn watch(
+        &mut self,
+        goal_id: Option<&str>,
+        clock: &SimClock,
+        end_ns: u64,
+        timeout: Duration,
+    ) {
+        let deadline = tokio::time::Instant::now() + timeout;
+        let mut check = tokio::time::interval(Duration::from_millis(20));
+        loop {
+            tokio::select! {
+                () = tokio::time::sleep_until(deadline) => break,
+                Some(s) = self.statuses.recv() => {
+                    if Some(s.goal_id.as_str()) == goal_id {
+                        self.final_state = Some(s.state);
+                        if matches!(s.state, PlanState::Reached | PlanState::NoPath | PlanState::GoalInHazard) {
+                            break;
+                        }
+                    }
+                }
+                Some(p) = self.paths.recv() => {
+                    if Some(p.goal_id.as_str()) == goal_id {
+                        self.path_count += 1;
+                        self.last_path = p.poses.iter().map(|q| (q[0], q[1])).collect();
+                    }
+                }
+                Some(g) = self.fluxes.recv() => {
+                    if let (Ok(s), Ok(v)) = (grid_spec(&g), g.heat_flux_w_m2()) {
+                        self.flux_history.push(Timed { stamp_ns: g.stamp_ns, value: (s, v) });
+                    }
+                }
+                Some(g) = self.occupancies.recv() => {
+                    if let (Ok(s), Ok(v)) = (grid_spec(&g), g.occupancy_f32(0.0)) {
+                        self.last_occupancy = Some((s, v));
+                    }
+                }
+                Some(f) = self.fires.recv() => self.last_fires = Some(f),
+                _ = check.tick() => {
+                    if clock.now_ns() >= end_ns { break; }
+                }
+            }
+        }
+    }
+}
+
+/// Runs a scenario to its end (goal reached, a failed plan, or its time limit).
+pub async fn run_demo(
+    scenario: &Scenario,
+    options: &DemoOptions,
+) -> Result<DemoSummary, ServiceError> {
+    let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
+    let robot = scenario.robot().map_err(setup)?;
+    let spec = scenario.map.spec().map_err(setup)?;
+    let params = scenario.field.params().map_err(setup)?;
+    let clock = SimClock::new(options.start_ns);
+    let shared: Arc<dyn Clock> = Arc::new(clock.clone());
+
+    // The demo's own session is a router on loopback; every service is a client of it, so
+    // all traffic stays on 127.0.0.1 and goes through one place.
+    let hub = Bus::open(&BusConfig {
+        mode: Some("router".to_owned()),
+        ..BusConfig::loopback_test(robot.clone())
+    })
+    .await?;
+    let locators = hub.locators().await;
+    let service_config = BusConfig {
+        connect: locators,
+        mode: Some("client".to_owned()),
+        ..BusConfig::new(robot.clone())
+    };
+    let handle = ShutdownHandle::new();
+    let trajectory = Arc::new(Mutex::new(Vec::<TrajectorySample>::new()));
+
+    // The observer first, so that nothing the services say is missed.
+    let mut observer = Observer::new(&hub).await?;
+    let config = hub
+        .publisher::<FieldConfig>(Topic::FieldConfig, true)
+        .await?;
+    config
+        .put(&scenario.field_config(clock.now_ns()).map_err(setup)?)
+        .await?;
+    let goals = hub.publisher::<Goal>(Topic::Goal, false).await?;
+
+    let mut tasks = tokio::task::JoinSet::new();
+    let field_bus = Bus::open(&service_config).await?;
+    tasks.spawn(run_field(
+        field_bus,
+        shared.clone(),
+        FieldOptions { spec, params },
+        handle.subscribe(),
+    ));
+    let planner_bus = Bus::open(&service_config).await?;
+    tasks.spawn(run_planner(planner_bus, shared.clone(), handle.subscribe()));
+    let perception_bus = Bus::open(&service_config).await?;
+    tasks.spawn(run_perception(
+        perception_bus,
+        PerceptionParams::default(),
+        handle.subscribe(),
+    ));
+    let sim_bus = Bus::open(&service_config).await?;
+    let mut sim_options = SimOptions::new(Pace::Accelerated {
+        clock: clock.clone(),
+        factor: options.speedup,
+    });
+    sim_options.trajectory = Some(trajectory.clone());
+    tasks.spawn(run_sim(
+        sim_bus,
+        shared.clone(),
+        scenario.clone(),
+        sim_options,
+        handle.subscribe(),
+    ));
+
+    let goal = scenario.goal_message(clock.now_ns()).map_err(setup)?;
+    if let Some(goal) = &goal {
+        tokio::time::timeout(Duration::from_secs(10), goals.wait_for_subscribers())
+            .await
+            .map_err(|_| {
+                ServiceError::Setup("the planner did not subscribe to goals within 10 s".into())
+            })??;
+        goals.put(goal).await?;
+    }
+    let goal_id = goal.as_ref().map(|g| g.goal_id.clone());
+
+    let end_ns = options.start_ns + (scenario.max_time_s * 1e9) as u64;
+    observer
+        .watch(goal_id.as_deref(), &clock, end_ns, options.timeout)
+        .await;
+    handle.stop();
+    while let Some(joined) = tasks.join_next().await {
+        match joined {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!(error = %e, "a service stopped with an error"),
+            Err(e) => tracing::warn!(error = %e, "a service task failed"),
+        }
+    }
+    // Whatever arrived while stopping.
+    while let Some(f) = observer.fires.try_recv() {
+        observer.last_fires = Some(f);
+    }
+    hub.close().await;
+
+    let samples = trajectory.lock().map(|t| t.clone()).unwrap_or_default();
+    Ok(summarise(
+        scenario,
+        &samples,
+        observer,
+        params.q_danger_w_m2(),
+    ))
+}
+
+fn summarise(
+    scenario: &Scenario,
+    samples: &[TrajectorySample],
+    observed: Observer,
+    q_danger_w_m2: f64,
+) -> DemoSummary {
+    let Observer {
+        flux_history,
+        last_fires,
+        last_occupancy: occupancy,
+        final_state,
+        path_count,
+        last_path,
+        ..
+    } = observed;
+    let fires = last_fires.as_ref();
+    let estimated_at = |sample: &TrajectorySample| {
+        let grid = flux_history
+            .iter()
+            .rev()
+            .find(|g| g.stamp_ns <= sample.now_ns)
+            .or_else(|| flux_history.first())?;
+        let (spec, flux) = &grid.value;
+        let cell = spec.cell_of(sample.x_m, sample.y_m)?;
+        flux.get(spec.index(cell)).map(|&q| f64::from(q))
+    };
+    let mut summary = DemoSummary {
+        scenario: scenario.name.clone(),
+        reached_goal: final_state == Some(PlanState::Reached),
+        final_state: final_state.map(|s| s.as_str().to_owned()),
+        sim_time_s: samples.last().map_or(0.0, |s| s.t_s),
+        path_length_m: 0.0,
+        min_fire_distance_m: None,
+        max_heat_flux_w_m2: 0.0,
+        max_true_heat_flux_w_m2: 0.0,
+        heat_dose_j_m2: 0.0,
+        true_heat_dose_j_m2: 0.0,
+        replans: path_count.saturating_sub(1),
+        q_danger_w_m2,
+        fires: fires
+            .map(|f| {
+                f.fires
+                    .iter()
+                    .map(|f| FireSummary {
+                        x_m: f.x_m,
+                        y_m: f.y_m,
+                        radius_m: f.radius_m,
+                        power_w: f.power_w,
+                        safe_distance_m: firefield_core::fire::safe_distance_m(
+                            f.power_w,
+                            q_danger_w_m2,
+                        ),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+        trajectory: samples.iter().map(|s| (s.x_m, s.y_m)).collect(),
+        last_path,
+        occupancy,
+        heat_flux: flux_history.last().map(|g| g.value.clone()),
+    };
+    for pair in samples.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        let dt = (b.t_s - a.t_s).max(0.0);
+        summary.path_length_m += (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
+        let q = estimated_at(b).unwrap_or(0.0);
+        summary.heat_dose_j_m2 += q * dt;
+        summary.true_heat_dose_j_m2 += b.true_heat_flux_w_m2 * dt;
+    }
+    for s in samples {
+        summary.max_heat_flux_w_m2 = summary
+            .max_heat_flux_w_m2
+            .max(estimated_at(s).unwrap_or(0.0));
+        summary.max_true_heat_flux_w_m2 =
+            summary.max_true_heat_flux_w_m2.max(s.true_heat_flux_w_m2);
+        for d in &scenario.devices {
+            let distance = (s.x_m - d.x_m).hypot(s.y_m - d.y_m);
+            summary.min_fire_distance_m = Some(
+                summary
+                    .min_fire_distance_m
+                    .map_or(distance, |m: f64| m.min(distance)),
+            );
+        }
+    }
+    summary
+}

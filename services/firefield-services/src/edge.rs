@@ -1,0 +1,160 @@
+//! The edge services: field and planner.
+
+use std::sync::Arc;
+
+use firefield_bus::{Bus, Clock, Subscriber};
+use firefield_core::field::FieldParams;
+use firefield_core::grid::GridSpec;
+use firefield_nodes::field::{FieldNode, FieldOutput};
+use firefield_nodes::planner::{PlannerNode, PlannerOutput};
+use firefield_proto::keys::{Service, Topic};
+use firefield_proto::msg::{
+    FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PlanState, PointCloud, Pose,
+    Status, Stop,
+};
+
+use crate::{ServiceError, Shutdown};
+
+/// The field service's start-up settings (its parameters then change live on `config/field`).
+#[derive(Debug, Clone, Copy)]
+pub struct FieldOptions {
+    pub spec: GridSpec,
+    pub params: FieldParams,
+}
+
+/// Takes every sample waiting on `sub` (without waiting), newest last.
+fn drain<T: firefield_proto::Message>(sub: &mut Subscriber<T>) -> Vec<T> {
+    std::iter::from_fn(|| sub.try_recv()).collect()
+}
+
+/// The field service: LiDAR, hot clusters, pose, operator fires and live config in; occupancy,
+/// heat flux and fires out whenever they change.
+pub async fn run_field(
+    bus: Bus,
+    clock: Arc<dyn Clock>,
+    options: FieldOptions,
+    mut shutdown: Shutdown,
+) -> Result<(), ServiceError> {
+    let _alive = bus.alive(Service::Field).await?;
+    let mut lidar = bus.subscribe::<PointCloud>(Topic::Lidar, 4).await?;
+    let mut hot = bus.subscribe::<HotClusters>(Topic::HotClusters, 8).await?;
+    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 1).await?;
+    let mut operator = bus
+        .subscribe::<OperatorFire>(Topic::OperatorFires, 32)
+        .await?;
+    let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
+    let occupancy = bus.publisher::<Grid>(Topic::Occupancy, true).await?;
+    let heat_flux = bus.publisher::<Grid>(Topic::HeatFlux, true).await?;
+    let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
+    let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
+    tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
+    loop {
+        // Wait for any input, then take everything else that is waiting, then update once.
+        tokio::select! {
+            () = shutdown.wait() => break,
+            Some(m) = lidar.recv() => { let _ = node.on_lidar(&m).map_err(|e| tracing::warn!(error = %e, "lidar dropped")); }
+            Some(m) = hot.recv() => { let _ = node.on_hot_clusters(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "hot clusters dropped")); }
+            Some(m) = pose.recv() => node.on_pose(&m),
+            Some(m) = operator.recv() => { let _ = node.on_operator_fire(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "operator fire refused")); }
+            Some(m) = config.recv() => { let _ = node.on_config(&m).map_err(|e| tracing::warn!(error = %e, "field config refused")); }
+        }
+        for m in drain(&mut pose) {
+            node.on_pose(&m);
+        }
+        for m in drain(&mut lidar) {
+            let _ = node
+                .on_lidar(&m)
+                .map_err(|e| tracing::warn!(error = %e, "lidar dropped"));
+        }
+        for m in drain(&mut hot) {
+            let _ = node
+                .on_hot_clusters(clock.now_ns(), &m)
+                .map_err(|e| tracing::warn!(error = %e, "hot clusters dropped"));
+        }
+        let out = match node.update(clock.now_ns()) {
+            Ok(out) => out,
+            Err(e) => {
+                tracing::warn!(error = %e, "field update failed");
+                continue;
+            }
+        };
+        let FieldOutput {
+            occupancy: o,
+            heat_flux: h,
+            fires: f,
+        } = out;
+        // Heat flux first: the planner reads it for the exposure of the plan the grid triggers.
+        if let Some(h) = h {
+            heat_flux.put(&h).await?;
+        }
+        if let Some(f) = f {
+            fires.put(&f).await?;
+        }
+        if let Some(o) = o {
+            occupancy.put(&o).await?;
+        }
+    }
+    tracing::info!("field service stopped");
+    Ok(())
+}
+
+/// Publishes what the planner produced.
+async fn publish(
+    out: PlannerOutput,
+    paths: &firefield_bus::Publisher<Path>,
+    statuses: &firefield_bus::Publisher<Status>,
+) -> Result<(), ServiceError> {
+    if let Some(p) = out.path {
+        paths.put(&p).await?;
+    }
+    if let Some(s) = out.status {
+        tracing::info!(goal = %s.goal_id, state = s.state.as_str(), message = %s.message, "plan status");
+        statuses.put(&s).await?;
+    }
+    Ok(())
+}
+
+/// The planner service: goals, occupancy, heat flux, pose, stop and config in; path and status
+/// out.
+pub async fn run_planner(
+    bus: Bus,
+    clock: Arc<dyn Clock>,
+    mut shutdown: Shutdown,
+) -> Result<(), ServiceError> {
+    let _alive = bus.alive(Service::Planner).await?;
+    let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await?;
+    let mut occupancy = bus.subscribe::<Grid>(Topic::Occupancy, 1).await?;
+    let mut heat_flux = bus.subscribe::<Grid>(Topic::HeatFlux, 1).await?;
+    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 1).await?;
+    let mut stop = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
+    let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
+    let paths = bus.publisher::<Path>(Topic::Path, true).await?;
+    let statuses = bus.publisher::<Status>(Topic::Status, true).await?;
+    let mut node = PlannerNode::new(bus.robot_id().clone());
+    tracing::info!(robot = %bus.robot_id(), "planner service up");
+    loop {
+        let out = tokio::select! {
+            () = shutdown.wait() => break,
+            Some(g) = goals.recv() => node.on_goal(clock.now_ns(), g),
+            Some(grid) = occupancy.recv() => {
+                for h in drain(&mut heat_flux) {
+                    let _ = node.on_heat_flux(&h).map_err(|e| tracing::warn!(error = %e, "heat flux dropped"));
+                }
+                match node.on_occupancy(clock.now_ns(), &grid) {
+                    Ok(out) => out,
+                    Err(e) => { tracing::warn!(error = %e, "occupancy dropped"); PlannerOutput::default() }
+                }
+            }
+            Some(h) = heat_flux.recv() => {
+                let _ = node.on_heat_flux(&h).map_err(|e| tracing::warn!(error = %e, "heat flux dropped"));
+                PlannerOutput::default()
+            }
+            Some(p) = pose.recv() => node.on_pose(clock.now_ns(), &p),
+            Some(s) = stop.recv() => node.on_cancel(clock.now_ns(), PlanState::Stopped, &format!("stopped: {}", s.reason)),
+            Some(c) = config.recv() => node.on_config(clock.now_ns(), &c),
+        };
+        publish(out, &paths, &statuses).await?;
+    }
+    tracing::info!("planner service stopped");
+    Ok(())
+}

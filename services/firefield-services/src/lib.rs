@@ -1,0 +1,22 @@
+//! The services of SPEC section 3 as Zenoh shells around the pure nodes of `firefield-nodes`
+//! and the simulator of `firefield-sim`: each runner subscribes, hands the decoded messages
+//! and the clock's `now` to its node, and publishes what the node returns, until told to stop.
+
+mod demo;
+mod edge;
+mod robot;
+mod shutdown;
+
+pub use demo::{DemoOptions, DemoSummary, FireSummary, run_demo};
+pub use edge::{FieldOptions, run_field, run_planner};
+pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
+pub use shutdown::{Shutdown, ShutdownHandle};
+
+/// Why a service stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    #[error(transparent)]
+    Bus(#[from] firefield_bus::BusError),
+    #[error("{0}")]
+    Setup(String),
+}
