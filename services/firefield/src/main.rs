@@ -39,6 +39,14 @@ enum Command {
     Render(commands::render::Args),
     /// Runs every stage on a built-in scene (the paper's wall experiment) and writes the files.
     Example(commands::example::Args),
+    /// Runs one service on Zenoh until SIGINT/SIGTERM.
+    Run(commands::services::RunArgs),
+    /// The robot side: the simulated Spot and perception.
+    Robot(commands::services::SplitArgs),
+    /// The edge side: field and planner.
+    Edge(commands::services::SplitArgs),
+    /// Sim, perception, field and planner in one process on a scenario; prints a summary.
+    Demo(commands::services::DemoArgs),
 }
 
 /// clap's error as one line: the paragraph before its usage and tips, whitespace folded.
@@ -78,6 +86,10 @@ fn main() -> ExitCode {
         Command::Plan(a) => commands::plan::run(&a),
         Command::Render(a) => commands::render::run(&a),
         Command::Example(a) => commands::example::run(&a),
+        Command::Run(a) => commands::services::run(&a),
+        Command::Robot(a) => commands::services::robot(&a),
+        Command::Edge(a) => commands::services::edge(&a),
+        Command::Demo(a) => commands::services::demo(&a),
     };
     match result {
         Ok(outcome) => outcome.finish(),

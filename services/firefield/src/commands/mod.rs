@@ -8,3 +8,4 @@ pub mod fuse;
 pub mod model;
 pub mod plan;
 pub mod render;
+pub mod services;

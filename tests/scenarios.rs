@@ -1,0 +1,123 @@
+//! The paper's four experiments and one beyond it, run as the demo runs them: sim, perception,
+//! field and planner on their own Zenoh sessions (loopback TCP, scouting off), on a simulated
+//! clock faster than real time. Each asserts what the experiment shows.
+
+// Tests: a panic is a failure with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)]
+
+use std::time::Duration;
+
+use firefield_services::{DemoOptions, DemoSummary, run_demo};
+use firefield_sim::Scenario;
+
+fn run(name: &str) -> DemoSummary {
+    let scenario = Scenario::builtin(name).unwrap();
+    let options = DemoOptions {
+        speedup: 5.0,
+        timeout: Duration::from_secs(150),
+        start_ns: 1_765_000_000_000_000_000,
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let summary = runtime.block_on(run_demo(&scenario, &options)).unwrap();
+    eprintln!("{name}: {}", serde_json::to_string(&summary).unwrap());
+    summary
+}
+
+#[test]
+fn fire_off_the_robot_walks_over_the_device() {
+    let s = run("fire-off");
+    assert!(s.reached_goal, "{s:?}");
+    assert!(s.fires.is_empty(), "no fire may be found: {:?}", s.fires);
+    assert!(
+        s.min_fire_distance_m.unwrap() < 0.3,
+        "straight over the device"
+    );
+    assert!(
+        s.path_length_m < 10.6,
+        "a straight walk of 10 m, got {}",
+        s.path_length_m
+    );
+    assert_eq!(s.max_true_heat_flux_w_m2, 0.0);
+}
+
+#[test]
+fn margins_the_wide_one_keeps_farther_and_both_stay_below_the_threshold() {
+    let wide = run("wide-margin");
+    let narrow = run("narrow-margin");
+    for s in [&wide, &narrow] {
+        assert!(s.reached_goal, "{s:?}");
+        assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
+        let f = &s.fires[0];
+        assert!(
+            f.x_m.hypot(f.y_m) < 0.3,
+            "the fire is found at the device: {f:?}"
+        );
+        assert!(
+            s.max_true_heat_flux_w_m2 < s.q_danger_w_m2,
+            "{} ≥ {}",
+            s.max_true_heat_flux_w_m2,
+            s.q_danger_w_m2
+        );
+        assert!(s.max_heat_flux_w_m2 < s.q_danger_w_m2);
+    }
+    let (dw, dn) = (
+        wide.min_fire_distance_m.unwrap(),
+        narrow.min_fire_distance_m.unwrap(),
+    );
+    assert!(dw > dn + 0.5, "wide margin {dw} m, narrow {dn} m");
+    assert!(wide.path_length_m > narrow.path_length_m);
+    // The narrow pass still keeps the robot out of the fire itself.
+    assert!(dn > narrow.fires[0].radius_m);
+}
+
+#[test]
+fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
+    let s = run("wall");
+    assert!(s.reached_goal, "{s:?}");
+    assert!(
+        s.replans >= 1,
+        "the plan must change when the fire ignites: {s:?}"
+    );
+    assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
+    // In the open, the straight line from (-5, 1.6) to (5, 1.6) would pass inside the fire's
+    // safe distance (1.6 m from it); behind the wall the robot still walks it, without a detour.
+    let unshadowed_safe = s.fires[0].safe_distance_m;
+    assert!(
+        unshadowed_safe > 1.6,
+        "the open-field safe distance {unshadowed_safe} m"
+    );
+    assert!(
+        s.path_length_m < 11.0,
+        "no detour around the fire: {} m",
+        s.path_length_m
+    );
+    assert!(s.min_fire_distance_m.unwrap() < unshadowed_safe + 0.1);
+    assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}
+
+#[test]
+fn wall_approach_the_robot_hugs_the_wall_inside_the_open_field_safe_distance() {
+    let s = run("wall-approach");
+    assert!(s.reached_goal, "{s:?}");
+    assert!(s.replans >= 1, "{s:?}");
+    assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
+    let closest = s.min_fire_distance_m.unwrap();
+    assert!(
+        closest < s.fires[0].safe_distance_m - 0.3,
+        "passes at {closest} m, safe distance {} m",
+        s.fires[0].safe_distance_m
+    );
+    assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}
+
+#[test]
+fn two_fires_are_both_found_and_avoided() {
+    let s = run("two-fires");
+    assert!(s.reached_goal, "{s:?}");
+    assert_eq!(s.fires.len(), 2, "{:?}", s.fires);
+    assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}

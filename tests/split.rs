@@ -1,0 +1,177 @@
+//! The robot–edge split as deployed: `firefield edge` and `firefield robot` as separate OS
+//! processes connected over TCP loopback, observed by a third Zenoh session the way an
+//! operator tool would; and every file of deploy/ parsed.
+
+// Tests: a panic is a failure with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use common::{data, path_str};
+use firefield_bus::{Bus, BusConfig};
+use firefield_proto::RobotId;
+use firefield_proto::keys::Topic;
+use firefield_proto::msg::{PlanState, Status};
+
+fn deploy(name: &str) -> std::path::PathBuf {
+    data("../../deploy").join(name)
+}
+
+/// Kills the child when the test ends, whatever happens.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn spawn(args: &[&str]) -> Reaped {
+    Reaped(
+        Command::new(env!("CARGO_BIN_EXE_firefield"))
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start firefield"),
+    )
+}
+
+#[test]
+fn robot_and_edge_processes_reach_the_goal_over_tcp() {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let edge_config = deploy("zenoh/edge.json5");
+    let _edge = spawn(&[
+        "edge",
+        "--zenoh",
+        path_str(&edge_config),
+        "--listen",
+        &endpoint,
+        "--scenario",
+        "fire-off",
+    ]);
+    let _robot = spawn(&[
+        "robot",
+        "--connect",
+        &endpoint,
+        "--scenario",
+        "fire-off",
+        "--send-goal",
+    ]);
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let observer = BusConfig {
+            connect: vec![endpoint.clone()],
+            mode: Some("client".to_owned()),
+            ..BusConfig::new(RobotId::new("spot1").unwrap())
+        };
+        // The edge may still be starting: retry the connection for a while.
+        let bus = tokio::time::timeout(Duration::from_secs(30), async {
+            loop {
+                match Bus::open(&observer).await {
+                    Ok(bus) => break bus,
+                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                }
+            }
+        })
+        .await
+        .expect("the edge router accepts a client within 30 s");
+        let mut status = bus.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let reached = tokio::time::timeout(Duration::from_secs(90), async {
+            while let Some(s) = status.recv().await {
+                if s.state == PlanState::Reached {
+                    return s;
+                }
+            }
+            panic!("status stream ended");
+        })
+        .await
+        .expect("the robot reaches the goal within 90 s");
+        assert_eq!(reached.robot_id, "spot1");
+        bus.close().await;
+    });
+}
+
+#[test]
+fn deploy_zenoh_configs_open() {
+    for (file, mode) in [
+        ("edge.json5", "router"),
+        ("robot.json5", "peer"),
+        ("operator.json5", "client"),
+    ] {
+        let path = deploy(&format!("zenoh/{file}"));
+        let config = BusConfig {
+            zenoh_config: Some(path.clone()),
+            ..BusConfig::new(RobotId::new("spot1").unwrap())
+        };
+        let zenoh = config
+            .to_zenoh()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let text = format!("{zenoh:?}");
+        assert!(text.contains(mode), "{file} is not in {mode} mode");
+    }
+}
+
+#[test]
+fn deploy_systemd_units_run_existing_commands_and_files() {
+    for unit in ["firefield-edge.service", "firefield-robot.service"] {
+        let text = std::fs::read_to_string(deploy(&format!("systemd/{unit}"))).unwrap();
+        for section in ["[Unit]", "[Service]", "[Install]"] {
+            assert!(text.contains(section), "{unit}: no {section}");
+        }
+        let exec = text
+            .lines()
+            .find_map(|l| l.strip_prefix("ExecStart="))
+            .unwrap_or_else(|| panic!("{unit}: no ExecStart"));
+        let args: Vec<&str> = exec.split_whitespace().collect();
+        assert_eq!(args[0], "/usr/local/bin/firefield");
+        // The subcommand exists and takes every flag the unit gives it.
+        let help = Command::new(env!("CARGO_BIN_EXE_firefield"))
+            .args([args[1], "--help"])
+            .output()
+            .unwrap();
+        assert!(
+            help.status.success(),
+            "{unit}: `firefield {}` does not exist",
+            args[1]
+        );
+        let help = String::from_utf8_lossy(&help.stdout);
+        for flag in args.iter().filter(|a| a.starts_with("--")) {
+            assert!(
+                help.contains(flag),
+                "{unit}: `firefield {}` has no {flag}",
+                args[1]
+            );
+        }
+        // The files it names are the ones deploy/ ships (installed under /etc/firefield).
+        for file in args
+            .iter()
+            .filter_map(|a| a.strip_prefix("/etc/firefield/"))
+        {
+            assert!(
+                deploy(file).is_file(),
+                "{unit}: deploy/{file} does not exist"
+            );
+        }
+    }
+}
