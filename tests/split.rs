@@ -69,6 +69,9 @@ fn robot_and_edge_processes_reach_the_goal_over_tcp() {
         "robot",
         "--connect",
         &endpoint,
+        // Loopback only: the robot's own listener must not open on every interface.
+        "--listen",
+        "tcp/127.0.0.1:0",
         "--scenario",
         "fire-off",
         "--send-goal",

@@ -194,11 +194,18 @@ impl PlannerNode {
                 if let Some(last) = poses.last_mut() {
                     *last = (goal.x_m, goal.y_m);
                 }
+                // The exposure needs the heat flux of the same grid; the length does not.
                 let e = match &self.heat_flux {
                     Some((fspec, flux)) if fspec == spec => {
                         exposure::along_poses(spec, flux, &poses, self.speed_m_s)
                     }
-                    _ => exposure::Exposure::default(),
+                    _ => exposure::Exposure {
+                        length_m: poses
+                            .windows(2)
+                            .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+                            .sum(),
+                        ..exposure::Exposure::default()
+                    },
                 };
                 if !self.last_cells.is_empty() && self.last_cells != plan.cells {
                     self.replans += 1;

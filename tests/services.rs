@@ -1,0 +1,308 @@
+//! Each service's contract on real Zenoh sessions in one process (a router on
+//! tcp/127.0.0.1:0, the service and the test as its clients, scouting off): a message in, the
+//! expected message out. Every await is under a timeout; nothing sleeps to wait for a message.
+
+// Tests: a panic is a failure with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::naive_bytecount)]
+
+use std::future::Future;
+use std::sync::Arc;
+use std::time::Duration;
+
+use firefield_bus::{Bus, BusConfig, Clock, SimClock};
+use firefield_core::field::FieldParams;
+use firefield_core::grid::GridSpec;
+use firefield_nodes::perception::PerceptionParams;
+use firefield_proto::RobotId;
+use firefield_proto::keys::{Service, Topic};
+use firefield_proto::msg::{
+    DepthImage, Fires, Goal, Grid, Header, HotClusters, Path, PlanState, PointCloud, Pose, Status,
+    ThermalImage,
+};
+use firefield_services::{FieldOptions, ShutdownHandle, run_field, run_perception, run_planner};
+use firefield_sim::{Scenario, Sim};
+
+const T0: u64 = 1_765_000_000_000_000_000;
+
+async fn within<T>(what: &str, f: impl Future<Output = T>) -> T {
+    tokio::time::timeout(Duration::from_secs(60), f)
+        .await
+        .unwrap_or_else(|_| panic!("timed out waiting for {what}"))
+}
+
+/// A router on loopback and a client bus for a service.
+async fn network() -> (Bus, BusConfig) {
+    let robot = RobotId::new("spot1").unwrap();
+    let hub = within(
+        "the router",
+        Bus::open(&BusConfig {
+            mode: Some("router".into()),
+            ..BusConfig::loopback_test(robot.clone())
+        }),
+    )
+    .await
+    .unwrap();
+    let client = BusConfig {
+        connect: hub.locators().await,
+        mode: Some("client".into()),
+        ..BusConfig::new(robot)
+    };
+    (hub, client)
+}
+
+async fn wait_alive(hub: &Bus, service: Service) {
+    let key = firefield_proto::keys::alive(hub.robot_id(), service);
+    within("the liveliness token", async {
+        loop {
+            let replies = hub.session().liveliness().get(&key).await.unwrap();
+            if replies.recv_async().await.is_ok() {
+                return;
+            }
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn perception_turns_a_thermal_and_depth_frame_into_hot_clusters() {
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let task = tokio::spawn(run_perception(
+            bus,
+            PerceptionParams::default(),
+            handle.subscribe(),
+        ));
+        wait_alive(&hub, Service::Perception).await;
+        let mut clusters = hub
+            .subscribe::<HotClusters>(Topic::HotClusters, 4)
+            .await
+            .unwrap();
+        let mut cloud = hub
+            .subscribe::<PointCloud>(Topic::ThermalCloud, 4)
+            .await
+            .unwrap();
+        let thermal = hub
+            .publisher::<ThermalImage>(Topic::Thermal, false)
+            .await
+            .unwrap();
+        let depth = hub
+            .publisher::<DepthImage>(Topic::Depth, false)
+            .await
+            .unwrap();
+        within("perception's subscriptions", thermal.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("perception's subscriptions", depth.wait_for_subscribers())
+            .await
+            .unwrap();
+        // The simulated Spot 3 m from the lit device, looking at it.
+        let mut scenario = Scenario::builtin("wide-margin").unwrap();
+        scenario.start = [-3.0, 0.0];
+        let sim = Sim::new(&scenario, T0).unwrap();
+        let now = T0 + 1_000_000_000;
+        thermal.put(&sim.thermal(now)).await.unwrap();
+        depth.put(&sim.depth(now)).await.unwrap();
+        let hot = within("hot clusters", clusters.recv()).await.unwrap();
+        let fire = hot.fire.expect("the device is in view and lit");
+        let c = hot.clusters.iter().find(|c| c.id == fire).unwrap();
+        let (cx, cy) = (0.5 * (c.min[0] + c.max[0]), 0.5 * (c.min[1] + c.max[1]));
+        assert!(
+            cx.hypot(cy) < 0.3,
+            "the fire is found at the device: ({cx}, {cy})"
+        );
+        assert!(
+            hot.view.is_some(),
+            "the camera's view travels with the clusters"
+        );
+        let cloud = within("the thermal cloud", cloud.recv()).await.unwrap();
+        assert!(cloud.has_temperature && cloud.n_points > 0);
+        handle.stop();
+        within("perception to stop", task).await.unwrap().unwrap();
+    });
+}
+
+#[test]
+fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let options = FieldOptions {
+            spec: GridSpec::square(20.0, 0.1, None).unwrap(),
+            params: FieldParams::default(),
+        };
+        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
+        wait_alive(&hub, Service::Field).await;
+        let mut occupancy = hub.subscribe::<Grid>(Topic::Occupancy, 4).await.unwrap();
+        let mut fires = hub.subscribe::<Fires>(Topic::Fires, 4).await.unwrap();
+        let lidar = hub
+            .publisher::<PointCloud>(Topic::Lidar, false)
+            .await
+            .unwrap();
+        within("field's subscriptions", lidar.wait_for_subscribers())
+            .await
+            .unwrap();
+        let sim = Sim::new(&Scenario::builtin("wall").unwrap(), T0).unwrap();
+        lidar.put(&sim.lidar(T0)).await.unwrap();
+        let grid = within("the occupancy grid", occupancy.recv())
+            .await
+            .unwrap();
+        assert_eq!((grid.width, grid.height), (200, 200));
+        let lethal = grid
+            .occupancy_u8()
+            .unwrap()
+            .iter()
+            .filter(|&&v| v == 254)
+            .count();
+        // One scan from the start sees most of the 4 m wall (40 cells long).
+        assert!(
+            lethal >= 20,
+            "the wall is an obstacle: {lethal} lethal cells"
+        );
+        let none = within("the fires", fires.recv()).await.unwrap();
+        assert!(none.fires.is_empty());
+        // A hot cluster of a flame: a fire appears, and so does its heat.
+        let hot = hub
+            .publisher::<HotClusters>(Topic::HotClusters, false)
+            .await
+            .unwrap();
+        within("field's subscriptions", hot.wait_for_subscribers())
+            .await
+            .unwrap();
+        let cluster = firefield_proto::msg::HotCluster {
+            id: 0,
+            n_points: 300,
+            centroid: [0.0, 0.0, 0.3],
+            min: [-0.25, -0.2, 0.0],
+            max: [0.25, 0.2, 0.5],
+            max_temperature_k: 465.65,
+        };
+        let h = Header::map(T0, hub.robot_id());
+        hot.put(&HotClusters {
+            stamp_ns: h.stamp_ns,
+            frame_id: h.frame_id,
+            robot_id: h.robot_id,
+            clusters: vec![cluster],
+            fire: Some(0),
+            n_hot: 300,
+            view: None,
+        })
+        .await
+        .unwrap();
+        let one = within("the fire", fires.recv()).await.unwrap();
+        assert_eq!(one.fires.len(), 1);
+        let grid = within("the new grid", occupancy.recv()).await.unwrap();
+        assert!(
+            grid.occupancy_u8()
+                .unwrap()
+                .iter()
+                .filter(|&&v| v == 254)
+                .count()
+                > lethal
+        );
+        handle.stop();
+        within("field to stop", task).await.unwrap().unwrap();
+    });
+}
+
+#[test]
+fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let task = tokio::spawn(run_planner(bus, clock, handle.subscribe()));
+        wait_alive(&hub, Service::Planner).await;
+        let mut paths = hub.subscribe::<Path>(Topic::Path, 4).await.unwrap();
+        let mut statuses = hub.subscribe::<Status>(Topic::Status, 8).await.unwrap();
+        // The grid and the pose are state (late joiners get them); the goal is an event.
+        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
+        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
+        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
+        within("the planner's subscriptions", goals.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("the planner's subscriptions", grids.wait_for_subscribers())
+            .await
+            .unwrap();
+        let robot = hub.robot_id().clone();
+        let spec = firefield_proto::msg::GridSpec {
+            width: 100,
+            height: 100,
+            resolution_m: 0.1,
+            origin_x_m: -5.0,
+            origin_y_m: -5.0,
+        };
+        let mut occ = vec![0.0f32; 100 * 100];
+        for row in 20..80 {
+            occ[row * 100 + 50] = 1.0; // a wall across the middle, open at both ends
+        }
+        grids
+            .put(&Grid::occupancy_from_f32(Header::map(T0, &robot), spec, &occ).unwrap())
+            .await
+            .unwrap();
+        poses
+            .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
+            .await
+            .unwrap();
+        let h = Header::map(T0, &robot);
+        goals
+            .put(&Goal {
+                stamp_ns: h.stamp_ns,
+                frame_id: h.frame_id,
+                robot_id: h.robot_id,
+                goal_id: "g7".into(),
+                x_m: 3.0,
+                y_m: 0.0,
+            })
+            .await
+            .unwrap();
+        let path = within("a path", paths.recv()).await.unwrap();
+        assert_eq!(path.goal_id, "g7");
+        assert_eq!(path.poses.first(), Some(&[-3.0, 0.0]));
+        assert_eq!(path.poses.last(), Some(&[3.0, 0.0]));
+        assert!(
+            path.length_m > 6.5,
+            "around the wall, not through it: {}",
+            path.length_m
+        );
+        let status = within("the status", async {
+            loop {
+                let s = statuses.recv().await.unwrap();
+                if s.state != PlanState::Planning {
+                    return s;
+                }
+            }
+        })
+        .await;
+        assert_eq!(status.state, PlanState::Following);
+        // At the goal: reached.
+        poses
+            .put(&Pose::new(Header::map(T0 + 1, &robot), 2.9, 0.05, 0.0, 0.0))
+            .await
+            .unwrap();
+        let reached = within("reached", statuses.recv()).await.unwrap();
+        assert_eq!(reached.state, PlanState::Reached);
+        handle.stop();
+        within("the planner to stop", task).await.unwrap().unwrap();
+    });
+}
