@@ -178,3 +178,69 @@ fn deploy_systemd_units_run_existing_commands_and_files() {
         }
     }
 }
+
+#[test]
+fn a_service_shuts_down_cleanly_on_sigterm() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut child = spawn(&[
+        "run",
+        "planner",
+        "--listen",
+        &endpoint,
+        "--scenario",
+        "fire-off",
+    ]);
+    // Up means its liveliness token is visible on Zenoh.
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let observer = BusConfig {
+            connect: vec![endpoint.clone()],
+            mode: Some("client".to_owned()),
+            ..BusConfig::new(RobotId::new("spot1").unwrap())
+        };
+        tokio::time::timeout(Duration::from_secs(30), async {
+            loop {
+                if let Ok(bus) = Bus::open(&observer).await {
+                    let replies = bus
+                        .session()
+                        .liveliness()
+                        .get("firefield/spot1/alive/planner")
+                        .await
+                        .unwrap();
+                    if replies.recv_async().await.is_ok() {
+                        bus.close().await;
+                        return;
+                    }
+                    bus.close().await;
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        })
+        .await
+        .expect("the planner declares its liveliness within 30 s");
+    });
+    let pid = child.0.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let deadline = std::time::Instant::now() + Duration::from_secs(15);
+    let status = loop {
+        if let Some(status) = child.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "still running 15 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success(), "a clean shutdown exits 0, got {status}");
+}

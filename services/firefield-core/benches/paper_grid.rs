@@ -17,28 +17,12 @@ use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
+use firefield_core::rng::SplitMix64;
 use nalgebra::{Isometry3, Point3};
-
-/// A small deterministic generator (SplitMix64), so every run measures the same scene.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next_f64()
-    }
-}
 
 /// Ground everywhere, three walls, as a LiDAR would see them.
 fn scene_heights(spec: GridSpec) -> HeightGrid {
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64::new(7);
     let mut points = Vec::new();
     for _ in 0..60_000 {
         points.push(Point3::new(
@@ -53,7 +37,7 @@ fn scene_heights(spec: GridSpec) -> HeightGrid {
         (-8.0, 5.0, -3.0, 5.0),
     ] {
         for _ in 0..3000 {
-            let t = rng.next_f64();
+            let t = rng.unit();
             points.push(Point3::new(
                 x0 + t * (x1 - x0),
                 y0 + t * (y1 - y0),
@@ -113,7 +97,7 @@ fn bench_grid(c: &mut Criterion) {
 
 fn bench_detect(c: &mut Criterion) {
     // 20 000 cold points, a 400-point flame, 30 hot outliers: scene1's proportions.
-    let mut rng = Rng(11);
+    let mut rng = SplitMix64::new(11);
     let mut points = Vec::new();
     let mut temperature = Vec::new();
     for _ in 0..20_000 {
@@ -168,7 +152,7 @@ fn bench_register(c: &mut Criterion) {
     )
     .expect("valid camera");
     let image = ThermalImage::from_kelvin(160, 120, vec![300.0; 160 * 120]).expect("valid image");
-    let mut rng = Rng(3);
+    let mut rng = SplitMix64::new(3);
     let points: Vec<Point3<f64>> = (0..100_000)
         .map(|_| {
             Point3::new(

@@ -20,3 +20,4 @@ pub mod grid;
 pub mod los;
 pub mod plan;
 pub mod registration;
+pub mod rng;

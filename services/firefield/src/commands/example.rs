@@ -12,6 +12,7 @@ use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
 use firefield_core::fire::Caution;
 use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
+use firefield_core::rng::SplitMix64;
 use firefield_io::{PlyCloud, PlyFormat, Precision};
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
 use nalgebra::Point3;
@@ -34,28 +35,11 @@ pub struct Args {
     json: bool,
 }
 
-/// SplitMix64: a deterministic scene, the same on every machine.
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
-
 const START: (f64, f64) = (-5.0, 1.6);
 const GOAL: (f64, f64) = (5.0, 1.6);
 
 /// LiDAR of the scene: noisy ground over the whole map and the wall.
-fn lidar(rng: &mut Rng) -> Vec<Point3<f64>> {
+fn lidar(rng: &mut SplitMix64) -> Vec<Point3<f64>> {
     let mut points = Vec::new();
     for _ in 0..80_000 {
         points.push(Point3::new(
@@ -76,7 +60,7 @@ fn lidar(rng: &mut Rng) -> Vec<Point3<f64>> {
 
 /// What the fused thermal camera sees: the flames over the device, cold ground and wall, and a
 /// few hot stereo outliers.
-fn hot_cloud(rng: &mut Rng) -> (Vec<Point3<f64>>, Vec<f64>) {
+fn hot_cloud(rng: &mut SplitMix64) -> (Vec<Point3<f64>>, Vec<f64>) {
     let mut points = Vec::new();
     let mut temperature = Vec::new();
     for _ in 0..500 {
@@ -146,7 +130,7 @@ struct FireOut {
 
 pub fn run(a: &Args) -> Result<Outcome> {
     files::create_dir(&a.out)?;
-    let mut rng = Rng(2026);
+    let mut rng = SplitMix64::new(2026);
     // Rounded to f32 as the files hold them, so that the other commands re-run on the files
     // reproduce every number.
     let lidar = as_f32(lidar(&mut rng));
