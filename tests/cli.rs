@@ -607,3 +607,67 @@ fn render_draws_a_field_and_refuses_a_missing_one() {
     ])
     .assert_error(1, "field.json");
 }
+
+#[test]
+fn compute_stages_report_their_timing() {
+    let dir = tempfile::tempdir().unwrap();
+    let lidar = conformance("scene1_lidar.ply");
+    let hot = conformance("scene1_hot.ply");
+    let out = dir.path().join("f");
+    let check = |s: &serde_json::Value, stages: &[&str]| {
+        let t = &s["timing_ms"];
+        let total = f(&t["total"]);
+        let mut sum = 0.0;
+        for stage in stages {
+            let ms = f(&t[*stage]);
+            assert!(ms >= 0.0, "{stage}: {t}");
+            sum += ms;
+        }
+        assert!(
+            (total - sum).abs() <= 1e-6 * total.max(1.0),
+            "total {total} ≠ Σ stages {sum}: {t}"
+        );
+    };
+    let field = firefield(&[
+        "field",
+        "--lidar",
+        path_str(&lidar),
+        "--robot",
+        "-7.85,-8.69",
+        "--hot-cloud",
+        path_str(&hot),
+        "--out",
+        path_str(&out),
+        "--json",
+    ])
+    .assert_ok()
+    .json();
+    check(&field, &["detection", "height_grid", "field"]);
+    let occ = out.join("occupancy.npy");
+    let flux = out.join("heat_flux.npy");
+    let plan = firefield(&[
+        "plan",
+        "--occupancy",
+        path_str(&occ),
+        "--heat-flux",
+        path_str(&flux),
+        "--resolution-m",
+        "0.1",
+        "--origin",
+        "-10,-10",
+        "--start",
+        "-7.85,-8.69",
+        "--goal",
+        "8.79,8.78",
+        "--json",
+    ])
+    .assert_ok()
+    .json();
+    check(&plan, &["cost_map", "astar", "exposure"]);
+    check(
+        &firefield(&["cluster", "--cloud", path_str(&hot), "--json"])
+            .assert_ok()
+            .json(),
+        &["detection"],
+    );
+}

@@ -70,3 +70,19 @@ fn print_text(value: &Value, indent: &str) {
         }
     }
 }
+
+/// Compute time of a command's stages (file I/O excluded), reported as `timing_ms`.
+#[derive(Debug, Default, Serialize)]
+pub struct Timing(std::collections::BTreeMap<&'static str, f64>);
+
+impl Timing {
+    /// Runs `f`, adding its wall time to `stage` (and to `total`).
+    pub fn time<T>(&mut self, stage: &'static str, f: impl FnOnce() -> T) -> T {
+        let start = std::time::Instant::now();
+        let out = f();
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        *self.0.entry(stage).or_insert(0.0) += ms;
+        *self.0.entry("total").or_insert(0.0) += ms;
+        out
+    }
+}

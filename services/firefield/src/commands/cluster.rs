@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::args;
 use crate::files;
-use crate::output::Outcome;
+use crate::output::{Outcome, Timing};
 
 /// Detection options shared by `cluster` and `field --hot-cloud`.
 #[derive(Debug, Clone, clap::Args)]
@@ -27,19 +27,16 @@ pub struct DetectArgs {
 }
 
 impl DetectArgs {
-    /// Reads a temperature-annotated PLY cloud and runs detection on it.
-    pub fn detect(&self, cloud: &std::path::Path) -> Result<Detection> {
+    /// Reads a temperature-annotated PLY cloud and runs detection on it (timed as `detection`).
+    pub fn detect(&self, cloud: &std::path::Path, timing: &mut Timing) -> Result<Detection> {
         let ply = files::read_ply(cloud)?;
         let temperature = ply
             .require_temperature()
             .map_err(|e| anyhow::anyhow!("{}: {e}", cloud.display()))?;
         let params = DbscanParams::new(self.eps_m, self.min_samples as usize)?;
-        Ok(detect::detect(
-            &ply.points,
-            temperature,
-            self.hot_k,
-            params,
-        )?)
+        Ok(timing.time("detection", || {
+            detect::detect(&ply.points, temperature, self.hot_k, params)
+        })?)
     }
 }
 
@@ -84,10 +81,13 @@ struct Summary<'a> {
     fire_fit: Option<FireFit>,
     #[serde(skip_serializing_if = "Option::is_none")]
     labels: Option<&'a PathBuf>,
+    /// Compute time, ms (file I/O excluded).
+    timing_ms: Timing,
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
-    let detection = a.detect.detect(&a.cloud)?;
+    let mut timing = Timing::default();
+    let detection = a.detect.detect(&a.cloud, &mut timing)?;
     if let Some(path) = &a.labels {
         files::write_npy(path, &[detection.labels.len()], &detection.labels)?;
     }
@@ -113,6 +113,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         fire: detection.fire,
         fire_fit,
         labels: a.labels.as_ref(),
+        timing_ms: timing,
     };
     Outcome::new(&summary, a.json)
 }

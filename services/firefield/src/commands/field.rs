@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::cluster::DetectArgs;
 use crate::args;
 use crate::files;
-use crate::output::Outcome;
+use crate::output::{Outcome, Timing};
 
 /// The name of the summary `field` writes beside its grids, read back by `render`.
 pub const SUMMARY_FILE: &str = "field.json";
@@ -152,6 +152,9 @@ pub struct Summary {
     detection: Option<DetectionSummary>,
     #[serde(skip_deserializing)]
     out: PathBuf,
+    /// Compute time, ms (file I/O excluded).
+    #[serde(skip_deserializing)]
+    timing_ms: Timing,
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
@@ -166,9 +169,10 @@ pub fn run(a: &Args) -> Result<Outcome> {
     for &(x, y, p) in &a.fire_powers {
         fires.push((Fire::from_power(x, y, p)?, "power"));
     }
+    let mut timing = Timing::default();
     let mut detection = None;
     if let Some(hot) = &a.hot_cloud {
-        let d = a.detect.detect(hot)?;
+        let d = a.detect.detect(hot, &mut timing)?;
         if a.all_clusters {
             fires.extend(d.clusters.iter().map(|c| (c.fire(), "detected")));
         } else if let Some(f) = d.fire() {
@@ -184,13 +188,15 @@ pub fn run(a: &Args) -> Result<Outcome> {
 
     let lidar = files::read_ply(&a.lidar)?;
     let mut heights = HeightGrid::new(spec);
-    let stats = heights.insert(&lidar.points);
+    let stats = timing.time("height_grid", || heights.insert(&lidar.points));
     let mode = match a.line_of_sight {
         LosArg::Bresenham => LineOfSight::Bresenham,
         LosArg::None => LineOfSight::None,
     };
     let models: Vec<Fire> = fires.iter().map(|(f, _)| *f).collect();
-    let field = Field::compute(&heights, a.robot, &models, params, mode);
+    let field = timing.time("field", || {
+        Field::compute(&heights, a.robot, &models, params, mode)
+    });
 
     write_grids(&a.out, &spec, &heights, &field)?;
     let summary = Summary {
@@ -234,6 +240,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             .collect(),
         detection,
         out: a.out.clone(),
+        timing_ms: timing,
     };
     let json = serde_json::to_vec_pretty(&summary)?;
     files::write(&a.out.join(SUMMARY_FILE), &json)?;

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::args;
 use crate::files::{self, Kind};
-use crate::output::Outcome;
+use crate::output::{Outcome, Timing};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -58,6 +58,8 @@ struct Summary {
     n_points_out: usize,
     hot_k: f64,
     out: PathBuf,
+    /// Compute time, ms (file I/O excluded).
+    timing_ms: Timing,
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
@@ -69,7 +71,11 @@ pub fn run(a: &Args) -> Result<Outcome> {
         Translation3::new(tx, ty, tz),
         UnitQuaternion::from_quaternion(Quaternion::new(qw, qx, qy, qz)),
     );
-    let registered = registration::register(&points, &thermal_from_depth, &camera, &image, a.hot_k)
+    let mut timing = Timing::default();
+    let registered = timing
+        .time("registration", || {
+            registration::register(&points, &thermal_from_depth, &camera, &image, a.hot_k)
+        })
         .with_context(|| format!("{} and {}", a.thermal.display(), a.thermal_info.display()))?;
     let n_points_out = registered.points.len();
     let cloud = PlyCloud::with_temperature(registered.points, registered.temperature_k, precision)?;
@@ -85,6 +91,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         n_points_out,
         hot_k: a.hot_k,
         out: a.out.clone(),
+        timing_ms: timing,
     };
     Outcome::new(&summary, a.json)
 }

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::args;
 use crate::files;
-use crate::output::Outcome;
+use crate::output::{Outcome, Timing};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -68,6 +68,8 @@ struct Summary {
     max_heat_flux_w_m2: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     heat_dose_j_m2: Option<f64>,
+    /// Compute time, ms (file I/O excluded).
+    timing_ms: Timing,
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
@@ -99,7 +101,9 @@ pub fn run(a: &Args) -> Result<Outcome> {
             )
         }
     };
-    let map = CostMap::new(spec, occupancy, a.beta)
+    let mut timing = Timing::default();
+    let map = timing
+        .time("cost_map", || CostMap::new(spec, occupancy, a.beta))
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.occupancy.display()))?;
     let mut summary = Summary {
         status: "ok",
@@ -118,8 +122,10 @@ pub fn run(a: &Args) -> Result<Outcome> {
         escape: false,
         max_heat_flux_w_m2: None,
         heat_dose_j_m2: None,
+        timing_ms: Timing::default(),
     };
-    match map.plan(a.start, a.goal) {
+    let planned = timing.time("astar", || map.plan(a.start, a.goal));
+    match planned {
         Ok(plan) => {
             summary.status = if plan.escape { "start_in_hazard" } else { "ok" };
             summary.poses = plan.poses(&spec);
@@ -129,16 +135,20 @@ pub fn run(a: &Args) -> Result<Outcome> {
             summary.expanded = plan.expanded;
             summary.escape = plan.escape;
             if let Some(flux) = &heat_flux {
-                let e = exposure::along_poses(&spec, flux, &summary.poses, a.speed_m_s);
+                let e = timing.time("exposure", || {
+                    exposure::along_poses(&spec, flux, &summary.poses, a.speed_m_s)
+                });
                 summary.max_heat_flux_w_m2 = Some(e.max_heat_flux_w_m2);
                 summary.heat_dose_j_m2 = Some(e.heat_dose_j_m2);
             }
             summary.cells = plan.cells;
+            summary.timing_ms = timing;
             Outcome::new(&summary, a.json)
         }
         Err(e @ PlanError::NotFinite { .. }) => Err(e.into()),
         Err(e) => {
             summary.status = e.status();
+            summary.timing_ms = timing;
             let message = e.to_string();
             summary.message = Some(message.clone());
             Ok(Outcome::new(&summary, a.json)?.failed(message))

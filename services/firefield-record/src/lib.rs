@@ -1,0 +1,32 @@
+//! The firefield recorder (SPEC §3, issue 5): every sample published under `firefield/**`
+//! into an MCAP file that Foxglove and the `mcap` tools read.
+//!
+//! - [`Recorder`] subscribes a key expression on a [`firefield_bus::Bus`]'s session and writes
+//!   one channel per key (topic = the key, message encoding `cbor`, the exact wire bytes), a
+//!   JSON Schema per proto type ([`schema`]), log time = receive time, publish time = the
+//!   message's `stamp_ns`; chunks are lz4-compressed and finished at least every second, so a
+//!   recorder killed mid-mission leaves a file readable up to its last second.
+//! - [`info`] tells what a file holds (channels, counts, times), like `mcap info`.
+//! - [`recover`] rewrites a truncated or unfinished file into a complete one.
+//!
+//! ```no_run
+//! # async fn demo(bus: &firefield_bus::Bus) -> Result<(), firefield_record::RecordError> {
+//! use firefield_record::{RecordOptions, Recorder};
+//! let recorder = Recorder::start(bus, "mission.mcap", RecordOptions::default()).await?;
+//! // ... the mission ...
+//! let stats = recorder.stop().await?;
+//! let info = firefield_record::info(&stats.path)?;
+//! assert_eq!(info.message_count, stats.messages);
+//! # Ok(()) }
+//! ```
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+mod error;
+mod info;
+mod recorder;
+pub mod schema;
+
+pub use error::RecordError;
+pub use info::{ChannelInfo, Info, RecoverStats, info, recover};
+pub use recorder::{RecordOptions, RecordStats, Recorder, stamp_ns};
