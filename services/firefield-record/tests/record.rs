@@ -299,8 +299,7 @@ async fn a_truncated_file_is_recovered_up_to_the_cut() {
     let cut_bytes = std::fs::read(&cut_path).unwrap();
     assert!(!matches!(mcap::Summary::read(&cut_bytes), Ok(Some(_))));
     let complete_read = mcap::MessageStream::new(&cut_bytes)
-        .map(|stream| stream.collect::<Result<Vec<_>, _>>().is_ok())
-        .unwrap_or(false);
+        .is_ok_and(|stream| stream.collect::<Result<Vec<_>, _>>().is_ok());
     assert!(!complete_read, "the normal reader accepted a cut file");
 
     // info scans it as far as it goes.
