@@ -671,3 +671,73 @@ fn compute_stages_report_their_timing() {
         &["detection"],
     );
 }
+
+#[test]
+fn a_recorded_demo_reads_back_and_a_cut_recording_recovers() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("mission.mcap");
+    let s = firefield(&[
+        "demo",
+        "--scenario",
+        "fire-off",
+        "--headless",
+        "--json",
+        "--record",
+        path_str(&mcap),
+    ])
+    .assert_ok()
+    .json();
+    assert_eq!(s["reached_goal"], true);
+    let info = firefield(&["mcap", "info", path_str(&mcap), "--json"])
+        .assert_ok()
+        .json();
+    assert!(info["from_summary"].as_bool().unwrap());
+    let topics: Vec<&str> = info["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["topic"].as_str().unwrap())
+        .collect();
+    for key in [
+        "state/pose",
+        "sensors/lidar",
+        "sensors/thermal",
+        "field/occupancy",
+        "plan/path",
+        "plan/status",
+        "plan/goal",
+    ] {
+        assert!(
+            topics.contains(&format!("firefield/spot1/{key}").as_str()),
+            "no channel {key}: {topics:?}"
+        );
+    }
+    for c in info["channels"].as_array().unwrap() {
+        assert_eq!(c["message_encoding"], "cbor");
+        assert!(c["message_count"].as_u64().unwrap() > 0);
+    }
+    // A recorder killed mid-mission: the first half of the file, recovered into a whole one.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let fixed = dir.path().join("fixed.mcap");
+    let r = firefield(&[
+        "mcap",
+        "recover",
+        path_str(&cut),
+        path_str(&fixed),
+        "--json",
+    ])
+    .assert_ok()
+    .json();
+    let recovered = r["messages"].as_u64().unwrap();
+    let total = info["message_count"].as_u64().unwrap();
+    assert!(recovered > 0 && recovered < total, "{recovered} of {total}");
+    let again = firefield(&["mcap", "info", path_str(&fixed), "--json"])
+        .assert_ok()
+        .json();
+    assert!(again["from_summary"].as_bool().unwrap());
+    assert_eq!(again["message_count"].as_u64(), Some(recovered));
+    firefield(&["mcap", "info", path_str(&dir.path().join("nothing.mcap"))])
+        .assert_error(1, "nothing.mcap");
+}

@@ -16,6 +16,7 @@ fn run(name: &str) -> DemoSummary {
         speedup: 5.0,
         timeout: Duration::from_secs(150),
         start_ns: 1_765_000_000_000_000_000,
+        record: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -51,6 +51,37 @@ pub struct Info {
     pub truncated: Option<String>,
 }
 
+impl std::fmt::Display for Info {
+    /// A listing in the manner of the `mcap info` tool.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "file: {}", self.path.display())?;
+        writeln!(f, "messages: {}", self.message_count)?;
+        writeln!(f, "duration: {:.3} s", self.duration.as_secs_f64())?;
+        if let (Some(start), Some(end)) = (self.start_ns, self.end_ns) {
+            writeln!(f, "start: {start} ns\nend: {end} ns")?;
+        }
+        match (&self.truncated, self.from_summary) {
+            (Some(reason), _) => writeln!(f, "summary: none, read up to: {reason}")?,
+            (None, false) => writeln!(f, "summary: none, read to the end")?,
+            (None, true) => {}
+        }
+        writeln!(f, "channels:")?;
+        for c in &self.channels {
+            let schema = match (&c.schema_name, &c.schema_encoding) {
+                (Some(name), Some(encoding)) => format!("{name} [{encoding}]"),
+                (Some(name), None) => name.clone(),
+                _ => "no schema".to_owned(),
+            };
+            writeln!(
+                f,
+                "  ({}) {} {} msgs [{}] {schema}",
+                c.id, c.topic, c.message_count, c.message_encoding
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Reads what `path` holds: from its summary section when it has one, else by reading it
 /// through as far as it is readable.
 pub fn info(path: impl AsRef<Path>) -> Result<Info, RecordError> {

@@ -87,8 +87,9 @@ enum Event {
 /// with the JSON Schema of its proto type; log time is the receive time on the
 /// [`RecordOptions::clock`], publish time the message's `stamp_ns` (0 when it has none).
 /// Chunks are lz4-compressed and finished at least every [`RecordOptions::flush_interval`];
-/// [`Recorder::stop`] writes the summary section. A file is written by one thread of its own,
-/// so the async runtime never waits on the disk.
+/// [`Recorder::stop`] writes the summary section (dropping the recorder also finishes the file,
+/// in the background, with no report). A file is written by one thread of its own, so the
+/// async runtime never waits on the disk.
 pub struct Recorder {
     path: PathBuf,
     subscriber: zenoh::pubsub::Subscriber<()>,

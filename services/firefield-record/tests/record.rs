@@ -5,9 +5,10 @@
 
 use std::collections::BTreeMap;
 use std::future::{Future, IntoFuture};
+use std::sync::Arc;
 use std::time::Duration;
 
-use firefield_bus::{Bus, BusConfig};
+use firefield_bus::{Bus, BusConfig, SimClock};
 use firefield_proto::keys::Topic;
 use firefield_proto::msg::{Grid, GridSpec, Header, PlanState, Pose, Status};
 use firefield_proto::{RobotId, encode};
@@ -252,8 +253,11 @@ async fn a_truncated_file_is_recovered_up_to_the_cut() {
     let path = dir.path().join("full.mcap");
     // A zero flush interval finishes a chunk after every message, so the cut falls between
     // known messages.
+    // Log times come from the clock given, here a simulated one.
+    let clock = SimClock::new(STAMP_NS + 42);
     let options = RecordOptions {
         flush_interval: Duration::ZERO,
+        clock: Arc::new(clock.clone()),
         ..RecordOptions::default()
     };
     let recorder = within("start", Recorder::start(&client, &path, options))
@@ -305,6 +309,7 @@ async fn a_truncated_file_is_recovered_up_to_the_cut() {
     // info scans it as far as it goes.
     let scanned = info(&cut_path).unwrap();
     assert!(!scanned.from_summary);
+    assert!(scanned.to_string().contains("summary: none"), "{scanned}");
     assert_eq!(scanned.message_count, kept_count as u64);
     assert!(scanned.truncated.is_some());
 
@@ -329,6 +334,13 @@ async fn a_truncated_file_is_recovered_up_to_the_cut() {
     let recovered_info = info(&out).unwrap();
     assert!(recovered_info.from_summary);
     assert_eq!(recovered_info.message_count, kept_count as u64);
+    assert_eq!(recovered_info.start_ns, Some(STAMP_NS + 42));
+    assert_eq!(recovered_info.end_ns, Some(STAMP_NS + 42));
+    let listing = recovered_info.to_string();
+    assert!(
+        listing.contains("firefield/spot1/state/pose") && listing.contains("Pose [jsonschema]"),
+        "{listing}"
+    );
 }
 
 #[test]
@@ -357,4 +369,49 @@ fn stamp_ns_is_read_from_the_cbor_map() {
     );
     assert_eq!(firefield_record::stamp_ns(b"\xa0"), None); // an empty map
     assert_eq!(firefield_record::stamp_ns(b"junk"), None);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unknown_keys_are_recorded_without_a_schema_and_deletes_are_counted() {
+    let (router, client) = router_and_client().await;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("misc.mcap");
+    let recorder = within(
+        "start",
+        Recorder::start(&client, &path, RecordOptions::default()),
+    )
+    .await
+    .unwrap();
+    let key = "firefield/spot1/misc/thing";
+    let publisher = within("publisher", router.publisher_key::<Pose>(key, false))
+        .await
+        .unwrap();
+    within("subscribers", publisher.wait_for_subscribers())
+        .await
+        .unwrap();
+    // Sent first on the same session, so it has arrived once the put that follows is on disk.
+    within("delete", router.session().delete(key))
+        .await
+        .unwrap();
+    within("put", publisher.put(&pose(9))).await.unwrap();
+    eventually("the put is on disk", || async {
+        (info(&path).ok()?.message_count == 1).then_some(())
+    })
+    .await;
+    let stats = within("stop", recorder.stop()).await.unwrap();
+    assert_eq!((stats.messages, stats.deletes, stats.channels), (1, 1, 1));
+    let info = info(&path).unwrap();
+    let [channel] = info.channels.as_slice() else {
+        panic!("{info}");
+    };
+    assert_eq!(channel.topic, key);
+    assert_eq!(channel.schema_name, None);
+    let bytes = std::fs::read(&path).unwrap();
+    let got = read_back(&bytes);
+    assert_eq!(
+        got[key],
+        vec![(encode(&pose(9)).unwrap(), STAMP_NS + 9_000_000)]
+    );
+    client.close().await;
+    router.close().await;
 }

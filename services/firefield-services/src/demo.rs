@@ -26,6 +26,8 @@ pub struct DemoOptions {
     pub timeout: Duration,
     /// Start of the simulated clock, ns since the Unix epoch.
     pub start_ns: u64,
+    /// Record every sample of the mission to this MCAP file.
+    pub record: Option<std::path::PathBuf>,
 }
 
 impl Default for DemoOptions {
@@ -36,6 +38,7 @@ impl Default for DemoOptions {
             start_ns: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)),
+            record: None,
         }
     }
 }
@@ -168,6 +171,25 @@ impl Observer {
     }
 }
 
+/// Starts recording the whole key space to `path`, if given.
+async fn start_recorder(
+    hub: &Bus,
+    path: Option<&std::path::Path>,
+    clock: Arc<dyn Clock>,
+) -> Result<Option<firefield_record::Recorder>, ServiceError> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let options = firefield_record::RecordOptions {
+        clock,
+        ..firefield_record::RecordOptions::default()
+    };
+    firefield_record::Recorder::start(hub, path, options)
+        .await
+        .map(Some)
+        .map_err(|e| ServiceError::Setup(e.to_string()))
+}
+
 /// Runs a scenario to its end (goal reached, a failed plan, or its time limit).
 pub async fn run_demo(
     scenario: &Scenario,
@@ -196,8 +218,9 @@ pub async fn run_demo(
     let handle = ShutdownHandle::new();
     let trajectory = Arc::new(Mutex::new(Vec::<TrajectorySample>::new()));
 
-    // The observer first, so that nothing the services say is missed.
+    // The observer (and the recorder) first, so that nothing the services say is missed.
     let mut observer = Observer::new(&hub).await?;
+    let recorder = start_recorder(&hub, options.record.as_deref(), shared.clone()).await?;
     let config = hub
         .publisher::<FieldConfig>(Topic::FieldConfig, true)
         .await?;
@@ -262,6 +285,13 @@ pub async fn run_demo(
     // Whatever arrived while stopping.
     while let Some(f) = observer.fires.try_recv() {
         observer.last_fires = Some(f);
+    }
+    if let Some(recorder) = recorder {
+        let stats = recorder
+            .stop()
+            .await
+            .map_err(|e| ServiceError::Setup(e.to_string()))?;
+        tracing::info!(file = %stats.path.display(), messages = stats.messages, "mission recorded");
     }
     hub.close().await;
 

@@ -15,6 +15,9 @@ use firefield_proto::msg::{
 
 use crate::{ServiceError, Shutdown};
 
+/// How often the field service publishes its unchanged outputs again.
+pub const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// The field service's start-up settings (its parameters then change live on `config/field`).
 #[derive(Debug, Clone, Copy)]
 pub struct FieldOptions {
@@ -48,10 +51,21 @@ pub async fn run_field(
     let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
     let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
     tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
+    // The last outputs, published again every REPUBLISH_PERIOD: a subscriber that missed both
+    // the change and the late-joiner answer (a link coming up, a slow reply) still gets the map.
+    let mut last: (Option<Grid>, Option<Grid>, Option<Fires>) = (None, None, None);
+    let mut republish = tokio::time::interval(REPUBLISH_PERIOD);
+    republish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         // Wait for any input, then take everything else that is waiting, then update once.
         tokio::select! {
             () = shutdown.wait() => break,
+            _ = republish.tick() => {
+                if let Some(h) = &last.1 { heat_flux.put(h).await?; }
+                if let Some(f) = &last.2 { fires.put(f).await?; }
+                if let Some(o) = &last.0 { occupancy.put(o).await?; }
+                continue;
+            }
             Some(m) = lidar.recv() => { let _ = node.on_lidar(&m).map_err(|e| tracing::warn!(error = %e, "lidar dropped")); }
             Some(m) = hot.recv() => { let _ = node.on_hot_clusters(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "hot clusters dropped")); }
             Some(m) = pose.recv() => node.on_pose(&m),
@@ -86,12 +100,15 @@ pub async fn run_field(
         // Heat flux first: the planner reads it for the exposure of the plan the grid triggers.
         if let Some(h) = h {
             heat_flux.put(&h).await?;
+            last.1 = Some(h);
         }
         if let Some(f) = f {
             fires.put(&f).await?;
+            last.2 = Some(f);
         }
         if let Some(o) = o {
             occupancy.put(&o).await?;
+            last.0 = Some(o);
         }
     }
     tracing::info!("field service stopped");

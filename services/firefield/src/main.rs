@@ -47,6 +47,13 @@ enum Command {
     Edge(commands::services::SplitArgs),
     /// Sim, perception, field and planner in one process on a scenario; prints a summary.
     Demo(commands::services::DemoArgs),
+    /// The performance targets' workloads on generated data: measured medians beside targets.
+    Bench(commands::bench::Args),
+    /// Records every sample of the key space to an MCAP file.
+    Record(commands::mcap::RecordArgs),
+    /// Reads and repairs MCAP recordings.
+    #[command(subcommand)]
+    Mcap(commands::mcap::McapCommand),
 }
 
 /// clap's error as one line: the paragraph before its usage and tips, whitespace folded.
@@ -90,6 +97,9 @@ fn main() -> ExitCode {
         Command::Robot(a) => commands::services::robot(&a),
         Command::Edge(a) => commands::services::edge(&a),
         Command::Demo(a) => commands::services::demo(&a),
+        Command::Bench(a) => commands::bench::run(&a),
+        Command::Record(a) => commands::mcap::record(&a),
+        Command::Mcap(c) => commands::mcap::mcap(&c),
     };
     match result {
         Ok(outcome) => outcome.finish(),

@@ -23,13 +23,24 @@ impl Outcome {
         })
     }
 
+    /// A command that printed its own output.
+    pub fn quiet() -> Self {
+        Self {
+            summary: Value::Null,
+            json: false,
+            failure: None,
+        }
+    }
+
     pub fn failed(mut self, message: String) -> Self {
         self.failure = Some(message);
         self
     }
 
     pub fn finish(self) -> ExitCode {
-        if self.json {
+        if self.summary.is_null() {
+            // Printed already.
+        } else if self.json {
             println!("{}", self.summary);
         } else {
             print_text(&self.summary, "");

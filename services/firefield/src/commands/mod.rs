@@ -1,10 +1,12 @@
 //! One module per offline command. Each parses its arguments, reads its files, runs the core and
 //! reports an [`Outcome`](crate::output::Outcome).
 
+pub mod bench;
 pub mod cluster;
 pub mod example;
 pub mod field;
 pub mod fuse;
+pub mod mcap;
 pub mod model;
 pub mod plan;
 pub mod render;

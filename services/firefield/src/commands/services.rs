@@ -40,7 +40,7 @@ pub struct NetArgs {
 }
 
 impl NetArgs {
-    fn config(&self, default_robot: &str) -> Result<BusConfig> {
+    pub(crate) fn config(&self, default_robot: &str) -> Result<BusConfig> {
         let robot = RobotId::new(self.robot_id.as_deref().unwrap_or(default_robot))?;
         Ok(BusConfig {
             zenoh_config: self.zenoh.clone(),
@@ -114,6 +114,9 @@ pub struct DemoArgs {
     /// Draw the final map with the trajectory to this PNG.
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Record every sample of the mission to this MCAP file.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -263,6 +266,7 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
     }
     let options = DemoOptions {
         speedup: a.speedup,
+        record: a.record.clone(),
         ..DemoOptions::default()
     };
     let summary = runtime()?.block_on(run_demo(&scenario, &options))?;

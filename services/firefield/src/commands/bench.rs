@@ -1,0 +1,209 @@
+//! `firefield bench`: the standard workloads of the performance targets on generated data,
+//! measured on this machine and printed beside their targets.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use firefield_core::camera::CameraModel;
+use firefield_core::dbscan::{DbscanParams, dbscan};
+use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
+use firefield_core::fire::Fire;
+use firefield_core::grid::GridSpec;
+use firefield_core::plan::{CostMap, DEFAULT_BETA};
+use firefield_core::registration::{ThermalImage, register};
+use firefield_core::rng::SplitMix64;
+use nalgebra::{Isometry3, Point3};
+use serde::Serialize;
+
+use crate::output::Outcome;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Repetitions of each workload (the median is reported).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+    runs: u32,
+    /// Print the results as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Row {
+    stage: &'static str,
+    workload: &'static str,
+    median_ms: f64,
+    target_ms: f64,
+    meets_target: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Summary {
+    runs: u32,
+    /// Single-threaded, as the targets are stated.
+    threads: u32,
+    results: Vec<Row>,
+}
+
+/// Median wall time of `runs` calls, ms.
+fn median_ms<T>(runs: u32, mut f: impl FnMut() -> T) -> f64 {
+    let mut times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            std::hint::black_box(f());
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+fn row(stage: &'static str, workload: &'static str, median_ms: f64, target_ms: f64) -> Row {
+    Row {
+        stage,
+        workload,
+        median_ms,
+        target_ms,
+        meets_target: median_ms <= target_ms,
+    }
+}
+
+/// Flat ground with walls, as a LiDAR sees them, over a square map of `size_m`.
+fn heights(spec: GridSpec, size_m: f64, rng: &mut SplitMix64) -> HeightGrid {
+    let half = size_m / 2.0;
+    let mut points: Vec<Point3<f64>> = (0..spec.len())
+        .map(|_| {
+            Point3::new(
+                rng.range(-half, half),
+                rng.range(-half, half),
+                rng.range(-0.02, 0.02),
+            )
+        })
+        .collect();
+    for k in 0..20 {
+        let (x0, y0) = (rng.range(-half, half), rng.range(-half, half));
+        let horizontal = k % 2 == 0;
+        for _ in 0..20_000 {
+            let t = rng.range(0.0, size_m / 10.0);
+            let (x, y) = if horizontal {
+                (x0 + t, y0)
+            } else {
+                (x0, y0 + t)
+            };
+            points.push(Point3::new(x, y, rng.range(0.0, 2.0)));
+        }
+    }
+    let mut grid = HeightGrid::new(spec);
+    grid.insert(&points);
+    grid
+}
+
+pub fn run(a: &Args) -> Result<Outcome> {
+    let mut rng = SplitMix64::new(2026);
+    let mut results = Vec::new();
+
+    // Registration: 500 k depth points into a 640 × 512 thermal image.
+    let camera = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5)?;
+    let image = ThermalImage::from_kelvin(640, 512, vec![300.0; 640 * 512])?;
+    let cloud: Vec<Point3<f64>> = (0..500_000)
+        .map(|_| {
+            Point3::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-3.0, 3.0),
+                rng.range(0.5, 10.0),
+            )
+        })
+        .collect();
+    let ms = median_ms(a.runs, || {
+        register(&cloud, &Isometry3::identity(), &camera, &image, 373.15)
+    });
+    results.push(row(
+        "registration",
+        "500k depth points into a 640×512 thermal image",
+        ms,
+        3.0,
+    ));
+
+    // Clustering: 200 k hot points in flames of a large fire scene, eps 0.5, min_samples 2.
+    let hot: Vec<Point3<f64>> = (0..200_000)
+        .map(|i| {
+            let (cx, cy) = (f64::from(i % 10) * 8.0, f64::from(i % 7) * 9.0);
+            Point3::new(
+                cx + rng.range(-1.5, 1.5),
+                cy + rng.range(-1.5, 1.5),
+                rng.range(0.0, 2.0),
+            )
+        })
+        .collect();
+    let params = DbscanParams::default();
+    let ms = median_ms(a.runs.min(3), || dbscan(&hot, params));
+    results.push(row(
+        "clustering",
+        "DBSCAN on 200k hot points, eps 0.5, min_samples 2",
+        ms,
+        20.0,
+    ));
+
+    // Field: 2000 × 2000 cells, 3 fires, walls, line of sight.
+    let big = GridSpec::square(200.0, 0.1, None)?;
+    let grid = heights(big, 200.0, &mut rng);
+    let fires = [
+        Fire::from_power(10.0, 5.0, 78_500.0)?,
+        Fire::from_power(-30.0, 40.0, 200_000.0)?,
+        Fire::from_power(60.0, -50.0, 50_000.0)?,
+    ];
+    let field_params = FieldParams::default();
+    let ms = median_ms(a.runs.min(3), || {
+        Field::compute(
+            &grid,
+            (0.0, 0.0),
+            &fires,
+            field_params,
+            LineOfSight::Bresenham,
+        )
+    });
+    results.push(row(
+        "field",
+        "2000×2000 cells, 3 fires, walls, line of sight",
+        ms,
+        30.0,
+    ));
+
+    // Planning on that field, corner to corner, and on the paper's 200 × 200.
+    let field = Field::compute(
+        &grid,
+        (0.0, 0.0),
+        &fires,
+        field_params,
+        LineOfSight::Bresenham,
+    );
+    let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
+    let ms = median_ms(a.runs.min(3), || map.plan((-99.95, -99.95), (99.95, 99.95)));
+    results.push(row(
+        "planning",
+        "A* on 2000×2000, opposite corners, heat field",
+        ms,
+        150.0,
+    ));
+    let small = GridSpec::square(20.0, 0.1, None)?;
+    let small_grid = heights(small, 20.0, &mut rng);
+    let small_fires = [Fire::from_power(0.0, 0.0, 78_500.0)?];
+    let small_field = Field::compute(
+        &small_grid,
+        (0.0, 0.0),
+        &small_fires,
+        field_params,
+        LineOfSight::Bresenham,
+    );
+    let small_map = CostMap::new(small, small_field.occupancy, DEFAULT_BETA)?;
+    let ms = median_ms(a.runs, || small_map.plan((-9.95, -9.95), (9.95, 9.95)));
+    results.push(row("planning", "A* on the paper's 200×200", ms, 2.0));
+
+    Outcome::new(
+        &Summary {
+            runs: a.runs,
+            threads: 1,
+            results,
+        },
+        a.json,
+    )
+}

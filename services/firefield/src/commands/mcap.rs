@@ -1,0 +1,143 @@
+//! Missions as MCAP: `firefield record`, `firefield mcap info`, `firefield mcap recover`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Result;
+use firefield_bus::Bus;
+use firefield_record::{RecordOptions, Recorder};
+use serde_json::json;
+
+use super::services::NetArgs;
+use crate::output::Outcome;
+
+#[derive(Debug, clap::Args)]
+pub struct RecordArgs {
+    /// The MCAP file to write.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    net: NetArgs,
+    /// The key expression to record.
+    #[arg(long, default_value = "firefield/**")]
+    keys: String,
+    /// Stop after this many seconds (default: at SIGINT/SIGTERM).
+    #[arg(long, value_parser = crate::args::positive)]
+    duration_s: Option<f64>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum McapCommand {
+    /// Channels, message counts and duration of a recording.
+    Info {
+        file: PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rewrites a truncated recording (a recorder killed mid-mission) into a complete file.
+    Recover {
+        input: PathBuf,
+        output: PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn record(a: &RecordArgs) -> Result<Outcome> {
+    let config = a.net.config("spot1")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let stats = runtime.block_on(async {
+        firefield_bus::init_tracing();
+        let bus = Bus::open(&config).await?;
+        let options = RecordOptions {
+            keys: a.keys.clone(),
+            ..RecordOptions::default()
+        };
+        let recorder = Recorder::start(&bus, &a.out, options).await?;
+        tracing::info!(file = %a.out.display(), keys = %a.keys, "recording");
+        match a.duration_s {
+            Some(s) => {
+                tokio::select! {
+                    () = tokio::time::sleep(Duration::from_secs_f64(s)) => {}
+                    () = firefield_bus::shutdown_signal() => {}
+                }
+            }
+            None => firefield_bus::shutdown_signal().await,
+        }
+        let stats = recorder.stop().await?;
+        bus.close().await;
+        anyhow::Ok(stats)
+    })?;
+    Outcome::new(
+        &json!({
+            "out": stats.path,
+            "messages": stats.messages,
+            "channels": stats.channels,
+            "dropped": stats.dropped,
+        }),
+        a.json,
+    )
+}
+
+pub fn mcap(command: &McapCommand) -> Result<Outcome> {
+    match command {
+        McapCommand::Info { file, json } => {
+            let info = firefield_record::info(file)?;
+            if !json {
+                print!("{info}");
+                return Ok(Outcome::quiet());
+            }
+            let channels: Vec<_> = info
+                .channels
+                .iter()
+                .map(|c| {
+                    json!({
+                        "id": c.id,
+                        "topic": c.topic,
+                        "message_encoding": c.message_encoding,
+                        "schema_name": c.schema_name,
+                        "schema_encoding": c.schema_encoding,
+                        "message_count": c.message_count,
+                    })
+                })
+                .collect();
+            Outcome::new(
+                &json!({
+                    "file": info.path,
+                    "message_count": info.message_count,
+                    "start_ns": info.start_ns,
+                    "end_ns": info.end_ns,
+                    "duration_s": info.duration.as_secs_f64(),
+                    "from_summary": info.from_summary,
+                    "truncated": info.truncated,
+                    "channels": channels,
+                }),
+                true,
+            )
+        }
+        McapCommand::Recover {
+            input,
+            output,
+            json,
+        } => {
+            let stats = firefield_record::recover(input, output)?;
+            Outcome::new(
+                &json!({
+                    "input": input,
+                    "output": output,
+                    "messages": stats.messages,
+                    "channels": stats.channels,
+                    "stopped_at": stats.stopped_at,
+                }),
+                *json,
+            )
+        }
+    }
+}
