@@ -155,12 +155,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     heights.insert(&lidar);
     let params = FieldParams::new(Caution::new(a.caution)?, 0.5, 0.0)?;
     let field = Field::compute(&heights, START, &fires, params, LineOfSight::Bresenham);
-    let shape = [spec.height(), spec.width()];
-    files::write_npy(&a.out.join("height.npy"), &shape, heights.heights_m())?;
-    let obstacle: Vec<u8> = field.obstacle.iter().map(|&o| u8::from(o)).collect();
-    files::write_npy(&a.out.join("obstacle.npy"), &shape, &obstacle)?;
-    files::write_npy(&a.out.join("heat_flux.npy"), &shape, &field.heat_flux_w_m2)?;
-    files::write_npy(&a.out.join("occupancy.npy"), &shape, &field.occupancy)?;
+    super::field::write_grids(&a.out, &spec, &heights, &field)?;
 
     let map = CostMap::new(spec, field.occupancy.clone(), DEFAULT_BETA)?;
     let plan = map.plan(START, GOAL)?;

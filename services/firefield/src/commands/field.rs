@@ -247,7 +247,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
     Outcome::new(&summary, a.json)
 }
 
-fn write_grids(dir: &Path, spec: &GridSpec, heights: &HeightGrid, field: &Field) -> Result<()> {
+/// Writes `height.npy`, `obstacle.npy`, `heat_flux.npy` and `occupancy.npy` into `dir`.
+pub fn write_grids(dir: &Path, spec: &GridSpec, heights: &HeightGrid, field: &Field) -> Result<()> {
     files::create_dir(dir)?;
     let shape = [spec.height(), spec.width()];
     files::write_npy(&dir.join("height.npy"), &shape, heights.heights_m())?;

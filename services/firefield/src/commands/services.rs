@@ -191,9 +191,12 @@ async fn run_until_stopped(
     for &s in services {
         spawn_service(s, &bus, &scenario, &handle, &mut tasks)?;
     }
-    if send_goal {
-        send_mission(&bus, &scenario).await?;
-    }
+    // Held until shutdown: the config publisher answers late joiners while it lives.
+    let _mission = if send_goal {
+        Some(send_mission(&bus, &scenario).await?)
+    } else {
+        None
+    };
     let mut first_error = None;
     while let Some(joined) = tasks.join_next().await {
         let result = joined
@@ -208,8 +211,12 @@ async fn run_until_stopped(
     first_error.map_or(Ok(()), Err)
 }
 
-/// Publishes the scenario's field parameters and, once a planner listens, its goal.
-async fn send_mission(bus: &Bus, scenario: &Scenario) -> Result<()> {
+/// Publishes the scenario's field parameters and, once a planner listens, its goal; returns the
+/// config publisher, which keeps serving the parameters to late joiners while it is kept.
+async fn send_mission(
+    bus: &Bus,
+    scenario: &Scenario,
+) -> Result<firefield_bus::Publisher<FieldConfig>> {
     let clock = WallClock;
     let config = bus
         .publisher::<FieldConfig>(Topic::FieldConfig, true)
@@ -223,9 +230,7 @@ async fn send_mission(bus: &Bus, scenario: &Scenario) -> Result<()> {
         goals.put(&goal).await?;
         tracing::info!(goal = %goal.goal_id, x_m = goal.x_m, y_m = goal.y_m, "goal sent");
     }
-    // Keep the session (and the config's late-joiner answer) alive until shutdown.
-    std::mem::forget(config);
-    Ok(())
+    Ok(config)
 }
 
 pub fn run(a: &RunArgs) -> Result<Outcome> {
