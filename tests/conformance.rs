@@ -11,6 +11,10 @@ use common::*;
 use firefield_io::NpyData;
 
 fn scene1_field(dir: &std::path::Path) -> serde_json::Value {
+    scene1_field_with(dir, &[])
+}
+
+fn scene1_field_with(dir: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let case = case("scene1_case.json");
     let robot = xy(&case["robot"]);
     let origin = xy(&case["grid"]["origin"]);
@@ -21,7 +25,7 @@ fn scene1_field(dir: &std::path::Path) -> serde_json::Value {
     let radius = f(&case["robot_radius_m"]).to_string();
     let lidar = conformance("scene1_lidar.ply");
     let hot = conformance("scene1_hot.ply");
-    let run = firefield(&[
+    let mut args = vec![
         "field",
         "--lidar",
         path_str(&lidar),
@@ -44,9 +48,31 @@ fn scene1_field(dir: &std::path::Path) -> serde_json::Value {
         "--out",
         path_str(dir),
         "--json",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let run = firefield(&args);
     run.assert_ok();
     run.json()
+}
+
+/// The linear-time shadow casting finds exactly the Bresenham cells: the same field, byte for
+/// byte.
+#[test]
+fn scene1_linear_line_of_sight_gives_the_same_field() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    scene1_field(a.path());
+    scene1_field_with(b.path(), &["--line-of-sight", "linear"]);
+    for file in ["heat_flux.npy", "occupancy.npy", "obstacle.npy"] {
+        let x = std::fs::read(a.path().join(file)).unwrap();
+        let y = std::fs::read(b.path().join(file)).unwrap();
+        assert!(x == y, "{file} differs between bresenham and linear");
+    }
+    // And it is not the unoccluded field: the scene's walls cast shadows.
+    let c = tempfile::tempdir().unwrap();
+    scene1_field_with(c.path(), &["--line-of-sight", "none"]);
+    let x = std::fs::read(a.path().join("heat_flux.npy")).unwrap();
+    let z = std::fs::read(c.path().join("heat_flux.npy")).unwrap();
+    assert!(x != z, "the walls block radiation");
 }
 
 #[test]

@@ -70,6 +70,24 @@ impl PlumbBob {
     }
 }
 
+/// `x.round_ties_even()`, the same value (but possibly the sign of a zero) without a call into
+/// the maths library (which `round_ties_even` is on x86-64 without SSE4.1): adding and taking away
+/// 2^52 rounds to the nearest integer, ties to even, in the default rounding mode. Values of
+/// magnitude 2^52 or more are already integers (or not finite) and are returned as they are.
+#[must_use]
+pub fn round_ties_even(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    if x.abs() < TWO_52 {
+        if x >= 0.0 {
+            (x + TWO_52) - TWO_52
+        } else {
+            (x - TWO_52) + TWO_52
+        }
+    } else {
+        x
+    }
+}
+
 /// A pinhole camera with its image size and plumb_bob distortion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CameraModel {
@@ -218,8 +236,8 @@ impl CameraModel {
     #[must_use]
     pub fn pixel(&self, p: &Point3<f64>) -> Option<(u32, u32)> {
         let (u, v) = self.project(p)?;
-        let col = u.round_ties_even();
-        let row = v.round_ties_even();
+        let col = round_ties_even(u);
+        let row = round_ties_even(v);
         if col >= 0.0 && row >= 0.0 && col < f64::from(self.width) && row < f64::from(self.height) {
             Some((col as u32, row as u32))
         } else {
@@ -256,6 +274,46 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    #[test]
+    fn rounding_equals_the_standard_library() {
+        let mut rng = crate::rng::SplitMix64::new(17);
+        let mut values = vec![
+            0.5,
+            1.5,
+            2.5,
+            -0.5,
+            -1.5,
+            -2.5,
+            0.0,
+            -0.0,
+            0.499_999_999_999_999_94,
+        ];
+        values.extend([
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            1e300,
+            -1e300,
+        ]);
+        values.extend([
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ]);
+        for _ in 0..100_000 {
+            let k = rng.range(-2000.0, 2000.0).floor();
+            values.push(k + 0.5);
+            values.push(rng.range(-1e6, 1e6));
+            values.push(rng.range(-3.0, 3.0));
+        }
+        for x in values {
+            let (got, want) = (round_ties_even(x), x.round_ties_even());
+            // Equal as numbers (a zero may come out with the other sign).
+            assert!(got == want, "{x}: {got} vs {want}");
+        }
+        assert!(round_ties_even(f64::NAN).is_nan());
     }
 
     #[test]

@@ -201,6 +201,160 @@ pub fn dbscan(points: &[Point3<f64>], params: DbscanParams) -> Result<Vec<i32>, 
     {
         return Err(DbscanError::NotFinite { index });
     }
+    if params.min_samples <= 2 {
+        if let Some(labels) = connected_components(points, params.eps_m, params.min_samples) {
+            return Ok(labels);
+        }
+    }
+    Ok(general(points, params))
+}
+
+/// Largest `|coordinate| / eps` of the fine grid: below it, rounding in the cell assignment is
+/// far smaller than the grid's safety margin (see [`connected_components`]).
+const MAX_COORDINATE_IN_EPS: f64 = 1e6;
+/// The fine grid is dense: at most this many cells per point (and at least 2^20 cells allowed).
+const MAX_CELLS_PER_POINT: usize = 16;
+
+/// DBSCAN for `min_samples ≤ 2`, where the clusters are the connected components of the
+/// eps-neighbourhood graph (every point with a neighbour is a core point, there are no border
+/// points), on a fine grid: cubes of side `eps / √3` (less a margin of 10⁻⁶ for rounding), so
+/// that all the points of a cube lie within `eps` of each other and are joined without a single
+/// distance computed; two cubes up to two apart are joined at the first pair within `eps`, and
+/// not examined at all once they are in the same component. `None` when the points are too
+/// spread out for a dense grid (or too far from the origin for the margin to hold): the general
+/// algorithm then runs.
+fn connected_components(points: &[Point3<f64>], eps: f64, min_samples: usize) -> Option<Vec<i32>> {
+    let n = points.len();
+    let side = eps / 3f64.sqrt() * (1.0 - 1e-6);
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in points {
+        lo = [lo[0].min(p.x), lo[1].min(p.y), lo[2].min(p.z)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y), hi[2].max(p.z)];
+    }
+    let limit = MAX_COORDINATE_IN_EPS * eps;
+    if !(lo.iter().chain(&hi).all(|v| v.abs() <= limit)) {
+        return None;
+    }
+    // Two cells of padding on every side, so that neighbour offsets never leave the grid.
+    let mut dims = [0usize; 3];
+    for axis in 0..3 {
+        dims[axis] = ((hi[axis] - lo[axis]) / side).floor() as usize + 5;
+    }
+    let n_cells = dims[0]
+        .checked_mul(dims[1])
+        .and_then(|c| c.checked_mul(dims[2]))
+        .filter(|&c| c <= (MAX_CELLS_PER_POINT * n).max(1 << 20) && c < u32::MAX as usize)?;
+    let (sy, sx) = (dims[2], dims[1] * dims[2]);
+    // The quotients are not negative: truncation is the floor (and much cheaper than `floor`
+    // without SSE4.1).
+    let cell_of = |p: &Point3<f64>| {
+        let ix = ((p.x - lo[0]) / side) as usize + 2;
+        let iy = ((p.y - lo[1]) / side) as usize + 2;
+        let iz = ((p.z - lo[2]) / side) as usize + 2;
+        ix * sx + iy * sy + iz
+    };
+    // Counting sort of the points by cell: the points of cell c are order[first[c]..first[c+1]].
+    let cell: Vec<u32> = points.iter().map(|p| cell_of(p) as u32).collect();
+    let mut first = vec![0u32; n_cells + 1];
+    for &c in &cell {
+        first[c as usize + 1] += 1;
+    }
+    let mut occupied = Vec::new();
+    for c in 0..n_cells {
+        if first[c + 1] > 0 {
+            occupied.push(c as u32);
+        }
+        first[c + 1] += first[c];
+    }
+    let mut fill = first.clone();
+    let mut sorted = vec![[0.0f64; 3]; n];
+    for (p, &c) in points.iter().zip(&cell) {
+        let slot = &mut fill[c as usize];
+        sorted[*slot as usize] = [p.x, p.y, p.z];
+        *slot += 1;
+    }
+    // Cells joined so far; `linked`: the cell's point has a neighbour in another cell.
+    let mut sets = DisjointSets::new(n_cells);
+    let mut linked = vec![false; n_cells];
+    let (adjacent, farther) = forward_offsets(sx as i64, sy as i64);
+    let eps2 = eps * eps;
+    let near = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+        a.iter().any(|p| {
+            b.iter().any(|q| {
+                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                dx * dx + dy * dy + dz * dz <= eps2
+            })
+        })
+    };
+    let range = |c: usize| first[c] as usize..first[c + 1] as usize;
+    for (&a, forward) in occupied
+        .iter()
+        .map(|a| (a, &adjacent))
+        .chain(occupied.iter().map(|a| (a, &farther)))
+    {
+        let a = a as usize;
+        let mut root_a = sets.find(a as u32);
+        for &offset in forward {
+            let b = (a as i64 + offset) as usize;
+            if first[b] == first[b + 1] {
+                continue;
+            }
+            if sets.find(b as u32) == root_a {
+                continue;
+            }
+            if near(&sorted[range(a)], &sorted[range(b)]) {
+                sets.union(a as u32, b as u32);
+                root_a = sets.find(a as u32);
+                linked[a] = true;
+                linked[b] = true;
+            }
+        }
+    }
+    // Number the components in the order of their lowest core index, as scikit-learn does.
+    let mut root_label = vec![NOISE; n_cells];
+    let mut next = 0;
+    let mut labels = vec![NOISE; n];
+    for (label, &c) in labels.iter_mut().zip(&cell) {
+        let c = c as usize;
+        let core = min_samples <= 1 || linked[c] || first[c + 1] - first[c] >= 2;
+        if !core {
+            continue;
+        }
+        let root = sets.find(c as u32) as usize;
+        if root_label[root] == NOISE {
+            root_label[root] = next;
+            next += 1;
+        }
+        *label = root_label[root];
+    }
+    Some(labels)
+}
+
+/// The 62 "forward" offsets of the 5 × 5 × 5 neighbourhood of a fine cell (strides `sx`, `sy`,
+/// 1), which visit every pair of cells once: the 13 adjacent ones (whose pairs nearly always hold
+/// a point pair within eps), and the 49 farther ones, examined once the adjacent ones have joined
+/// most of each component.
+fn forward_offsets(sx: i64, sy: i64) -> (Vec<i64>, Vec<i64>) {
+    let (mut adjacent, mut farther) = (Vec::with_capacity(13), Vec::with_capacity(49));
+    for dx in -2i64..=2 {
+        for dy in -2i64..=2 {
+            for dz in -2i64..=2 {
+                if (dx, dy, dz) > (0, 0, 0) {
+                    let offset = dx * sx + dy * sy + dz;
+                    if dx.abs().max(dy.abs()).max(dz.abs()) == 1 {
+                        adjacent.push(offset);
+                    } else {
+                        farther.push(offset);
+                    }
+                }
+            }
+        }
+    }
+    (adjacent, farther)
+}
+
+/// DBSCAN for any `min_samples`, on cubes of side `eps`.
+fn general(points: &[Point3<f64>], params: DbscanParams) -> Vec<i32> {
     let n = points.len();
     let eps = params.eps_m;
     let hash = SpatialHash::new(points, eps);
@@ -252,7 +406,7 @@ pub fn dbscan(points: &[Point3<f64>], params: DbscanParams) -> Result<Vec<i32>, 
             }
         });
     }
-    Ok(labels)
+    labels
 }
 
 #[cfg(test)]
@@ -372,6 +526,127 @@ mod tests {
             dbscan(&far, DbscanParams::default()).unwrap(),
             vec![NOISE, NOISE]
         );
+    }
+
+    /// A seeded cloud: `n_blobs` flames of `spread_m` plus uniform noise over `extent_m`.
+    fn cloud(
+        seed: u64,
+        n: usize,
+        n_blobs: usize,
+        spread_m: f64,
+        extent_m: f64,
+    ) -> Vec<Point3<f64>> {
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let centres: Vec<[f64; 3]> = (0..n_blobs.max(1))
+            .map(|_| {
+                [
+                    rng.range(0.0, extent_m),
+                    rng.range(0.0, extent_m),
+                    rng.range(0.0, 2.0),
+                ]
+            })
+            .collect();
+        (0..n)
+            .map(|i| {
+                if i % 5 == 4 || n_blobs == 0 {
+                    Point3::new(
+                        rng.range(0.0, extent_m),
+                        rng.range(0.0, extent_m),
+                        rng.range(0.0, 2.0),
+                    )
+                } else {
+                    let c = centres[i % centres.len()];
+                    Point3::new(
+                        c[0] + rng.range(-spread_m, spread_m),
+                        c[1] + rng.range(-spread_m, spread_m),
+                        c[2] + rng.range(-spread_m, spread_m),
+                    )
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_fine_grid_equals_the_brute_force_on_dense_and_sparse_clouds() {
+        // Very dense (thousands of points per eps-ball), dense, sparse, and everything at once.
+        for (seed, n, blobs, spread, extent) in [
+            (1, 3000, 1, 0.3, 1.0),
+            (2, 3000, 3, 0.05, 4.0),
+            (3, 2500, 20, 1.0, 30.0),
+            (4, 2000, 0, 0.0, 25.0),
+            (5, 3000, 7, 0.4, 8.0),
+        ] {
+            let pts = cloud(seed, n, blobs, spread, extent);
+            for min_samples in [1, 2] {
+                let params = DbscanParams::new(0.5, min_samples).unwrap();
+                let labels = dbscan(&pts, params).unwrap();
+                assert_eq!(
+                    labels,
+                    brute(&pts, 0.5, min_samples),
+                    "seed {seed}, min_samples {min_samples}"
+                );
+                assert!(connected_components(&pts, 0.5, min_samples).is_some());
+            }
+        }
+    }
+
+    #[test]
+    fn the_fine_grid_equals_the_general_algorithm_on_large_clouds() {
+        for (seed, n, blobs, spread) in [
+            (10, 60_000, 30, 1.0),
+            (11, 30_000, 2, 0.4),
+            (12, 40_000, 0, 0.0),
+        ] {
+            let pts = cloud(seed, n, blobs, spread, 60.0);
+            let params = DbscanParams::default();
+            let fast = connected_components(&pts, 0.5, 2).unwrap();
+            assert_eq!(fast, general(&pts, params), "seed {seed}");
+            assert!(fast.contains(&NOISE) || blobs > 0);
+        }
+    }
+
+    #[test]
+    fn points_exactly_eps_apart_across_fine_cells_are_joined() {
+        // Along each axis and the diagonals, at eps and just beyond it: the fine grid joins
+        // exactly the pairs within eps, in f64, as the general algorithm does.
+        let eps = 0.5f64;
+        let mut pts = Vec::new();
+        for (k, d) in [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.6, 0.8, 0.0],
+            [0.0, 0.6, 0.8],
+        ]
+        .iter()
+        .enumerate()
+        {
+            let base = Point3::new(10.0 * k as f64, 3.3, -1.7);
+            pts.push(base);
+            pts.push(base + nalgebra::Vector3::new(d[0], d[1], d[2]) * eps);
+            let far = Point3::new(10.0 * k as f64 + 5.0, 3.3, -1.7);
+            pts.push(far);
+            pts.push(far + nalgebra::Vector3::new(d[0], d[1], d[2]) * (eps * (1.0 + 1e-12)));
+        }
+        let params = DbscanParams::new(eps, 2).unwrap();
+        assert_eq!(dbscan(&pts, params).unwrap(), brute(&pts, eps, 2));
+        assert_eq!(dbscan(&pts, params).unwrap(), general(&pts, params));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Dense clouds (up to 400 points in a box a few eps across), random eps.
+        #[test]
+        fn equals_brute_force_on_dense_clouds(
+            raw in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0), 0..400),
+            size in 0.05f64..3.0,
+            eps in 0.05f64..1.0,
+            min_samples in 1usize..=2,
+        ) {
+            let pts: Vec<Point3<f64>> =
+                raw.iter().map(|&(x, y, z)| Point3::new(x * size, y * size - 7.0, z * size)).collect();
+            let params = DbscanParams::new(eps, min_samples).unwrap();
+            prop_assert_eq!(dbscan(&pts, params).unwrap(), brute(&pts, eps, min_samples));
+        }
     }
 
     proptest! {

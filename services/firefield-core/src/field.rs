@@ -3,6 +3,7 @@
 //! footprint's obstacle inflation (SPEC section 2).
 
 use nalgebra::Point3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::fire::{CHI, Caution, Fire};
@@ -161,30 +162,61 @@ impl HeightGrid {
     #[must_use]
     pub fn local_ground_m(&self, robot_x_m: f64, robot_y_m: f64) -> Option<f64> {
         let r2 = GROUND_RADIUS_M * GROUND_RADIUS_M;
-        let mut local: Vec<f64> = self
-            .height_m
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| h.is_finite())
-            .filter_map(|(i, h)| {
-                let (x, y) = self.spec.centre(self.spec.cell(i));
+        let spec = &self.spec;
+        // Only the rows and columns around the robot can hold a cell centre within the radius
+        // (one cell of margin each side; the distance test below decides).
+        let span = |robot: f64, origin: f64, n: usize| {
+            let res = spec.resolution_m();
+            let lo = ((robot - GROUND_RADIUS_M - origin) / res).floor() - 1.0;
+            let hi = ((robot + GROUND_RADIUS_M - origin) / res).ceil() + 1.0;
+            // NaN (a robot position that is not finite) gives an empty range.
+            let lo = if lo > 0.0 {
+                lo.min(n as f64) as usize
+            } else {
+                0
+            };
+            let hi = if hi > 0.0 {
+                hi.min(n as f64) as usize
+            } else {
+                0
+            };
+            lo..hi.max(lo)
+        };
+        let rows = span(robot_y_m, spec.origin_y_m(), spec.height());
+        let cols = span(robot_x_m, spec.origin_x_m(), spec.width());
+        let mut local: Vec<f64> = Vec::new();
+        for row in rows {
+            let Some(heights) = self
+                .height_m
+                .get(row * spec.width() + cols.start..row * spec.width() + cols.end)
+            else {
+                continue;
+            };
+            for (col, h) in cols.clone().zip(heights) {
+                if !h.is_finite() {
+                    continue;
+                }
+                let (x, y) = spec.centre((row, col));
                 let (dx, dy) = (x - robot_x_m, y - robot_y_m);
-                (dx * dx + dy * dy <= r2).then_some(f64::from(*h))
-            })
-            .collect();
+                if dx * dx + dy * dy <= r2 {
+                    local.push(f64::from(*h));
+                }
+            }
+        }
         percentile_linear(&mut local, GROUND_PERCENTILE)
     }
 
     /// Cells whose height exceeds the ground by more than `h_robot_m`.
     #[must_use]
     pub fn obstacles(&self, ground_m: Option<f64>, h_robot_m: f64) -> Vec<bool> {
-        match ground_m {
-            Some(g) => self
-                .height_m
-                .iter()
-                .map(|h| f64::from(*h) - g > h_robot_m)
-                .collect(),
-            None => vec![false; self.spec.len()],
+        let Some(g) = ground_m else {
+            return vec![false; self.spec.len()];
+        };
+        let is_obstacle = |h: &f32| f64::from(*h) - g > h_robot_m;
+        if self.spec.len() >= los::PARALLEL_MIN_CELLS {
+            self.height_m.par_iter().map(is_obstacle).collect()
+        } else {
+            self.height_m.iter().map(is_obstacle).collect()
         }
     }
 }
@@ -328,16 +360,35 @@ impl Scratch {
 #[serde(rename_all = "snake_case")]
 pub enum LineOfSight {
     /// The paper's: one Bresenham line from the fire's cell to every cell; blocked when an
-    /// obstacle cell lies strictly between the two.
+    /// obstacle cell lies strictly between the two. The definition; its cost grows with the
+    /// cells times the map's width behind walls.
     #[default]
     Bresenham,
+    /// The same decision as `Bresenham`, made by exact shadow casting ([`los::Occluders`]):
+    /// linear in the cells, for large maps. Equal to `Bresenham` on every cell (tested against
+    /// it on walled maps, random clutter and a 2000 × 2000 map).
+    Linear,
     /// No occlusion at all (every cell sees every fire).
     None,
+}
+
+/// How one fire's line of sight is looked up, per cell.
+enum Sight<'a> {
+    /// Every cell sees the fire.
+    All,
+    /// Bresenham, per cell.
+    Rays(los::Rays<'a>),
+    /// Precomputed, row-major.
+    Mask(Vec<bool>),
 }
 
 /// The heat-flux field of several fires: per cell, the sum of `q(r)` over the fires it sees,
 /// `r` the 2D distance from the cell centre to the fire centre. Also returns the cells inside any
 /// fire's hemisphere (lethal whatever the threshold).
+///
+/// Grids of at least [`los::PARALLEL_MIN_CELLS`] cells are computed row-parallel; every cell
+/// is computed by the same arithmetic in the same order (fires summed in their order), so the
+/// result is the same bit for bit.
 #[must_use]
 pub fn heat_flux(
     spec: &GridSpec,
@@ -345,33 +396,78 @@ pub fn heat_flux(
     fires: &[Fire],
     mode: LineOfSight,
 ) -> (Vec<f32>, Vec<bool>) {
-    let mut flux = vec![0.0f64; spec.len()];
-    let mut inside = vec![false; spec.len()];
     let (w, h) = (spec.width(), spec.height());
-    for fire in fires {
-        let rays = (mode == LineOfSight::Bresenham)
-            .then(|| los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m)));
-        let r2 = fire.radius_m * fire.radius_m;
-        // q(r) = P χ / (4π r²), with r clamped to the hemisphere's radius.
-        let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
-        for row in 0..h {
-            let (_, y) = spec.centre((row, 0));
+    let parallel = spec.len() >= los::PARALLEL_MIN_CELLS;
+    let occluders = (mode == LineOfSight::Linear).then(|| los::Occluders::new(spec, obstacle));
+    let sight_of = |fire: &Fire| match (mode, &occluders) {
+        (LineOfSight::Bresenham, _) => {
+            Sight::Rays(los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m)))
+        }
+        (LineOfSight::Linear, Some(occluders)) => {
+            Sight::Mask(occluders.visibility((fire.x_m, fire.y_m)))
+        }
+        (LineOfSight::Linear | LineOfSight::None, _) => Sight::All,
+    };
+    let sights: Vec<Sight> = if parallel && fires.len() > 1 {
+        fires.par_iter().map(sight_of).collect()
+    } else {
+        fires.iter().map(sight_of).collect()
+    };
+    // Cell-centre abscissae, as `spec.centre` computes them.
+    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
+    let row_pass = |row: usize, flux: &mut [f32], inside: &mut [bool], sum: &mut Vec<f64>| {
+        sum.clear();
+        sum.resize(w, 0.0);
+        let (_, y) = spec.centre((row, 0));
+        for (fire, sight) in fires.iter().zip(&sights) {
             let dy = y - fire.y_m;
-            for col in 0..w {
-                let (x, _) = spec.centre((row, col));
+            let r2 = fire.radius_m * fire.radius_m;
+            // q(r) = P χ / (4π r²), with r clamped to the hemisphere's radius.
+            let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+            let cells = sum.iter_mut().zip(&xs).zip(inside.iter_mut());
+            // Branch-free, so that it vectorises; adding +0.0 leaves a sum (never -0.0, as it
+            // starts at +0.0) unchanged, so this is `if visible { sum += q }` bit for bit.
+            let add = |visible: bool, ((sum, &x), inside): ((&mut f64, &f64), &mut bool)| {
                 let dx = x - fire.x_m;
                 let d2 = dx * dx + dy * dy;
-                let i = row * w + col;
-                if d2 < r2 {
-                    inside[i] = true;
+                *inside |= d2 < r2;
+                let q = k / d2.max(r2);
+                *sum += if visible { q } else { 0.0 };
+            };
+            match sight {
+                Sight::All => cells.for_each(|cell| add(true, cell)),
+                Sight::Mask(mask) => {
+                    let row_mask = mask.get(row * w..(row + 1) * w).unwrap_or(&[]);
+                    cells
+                        .zip(row_mask)
+                        .for_each(|(cell, &visible)| add(visible, cell));
                 }
-                if rays.as_ref().is_none_or(|rays| rays.clear((row, col))) {
-                    flux[i] += k / d2.max(r2);
-                }
+                Sight::Rays(rays) => cells
+                    .enumerate()
+                    .for_each(|(col, cell)| add(rays.clear((row, col)), cell)),
             }
         }
+        for (q, &sum) in flux.iter_mut().zip(sum.iter()) {
+            *q = sum as f32;
+        }
+    };
+    let mut flux = vec![0.0f32; spec.len()];
+    let mut inside = vec![false; spec.len()];
+    if parallel {
+        flux.par_chunks_mut(w)
+            .zip(inside.par_chunks_mut(w))
+            .enumerate()
+            .for_each_init(Vec::new, |sum, (row, (flux, inside))| {
+                row_pass(row, flux, inside, sum);
+            });
+    } else {
+        let mut sum = Vec::new();
+        for (row, (flux, inside)) in flux.chunks_mut(w).zip(inside.chunks_mut(w)).enumerate() {
+            row_pass(row, flux, inside, &mut sum);
+        }
     }
-    (flux.into_iter().map(|q| q as f32).collect(), inside)
+    debug_assert_eq!(flux.len(), w * h);
+    (flux, inside)
 }
 
 /// The blended occupancy `O = max(O_geom, min(T / q_danger, 1))`, with geometric obstacles
@@ -383,18 +479,28 @@ pub fn blend_occupancy(
     inside_fire: &[bool],
     q_danger_w_m2: f64,
 ) -> Vec<f32> {
-    obstacle
-        .iter()
-        .zip(heat_flux_w_m2)
-        .zip(inside_fire)
-        .map(|((&obstacle, &q), &inside)| {
-            if obstacle || inside {
-                1.0
-            } else {
-                (f64::from(q) / q_danger_w_m2).min(1.0) as f32
-            }
-        })
-        .collect()
+    let blend = |((&obstacle, &q), &inside): ((&bool, &f32), &bool)| {
+        if obstacle || inside {
+            1.0
+        } else {
+            (f64::from(q) / q_danger_w_m2).min(1.0) as f32
+        }
+    };
+    if obstacle.len() >= los::PARALLEL_MIN_CELLS {
+        obstacle
+            .par_iter()
+            .zip(heat_flux_w_m2)
+            .zip(inside_fire)
+            .map(blend)
+            .collect()
+    } else {
+        obstacle
+            .iter()
+            .zip(heat_flux_w_m2)
+            .zip(inside_fire)
+            .map(blend)
+            .collect()
+    }
 }
 
 /// Everything Algorithm 1 produces, for one set of inputs.
@@ -583,6 +689,170 @@ mod tests {
         for i in 0..spec.len() {
             assert!((fab[i] - (fa[i] + fb[i])).abs() <= 1e-3 * fab[i].max(1.0));
         }
+    }
+
+    /// The heat flux as it was computed before it went row-parallel: one cell at a time, fires
+    /// in order, per-cell Bresenham rays.
+    fn sequential_heat_flux(
+        spec: &GridSpec,
+        obstacle: &[bool],
+        fires: &[Fire],
+        occlusion: bool,
+    ) -> (Vec<f32>, Vec<bool>) {
+        let mut flux = vec![0.0f64; spec.len()];
+        let mut inside = vec![false; spec.len()];
+        for fire in fires {
+            let rays = los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m));
+            let r2 = fire.radius_m * fire.radius_m;
+            let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+            for i in 0..spec.len() {
+                let (x, y) = spec.centre(spec.cell(i));
+                let (dx, dy) = (x - fire.x_m, y - fire.y_m);
+                let d2 = dx * dx + dy * dy;
+                if d2 < r2 {
+                    inside[i] = true;
+                }
+                if !occlusion || rays.clear(spec.cell(i)) {
+                    flux[i] += k / d2.max(r2);
+                }
+            }
+        }
+        (flux.into_iter().map(|q| q as f32).collect(), inside)
+    }
+
+    /// Walls and boxes on a grid, fires inside and one off the grid.
+    fn walled_scene(w: usize, h: usize, seed: u64) -> (GridSpec, Vec<bool>, Vec<Fire>) {
+        let spec = GridSpec::new(w, h, 0.1, -(w as f64) * 0.05, -(h as f64) * 0.05).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let mut obstacle = vec![false; spec.len()];
+        for k in 0..12 {
+            let (r0, c0) = (
+                (rng.unit() * h as f64) as usize,
+                (rng.unit() * w as f64) as usize,
+            );
+            let len = 10 + (rng.unit() * 60.0) as usize;
+            for t in 0..len {
+                let (r, c) = if k % 2 == 0 {
+                    (r0, c0 + t)
+                } else {
+                    (r0 + t, c0)
+                };
+                if r < h && c < w {
+                    obstacle[r * w + c] = true;
+                }
+            }
+        }
+        let (hx, hy) = (w as f64 * 0.05, h as f64 * 0.05);
+        let fires = vec![
+            Fire::from_power(rng.range(-hx, hx), rng.range(-hy, hy), 78_500.0).unwrap(),
+            Fire::from_power(rng.range(-hx, hx), rng.range(-hy, hy), 200_000.0).unwrap(),
+            Fire::from_power(hx + 3.0, 0.5, 50_000.0).unwrap(),
+        ];
+        (spec, obstacle, fires)
+    }
+
+    #[test]
+    fn the_heat_flux_is_the_same_bit_for_bit_sequential_or_parallel_in_every_mode() {
+        // 330 × 250 cells: above the parallel threshold; 90 × 70: below it.
+        for (w, h) in [(330, 250), (90, 70)] {
+            let (spec, obstacle, fires) = walled_scene(w, h, w as u64);
+            let want = sequential_heat_flux(&spec, &obstacle, &fires, true);
+            let open = sequential_heat_flux(&spec, &obstacle, &fires, false);
+            // Bresenham and the linear shadow casting agree on every cell, to the bit.
+            assert_eq!(
+                heat_flux(&spec, &obstacle, &fires, LineOfSight::Bresenham),
+                want
+            );
+            assert_eq!(
+                heat_flux(&spec, &obstacle, &fires, LineOfSight::Linear),
+                want
+            );
+            assert_eq!(heat_flux(&spec, &obstacle, &fires, LineOfSight::None), open);
+            // The walls do cast shadows here.
+            assert!(want.0.iter().zip(&open.0).filter(|(a, b)| a != b).count() > 100);
+        }
+    }
+
+    #[test]
+    fn the_field_update_is_the_same_bit_for_bit_above_and_below_the_parallel_threshold() {
+        // The same scene computed on a grid above the threshold and cut into windows below it:
+        // obstacles and blend are per cell, so each window must equal its part of the whole.
+        let spec = GridSpec::new(400, 200, 0.1, 0.0, 0.0).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(3);
+        let mut heights = HeightGrid::new(spec);
+        let points: Vec<Point3<f64>> = (0..200_000)
+            .map(|i| {
+                let z = if i % 50 == 0 {
+                    2.0
+                } else {
+                    rng.range(0.0, 0.1)
+                };
+                Point3::new(rng.range(0.0, 40.0), rng.range(0.0, 20.0), z)
+            })
+            .collect();
+        heights.insert(&points);
+        let ground = heights.local_ground_m(20.0, 10.0);
+        let obstacle = heights.obstacles(ground, 0.5);
+        let flux: Vec<f32> = (0..spec.len()).map(|i| (i % 5000) as f32).collect();
+        let inside: Vec<bool> = (0..spec.len()).map(|i| i % 77 == 0).collect();
+        let occupancy = blend_occupancy(&obstacle, &flux, &inside, 2500.0);
+        for start in (0..spec.len()).step_by(20_000) {
+            let end = start + 20_000;
+            let expect: Vec<bool> = heights.heights_m()[start..end]
+                .iter()
+                .map(|&h| f64::from(h) - ground.unwrap() > 0.5)
+                .collect();
+            assert_eq!(obstacle[start..end], expect[..]);
+            let part = blend_occupancy(
+                &obstacle[start..end],
+                &flux[start..end],
+                &inside[start..end],
+                2500.0,
+            );
+            assert_eq!(occupancy[start..end], part[..]);
+        }
+        assert!(obstacle.iter().any(|&o| o) && !obstacle.iter().all(|&o| o));
+    }
+
+    #[test]
+    fn the_local_ground_takes_exactly_the_cells_within_ten_metres() {
+        // A brute-force selection over every cell against the windowed one, at map edges too.
+        let spec = GridSpec::new(300, 260, 0.1, -12.0, -9.0).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let mut heights = HeightGrid::new(spec);
+        let points: Vec<Point3<f64>> = (0..40_000)
+            .map(|_| {
+                Point3::new(
+                    rng.range(-12.0, 18.0),
+                    rng.range(-9.0, 17.0),
+                    rng.range(-1.0, 1.0),
+                )
+            })
+            .collect();
+        heights.insert(&points);
+        for robot in [
+            (0.0, 0.0),
+            (-11.9, -8.9),
+            (17.5, 16.5),
+            (-25.0, 0.0),
+            (40.0, 40.0),
+        ] {
+            let mut local: Vec<f64> = (0..spec.len())
+                .filter(|&i| heights.heights_m()[i].is_finite())
+                .filter(|&i| {
+                    let (x, y) = spec.centre(spec.cell(i));
+                    (x - robot.0).powi(2) + (y - robot.1).powi(2) <= 100.0
+                })
+                .map(|i| f64::from(heights.heights_m()[i]))
+                .collect();
+            let want = percentile_linear(&mut local, GROUND_PERCENTILE);
+            assert_eq!(
+                heights.local_ground_m(robot.0, robot.1),
+                want,
+                "robot {robot:?}"
+            );
+        }
+        assert_eq!(heights.local_ground_m(f64::NAN, 0.0), None);
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! Line of sight on the grid: the Bresenham line between two cells, exactly as
-//! scikit-image's `skimage.draw.line` draws it (SPEC's reference), excluding both end cells.
+//! scikit-image's `skimage.draw.line` draws it (SPEC's reference), excluding both end cells;
+//! and [`visibility`], a sweep that decides line of sight from one source to every cell in time
+//! linear in the cells, equal to the Bresenham definition except along shadow edges.
 
 use crate::grid::{Cell, GridSpec};
 
@@ -60,6 +62,363 @@ pub fn clear(spec: &GridSpec, obstacle: &[bool], from: Cell, to: Cell) -> bool {
     clear_signed(spec, obstacle, (from.0 as i64, from.1 as i64), to)
 }
 
+/// The (signed) cell `(row, col)` holding map point `source_xy_m`, which may lie off the grid;
+/// `None` when it lies more than four map sizes away (or is not finite): such a source is taken
+/// as visible from every cell.
+fn source_cell(spec: &GridSpec, source_xy_m: (f64, f64)) -> Option<(i64, i64)> {
+    let res = spec.resolution_m();
+    let col = ((source_xy_m.0 - spec.origin_x_m()) / res).floor();
+    let row = ((source_xy_m.1 - spec.origin_y_m()) / res).floor();
+    let span = 4.0 * spec.width().max(spec.height()) as f64;
+    (col.abs() <= span && row.abs() <= span).then_some((row as i64, col as i64))
+}
+
+/// Line of sight from the cell holding map point `source_xy_m` to every cell of the grid, in
+/// time linear in the cells: `true` where no obstacle cell lies strictly between the source's
+/// cell and the cell on the Bresenham line from the source to it, exactly as [`Rays::clear`]
+/// decides it. `obstacle` is row-major (cells beyond its end count as free). The source may lie
+/// off the grid; more than four map sizes away it is visible everywhere, as for [`Rays`].
+///
+/// For several sources over the same obstacles, build [`Occluders`] once.
+#[must_use]
+pub fn visibility(spec: &GridSpec, obstacle: &[bool], source_xy_m: (f64, f64)) -> Vec<bool> {
+    Occluders::new(spec, obstacle).visibility(source_xy_m)
+}
+
+/// Grids of at least this many cells are processed on several threads (never smaller ones:
+/// there the threads would cost more than they save). Results do not depend on it.
+pub const PARALLEL_MIN_CELLS: usize = 1 << 16;
+
+/// The obstacle cells of a grid as runs along every row and every column, for [`visibility`]
+/// from any number of sources.
+///
+/// Shadow casting, made exact for skimage's line: in an octant, with `k` the distance along the
+/// major axis and `j` along the minor one, the line to a cell of slope `m = j / k` passes at
+/// step `k'` through the cell `j' = floor(k'·m + 1/2)`. An obstacle at `(k', j')` therefore hides
+/// exactly the slopes `m ∈ [(2j' − 1) / 2k', (2j' + 1) / 2k')`; each octant is swept outwards
+/// keeping the union of the hidden slope intervals (exact rationals), and a cell is visible when
+/// its slope is outside it. The work is one write per visible cell plus a few operations per
+/// obstacle run and column: linear in the cells.
+#[derive(Debug, Clone)]
+pub struct Occluders {
+    spec: GridSpec,
+    width: i64,
+    height: i64,
+    /// Per row, the obstacle runs `[first, last]` of columns, in order.
+    row_runs: Vec<Vec<(i64, i64)>>,
+    /// Per column, the obstacle runs `[first, last]` of rows, in order.
+    col_runs: Vec<Vec<(i64, i64)>>,
+}
+
+impl Occluders {
+    /// The runs of `obstacle` (row-major; cells beyond its end count as free).
+    #[must_use]
+    pub fn new(spec: &GridSpec, obstacle: &[bool]) -> Self {
+        let (w, h) = (spec.width(), spec.height());
+        let mut row_runs = vec![Vec::new(); h];
+        let mut col_runs = vec![Vec::new(); w];
+        let mut open_col: Vec<Option<i64>> = vec![None; w];
+        for (r, runs) in row_runs.iter_mut().enumerate() {
+            let row = obstacle.get(r * w..(r + 1) * w).unwrap_or(&[]);
+            let mut open: Option<i64> = None;
+            for c in 0..w {
+                let o = row.get(c).copied().unwrap_or(false);
+                match (o, open) {
+                    (true, None) => open = Some(c as i64),
+                    (false, Some(first)) => {
+                        runs.push((first, c as i64 - 1));
+                        open = None;
+                    }
+                    _ => {}
+                }
+                if let (Some(slot), Some(col)) = (open_col.get_mut(c), col_runs.get_mut(c)) {
+                    match (o, *slot) {
+                        (true, None) => *slot = Some(r as i64),
+                        (false, Some(first)) => {
+                            col.push((first, r as i64 - 1));
+                            *slot = None;
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            if let Some(first) = open {
+                runs.push((first, w as i64 - 1));
+            }
+        }
+        for (slot, col) in open_col.iter().zip(col_runs.iter_mut()) {
+            if let Some(first) = *slot {
+                col.push((first, h as i64 - 1));
+            }
+        }
+        Self {
+            spec: *spec,
+            width: w as i64,
+            height: h as i64,
+            row_runs,
+            col_runs,
+        }
+    }
+
+    /// [`visibility`] from the cell holding map point `source_xy_m`. Above
+    /// [`PARALLEL_MIN_CELLS`] cells the two sides of the source's row are swept on two threads;
+    /// the result does not depend on it.
+    #[must_use]
+    pub fn visibility(&self, source_xy_m: (f64, f64)) -> Vec<bool> {
+        self.visibility_from_cell(source_cell(&self.spec, source_xy_m))
+    }
+
+    fn visibility_from_cell(&self, source: Option<(i64, i64)>) -> Vec<bool> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let Some((sr, sc)) = source else {
+            return vec![true; w * h];
+        };
+        let mut visible = vec![false; w * h];
+        // Rows up to the source's (lower) and beyond it (upper): disjoint, so swept apart.
+        let split = (sr + 1).clamp(0, self.height) as usize;
+        let (lower, upper) = visible.split_at_mut(split * w);
+        let lower_half = |out: &mut [bool]| {
+            for (steep, major, minor) in [
+                (true, -1, -1),
+                (true, -1, 1),
+                (false, -1, -1),
+                (false, 1, -1),
+            ] {
+                let o = Octant {
+                    steep,
+                    major,
+                    minor,
+                };
+                self.cast((sr, sc), o, out, 0);
+            }
+            // The source's own cell sees itself.
+            if (0..self.height).contains(&sr) && (0..self.width).contains(&sc) {
+                if let Some(cell) = out.get_mut(sr as usize * w + sc as usize) {
+                    *cell = true;
+                }
+            }
+        };
+        let upper_half = |out: &mut [bool]| {
+            for (steep, major, minor) in
+                [(true, 1, -1), (true, 1, 1), (false, -1, 1), (false, 1, 1)]
+            {
+                let o = Octant {
+                    steep,
+                    major,
+                    minor,
+                };
+                self.cast((sr, sc), o, out, split as i64);
+            }
+        };
+        if w * h >= PARALLEL_MIN_CELLS {
+            rayon::join(|| lower_half(lower), || upper_half(upper));
+        } else {
+            lower_half(lower);
+            upper_half(upper);
+        }
+        visible
+    }
+
+    /// Marks the visible cells of octant `o` around `source` in `out`, the rows from `row0` on
+    /// (cells of other rows are decided but not written).
+    fn cast(&self, (sr, sc): (i64, i64), o: Octant, out: &mut [bool], row0: i64) {
+        let (w, h) = (self.width, self.height);
+        let row1 = row0 + out.len() as i64 / w;
+        // The steps k whose major coordinate lies on the grid, and the minor steps j on it.
+        let on_grid = |origin: i64, dir: i64, len: i64| {
+            if dir > 0 {
+                (-origin, len - 1 - origin)
+            } else {
+                (origin - (len - 1), origin)
+            }
+        };
+        let (major_origin, minor_origin) = if o.steep { (sr, sc) } else { (sc, sr) };
+        let ((k_lo, k_hi), (j_lo_grid, j_hi_grid)) = if o.steep {
+            (on_grid(sr, o.major, h), on_grid(sc, o.minor, w))
+        } else {
+            (on_grid(sc, o.major, w), on_grid(sr, o.minor, h))
+        };
+        let mut hidden: Vec<Hidden> = Vec::new();
+        let mut merged: Vec<Hidden> = Vec::new();
+        let mut fresh: Vec<Hidden> = Vec::new();
+        // Minor coordinate of step j, and the step of a minor coordinate.
+        let minor_at = |j: i64| minor_origin + o.minor * j;
+        let mut mark = |line: i64, j0: i64, j1: i64| {
+            let (m0, m1) = {
+                let (a, b) = (minor_at(j0), minor_at(j1));
+                (a.min(b), a.max(b))
+            };
+            if o.steep {
+                // A run of one row.
+                if (row0..row1).contains(&line) {
+                    let base = (line - row0) * w;
+                    if let Some(cells) = out.get_mut((base + m0) as usize..=(base + m1) as usize) {
+                        cells.fill(true);
+                    }
+                }
+            } else {
+                // A run of one column: rows m0..=m1, clipped to the rows written.
+                for r in m0.max(row0)..=m1.min(row1 - 1) {
+                    if let Some(cell) = out.get_mut(((r - row0) * w + line) as usize) {
+                        *cell = true;
+                    }
+                }
+            }
+        };
+        for k in k_lo.max(1)..=k_hi {
+            let (j_lo, j_hi) = (j_lo_grid.max(0), j_hi_grid.min(k));
+            if j_lo > j_hi {
+                continue;
+            }
+            let line = major_origin + o.major * k;
+            // Visible: the cells of the column whose slope j / k no interval hides.
+            let mut j = j_lo;
+            for span in &hidden {
+                let (from, to) = (ceil_times(k, span.lo), ceil_times(k, span.hi));
+                if to <= j {
+                    continue;
+                }
+                if from > j_hi {
+                    break;
+                }
+                if from > j {
+                    mark(line, j, from - 1);
+                }
+                j = to;
+                if j > j_hi {
+                    break;
+                }
+            }
+            if j <= j_hi {
+                mark(line, j, j_hi);
+            }
+            // The column's obstacles hide slopes from the next columns on.
+            let runs = if o.steep {
+                self.row_runs.get(line as usize)
+            } else {
+                self.col_runs.get(line as usize)
+            }
+            .map_or(&[][..], Vec::as_slice);
+            if runs.is_empty() {
+                continue;
+            }
+            let (m0, m1) = {
+                let (a, b) = (minor_at(j_lo), minor_at(j_hi));
+                (a.min(b), a.max(b))
+            };
+            hidden_by_runs(runs, (m0, m1), minor_origin, o.minor, k, &mut fresh);
+            if fresh.is_empty() {
+                continue;
+            }
+            merge_hidden(&hidden, &fresh, &mut merged);
+            std::mem::swap(&mut hidden, &mut merged);
+            // Every slope of the octant, [0, 1], hidden: nothing further is visible.
+            if let [only] = hidden.as_slice() {
+                if !less((0, 1), only.lo) && less((1, 1), only.hi) {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// One of the eight octants around the source: `steep` when rows are the major axis, `major` and
+/// `minor` the directions (±1) of the two axes. Octant cell `(k, j)`, `0 ≤ j ≤ k`, is the grid
+/// cell `k` steps along the major axis and `j` along the minor one.
+#[derive(Debug, Clone, Copy)]
+struct Octant {
+    steep: bool,
+    major: i64,
+    minor: i64,
+}
+
+/// A half-open interval of hidden slopes `[lo.0 / lo.1, hi.0 / hi.1)`.
+#[derive(Debug, Clone, Copy)]
+struct Hidden {
+    lo: (i64, i64),
+    hi: (i64, i64),
+}
+
+/// `a/b < c/d` for positive denominators.
+fn less(a: (i64, i64), c: (i64, i64)) -> bool {
+    a.0 * c.1 < c.0 * a.1
+}
+
+/// The smallest integer `j` with `j ≥ k · n / d` (`d > 0`).
+fn ceil_times(k: i64, (n, d): (i64, i64)) -> i64 {
+    let x = n * k;
+    x.div_euclid(d) + i64::from(x.rem_euclid(d) != 0)
+}
+
+/// Into `fresh` (sorted), the slope intervals hidden by the obstacle runs of the line at step
+/// `k`, within minor coordinates `m0..=m1`; the minor axis starts at `minor_origin` and goes in
+/// direction `minor`.
+fn hidden_by_runs(
+    runs: &[(i64, i64)],
+    (m0, m1): (i64, i64),
+    minor_origin: i64,
+    minor: i64,
+    k: i64,
+    fresh: &mut Vec<Hidden>,
+) {
+    fresh.clear();
+    let first = runs.partition_point(|&(_, last)| last < m0);
+    for &(a, b) in runs.get(first..).unwrap_or(&[]) {
+        if a > m1 {
+            break;
+        }
+        let (a, b) = (a.max(m0), b.min(m1));
+        let (j0, j1) = if minor > 0 {
+            (a - minor_origin, b - minor_origin)
+        } else {
+            (minor_origin - b, minor_origin - a)
+        };
+        fresh.push(Hidden {
+            lo: (2 * j0 - 1, 2 * k),
+            hi: (2 * j1 + 1, 2 * k),
+        });
+    }
+    if minor < 0 {
+        fresh.reverse();
+    }
+}
+
+/// The union of two sorted lists of hidden intervals into `merged` (sorted, disjoint).
+fn merge_hidden(hidden: &[Hidden], fresh: &[Hidden], merged: &mut Vec<Hidden>) {
+    merged.clear();
+    let (mut a, mut b) = (hidden.iter().peekable(), fresh.iter().peekable());
+    loop {
+        let next = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) => {
+                if less(y.lo, x.lo) {
+                    b.next()
+                } else {
+                    a.next()
+                }
+            }
+            (Some(_), None) => a.next(),
+            (None, Some(_)) => b.next(),
+            (None, None) => break,
+        };
+        if let Some(&span) = next {
+            push_merged(merged, span);
+        }
+    }
+}
+
+/// Appends `span` to `out` (sorted by `lo`), merging it with the last one when they touch.
+fn push_merged(out: &mut Vec<Hidden>, span: Hidden) {
+    if let Some(last) = out.last_mut() {
+        if !less(last.hi, span.lo) {
+            if less(last.hi, span.hi) {
+                last.hi = span.hi;
+            }
+            return;
+        }
+    }
+    out.push(span);
+}
+
 /// Line of sight from one source cell to every cell of a grid, as [`clear_signed`] decides it,
 /// made fast for the per-cell rays of the field: a summed-area table of the obstacles answers in
 /// O(1) when no obstacle lies in the ray's bounding box (the usual case), and otherwise the
@@ -81,11 +440,8 @@ impl<'a> Rays<'a> {
     /// traced from its virtual cell; more than four map sizes away it is taken as visible).
     #[must_use]
     pub fn new(spec: &GridSpec, obstacle: &'a [bool], source_xy_m: (f64, f64)) -> Self {
-        let res = spec.resolution_m();
-        let col = ((source_xy_m.0 - spec.origin_x_m()) / res).floor();
-        let row = ((source_xy_m.1 - spec.origin_y_m()) / res).floor();
-        let span = 4.0 * spec.width().max(spec.height()) as f64;
-        let far = !(col.abs() <= span && row.abs() <= span);
+        let source = source_cell(spec, source_xy_m);
+        let far = source.is_none();
         let (w, h) = (spec.width(), spec.height());
         let mut sums = vec![0u32; (w + 1) * (h + 1)];
         for r in 0..h {
@@ -100,11 +456,7 @@ impl<'a> Rays<'a> {
             sums,
             width: w as i64,
             height: h as i64,
-            from: if far {
-                (0, 0)
-            } else {
-                (row as i64, col as i64)
-            },
+            from: source.unwrap_or((0, 0)),
             far,
         }
     }
@@ -174,6 +526,7 @@ impl<'a> Rays<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::SplitMix64;
 
     fn line(from: (i64, i64), to: (i64, i64)) -> Vec<(i64, i64)> {
         let mut cells = Vec::new();
@@ -244,6 +597,132 @@ mod tests {
                 let to = spec.cell(i);
                 let want = far || clear_signed(&spec, obstacle, from, to);
                 proptest::prop_assert_eq!(rays.clear(to), want, "to {:?}", to);
+            }
+        }
+    }
+
+    /// A map with `n_walls` straight walls (horizontal, vertical or diagonal, some with a door)
+    /// and a few boxes, as a building seen from above.
+    fn walled_map(rng: &mut SplitMix64, w: usize, h: usize, n_walls: usize) -> Vec<bool> {
+        let mut obstacle = vec![false; w * h];
+        let mark = |r: f64, c: f64, obstacle: &mut Vec<bool>| {
+            if r >= 0.0 && c >= 0.0 && (r as usize) < h && (c as usize) < w {
+                obstacle[r as usize * w + c as usize] = true;
+            }
+        };
+        for k in 0..n_walls {
+            let (r0, c0) = (rng.range(0.0, h as f64), rng.range(0.0, w as f64));
+            let len = rng.range(0.05, 0.3) * w.max(h) as f64;
+            let (dr, dc) = match k % 4 {
+                0 => (0.0, 1.0),
+                1 => (1.0, 0.0),
+                2 => (rng.range(-1.0, 1.0), 1.0),
+                _ => (1.0, rng.range(-1.0, 1.0)),
+            };
+            let norm = (dr * dr + dc * dc).sqrt();
+            let door = rng.range(0.2, 0.8) * len;
+            let mut t = 0.0;
+            while t < len {
+                if (t - door).abs() > 4.0 || k % 3 != 0 {
+                    mark(r0 + t * dr / norm, c0 + t * dc / norm, &mut obstacle);
+                }
+                t += 0.5;
+            }
+        }
+        for _ in 0..n_walls / 2 {
+            let (r0, c0) = (rng.range(0.0, h as f64), rng.range(0.0, w as f64));
+            let side = rng.range(2.0, 0.03 * w.max(h) as f64 + 3.0);
+            for i in 0..side as usize {
+                for j in 0..side as usize {
+                    mark(r0 + i as f64, c0 + j as f64, &mut obstacle);
+                }
+            }
+        }
+        obstacle
+    }
+
+    /// Cells where the linear sweep and the per-cell Bresenham rays disagree.
+    fn n_differing(spec: &GridSpec, obstacle: &[bool], source_xy_m: (f64, f64)) -> usize {
+        let rays = Rays::new(spec, obstacle, source_xy_m);
+        let swept = visibility(spec, obstacle, source_xy_m);
+        (0..spec.len())
+            .filter(|&i| swept[i] != rays.clear(spec.cell(i)))
+            .count()
+    }
+
+    /// The issue allows the linear mode to differ from Bresenham on 1 % of the cells (shadow
+    /// edges); the exact shadow casting differs on none.
+    #[test]
+    fn the_linear_sweep_equals_bresenham_on_walled_maps() {
+        let mut rng = SplitMix64::new(0x5EED);
+        for (w, h, n_walls, n_maps) in [(40, 30, 6, 20), (200, 200, 12, 10), (320, 150, 20, 4)] {
+            for _ in 0..n_maps {
+                let spec = GridSpec::new(w, h, 0.1, 0.0, 0.0).unwrap();
+                let obstacle = walled_map(&mut rng, w, h, n_walls);
+                for _ in 0..3 {
+                    // Fires on the grid, and now and then beyond its edge.
+                    let x = rng.range(-0.2, 1.2) * w as f64 * 0.1;
+                    let y = rng.range(-0.2, 1.2) * h as f64 * 0.1;
+                    let differing = n_differing(&spec, &obstacle, (x, y));
+                    assert_eq!(differing, 0, "{w}x{h}, fire at ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_linear_sweep_equals_bresenham_on_a_2000_by_2000_map() {
+        let mut rng = SplitMix64::new(2000);
+        let spec = GridSpec::new(2000, 2000, 0.1, -100.0, -100.0).unwrap();
+        let obstacle = walled_map(&mut rng, 2000, 2000, 40);
+        assert!(obstacle.iter().filter(|&&o| o).count() > 20_000);
+        assert_eq!(n_differing(&spec, &obstacle, (10.0, 5.0)), 0);
+    }
+
+    #[test]
+    fn the_linear_sweep_is_right_in_the_open_and_along_rows_and_columns() {
+        let spec = GridSpec::new(23, 17, 1.0, 0.0, 0.0).unwrap();
+        let mut obstacle = vec![false; spec.len()];
+        // No obstacle: every cell sees the source, wherever it is.
+        for source in [(11.5, 8.5), (0.5, 0.5), (-3.0, 30.0), (1e9, 0.0)] {
+            assert!(visibility(&spec, &obstacle, source).iter().all(|&v| v));
+        }
+        // An obstacle on the source's row and one on its column shadow exactly what lies behind
+        // them on that row and column; the source's own cell never blocks.
+        obstacle[spec.index((8, 15))] = true;
+        obstacle[spec.index((3, 11))] = true;
+        obstacle[spec.index((8, 11))] = true;
+        let seen = visibility(&spec, &obstacle, (11.5, 8.5));
+        for col in 0..23 {
+            assert_eq!(seen[spec.index((8, col))], col <= 15, "row 8, col {col}");
+        }
+        for row in 0..17 {
+            assert_eq!(seen[spec.index((row, 11))], row >= 3, "row {row}, col 11");
+        }
+        // Beyond four map sizes the source is visible everywhere, as for the rays.
+        obstacle.fill(true);
+        assert!(visibility(&spec, &obstacle, (1e4, 0.0)).iter().all(|&v| v));
+        assert!(!visibility(&spec, &obstacle, (11.5, 8.5))[spec.index((8, 13))]);
+    }
+
+    proptest::proptest! {
+        /// On random clutter (every cell a shadow edge), from inside and outside the grid, the
+        /// sweep decides exactly as the per-cell Bresenham walk.
+        #[test]
+        fn the_linear_sweep_equals_the_plain_walk(
+            w in 1usize..40, h in 1usize..40,
+            cells in proptest::collection::vec(proptest::bool::weighted(0.2), 1600),
+            sx in -60.0f64..100.0, sy in -60.0f64..100.0,
+        ) {
+            let spec = GridSpec::new(w, h, 1.0, 0.0, 0.0).unwrap();
+            let obstacle = &cells[..w * h];
+            let seen = visibility(&spec, obstacle, (sx, sy));
+            let from = (sy.floor() as i64, sx.floor() as i64);
+            let far = from.0.abs().max(from.1.abs()) > 4 * w.max(h) as i64;
+            for (i, &got) in seen.iter().enumerate() {
+                let to = spec.cell(i);
+                let want = far || clear_signed(&spec, obstacle, from, to);
+                proptest::prop_assert_eq!(got, want, "to {:?}", to);
             }
         }
     }

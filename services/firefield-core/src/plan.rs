@@ -251,22 +251,34 @@ pub(crate) fn neighbour(spec: &GridSpec, (r, c): Cell, dr: i8, dc: i8) -> Option
     (r < spec.height() && c < spec.width()).then_some((r, c))
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// An open-list entry. The heap orders by `f` (smallest first), then by `g` (deepest first),
+/// as `f64::total_cmp` orders them; the keys hold that order as integers, computed once per
+/// push instead of at every comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Open {
-    f: f64,
-    g: f64,
-    index: usize,
+    f_key: i64,
+    g_key: i64,
+    index: u32,
 }
 
-impl Eq for Open {}
+/// The integer whose order is `f64::total_cmp`'s order of `x` (the same transform it applies).
+fn order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
+/// The inverse of [`order_key`] (the transform is its own inverse).
+fn from_order_key(key: i64) -> f64 {
+    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
+}
 
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
         // Min-heap on f; among equal f, the deeper node (larger g) first.
         other
-            .f
-            .total_cmp(&self.f)
-            .then_with(|| self.g.total_cmp(&other.g))
+            .f_key
+            .cmp(&self.f_key)
+            .then_with(|| self.g_key.cmp(&other.g_key))
     }
 }
 
@@ -277,13 +289,13 @@ impl PartialOrd for Open {
 }
 
 /// The cells from start to goal by the parent links, and the path's length.
-fn trace_back(spec: &GridSpec, parent: &[usize], start: usize, goal: usize) -> (Vec<Cell>, f64) {
+fn trace_back(spec: &GridSpec, parent: &[u32], start: usize, goal: usize) -> (Vec<Cell>, f64) {
     let res = spec.resolution_m();
     let mut cells = vec![spec.cell(goal)];
     let mut at = goal;
     let mut length_m = 0.0;
     while at != start {
-        let p = parent[at];
+        let p = parent[at] as usize;
         let (a, b) = (spec.cell(at), spec.cell(p));
         length_m += if a.0 != b.0 && a.1 != b.1 {
             res * std::f64::consts::SQRT_2
@@ -307,30 +319,29 @@ fn astar(
 ) -> Result<Plan, PlanError> {
     let res = spec.resolution_m();
     let diagonal = res * std::f64::consts::SQRT_2;
-    let heuristic = |(r, c): Cell| {
+    let n = spec.len();
+    let (w, h) = (spec.width(), spec.height());
+    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in u32.
+    let heuristic = |r: usize, c: usize| {
         let dr = r.abs_diff(goal.0) as f64;
         let dc = c.abs_diff(goal.1) as f64;
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
-    let n = spec.len();
-    let (w, h) = (spec.width(), spec.height());
     let mut g = vec![f64::INFINITY; n];
-    let mut parent = vec![usize::MAX; n];
+    let mut parent = vec![u32::MAX; n];
     let mut closed = vec![false; n];
-    let mut open = BinaryHeap::new();
+    let mut open = BinaryHeap::with_capacity(1024.max(n / 64));
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
     g[start_index] = 0.0;
     open.push(Open {
-        f: heuristic(start),
-        g: 0.0,
-        index: start_index,
+        f_key: order_key(heuristic(start.0, start.1)),
+        g_key: order_key(0.0),
+        index: start_index as u32,
     });
     let mut expanded = 0usize;
-    while let Some(Open {
-        g: g_here, index, ..
-    }) = open.pop()
-    {
+    while let Some(Open { index, g_key, .. }) = open.pop() {
+        let index = index as usize;
         if closed[index] {
             continue;
         }
@@ -339,52 +350,65 @@ fn astar(
         if index == goal_index {
             break;
         }
+        // The entry's own g: usually the cell's, but an older entry whose f ties a newer one's
+        // after rounding is taken first (it is deeper), and then its g is the one relaxed from.
+        let g_here = from_order_key(g_key);
         let (r, c) = (index / w, index % w);
         // Each candidate move: passable target, not closed, cheaper than known.
-        let mut relax = |j: usize, nr: usize, nc: usize, step: f64| {
+        let mut relax = |j: usize, cost_j: f64, nr: usize, nc: usize, step: f64| {
             if closed[j] {
                 return;
             }
-            let candidate = g_here + step * cost[j];
+            let candidate = g_here + step * cost_j;
             if candidate < g[j] {
                 g[j] = candidate;
-                parent[j] = index;
+                parent[j] = index as u32;
                 open.push(Open {
-                    f: candidate + heuristic((nr, nc)),
-                    g: candidate,
-                    index: j,
+                    f_key: order_key(candidate + heuristic(nr, nc)),
+                    g_key: order_key(candidate),
+                    index: j as u32,
                 });
             }
         };
-        let passable = |j: usize| cost[j].is_finite();
-        let north = r + 1 < h && passable(index + w);
-        let south = r > 0 && passable(index - w);
-        let east = c + 1 < w && passable(index + 1);
-        let west = c > 0 && passable(index - 1);
+        let at = |j: usize| cost[j];
+        let cost_n = if r + 1 < h {
+            at(index + w)
+        } else {
+            f64::INFINITY
+        };
+        let cost_s = if r > 0 { at(index - w) } else { f64::INFINITY };
+        let cost_e = if c + 1 < w {
+            at(index + 1)
+        } else {
+            f64::INFINITY
+        };
+        let cost_w = if c > 0 { at(index - 1) } else { f64::INFINITY };
+        let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
+        let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
         if north {
-            relax(index + w, r + 1, c, res);
+            relax(index + w, cost_n, r + 1, c, res);
         }
         if south {
-            relax(index - w, r - 1, c, res);
+            relax(index - w, cost_s, r - 1, c, res);
         }
         if east {
-            relax(index + 1, r, c + 1, res);
+            relax(index + 1, cost_e, r, c + 1, res);
         }
         if west {
-            relax(index - 1, r, c - 1, res);
+            relax(index - 1, cost_w, r, c - 1, res);
         }
         // A diagonal needs both cells it cuts past to be passable (which also keeps it on the grid).
-        if north && east && passable(index + w + 1) {
-            relax(index + w + 1, r + 1, c + 1, diagonal);
+        if north && east && at(index + w + 1).is_finite() {
+            relax(index + w + 1, at(index + w + 1), r + 1, c + 1, diagonal);
         }
-        if north && west && passable(index + w - 1) {
-            relax(index + w - 1, r + 1, c - 1, diagonal);
+        if north && west && at(index + w - 1).is_finite() {
+            relax(index + w - 1, at(index + w - 1), r + 1, c - 1, diagonal);
         }
-        if south && east && passable(index - w + 1) {
-            relax(index - w + 1, r - 1, c + 1, diagonal);
+        if south && east && at(index - w + 1).is_finite() {
+            relax(index - w + 1, at(index - w + 1), r - 1, c + 1, diagonal);
         }
-        if south && west && passable(index - w - 1) {
-            relax(index - w - 1, r - 1, c - 1, diagonal);
+        if south && west && at(index - w - 1).is_finite() {
+            relax(index - w - 1, at(index - w - 1), r - 1, c - 1, diagonal);
         }
     }
     if !closed[goal_index] {
@@ -462,6 +486,228 @@ mod tests {
                 }
             }
         }
+    }
+
+    // The A* as it was before it was made faster, kept to prove that the faster one returns the
+    // very same plans (cells, cost to the bit, expansions).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct RefOpen {
+        f: f64,
+        g: f64,
+        index: usize,
+    }
+
+    impl Eq for RefOpen {}
+
+    impl Ord for RefOpen {
+        fn cmp(&self, other: &Self) -> Ordering {
+            // Min-heap on f; among equal f, the deeper node (larger g) first.
+            other
+                .f
+                .total_cmp(&self.f)
+                .then_with(|| self.g.total_cmp(&other.g))
+        }
+    }
+
+    impl PartialOrd for RefOpen {
+        fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+            Some(self.cmp(other))
+        }
+    }
+
+    /// The cells from start to goal by the parent links, and the path's length.
+    fn ref_trace_back(
+        spec: &GridSpec,
+        parent: &[usize],
+        start: usize,
+        goal: usize,
+    ) -> (Vec<Cell>, f64) {
+        let res = spec.resolution_m();
+        let mut cells = vec![spec.cell(goal)];
+        let mut at = goal;
+        let mut length_m = 0.0;
+        while at != start {
+            let p = parent[at];
+            let (a, b) = (spec.cell(at), spec.cell(p));
+            length_m += if a.0 != b.0 && a.1 != b.1 {
+                res * std::f64::consts::SQRT_2
+            } else {
+                res
+            };
+            cells.push(b);
+            at = p;
+        }
+        cells.reverse();
+        (cells, length_m)
+    }
+
+    /// A* with the octile heuristic on per-cell costs (per metre).
+    fn reference_astar(
+        spec: &GridSpec,
+        cost: &[f64],
+        start: Cell,
+        goal: Cell,
+        escape: bool,
+    ) -> Result<Plan, PlanError> {
+        let res = spec.resolution_m();
+        let diagonal = res * std::f64::consts::SQRT_2;
+        let heuristic = |(r, c): Cell| {
+            let dr = r.abs_diff(goal.0) as f64;
+            let dc = c.abs_diff(goal.1) as f64;
+            res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
+        };
+        let n = spec.len();
+        let (w, h) = (spec.width(), spec.height());
+        let mut g = vec![f64::INFINITY; n];
+        let mut parent = vec![usize::MAX; n];
+        let mut closed = vec![false; n];
+        let mut open = BinaryHeap::new();
+        let start_index = spec.index(start);
+        let goal_index = spec.index(goal);
+        g[start_index] = 0.0;
+        open.push(RefOpen {
+            f: heuristic(start),
+            g: 0.0,
+            index: start_index,
+        });
+        let mut expanded = 0usize;
+        while let Some(RefOpen {
+            g: g_here, index, ..
+        }) = open.pop()
+        {
+            if closed[index] {
+                continue;
+            }
+            closed[index] = true;
+            expanded += 1;
+            if index == goal_index {
+                break;
+            }
+            let (r, c) = (index / w, index % w);
+            // Each candidate move: passable target, not closed, cheaper than known.
+            let mut relax = |j: usize, nr: usize, nc: usize, step: f64| {
+                if closed[j] {
+                    return;
+                }
+                let candidate = g_here + step * cost[j];
+                if candidate < g[j] {
+                    g[j] = candidate;
+                    parent[j] = index;
+                    open.push(RefOpen {
+                        f: candidate + heuristic((nr, nc)),
+                        g: candidate,
+                        index: j,
+                    });
+                }
+            };
+            let passable = |j: usize| cost[j].is_finite();
+            let north = r + 1 < h && passable(index + w);
+            let south = r > 0 && passable(index - w);
+            let east = c + 1 < w && passable(index + 1);
+            let west = c > 0 && passable(index - 1);
+            if north {
+                relax(index + w, r + 1, c, res);
+            }
+            if south {
+                relax(index - w, r - 1, c, res);
+            }
+            if east {
+                relax(index + 1, r, c + 1, res);
+            }
+            if west {
+                relax(index - 1, r, c - 1, res);
+            }
+            // A diagonal needs both cells it cuts past to be passable (which also keeps it on the grid).
+            if north && east && passable(index + w + 1) {
+                relax(index + w + 1, r + 1, c + 1, diagonal);
+            }
+            if north && west && passable(index + w - 1) {
+                relax(index + w - 1, r + 1, c - 1, diagonal);
+            }
+            if south && east && passable(index - w + 1) {
+                relax(index - w + 1, r - 1, c + 1, diagonal);
+            }
+            if south && west && passable(index - w - 1) {
+                relax(index - w - 1, r - 1, c - 1, diagonal);
+            }
+        }
+        if !closed[goal_index] {
+            return Err(PlanError::NoPath { start, goal });
+        }
+        let (cells, length_m) = ref_trace_back(spec, &parent, start_index, goal_index);
+        Ok(Plan {
+            cells,
+            cost: g[goal_index],
+            length_m,
+            expanded,
+            escape,
+        })
+    }
+
+    fn walled_costs(seed: u64, w: usize, h: usize) -> (GridSpec, Vec<f64>) {
+        let spec = GridSpec::new(w, h, 0.1, 0.0, 0.0).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let mut occ: Vec<f32> = (0..spec.len())
+            .map(|i| {
+                let (r, c) = spec.cell(i);
+                // Heat bumps and a few plateaus of equal cost, where ties abound.
+                let bump = ((r as f64 * 0.13).sin() * (c as f64 * 0.07).cos()).max(0.0);
+                if (r / 17 + c / 23) % 3 == 0 {
+                    0.0
+                } else {
+                    bump as f32 * 0.8
+                }
+            })
+            .collect();
+        for _ in 0..(w * h / 400).max(3) {
+            let (r0, c0) = (
+                (rng.unit() * h as f64) as usize,
+                (rng.unit() * w as f64) as usize,
+            );
+            let len = 3 + (rng.unit() * 0.4 * w.min(h) as f64) as usize;
+            let vertical = rng.unit() < 0.5;
+            for t in 0..len {
+                let (r, c) = if vertical { (r0 + t, c0) } else { (r0, c0 + t) };
+                if r < h && c < w {
+                    occ[r * w + c] = 1.0;
+                }
+            }
+        }
+        let map = CostMap::new(spec, occ, 10.0).unwrap();
+        (spec, map.costs().to_vec())
+    }
+
+    #[test]
+    fn the_faster_astar_returns_exactly_the_plans_of_the_reference() {
+        for (seed, w, h) in [(1, 200, 200), (2, 120, 80), (3, 57, 91), (4, 300, 40)] {
+            let (spec, mut cost) = walled_costs(seed, w, h);
+            let corners = [
+                (0, 0),
+                (h - 1, w - 1),
+                (0, w - 1),
+                (h - 1, 0),
+                (h / 2, w / 3),
+            ];
+            for &s in &corners {
+                for &t in &corners {
+                    cost[spec.index(s)] = 1.0;
+                    cost[spec.index(t)] = 1.0;
+                    let got = astar(&spec, &cost, s, t, false);
+                    let want = reference_astar(&spec, &cost, s, t, false);
+                    assert_eq!(got, want, "seed {seed}, {s:?} -> {t:?}");
+                    if let Ok(plan) = got {
+                        assert_eq!(plan.cost.to_bits(), want.unwrap().cost.to_bits());
+                    }
+                }
+            }
+        }
+        // Uniform cost: a plateau of ties everywhere.
+        let spec = GridSpec::new(64, 48, 0.1, 0.0, 0.0).unwrap();
+        let cost = vec![1.0; spec.len()];
+        assert_eq!(
+            astar(&spec, &cost, (0, 0), (47, 63), false),
+            reference_astar(&spec, &cost, (0, 0), (47, 63), false)
+        );
     }
 
     fn free(n: usize) -> (GridSpec, Vec<f32>) {

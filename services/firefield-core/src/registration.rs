@@ -3,6 +3,7 @@
 //! distortion, and takes the temperature of the pixel it lands on.
 
 use nalgebra::{Isometry3, Point3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::CameraModel;
@@ -149,6 +150,60 @@ pub fn register(
             camera_height: camera.height(),
         });
     }
+    let (kept, temperature_k, mut stats) = if points.len() >= PARALLEL_MIN_POINTS {
+        // Chunks registered in parallel and joined in order: the same points, temperatures and
+        // counts as one pass over them.
+        let parts: Vec<Registered> = points
+            .par_chunks(CHUNK_POINTS)
+            .map(|chunk| register_chunk(chunk, thermal_from_depth, camera, image, hot_k))
+            .collect();
+        let n_kept = parts.iter().map(|part| part.points.len()).sum();
+        let mut kept = Vec::with_capacity(n_kept);
+        let mut temperature_k = Vec::with_capacity(n_kept);
+        let mut stats = RegistrationStats::default();
+        for part in parts {
+            kept.extend_from_slice(&part.points);
+            temperature_k.extend_from_slice(&part.temperature_k);
+            stats += part.stats;
+        }
+        (kept, temperature_k, stats)
+    } else {
+        let part = register_chunk(points, thermal_from_depth, camera, image, hot_k);
+        (part.points, part.temperature_k, part.stats)
+    };
+    stats.n_points_in = points.len();
+    Ok(Registered {
+        points: kept,
+        temperature_k,
+        stats,
+    })
+}
+
+/// Clouds of at least this many points are registered on several threads, in chunks of
+/// [`CHUNK_POINTS`]; the result does not depend on it.
+pub const PARALLEL_MIN_POINTS: usize = 1 << 16;
+/// Points per chunk of a parallel registration.
+const CHUNK_POINTS: usize = 1 << 14;
+
+impl std::ops::AddAssign for RegistrationStats {
+    fn add_assign(&mut self, rhs: Self) {
+        self.n_points_in += rhs.n_points_in;
+        self.n_invalid += rhs.n_invalid;
+        self.n_outside_view += rhs.n_outside_view;
+        self.n_no_reading += rhs.n_no_reading;
+        self.n_with_temperature += rhs.n_with_temperature;
+        self.n_hot += rhs.n_hot;
+    }
+}
+
+/// [`register`] of one run of points, sequentially (the image is known to fit the camera).
+fn register_chunk(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    image: &ThermalImage,
+    hot_k: f64,
+) -> Registered {
     let mut stats = RegistrationStats {
         n_points_in: points.len(),
         ..RegistrationStats::default()
@@ -182,11 +237,11 @@ pub fn register(
         };
         temperature_k.push(t);
     }
-    Ok(Registered {
+    Registered {
         points: kept,
         temperature_k,
         stats,
-    })
+    }
 }
 
 /// Back-projects a rectified depth image (row-major units of `depth_scale_m`, 0 = no depth) into
@@ -307,6 +362,37 @@ mod tests {
         assert!((pts[11] - Point3::new(0.75, 0.5, 1.0)).norm() < 1e-12);
         assert!(depth_image_points(&depth[..5], &cam, 0.001).is_err());
         assert!(depth_image_points(&depth, &cam, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn a_large_cloud_registers_the_same_in_parallel_as_in_one_pass() {
+        let cam = camera();
+        let img = coded_image();
+        let mut rng = crate::rng::SplitMix64::new(8);
+        let points: Vec<Point3<f64>> = (0..PARALLEL_MIN_POINTS * 3 + 123)
+            .map(|i| match i % 97 {
+                0 => Point3::new(f64::NAN, 0.0, 1.0),
+                1 => Point3::new(0.0, 0.0, 0.0),
+                2 => Point3::new(0.0, 0.0, -1.0),
+                _ => Point3::new(
+                    rng.range(-3.0, 3.0),
+                    rng.range(-2.0, 2.0),
+                    rng.range(0.3, 8.0),
+                ),
+            })
+            .collect();
+        let iso = Isometry3::from_parts(
+            Translation3::new(0.02, -0.01, 0.03),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+        );
+        let whole = register(&points, &iso, &cam, &img, 301.0).unwrap();
+        let one_pass = register_chunk(&points, &iso, &cam, &img, 301.0);
+        assert_eq!(whole.points, one_pass.points);
+        assert_eq!(whole.stats, one_pass.stats);
+        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&whole.temperature_k), bits(&one_pass.temperature_k));
+        assert!(whole.stats.n_invalid > 0 && whole.stats.n_outside_view > 0);
+        assert!(whole.stats.n_hot > 0 && whole.stats.n_hot < whole.stats.n_with_temperature);
     }
 
     proptest! {

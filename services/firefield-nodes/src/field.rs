@@ -58,7 +58,8 @@ impl FieldNode {
             robot,
             spec,
             params,
-            mode: LineOfSight::Bresenham,
+            // The paper's Bresenham cells, found in time linear in the map.
+            mode: LineOfSight::Linear,
             min_fire_points: DEFAULT_MIN_FIRE_POINTS,
             heights: HeightGrid::new(spec),
             robot_xy: (

@@ -153,13 +153,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     ];
     let field_params = FieldParams::default();
     let ms = median_ms(a.runs.min(3), || {
-        Field::compute(
-            &grid,
-            (0.0, 0.0),
-            &fires,
-            field_params,
-            LineOfSight::Bresenham,
-        )
+        Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear)
     });
     results.push(row(
         "field",
@@ -169,13 +163,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     ));
 
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
-    let field = Field::compute(
-        &grid,
-        (0.0, 0.0),
-        &fires,
-        field_params,
-        LineOfSight::Bresenham,
-    );
+    let field = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
     let ms = median_ms(a.runs.min(3), || map.plan((-99.95, -99.95), (99.95, 99.95)));
     results.push(row(
@@ -192,7 +180,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         (0.0, 0.0),
         &small_fires,
         field_params,
-        LineOfSight::Bresenham,
+        LineOfSight::Linear,
     );
     let small_map = CostMap::new(small, small_field.occupancy, DEFAULT_BETA)?;
     let ms = median_ms(a.runs, || small_map.plan((-9.95, -9.95), (9.95, 9.95)));

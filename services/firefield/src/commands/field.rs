@@ -57,7 +57,8 @@ pub struct Args {
     /// (0, 0).
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
     origin: Option<(f64, f64)>,
-    /// How radiation is occluded: the paper's per-cell Bresenham rays, or not at all.
+    /// How radiation is occluded: the paper's per-cell Bresenham rays; `linear`, the same cells
+    /// found by shadow casting in time linear in the map (for large maps); or not at all.
     #[arg(long, value_enum, default_value_t = LosArg::Bresenham)]
     line_of_sight: LosArg,
     /// Directory for height.npy, obstacle.npy, heat_flux.npy, occupancy.npy and field.json.
@@ -71,6 +72,7 @@ pub struct Args {
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum LosArg {
     Bresenham,
+    Linear,
     None,
 }
 
@@ -191,6 +193,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let stats = timing.time("height_grid", || heights.insert(&lidar.points));
     let mode = match a.line_of_sight {
         LosArg::Bresenham => LineOfSight::Bresenham,
+        LosArg::Linear => LineOfSight::Linear,
         LosArg::None => LineOfSight::None,
     };
     let models: Vec<Fire> = fires.iter().map(|(f, _)| *f).collect();

@@ -1,0 +1,222 @@
+//! The workloads of the performance issue, at scale, on generated (deterministic) data:
+//! registration of 500k depth points, DBSCAN on 200k hot points, the field on 2000 × 2000 cells
+//! with 3 fires and walls (each stage, and both line-of-sight modes), and A* corner to corner on
+//! that field. The generators are those of `firefield bench`.
+//!
+//! Run: `cargo bench -p firefield-core --bench scale` (a filter after `--` selects workloads).
+
+// A benchmark on fixed, valid inputs: a failure is a bug to see at once.
+#![allow(clippy::expect_used)]
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use firefield_core::camera::CameraModel;
+use firefield_core::dbscan::{DbscanParams, dbscan};
+use firefield_core::field::{
+    Field, FieldParams, HeightGrid, LineOfSight, blend_occupancy, heat_flux, inflate,
+};
+use firefield_core::fire::Fire;
+use firefield_core::grid::GridSpec;
+use firefield_core::los;
+use firefield_core::plan::{CostMap, DEFAULT_BETA};
+use firefield_core::registration::{ThermalImage, register};
+use firefield_core::rng::SplitMix64;
+use nalgebra::{Isometry3, Point3};
+
+/// Flat ground with 20 walls (2 m high, a tenth of the map long), as a LiDAR sees them.
+fn heights(spec: GridSpec, size_m: f64, rng: &mut SplitMix64) -> HeightGrid {
+    let half = size_m / 2.0;
+    let mut points: Vec<Point3<f64>> = (0..spec.len())
+        .map(|_| {
+            Point3::new(
+                rng.range(-half, half),
+                rng.range(-half, half),
+                rng.range(-0.02, 0.02),
+            )
+        })
+        .collect();
+    for k in 0..20 {
+        let (x0, y0) = (rng.range(-half, half), rng.range(-half, half));
+        let horizontal = k % 2 == 0;
+        for _ in 0..20_000 {
+            let t = rng.range(0.0, size_m / 10.0);
+            let (x, y) = if horizontal {
+                (x0 + t, y0)
+            } else {
+                (x0, y0 + t)
+            };
+            points.push(Point3::new(x, y, rng.range(0.0, 2.0)));
+        }
+    }
+    let mut grid = HeightGrid::new(spec);
+    grid.insert(&points);
+    grid
+}
+
+fn big_fires() -> [Fire; 3] {
+    [
+        Fire::from_power(10.0, 5.0, 78_500.0).expect("valid fire"),
+        Fire::from_power(-30.0, 40.0, 200_000.0).expect("valid fire"),
+        Fire::from_power(60.0, -50.0, 50_000.0).expect("valid fire"),
+    ]
+}
+
+fn bench_field(c: &mut Criterion) {
+    let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
+    let grid = heights(spec, 200.0, &mut SplitMix64::new(2026));
+    let fires = big_fires();
+    let params = FieldParams::default();
+    let mut g = c.benchmark_group("field 2000x2000");
+    g.sample_size(20).measurement_time(Duration::from_secs(8));
+    g.bench_function("full update, 3 fires, linear LoS", |b| {
+        b.iter(|| {
+            Field::compute(
+                black_box(&grid),
+                (0.0, 0.0),
+                &fires,
+                params,
+                LineOfSight::Linear,
+            )
+        });
+    });
+    // The stages of a full update.
+    let ground = grid.local_ground_m(0.0, 0.0);
+    let obstacle = grid.obstacles(ground, params.h_robot_m());
+    g.bench_function("stage: local ground", |b| {
+        b.iter(|| black_box(&grid).local_ground_m(0.0, 0.0));
+    });
+    g.bench_function("stage: obstacles", |b| {
+        b.iter(|| black_box(&grid).obstacles(ground, params.h_robot_m()));
+    });
+    g.bench_function("stage: inflation by 0.3 m (EDT)", |b| {
+        b.iter(|| inflate(&spec, black_box(&obstacle), 0.3));
+    });
+    g.bench_function("stage: visibility of 1 fire, linear", |b| {
+        b.iter(|| los::visibility(&spec, black_box(&obstacle), (10.0, 5.0)));
+    });
+    g.bench_function("stage: heat flux, 3 fires, linear LoS", |b| {
+        b.iter(|| heat_flux(&spec, black_box(&obstacle), &fires, LineOfSight::Linear));
+    });
+    g.bench_function("stage: heat flux, 3 fires, no LoS", |b| {
+        b.iter(|| heat_flux(&spec, black_box(&obstacle), &fires, LineOfSight::None));
+    });
+    let (flux, inside) = heat_flux(&spec, &obstacle, &fires, LineOfSight::Linear);
+    g.bench_function("stage: blend", |b| {
+        b.iter(|| blend_occupancy(black_box(&obstacle), &flux, &inside, 2500.0));
+    });
+    g.sample_size(10).measurement_time(Duration::from_secs(20));
+    g.bench_function("full update, 3 fires, Bresenham LoS", |b| {
+        b.iter(|| {
+            Field::compute(
+                black_box(&grid),
+                (0.0, 0.0),
+                &fires,
+                params,
+                LineOfSight::Bresenham,
+            )
+        });
+    });
+    g.finish();
+}
+
+fn bench_plan(c: &mut Criterion) {
+    let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
+    let grid = heights(spec, 200.0, &mut SplitMix64::new(2026));
+    let field = Field::compute(
+        &grid,
+        (0.0, 0.0),
+        &big_fires(),
+        FieldParams::default(),
+        LineOfSight::Linear,
+    );
+    let map = CostMap::new(spec, field.occupancy, DEFAULT_BETA).expect("valid cost map");
+    let mut g = c.benchmark_group("plan");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.bench_function("A* 2000x2000 corner to corner, heat field", |b| {
+        b.iter(|| {
+            map.plan(black_box((-99.95, -99.95)), (99.95, 99.95))
+                .expect("a path")
+        });
+    });
+    g.finish();
+}
+
+fn bench_dbscan(c: &mut Criterion) {
+    let mut rng = SplitMix64::new(5);
+    // 70 flames of a large fire scene, 3 m × 3 m × 2 m each.
+    let hot: Vec<Point3<f64>> = (0..200_000)
+        .map(|i| {
+            let (cx, cy) = (f64::from(i % 10) * 8.0, f64::from(i % 7) * 9.0);
+            Point3::new(
+                cx + rng.range(-1.5, 1.5),
+                cy + rng.range(-1.5, 1.5),
+                rng.range(0.0, 2.0),
+            )
+        })
+        .collect();
+    // Very close to a fire: 14 500 hot points in a 1.2 m × 1.2 m × 1.5 m flame.
+    let close: Vec<Point3<f64>> = (0..14_500)
+        .map(|_| {
+            Point3::new(
+                rng.range(-0.6, 0.6),
+                rng.range(-0.6, 0.6),
+                rng.range(0.0, 1.5),
+            )
+        })
+        .collect();
+    let params = DbscanParams::default();
+    let mut g = c.benchmark_group("dbscan");
+    g.sample_size(20).measurement_time(Duration::from_secs(8));
+    g.bench_function("200k hot points, eps 0.5, min_samples 2", |b| {
+        b.iter(|| dbscan(black_box(&hot), params).expect("valid"));
+    });
+    g.bench_function("14.5k hot points close to a fire", |b| {
+        b.iter(|| dbscan(black_box(&close), params).expect("valid"));
+    });
+    let params3 = DbscanParams::new(0.5, 5).expect("valid");
+    g.bench_function("200k hot points, eps 0.5, min_samples 5", |b| {
+        b.iter(|| dbscan(black_box(&hot), params3).expect("valid"));
+    });
+    g.finish();
+}
+
+fn bench_register(c: &mut Criterion) {
+    let mut rng = SplitMix64::new(2026);
+    let camera = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).expect("camera");
+    let image = ThermalImage::from_kelvin(640, 512, vec![300.0; 640 * 512]).expect("image");
+    let cloud: Vec<Point3<f64>> = (0..500_000)
+        .map(|_| {
+            Point3::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-3.0, 3.0),
+                rng.range(0.5, 10.0),
+            )
+        })
+        .collect();
+    let mut g = c.benchmark_group("registration");
+    g.sample_size(30);
+    g.bench_function("500k depth points, 640x512 thermal", |b| {
+        b.iter(|| {
+            register(
+                black_box(&cloud),
+                &Isometry3::identity(),
+                &camera,
+                &image,
+                373.15,
+            )
+            .expect("valid")
+        });
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_field,
+    bench_plan,
+    bench_dbscan,
+    bench_register
+);
+criterion_main!(benches);
