@@ -166,7 +166,12 @@ impl Validate for Status {
     }
 }
 
-/// `plan/stop`: operator stop command; the planner drops its goal and reports `stopped`.
+/// `plan/stop`: an operator stops the robot or withdraws a goal.
+///
+/// With an empty `goal_id` it is a stop: the planner drops whatever goal it has and reports
+/// `stopped`, and the robot holds until a new goal. With a `goal_id` it cancels that goal
+/// only: the planner reports `cancelled` if it is the current goal and ignores it otherwise
+/// (a cancel that crossed a newer goal must not stop the newer one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stop {
     /// See [`super::Header::stamp_ns`].
@@ -177,12 +182,24 @@ pub struct Stop {
     pub robot_id: String,
     /// Why (free text, ≤ 4096 characters, may be empty).
     pub reason: String,
+    /// The goal to cancel; empty (or absent on the wire) for a stop.
+    #[serde(default)]
+    pub goal_id: String,
+}
+
+impl Stop {
+    /// Whether this is a stop (no goal named) rather than the cancel of one goal.
+    #[must_use]
+    pub fn is_stop(&self) -> bool {
+        self.goal_id.is_empty()
+    }
 }
 
 impl Validate for Stop {
     fn validate_with(&self, limits: &Limits) -> Result<(), ProtoError> {
         validate::header(&self.frame_id, &self.robot_id, limits)?;
-        validate::text("reason", &self.reason, limits)
+        validate::text("reason", &self.reason, limits)?;
+        validate::id("goal_id", &self.goal_id, limits)
     }
 }
 

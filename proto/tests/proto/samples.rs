@@ -212,6 +212,7 @@ pub fn stop() -> Stop {
         frame_id: String::new(),
         robot_id: "spot1".into(),
         reason: "operator pressed stop".into(),
+        goal_id: String::new(),
     }
 }
 

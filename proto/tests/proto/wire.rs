@@ -249,7 +249,26 @@ fn plan_keys_and_state_spelling() {
     let v = value_of(&samples::field_config());
     assert_keys(&v, &["caution", "beta", "h_robot_m", "robot_radius_m"]);
     let v = value_of(&samples::stop());
-    assert_keys(&v, &["reason"]);
+    assert_keys(&v, &["reason", "goal_id"]);
+}
+
+/// A stop written before `goal_id` existed (or by a tool that leaves it out) is a stop.
+#[test]
+fn a_stop_without_goal_id_is_a_stop() {
+    let map = Value::Map(vec![
+        (Value::Text("stamp_ns".into()), Value::Integer(5.into())),
+        (Value::Text("frame_id".into()), Value::Text(String::new())),
+        (Value::Text("robot_id".into()), Value::Text("spot1".into())),
+        (Value::Text("reason".into()), Value::Text("halt".into())),
+    ]);
+    let mut bytes = Vec::new();
+    ciborium::into_writer(&map, &mut bytes).unwrap();
+    let stop: firefield_proto::msg::Stop = decode(&bytes).unwrap();
+    assert!(stop.is_stop());
+    assert_eq!(stop.reason, "halt");
+    let mut cancel = samples::stop();
+    cancel.goal_id = "g7".into();
+    assert!(!cancel.is_stop());
 }
 
 #[test]

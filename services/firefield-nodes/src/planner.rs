@@ -5,7 +5,7 @@ use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
 use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
 use firefield_proto::RobotId;
-use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pose, Status};
+use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pose, Status, Stop};
 
 use crate::NodeError;
 use crate::convert::grid_spec;
@@ -88,6 +88,25 @@ impl PlannerNode {
         PlannerOutput {
             path: None,
             status: Some(self.status(now_ns, &goal.goal_id, state, message.to_owned())),
+        }
+    }
+
+    /// `plan/stop`: a stop drops the goal (`stopped`); a cancel naming the current goal drops
+    /// it (`cancelled`); a cancel naming another goal is ignored.
+    pub fn on_stop(&mut self, now_ns: u64, stop: &Stop) -> PlannerOutput {
+        let reason = if stop.reason.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", stop.reason)
+        };
+        if stop.is_stop() {
+            return self.on_cancel(now_ns, PlanState::Stopped, &format!("stopped{reason}"));
+        }
+        match &self.goal {
+            Some(goal) if goal.goal_id == stop.goal_id => {
+                self.on_cancel(now_ns, PlanState::Cancelled, &format!("cancelled{reason}"))
+            }
+            _ => PlannerOutput::default(),
         }
     }
 

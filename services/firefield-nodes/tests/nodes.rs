@@ -10,7 +10,7 @@ use firefield_nodes::planner::{PlannerNode, PlannerOutput};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
     FieldConfig, Goal, Grid, Header, HotCluster, HotClusters, Intrinsics, OperatorFire,
-    OperatorFireAction, PlanState, PointCloud, Pose, ThermalView,
+    OperatorFireAction, PlanState, PointCloud, Pose, Stop, ThermalView,
 };
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
@@ -284,4 +284,36 @@ fn planner_refuses_a_goal_in_the_fire_and_reports_no_path() {
     // Walled in: the wall plus a ring of lethal cells around the goal.
     let out = p.on_cancel(3, PlanState::Cancelled, "cancelled by the operator");
     assert_eq!(out.status.unwrap().state, PlanState::Cancelled);
+}
+
+#[test]
+fn a_cancel_drops_only_the_goal_it_names_and_a_stop_drops_any() {
+    let (occ, _) = grid_with_fire();
+    let stop = |goal_id: &str| Stop {
+        stamp_ns: 9,
+        frame_id: String::new(),
+        robot_id: "spot1".into(),
+        reason: "operator".into(),
+        goal_id: goal_id.into(),
+    };
+    let mut p = PlannerNode::new(robot());
+    p.on_occupancy(1, &occ).unwrap();
+    p.on_pose(1, &pose(-5.0, -1.6));
+    p.on_goal(2, goal(5.0, -1.6));
+    // A cancel that crossed a newer goal is ignored.
+    assert_eq!(p.on_stop(3, &stop("g0")), PlannerOutput::default());
+    assert_eq!(p.goal().map(|g| g.goal_id.as_str()), Some("g1"));
+    let status = p.on_stop(4, &stop("g1")).status.unwrap();
+    assert_eq!(
+        (status.state, status.goal_id.as_str()),
+        (PlanState::Cancelled, "g1")
+    );
+    assert_eq!(status.message, "cancelled: operator");
+    assert!(p.goal().is_none());
+    // Nothing left to cancel or stop: silence.
+    assert_eq!(p.on_stop(5, &stop("")), PlannerOutput::default());
+    p.on_goal(6, goal(5.0, -1.6));
+    let status = p.on_stop(7, &stop("")).status.unwrap();
+    assert_eq!(status.state, PlanState::Stopped);
+    assert!(p.goal().is_none());
 }

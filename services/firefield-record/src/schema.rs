@@ -174,7 +174,7 @@ fn plan_fields(name: &str) -> Vec<(&'static str, Value)> {
             ),
             ("message", string()),
         ],
-        "Stop" => vec![("reason", string())],
+        "Stop" => vec![("reason", string()), ("goal_id", string())],
         _ => Vec::new(),
     }
 }

@@ -145,7 +145,9 @@ pub async fn run_sim(
                 }
                 continue;
             }
-            Some(_) = stops.recv() => { sim.hold(); continue; }
+            // A cancel holds the robot through the planner's `cancelled` status, so that a
+            // cancel of an older goal does not stop the current one.
+            Some(s) = stops.recv() => { if s.is_stop() { sim.hold(); } continue; }
             _ = interval.tick() => {}
         }
         if let Pace::Accelerated { clock, .. } = &options.pace {
