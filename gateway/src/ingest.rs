@@ -1,0 +1,111 @@
+//! The Zenoh side: every robot's state keys and liveliness tokens into the [`Fleet`].
+
+use std::sync::Arc;
+
+use firefield_bus::{Bus, BusError, Subscriber};
+use firefield_proto::keys::{self, Topic};
+use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, GridEncoding, Path, Pose, Status};
+use zenoh::sample::SampleKind;
+
+use crate::state::{Fleet, Kind, Timed};
+
+/// The subscribers of the fleet's keys.
+pub(crate) struct Inputs {
+    pose: Subscriber<Pose>,
+    goal: Subscriber<Goal>,
+    path: Subscriber<Path>,
+    status: Subscriber<Status>,
+    fires: Subscriber<Fires>,
+    config: Subscriber<FieldConfig>,
+    occupancy: Subscriber<Grid>,
+    heat_flux: Subscriber<Grid>,
+    alive: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+}
+
+impl Inputs {
+    /// Subscribes `firefield/*/...` for every key an operator watches, and the liveliness of
+    /// every service (with the tokens already there).
+    pub async fn open(bus: &Bus) -> Result<Self, BusError> {
+        let alive_keys = format!("{}/*/{}/*", keys::ROOT, keys::ALIVE_GROUP);
+        let alive = bus
+            .session()
+            .liveliness()
+            .declare_subscriber(alive_keys.clone())
+            .history(true)
+            .await
+            .map_err(|e| BusError::Declare {
+                what: "liveliness subscriber",
+                key: alive_keys,
+                reason: e.to_string(),
+            })?;
+        Ok(Self {
+            pose: bus.subscribe_fleet(Topic::Pose, 64).await?,
+            goal: bus.subscribe_fleet(Topic::Goal, 16).await?,
+            path: bus.subscribe_fleet(Topic::Path, 16).await?,
+            status: bus.subscribe_fleet(Topic::Status, 64).await?,
+            fires: bus.subscribe_fleet(Topic::Fires, 16).await?,
+            config: bus.subscribe_fleet(Topic::FieldConfig, 16).await?,
+            occupancy: bus.subscribe_fleet(Topic::Occupancy, 2).await?,
+            heat_flux: bus.subscribe_fleet(Topic::HeatFlux, 2).await?,
+            alive,
+        })
+    }
+
+    /// Feeds `fleet` until the session closes.
+    pub async fn run(mut self, fleet: Arc<Fleet>) {
+        loop {
+            tokio::select! {
+                Some(m) = self.pose.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Pose, |r| r.pose = Some(Timed::now(m)));
+                }
+                Some(m) = self.goal.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Goal, |r| r.goal = Some(Timed::now(m)));
+                }
+                Some(m) = self.path.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Path, |r| r.path = Some(Timed::now(m)));
+                }
+                Some(m) = self.status.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Status, |r| r.status = Some(Timed::now(m)));
+                }
+                Some(m) = self.fires.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Fires, |r| r.fires = Some(Timed::now(m)));
+                }
+                Some(m) = self.config.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::Config, |r| r.config = Some(Timed::now(m)));
+                }
+                Some(g) = self.occupancy.recv() => {
+                    if g.encoding == GridEncoding::OccupancyU8 {
+                        let id = g.robot_id.clone();
+                        fleet.update(&id, Kind::Grid, |r| r.occupancy = Some(Timed::now(Arc::new(g))));
+                    } else {
+                        tracing::warn!(robot = %g.robot_id, encoding = %g.encoding, "field/occupancy must be occupancy_u8: dropped");
+                    }
+                }
+                Some(g) = self.heat_flux.recv() => {
+                    if g.encoding == GridEncoding::F32Le {
+                        let id = g.robot_id.clone();
+                        fleet.update(&id, Kind::Grid, |r| r.heat_flux = Some(Timed::now(Arc::new(g))));
+                    } else {
+                        tracing::warn!(robot = %g.robot_id, encoding = %g.encoding, "field/heat_flux must be f32_le: dropped");
+                    }
+                }
+                Ok(sample) = self.alive.recv_async() => {
+                    let Some(parsed) = keys::parse(sample.key_expr().as_str()) else { continue };
+                    let Some(service) = parsed.service() else { continue };
+                    let alive = sample.kind() == SampleKind::Put;
+                    fleet.update(parsed.robot_id.as_str(), Kind::Services, |r| {
+                        r.services.insert(service, alive);
+                    });
+                }
+                else => break,
+            }
+        }
+        tracing::debug!("gateway inputs closed");
+    }
+}

@@ -1,0 +1,262 @@
+//! What the gateway knows of each robot, as seen on Zenoh, and its JSON views.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, PoisonError, RwLock};
+use std::time::Instant;
+
+use base64::Engine as _;
+use firefield_core::fire::safe_distance_m;
+use firefield_proto::keys::Service;
+use firefield_proto::msg::{
+    FieldConfig, FireSource, Fires, Goal, Grid, GridEncoding, Path, Pose, Status,
+};
+use serde::Serialize;
+use serde_json::{Value, json};
+use tokio::sync::broadcast;
+
+/// A value and when the gateway received it.
+#[derive(Debug, Clone)]
+pub(crate) struct Timed<T> {
+    pub value: T,
+    pub at: Instant,
+}
+
+impl<T> Timed<T> {
+    pub fn now(value: T) -> Self {
+        Self {
+            value,
+            at: Instant::now(),
+        }
+    }
+
+    fn age_s(&self) -> f64 {
+        self.at.elapsed().as_secs_f64()
+    }
+}
+
+/// One robot, as far as the gateway has seen it.
+#[derive(Debug, Default)]
+pub(crate) struct Robot {
+    /// Services with a liveliness token now (a service once seen and gone is `false`).
+    pub services: BTreeMap<Service, bool>,
+    pub pose: Option<Timed<Pose>>,
+    pub goal: Option<Timed<Goal>>,
+    pub path: Option<Timed<Path>>,
+    pub status: Option<Timed<Status>>,
+    pub fires: Option<Timed<Fires>>,
+    pub config: Option<Timed<FieldConfig>>,
+    pub occupancy: Option<Timed<Arc<Grid>>>,
+    pub heat_flux: Option<Timed<Arc<Grid>>>,
+    pub last_seen: Option<Instant>,
+}
+
+/// Which piece of a robot's state changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Kind {
+    Pose,
+    Goal,
+    Path,
+    Status,
+    Fires,
+    Config,
+    Grid,
+    Services,
+}
+
+/// A change, announced to every stream.
+#[derive(Debug, Clone)]
+pub(crate) struct Update {
+    pub robot_id: String,
+    pub kind: Kind,
+}
+
+/// Every robot seen, and the announcements of their changes.
+#[derive(Debug)]
+pub(crate) struct Fleet {
+    robots: RwLock<BTreeMap<String, Robot>>,
+    updates: broadcast::Sender<Update>,
+}
+
+/// Capacity of the update announcements: a stream that falls further behind is sent the whole
+/// state again instead of the updates it missed.
+const UPDATES: usize = 1024;
+
+impl Fleet {
+    pub fn new() -> Self {
+        Self {
+            robots: RwLock::new(BTreeMap::new()),
+            updates: broadcast::channel(UPDATES).0,
+        }
+    }
+
+    pub fn subscribe(&self) -> broadcast::Receiver<Update> {
+        self.updates.subscribe()
+    }
+
+    /// Changes robot `robot_id` (creating it) and announces `kind`.
+    pub fn update(&self, robot_id: &str, kind: Kind, change: impl FnOnce(&mut Robot)) {
+        {
+            let mut robots = self.robots.write().unwrap_or_else(PoisonError::into_inner);
+            let robot = robots.entry(robot_id.to_owned()).or_default();
+            change(robot);
+            robot.last_seen = Some(Instant::now());
+        }
+        // No stream listening is not an error.
+        let _ = self.updates.send(Update {
+            robot_id: robot_id.to_owned(),
+            kind,
+        });
+    }
+
+    /// Reads robot `robot_id`, if it was seen.
+    pub fn read<R>(&self, robot_id: &str, f: impl FnOnce(&Robot) -> R) -> Option<R> {
+        let robots = self.robots.read().unwrap_or_else(PoisonError::into_inner);
+        robots.get(robot_id).map(f)
+    }
+
+    /// Reads every robot.
+    pub fn read_all<R>(&self, mut f: impl FnMut(&str, &Robot) -> R) -> Vec<R> {
+        let robots = self.robots.read().unwrap_or_else(PoisonError::into_inner);
+        robots.iter().map(|(id, r)| f(id, r)).collect()
+    }
+}
+
+/// `{service: alive}` for every service.
+pub(crate) fn services_view(robot: &Robot) -> Value {
+    let map: serde_json::Map<String, Value> = Service::ALL
+        .iter()
+        .map(|s| {
+            let alive = robot.services.get(s).copied().unwrap_or(false);
+            (s.as_str().to_owned(), Value::Bool(alive))
+        })
+        .collect();
+    Value::Object(map)
+}
+
+fn with_age<T: Serialize>(timed: Option<&Timed<T>>, view: impl FnOnce(&T) -> Value) -> Value {
+    let Some(t) = timed else {
+        return Value::Null;
+    };
+    let mut v = view(&t.value);
+    if let Value::Object(map) = &mut v {
+        map.insert("age_s".to_owned(), json!(t.age_s()));
+    }
+    v
+}
+
+pub(crate) fn pose_view(robot: &Robot) -> Value {
+    with_age(
+        robot.pose.as_ref(),
+        |p| json!({"x_m": p.x_m, "y_m": p.y_m, "z_m": p.z_m, "yaw_rad": p.yaw_rad, "stamp_ns": p.stamp_ns}),
+    )
+}
+
+pub(crate) fn goal_view(robot: &Robot) -> Value {
+    with_age(
+        robot.goal.as_ref(),
+        |g| json!({"goal_id": g.goal_id, "x_m": g.x_m, "y_m": g.y_m, "stamp_ns": g.stamp_ns}),
+    )
+}
+
+pub(crate) fn path_view(robot: &Robot) -> Value {
+    with_age(robot.path.as_ref(), |p| {
+        json!({
+            "goal_id": p.goal_id, "poses": p.poses, "length_m": p.length_m, "cost": p.cost,
+            "max_heat_flux_w_m2": p.max_heat_flux_w_m2, "heat_dose_j_m2": p.heat_dose_j_m2,
+            "stamp_ns": p.stamp_ns,
+        })
+    })
+}
+
+pub(crate) fn status_view(robot: &Robot) -> Value {
+    with_age(
+        robot.status.as_ref(),
+        |s| json!({"goal_id": s.goal_id, "state": s.state.as_str(), "message": s.message, "stamp_ns": s.stamp_ns}),
+    )
+}
+
+pub(crate) fn fires_view(robot: &Robot) -> Value {
+    with_age(robot.fires.as_ref(), |f| {
+        let fires: Vec<Value> = f
+            .fires
+            .iter()
+            .map(|fire| {
+                json!({
+                    "id": fire.id, "x_m": fire.x_m, "y_m": fire.y_m, "radius_m": fire.radius_m,
+                    "power_w": fire.power_w,
+                    "source": match fire.source { FireSource::Observed => "observed", FireSource::Operator => "operator" },
+                    "last_seen_ns": fire.last_seen_ns,
+                    "safe_distance_m": safe_distance_m(fire.power_w, f.q_danger_w_m2),
+                })
+            })
+            .collect();
+        json!({"fires": fires, "caution": f.caution, "q_danger_w_m2": f.q_danger_w_m2, "stamp_ns": f.stamp_ns})
+    })
+}
+
+pub(crate) fn config_view(robot: &Robot) -> Value {
+    with_age(robot.config.as_ref(), |c| {
+        json!({
+            "caution": c.caution, "beta": c.beta, "h_robot_m": c.h_robot_m,
+            "robot_radius_m": c.robot_radius_m, "stamp_ns": c.stamp_ns,
+        })
+    })
+}
+
+/// The grid's geometry and ages (no cells).
+pub(crate) fn grid_info(robot: &Robot) -> Value {
+    let Some(o) = &robot.occupancy else {
+        return Value::Null;
+    };
+    let g = &o.value;
+    json!({
+        "width": g.width, "height": g.height, "resolution_m": g.resolution_m,
+        "origin_x_m": g.origin_x_m, "origin_y_m": g.origin_y_m, "stamp_ns": g.stamp_ns,
+        "age_s": o.age_s(),
+        "heat_flux_age_s": robot.heat_flux.as_ref().map(Timed::age_s),
+    })
+}
+
+/// The whole state of one robot (PROTOCOL.md "State").
+pub(crate) fn state_view(robot_id: &str, robot: &Robot) -> Value {
+    json!({
+        "robot_id": robot_id,
+        "services": services_view(robot),
+        "pose": pose_view(robot),
+        "goal": goal_view(robot),
+        "path": path_view(robot),
+        "status": status_view(robot),
+        "fires": fires_view(robot),
+        "config": config_view(robot),
+        "grid": grid_info(robot),
+    })
+}
+
+/// The grid with its cells, for the stream: occupancy bytes and heat-flux f32s in base64.
+pub(crate) fn grid_cells_view(robot: &Robot) -> Value {
+    let Some(o) = &robot.occupancy else {
+        return Value::Null;
+    };
+    let g = &o.value;
+    let b64 = base64::engine::general_purpose::STANDARD;
+    // The heat flux only when it is on the same grid (it always is, from one field service).
+    let flux = robot.heat_flux.as_ref().map(|h| &h.value).filter(|h| {
+        h.encoding == GridEncoding::F32Le
+            && h.spec() == g.spec()
+            && h.data.len() == g.data.len() * 4
+    });
+    let max_flux = flux.map_or(0.0, |h| {
+        h.data
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .filter(|q| q.is_finite())
+            .fold(0.0_f32, f32::max)
+    });
+    json!({
+        "width": g.width, "height": g.height, "resolution_m": g.resolution_m,
+        "origin_x_m": g.origin_x_m, "origin_y_m": g.origin_y_m, "stamp_ns": g.stamp_ns,
+        "occupancy_b64": b64.encode(&g.data),
+        "heat_flux_b64": flux.map(|h| b64.encode(&h.data)),
+        "heat_flux_max_w_m2": max_flux,
+    })
+}

@@ -1,0 +1,353 @@
+//! `GET /api/v1/robots/{id}/stream`: every update of one robot as it happens, and commands.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::rejection::QueryRejection;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::Response;
+use serde::Deserialize;
+use serde_json::{Value, json};
+use tokio::sync::{Semaphore, broadcast, mpsc};
+use tokio::time::Instant;
+
+use crate::App;
+use crate::commands::{self, ConfigRequest, FireRequest, GoalRequest, Reply};
+use crate::http::{self, ApiError, Caller, StreamQuery};
+use crate::state::{self, Kind};
+
+/// Grid rate when the client does not ask for one, Hz.
+const DEFAULT_GRID_HZ: f64 = 2.0;
+/// The fastest grid rate a client may ask for, Hz.
+const MAX_GRID_HZ: f64 = 10.0;
+/// Commands of one connection running at once.
+const MAX_IN_FLIGHT: usize = 8;
+
+fn grid_hz(requested: Option<f64>) -> Result<f64, ApiError> {
+    match requested {
+        None => Ok(DEFAULT_GRID_HZ),
+        Some(hz) if hz.is_finite() && hz >= 0.0 => Ok(hz.min(MAX_GRID_HZ)),
+        Some(hz) => Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            format!("grid_hz = {hz}: give a rate from 0 (no grids) to {MAX_GRID_HZ} Hz"),
+        )),
+    }
+}
+
+/// A browser page from another site must not drive the robot with the operator's token: the
+/// `Origin` of a browser's WebSocket must be the gateway's own (or one allowed explicitly).
+/// Clients that are not browsers send no `Origin`.
+fn check_origin(app: &App, headers: &HeaderMap) -> Result<(), ApiError> {
+    let Some(origin) = headers.get(header::ORIGIN) else {
+        return Ok(());
+    };
+    let origin = origin.to_str().unwrap_or("");
+    if app.options.allowed_origins.iter().any(|o| o == origin) {
+        return Ok(());
+    }
+    let origin_host = origin
+        .strip_prefix("http://")
+        .or_else(|| origin.strip_prefix("https://"));
+    match (origin_host, http::host(headers)) {
+        (Some(o), Some(host)) if o.eq_ignore_ascii_case(host) => Ok(()),
+        _ => Err(ApiError::new(
+            StatusCode::FORBIDDEN,
+            format!("WebSocket origin {origin:?} is not allowed (only the gateway's own page)"),
+        )),
+    }
+}
+
+pub(crate) async fn upgrade(
+    State(app): State<App>,
+    caller: Caller,
+    Path(id): Path<String>,
+    query: Result<Query<StreamQuery>, QueryRejection>,
+    headers: HeaderMap,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let query = http::stream_query(query)?;
+    let hz = grid_hz(query.grid_hz)?;
+    let robot = commands::known_robot(&app, &id)?;
+    check_origin(&app, &headers)?;
+    let ws = ws.map_err(|e| {
+        ApiError::new(
+            e.status(),
+            format!("this is a WebSocket endpoint: {}", e.body_text()),
+        )
+    })?;
+    let limit = app.options.ws_message_limit_bytes;
+    Ok(ws
+        .max_message_size(limit)
+        .max_frame_size(limit)
+        .on_upgrade(move |socket| async move {
+            Stream {
+                app,
+                robot_id: robot.as_str().to_owned(),
+                caller,
+                grid_hz: hz,
+                socket,
+            }
+            .run()
+            .await;
+        }))
+}
+
+/// What a client sends.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+enum ClientMessage {
+    Subscribe {
+        grid_hz: f64,
+    },
+    Goal {
+        x_m: f64,
+        y_m: f64,
+    },
+    Cancel,
+    Stop,
+    Config {
+        caution: Option<f64>,
+        beta: Option<f64>,
+        robot_radius_m: Option<f64>,
+    },
+    FireAdd {
+        x_m: f64,
+        y_m: f64,
+        power_w: f64,
+    },
+    FireClear {
+        fire_id: Value,
+    },
+}
+
+fn reply_json(request_id: &Value, reply: Result<Reply, ApiError>) -> Value {
+    let (status, body) = match reply {
+        Ok(r) => (r.status, r.body),
+        Err(e) => (e.status, e.body()),
+    };
+    json!({"type": "reply", "request_id": request_id, "status": status.as_u16(), "body": body})
+}
+
+struct Stream {
+    app: App,
+    robot_id: String,
+    caller: Caller,
+    grid_hz: f64,
+    socket: WebSocket,
+}
+
+impl Stream {
+    async fn send(&mut self, v: &Value) -> bool {
+        self.socket
+            .send(Message::Text(v.to_string().into()))
+            .await
+            .is_ok()
+    }
+
+    /// The piece of state `kind` names, as its stream message.
+    fn piece(&self, kind: Kind) -> Option<Value> {
+        let (name, view): (&str, fn(&state::Robot) -> Value) = match kind {
+            Kind::Pose => ("pose", state::pose_view),
+            Kind::Goal => ("goal", state::goal_view),
+            Kind::Path => ("path", state::path_view),
+            Kind::Status => ("status", state::status_view),
+            Kind::Fires => ("fires", state::fires_view),
+            Kind::Config => ("config", state::config_view),
+            Kind::Services => ("services", state::services_view),
+            Kind::Grid => ("grid", state::grid_cells_view),
+        };
+        let value = self.app.fleet.read(&self.robot_id, view)?;
+        Some(json!({"type": name, name: value}))
+    }
+
+    fn snapshot(&self) -> Option<Value> {
+        self.app
+            .fleet
+            .read(&self.robot_id, |r| state::state_view(&self.robot_id, r))
+            .map(|s| json!({"type": "state", "state": s}))
+    }
+
+    async fn run(mut self) {
+        // Listen first, then send the snapshot: nothing between the two is lost.
+        let mut updates = self.app.fleet.subscribe();
+        let mut closing = self.app.closing.subscribe();
+        let (replies_tx, mut replies) = mpsc::channel::<Value>(MAX_IN_FLIGHT);
+        let in_flight = Arc::new(Semaphore::new(MAX_IN_FLIGHT));
+        let hello = json!({
+            "type": "hello", "robot_id": self.robot_id, "role": self.caller.role.as_str(),
+            "grid_hz": self.grid_hz,
+        });
+        if !self.send(&hello).await {
+            return;
+        }
+        if let Some(s) = self.snapshot() {
+            if !self.send(&s).await {
+                return;
+            }
+        }
+        let mut grid_dirty = self
+            .app
+            .fleet
+            .read(&self.robot_id, |r| r.occupancy.is_some())
+            .unwrap_or(false);
+        let mut next_grid = Instant::now();
+        loop {
+            let grids_on = grid_dirty && self.grid_hz > 0.0;
+            tokio::select! {
+                _ = closing.changed() => {
+                    let _ = self.socket.send(Message::Close(None)).await;
+                    break;
+                }
+                incoming = self.socket.recv() => match incoming {
+                    Some(Ok(Message::Text(text))) => {
+                        self.command(text.as_str(), &replies_tx, &in_flight).await;
+                    }
+                    Some(Ok(Message::Binary(_))) => {
+                        let v = reply_json(&Value::Null, Err(ApiError::new(StatusCode::BAD_REQUEST, "send commands as JSON text frames")));
+                        if !self.send(&v).await { break; }
+                    }
+                    Some(Ok(Message::Ping(_) | Message::Pong(_))) => {}
+                    Some(Ok(Message::Close(_)) | Err(_)) | None => break,
+                },
+                Some(reply) = replies.recv() => {
+                    if !self.send(&reply).await { break; }
+                }
+                update = updates.recv() => match update {
+                    Ok(u) if u.robot_id == self.robot_id => {
+                        if u.kind == Kind::Grid {
+                            grid_dirty = true;
+                        } else if let Some(v) = self.piece(u.kind) {
+                            if !self.send(&v).await { break; }
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(broadcast::error::RecvError::Lagged(missed)) => {
+                        // Too slow: the newest whole state replaces what was missed.
+                        tracing::debug!(robot = %self.robot_id, missed, "stream lagged; sending the state again");
+                        grid_dirty = true;
+                        if let Some(s) = self.snapshot() {
+                            if !self.send(&s).await { break; }
+                        }
+                    }
+                    Err(broadcast::error::RecvError::Closed) => break,
+                },
+                () = tokio::time::sleep_until(next_grid), if grids_on => {
+                    grid_dirty = false;
+                    next_grid = Instant::now() + Duration::from_secs_f64(1.0 / self.grid_hz);
+                    if let Some(v) = self.piece(Kind::Grid) {
+                        if !self.send(&v).await { break; }
+                    }
+                }
+            }
+        }
+        tracing::debug!(robot = %self.robot_id, "stream closed");
+    }
+
+    /// Runs one client message; the reply comes back through `replies`.
+    async fn command(
+        &mut self,
+        text: &str,
+        replies: &mpsc::Sender<Value>,
+        in_flight: &Arc<Semaphore>,
+    ) {
+        let bad = |request_id: &Value, message: String| {
+            reply_json(
+                request_id,
+                Err(ApiError::new(StatusCode::BAD_REQUEST, message)),
+            )
+        };
+        let value: Value = match serde_json::from_str(text) {
+            Ok(v) => v,
+            Err(e) => {
+                let v = bad(&Value::Null, format!("not JSON: {e}"));
+                self.send(&v).await;
+                return;
+            }
+        };
+        let request_id = value.get("request_id").cloned().unwrap_or(Value::Null);
+        let message: ClientMessage = match serde_json::from_value(value) {
+            Ok(m) => m,
+            Err(e) => {
+                let v = bad(&request_id, format!("not a command: {e}"));
+                self.send(&v).await;
+                return;
+            }
+        };
+        if let ClientMessage::Subscribe { grid_hz: hz } = message {
+            match grid_hz(Some(hz)) {
+                Ok(hz) => {
+                    self.grid_hz = hz;
+                    let v = reply_json(
+                        &request_id,
+                        Ok(Reply {
+                            status: StatusCode::OK,
+                            body: json!({"grid_hz": hz}),
+                        }),
+                    );
+                    self.send(&v).await;
+                }
+                Err(e) => {
+                    let v = reply_json(&request_id, Err(e));
+                    self.send(&v).await;
+                }
+            }
+            return;
+        }
+        let Ok(permit) = Arc::clone(in_flight).try_acquire_owned() else {
+            let v = reply_json(
+                &request_id,
+                Err(ApiError::new(
+                    StatusCode::TOO_MANY_REQUESTS,
+                    format!("more than {MAX_IN_FLIGHT} commands in flight"),
+                )),
+            );
+            self.send(&v).await;
+            return;
+        };
+        let (app, robot, caller, replies) = (
+            self.app.clone(),
+            self.robot_id.clone(),
+            self.caller.clone(),
+            replies.clone(),
+        );
+        tokio::spawn(async move {
+            let reply = match message {
+                ClientMessage::Goal { x_m, y_m } => {
+                    commands::goal(&app, &robot, &caller, &GoalRequest { x_m, y_m }).await
+                }
+                ClientMessage::Cancel => commands::cancel(&app, &robot, &caller).await,
+                ClientMessage::Stop => commands::stop(&app, &robot, &caller).await,
+                ClientMessage::Config {
+                    caution,
+                    beta,
+                    robot_radius_m,
+                } => {
+                    let req = ConfigRequest {
+                        caution,
+                        beta,
+                        robot_radius_m,
+                    };
+                    commands::config(&app, &robot, &caller, &req).await
+                }
+                ClientMessage::FireAdd { x_m, y_m, power_w } => {
+                    commands::add_fire(&app, &robot, &caller, &FireRequest { x_m, y_m, power_w })
+                        .await
+                }
+                ClientMessage::FireClear { fire_id } => {
+                    let id = match &fire_id {
+                        Value::String(s) => s.clone(),
+                        other => other.to_string(),
+                    };
+                    commands::clear_fire(&app, &robot, &caller, &id).await
+                }
+                ClientMessage::Subscribe { .. } => return,
+            };
+            // The connection may have closed meanwhile; nobody is left to tell.
+            let _ = replies.send(reply_json(&request_id, reply)).await;
+            drop(permit);
+        });
+    }
+}
