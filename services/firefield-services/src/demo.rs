@@ -30,6 +30,22 @@ pub struct DemoOptions {
     pub record: Option<std::path::PathBuf>,
 }
 
+/// The operator console of an interactive demo: the gateway, serving on `listener`.
+pub struct Console {
+    /// Where the gateway serves HTTP (bound by the caller, so it can report the port).
+    pub listener: tokio::net::TcpListener,
+    pub options: firefield_gateway::GatewayOptions,
+}
+
+impl std::fmt::Debug for Console {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Console")
+            .field("listener", &self.listener.local_addr().ok())
+            .field("options", &self.options)
+            .finish()
+    }
+}
+
 impl Default for DemoOptions {
     fn default() -> Self {
         Self {
@@ -87,6 +103,9 @@ pub struct DemoSummary {
     pub heat_flux: Option<(GridSpec, Vec<f32>)>,
 }
 
+/// Heat-flux grids kept for the summary (each is one change of the field).
+const MAX_FLUX_HISTORY: usize = 512;
+
 struct Timed<T> {
     stamp_ns: u64,
     value: T,
@@ -124,37 +143,50 @@ impl Observer {
         })
     }
 
-    /// Watches until the goal is reached or refused, the simulated time is over, or the real
-    /// time runs out.
+    /// Watches until the goal is reached or refused, the simulated time is over, the real
+    /// time runs out, or `until` completes. Without a goal it follows every goal's status and
+    /// stops only on `until` or the times.
     async fn watch(
         &mut self,
         goal_id: Option<&str>,
         clock: &SimClock,
         end_ns: u64,
         timeout: Duration,
+        until: impl std::future::Future<Output = ()>,
     ) {
         let deadline = tokio::time::Instant::now() + timeout;
+        let until = until;
+        tokio::pin!(until);
         let mut check = tokio::time::interval(Duration::from_millis(20));
         loop {
             tokio::select! {
                 () = tokio::time::sleep_until(deadline) => break,
+                () = &mut until => break,
                 Some(s) = self.statuses.recv() => {
-                    if Some(s.goal_id.as_str()) == goal_id {
+                    if goal_id.is_none_or(|g| g == s.goal_id) {
                         self.final_state = Some(s.state);
-                        if matches!(s.state, PlanState::Reached | PlanState::NoPath | PlanState::GoalInHazard) {
+                        let done = matches!(s.state, PlanState::Reached | PlanState::NoPath | PlanState::GoalInHazard);
+                        if done && goal_id.is_some() {
                             break;
                         }
                     }
                 }
                 Some(p) = self.paths.recv() => {
-                    if Some(p.goal_id.as_str()) == goal_id {
+                    if goal_id.is_none_or(|g| g == p.goal_id) {
                         self.path_count += 1;
                         self.last_path = p.poses.iter().map(|q| (q[0], q[1])).collect();
                     }
                 }
                 Some(g) = self.fluxes.recv() => {
-                    if let (Ok(s), Ok(v)) = (grid_spec(&g), g.heat_flux_w_m2()) {
-                        self.flux_history.push(Timed { stamp_ns: g.stamp_ns, value: (s, v) });
+                    // The field service republishes unchanged grids: keep each change once.
+                    let repeated = self.flux_history.last().is_some_and(|last| last.stamp_ns == g.stamp_ns);
+                    if !repeated {
+                        if let (Ok(s), Ok(v)) = (grid_spec(&g), g.heat_flux_w_m2()) {
+                            if self.flux_history.len() >= MAX_FLUX_HISTORY {
+                                self.flux_history.remove(0);
+                            }
+                            self.flux_history.push(Timed { stamp_ns: g.stamp_ns, value: (s, v) });
+                        }
                     }
                 }
                 Some(g) = self.occupancies.recv() => {
@@ -190,10 +222,128 @@ async fn start_recorder(
         .map_err(|e| ServiceError::Setup(e.to_string()))
 }
 
+/// How the demo's services are started.
+struct Services<'a> {
+    config: &'a BusConfig,
+    clock: &'a SimClock,
+    shutdown: &'a ShutdownHandle,
+}
+
+type ServiceTasks = tokio::task::JoinSet<Result<(), ServiceError>>;
+
+impl Services<'_> {
+    /// Field, planner, perception and the simulated Spot, each on its own session.
+    async fn spawn(
+        &self,
+        scenario: &Scenario,
+        field: FieldOptions,
+        speedup: f64,
+        trajectory: &Arc<Mutex<Vec<TrajectorySample>>>,
+    ) -> Result<ServiceTasks, ServiceError> {
+        let shared: Arc<dyn Clock> = Arc::new(self.clock.clone());
+        let mut tasks = tokio::task::JoinSet::new();
+        let field_bus = Bus::open(self.config).await?;
+        tasks.spawn(run_field(
+            field_bus,
+            shared.clone(),
+            field,
+            self.shutdown.subscribe(),
+        ));
+        let planner_bus = Bus::open(self.config).await?;
+        tasks.spawn(run_planner(
+            planner_bus,
+            shared.clone(),
+            self.shutdown.subscribe(),
+        ));
+        let perception_bus = Bus::open(self.config).await?;
+        tasks.spawn(run_perception(
+            perception_bus,
+            PerceptionParams::default(),
+            self.shutdown.subscribe(),
+        ));
+        let sim_bus = Bus::open(self.config).await?;
+        let mut sim_options = SimOptions::new(Pace::Accelerated {
+            clock: self.clock.clone(),
+            factor: speedup,
+        });
+        sim_options.trajectory = Some(trajectory.clone());
+        tasks.spawn(run_sim(
+            sim_bus,
+            shared,
+            scenario.clone(),
+            sim_options,
+            self.shutdown.subscribe(),
+        ));
+        Ok(tasks)
+    }
+}
+
+/// Stops the gateway (already told to), then the services, and waits for them all.
+async fn stop_all(
+    gateway: Option<GatewayTask>,
+    services: &ShutdownHandle,
+    tasks: &mut ServiceTasks,
+) {
+    if let Some(task) = gateway {
+        match task.await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!(error = %e, "the gateway stopped with an error"),
+            Err(e) => tracing::warn!(error = %e, "the gateway task failed"),
+        }
+    }
+    services.stop();
+    while let Some(joined) = tasks.join_next().await {
+        match joined {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!(error = %e, "a service stopped with an error"),
+            Err(e) => tracing::warn!(error = %e, "a service task failed"),
+        }
+    }
+}
+
+type GatewayTask = tokio::task::JoinHandle<Result<(), firefield_gateway::GatewayError>>;
+
+/// Starts the gateway of `console` on `hub`, serving until `stop`.
+async fn start_console(
+    hub: &Bus,
+    clock: Arc<dyn Clock>,
+    console: Console,
+    stop: &ShutdownHandle,
+) -> Result<GatewayTask, ServiceError> {
+    let gateway = firefield_gateway::Gateway::start(hub.clone(), clock, console.options)
+        .await
+        .map_err(|e| ServiceError::Setup(e.to_string()))?;
+    let mut stopped = stop.subscribe();
+    Ok(tokio::spawn(gateway.serve(console.listener, async move {
+        stopped.wait().await;
+    })))
+}
+
 /// Runs a scenario to its end (goal reached, a failed plan, or its time limit).
 pub async fn run_demo(
     scenario: &Scenario,
     options: &DemoOptions,
+) -> Result<DemoSummary, ServiceError> {
+    run_mission(scenario, options, None, std::future::pending()).await
+}
+
+/// Runs a scenario with its operator console until `until` completes (Ctrl-C): the gateway
+/// serves on the console's listener and the operator sends the goals (the scenario's own goal
+/// is not sent).
+pub async fn run_demo_console(
+    scenario: &Scenario,
+    options: &DemoOptions,
+    console: Console,
+    until: impl std::future::Future<Output = ()> + Send,
+) -> Result<DemoSummary, ServiceError> {
+    run_mission(scenario, options, Some(console), until).await
+}
+
+async fn run_mission(
+    scenario: &Scenario,
+    options: &DemoOptions,
+    console: Option<Console>,
+    until: impl std::future::Future<Output = ()> + Send,
 ) -> Result<DemoSummary, ServiceError> {
     let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
     let robot = scenario.robot().map_err(setup)?;
@@ -229,37 +379,33 @@ pub async fn run_demo(
         .await?;
     let goals = hub.publisher::<Goal>(Topic::Goal, false).await?;
 
-    let mut tasks = tokio::task::JoinSet::new();
-    let field_bus = Bus::open(&service_config).await?;
-    tasks.spawn(run_field(
-        field_bus,
-        shared.clone(),
-        FieldOptions { spec, params },
-        handle.subscribe(),
-    ));
-    let planner_bus = Bus::open(&service_config).await?;
-    tasks.spawn(run_planner(planner_bus, shared.clone(), handle.subscribe()));
-    let perception_bus = Bus::open(&service_config).await?;
-    tasks.spawn(run_perception(
-        perception_bus,
-        PerceptionParams::default(),
-        handle.subscribe(),
-    ));
-    let sim_bus = Bus::open(&service_config).await?;
-    let mut sim_options = SimOptions::new(Pace::Accelerated {
-        clock: clock.clone(),
-        factor: options.speedup,
-    });
-    sim_options.trajectory = Some(trajectory.clone());
-    tasks.spawn(run_sim(
-        sim_bus,
-        shared.clone(),
-        scenario.clone(),
-        sim_options,
-        handle.subscribe(),
-    ));
+    let services = Services {
+        config: &service_config,
+        clock: &clock,
+        shutdown: &handle,
+    };
+    let mut tasks = services
+        .spawn(
+            scenario,
+            FieldOptions { spec, params },
+            options.speedup,
+            &trajectory,
+        )
+        .await?;
 
-    let goal = scenario.goal_message(clock.now_ns()).map_err(setup)?;
+    // The console: the gateway on the hub's session, stamping commands with the mission clock.
+    let gateway_stop = ShutdownHandle::new();
+    let gateway_task = match console {
+        Some(console) => Some(start_console(&hub, shared.clone(), console, &gateway_stop).await?),
+        None => None,
+    };
+    let interactive = gateway_task.is_some();
+
+    let goal = if interactive {
+        None
+    } else {
+        scenario.goal_message(clock.now_ns()).map_err(setup)?
+    };
     if let Some(goal) = &goal {
         tokio::time::timeout(Duration::from_secs(10), goals.wait_for_subscribers())
             .await
@@ -270,18 +416,19 @@ pub async fn run_demo(
     }
     let goal_id = goal.as_ref().map(|g| g.goal_id.clone());
 
-    let end_ns = options.start_ns + (scenario.max_time_s * 1e9) as u64;
+    let (end_ns, timeout) = if interactive {
+        (u64::MAX, Duration::from_secs(u64::from(u32::MAX)))
+    } else {
+        (
+            options.start_ns + (scenario.max_time_s * 1e9) as u64,
+            options.timeout,
+        )
+    };
     observer
-        .watch(goal_id.as_deref(), &clock, end_ns, options.timeout)
+        .watch(goal_id.as_deref(), &clock, end_ns, timeout, until)
         .await;
-    handle.stop();
-    while let Some(joined) = tasks.join_next().await {
-        match joined {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::warn!(error = %e, "a service stopped with an error"),
-            Err(e) => tracing::warn!(error = %e, "a service task failed"),
-        }
-    }
+    gateway_stop.stop();
+    stop_all(gateway_task, &handle, &mut tasks).await;
     // Whatever arrived while stopping.
     while let Some(f) = observer.fires.try_recv() {
         observer.last_fires = Some(f);

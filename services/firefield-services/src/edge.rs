@@ -9,8 +9,7 @@ use firefield_nodes::field::{FieldNode, FieldOutput};
 use firefield_nodes::planner::{PlannerNode, PlannerOutput};
 use firefield_proto::keys::{Service, Topic};
 use firefield_proto::msg::{
-    FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PlanState, PointCloud, Pose,
-    Status, Stop,
+    FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PointCloud, Pose, Status, Stop,
 };
 
 use crate::{ServiceError, Shutdown};
@@ -50,6 +49,31 @@ pub async fn run_field(
     let heat_flux = bus.publisher::<Grid>(Topic::HeatFlux, true).await?;
     let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
     let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
+    // A config already on the key (an operator's, the mission's) wins over the start-up
+    // parameters. Without one, the start-up parameters are published and kept for late
+    // joiners, so an operator tool knows them (and changes them on the same key).
+    let mut configured = false;
+    while let Some(m) = config.try_recv() {
+        configured = true;
+        let _ = node
+            .on_config(&m)
+            .map_err(|e| tracing::warn!(error = %e, "field config refused"));
+    }
+    let _start_config = if configured {
+        None
+    } else {
+        let publisher = bus
+            .publisher::<FieldConfig>(Topic::FieldConfig, true)
+            .await?;
+        publisher
+            .put(&start_config_message(
+                bus.robot_id(),
+                clock.now_ns(),
+                &options.params,
+            ))
+            .await?;
+        Some(publisher)
+    };
     tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
     // The last outputs, published again every REPUBLISH_PERIOD: a subscriber that missed both
     // the change and the late-joiner answer (a link coming up, a slow reply) still gets the map.
@@ -70,7 +94,12 @@ pub async fn run_field(
             Some(m) = hot.recv() => { let _ = node.on_hot_clusters(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "hot clusters dropped")); }
             Some(m) = pose.recv() => node.on_pose(&m),
             Some(m) = operator.recv() => { let _ = node.on_operator_fire(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "operator fire refused")); }
-            Some(m) = config.recv() => { let _ = node.on_config(&m).map_err(|e| tracing::warn!(error = %e, "field config refused")); }
+            Some(m) = config.recv() => {
+                let before = node.params();
+                let _ = node.on_config(&m).map_err(|e| tracing::warn!(error = %e, "field config refused"));
+                // The same parameters again (its own start-up config coming back): nothing to do.
+                if node.params() == before { continue; }
+            }
         }
         for m in drain(&mut pose) {
             node.on_pose(&m);
@@ -113,6 +142,24 @@ pub async fn run_field(
     }
     tracing::info!("field service stopped");
     Ok(())
+}
+
+/// `config/field` for the field service's start-up parameters (β: the planner's default).
+fn start_config_message(
+    robot: &firefield_proto::RobotId,
+    now_ns: u64,
+    params: &FieldParams,
+) -> FieldConfig {
+    let header = firefield_proto::msg::Header::map(now_ns, robot);
+    FieldConfig {
+        stamp_ns: header.stamp_ns,
+        frame_id: header.frame_id,
+        robot_id: header.robot_id,
+        caution: params.caution().value(),
+        beta: firefield_core::plan::DEFAULT_BETA,
+        h_robot_m: params.h_robot_m(),
+        robot_radius_m: params.robot_radius_m(),
+    }
 }
 
 /// Publishes what the planner produced.
@@ -167,7 +214,7 @@ pub async fn run_planner(
                 PlannerOutput::default()
             }
             Some(p) = pose.recv() => node.on_pose(clock.now_ns(), &p),
-            Some(s) = stop.recv() => node.on_cancel(clock.now_ns(), PlanState::Stopped, &format!("stopped: {}", s.reason)),
+            Some(s) = stop.recv() => node.on_stop(clock.now_ns(), &s),
             Some(c) = config.recv() => node.on_config(clock.now_ns(), &c),
         };
         publish(out, &paths, &statuses).await?;

@@ -7,7 +7,7 @@ mod edge;
 mod robot;
 mod shutdown;
 
-pub use demo::{DemoOptions, DemoSummary, FireSummary, run_demo};
+pub use demo::{Console, DemoOptions, DemoSummary, FireSummary, run_demo, run_demo_console};
 pub use edge::{FieldOptions, run_field, run_planner};
 pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
 pub use shutdown::{Shutdown, ShutdownHandle};

@@ -54,6 +54,9 @@ enum Command {
     /// Reads and repairs MCAP recordings.
     #[command(subcommand)]
     Mcap(commands::mcap::McapCommand),
+    /// Bearer tokens for the gateway.
+    #[command(subcommand)]
+    Token(commands::token::TokenCommand),
 }
 
 /// clap's error as one line: the paragraph before its usage and tips, whitespace folded.
@@ -100,6 +103,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => commands::bench::run(&a),
         Command::Record(a) => commands::mcap::record(&a),
         Command::Mcap(c) => commands::mcap::mcap(&c),
+        Command::Token(c) => commands::token::run(&c),
     };
     match result {
         Ok(outcome) => outcome.finish(),

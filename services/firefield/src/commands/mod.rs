@@ -11,3 +11,4 @@ pub mod model;
 pub mod plan;
 pub mod render;
 pub mod services;
+pub mod token;

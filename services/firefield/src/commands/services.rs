@@ -13,8 +13,8 @@ use firefield_proto::keys::Topic;
 use firefield_proto::msg::{FieldConfig, Goal};
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
 use firefield_services::{
-    DemoOptions, FieldOptions, Pace, ShutdownHandle, SimOptions, run_demo, run_field,
-    run_perception, run_planner, run_sim,
+    Console, DemoOptions, FieldOptions, Pace, ShutdownHandle, SimOptions, run_demo,
+    run_demo_console, run_field, run_perception, run_planner, run_sim,
 };
 use firefield_sim::Scenario;
 
@@ -68,12 +68,76 @@ fn scenario(name: &str) -> Result<Scenario> {
     )
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ServiceName {
     Perception,
     Field,
     Planner,
     Sim,
+    Gateway,
+}
+
+/// The gateway's HTTP side.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HttpArgs {
+    /// Where the gateway serves HTTP and the console (port 0: any free port).
+    #[arg(long, value_name = "ADDR:PORT", default_value = "127.0.0.1:8080")]
+    listen_http: String,
+    /// The bearer tokens file (`[[token]] name, role, sha256`; see `firefield token new`).
+    /// Without it there is no authentication and only loopback is served.
+    #[arg(long, value_name = "FILE")]
+    tokens: Option<PathBuf>,
+    /// An origin allowed to open the WebSocket besides the gateway's own (repeatable).
+    #[arg(long, value_name = "ORIGIN")]
+    allow_origin: Vec<String>,
+}
+
+impl HttpArgs {
+    /// Reads the tokens, checks the address, binds the listener.
+    async fn bind(&self) -> Result<(tokio::net::TcpListener, firefield_gateway::GatewayOptions)> {
+        let tokens = match &self.tokens {
+            Some(path) => Some(
+                firefield_gateway::Tokens::load(path)
+                    .with_context(|| format!("--tokens {}", path.display()))?,
+            ),
+            None => None,
+        };
+        let addr: std::net::SocketAddr = self.listen_http.parse().with_context(|| {
+            format!(
+                "--listen-http {:?}: give ADDR:PORT, e.g. 127.0.0.1:8080",
+                self.listen_http
+            )
+        })?;
+        firefield_gateway::check_bind(addr, tokens.is_some())?;
+        if tokens.is_none() {
+            eprintln!(
+                "firefield: no --tokens: the gateway has no authentication, so it listens on loopback only"
+            );
+        }
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("--listen-http {addr}: cannot listen"))?;
+        let options = firefield_gateway::GatewayOptions {
+            tokens,
+            allowed_origins: self.allow_origin.clone(),
+            ..firefield_gateway::GatewayOptions::default()
+        };
+        Ok((listener, options))
+    }
+}
+
+/// Tells where the console is (stdout, one line: scripts and tests read it).
+fn announce(listener: &tokio::net::TcpListener, with_tokens: bool) -> Result<()> {
+    use std::io::Write as _;
+    let addr = listener.local_addr()?;
+    let hint = if with_tokens {
+        " (append #token=YOUR_TOKEN)"
+    } else {
+        ""
+    };
+    println!("firefield: operator console at http://{addr}/{hint}; Ctrl-C to stop");
+    std::io::stdout().flush()?;
+    Ok(())
 }
 
 #[derive(Debug, clap::Args)]
@@ -86,6 +150,8 @@ pub struct RunArgs {
     /// The scenario (the sim's world; the field's map size), built-in name or TOML file.
     #[arg(long, default_value = "wall")]
     scenario: String,
+    #[command(flatten)]
+    http: HttpArgs,
 }
 
 #[derive(Debug, clap::Args)]
@@ -105,12 +171,14 @@ pub struct DemoArgs {
     /// The scenario, built-in name or TOML file.
     #[arg(long, default_value = "wall")]
     scenario: String,
-    /// Run to the end and print the summary (no operator console).
+    /// Run the scenario's goal to the end and print the summary, without the operator console.
     #[arg(long)]
     headless: bool,
-    /// Simulated seconds per real second.
-    #[arg(long, default_value_t = 10.0, value_parser = crate::args::positive)]
-    speedup: f64,
+    /// Simulated seconds per real second (default: 10 headless, 1 with the console).
+    #[arg(long, value_parser = crate::args::positive)]
+    speedup: Option<f64>,
+    #[command(flatten)]
+    http: HttpArgs,
     /// Draw the final map with the trajectory to this PNG.
     #[arg(long)]
     png: Option<PathBuf>,
@@ -171,6 +239,8 @@ fn spawn_service(
                 stop,
             ));
         }
+        // Started by `run_until_stopped`, which binds its listener first.
+        ServiceName::Gateway => {}
     }
     Ok(())
 }
@@ -180,16 +250,35 @@ async fn run_until_stopped(
     config: BusConfig,
     scenario: Scenario,
     send_goal: bool,
+    gateway: Option<&HttpArgs>,
 ) -> Result<()> {
     firefield_bus::init_tracing();
     let handle = ShutdownHandle::new();
     stop_on_signal(&handle);
+    // The HTTP side is checked and bound first: a bad address or tokens file fails fast.
+    let http = match gateway {
+        Some(http) => Some(http.bind().await?),
+        None => None,
+    };
     // One session for the process: its services share its links (and its listen port).
     let bus = Bus::open(&config).await?;
     tracing::info!(locators = ?bus.locators().await, "zenoh session open");
     let mut tasks = tokio::task::JoinSet::new();
     for &s in services {
         spawn_service(s, &bus, &scenario, &handle, &mut tasks)?;
+    }
+    if let Some((listener, options)) = http {
+        let with_tokens = options.tokens.is_some();
+        let gateway =
+            firefield_gateway::Gateway::start(bus.clone(), Arc::new(WallClock), options).await?;
+        announce(&listener, with_tokens)?;
+        let mut stop = handle.subscribe();
+        tasks.spawn(async move {
+            gateway
+                .serve(listener, async move { stop.wait().await })
+                .await
+                .map_err(|e| firefield_services::ServiceError::Setup(e.to_string()))
+        });
     }
     // Held until shutdown: the config publisher answers late joiners while it lives.
     let _mission = if send_goal {
@@ -236,7 +325,14 @@ async fn send_mission(
 pub fn run(a: &RunArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config(&scenario.robot_id)?;
-    runtime()?.block_on(run_until_stopped(&[a.service], config, scenario, false))?;
+    let gateway = (a.service == ServiceName::Gateway).then_some(&a.http);
+    runtime()?.block_on(run_until_stopped(
+        &[a.service],
+        config,
+        scenario,
+        false,
+        gateway,
+    ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
 
@@ -248,6 +344,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         config,
         scenario,
         a.send_goal,
+        None,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
@@ -260,21 +357,39 @@ pub fn edge(a: &SplitArgs) -> Result<Outcome> {
         config,
         scenario,
         a.send_goal,
+        None,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
 
 pub fn demo(a: &DemoArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
-    if !a.headless {
-        eprintln!("firefield: the operator console comes with the gateway; running headless");
-    }
     let options = DemoOptions {
-        speedup: a.speedup,
+        speedup: a.speedup.unwrap_or(if a.headless { 10.0 } else { 1.0 }),
         record: a.record.clone(),
         ..DemoOptions::default()
     };
-    let summary = runtime()?.block_on(run_demo(&scenario, &options))?;
+    let summary = if a.headless {
+        runtime()?.block_on(run_demo(&scenario, &options))?
+    } else {
+        runtime()?.block_on(async {
+            firefield_bus::init_tracing();
+            let (listener, gateway) = a.http.bind().await?;
+            announce(&listener, gateway.tokens.is_some())?;
+            let console = Console {
+                listener,
+                options: gateway,
+            };
+            let summary = run_demo_console(
+                &scenario,
+                &options,
+                console,
+                firefield_bus::shutdown_signal(),
+            )
+            .await?;
+            anyhow::Ok(summary)
+        })?
+    };
     if let Some(png) = &a.png {
         if let Some((spec, occupancy)) = &summary.occupancy {
             let flux = summary

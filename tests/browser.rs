@@ -1,0 +1,261 @@
+//! The operator console in a real headless browser (Debian's chromium + chromedriver, which
+//! `.ci/run` installs), against a running `firefield demo`: load the console, click a goal on
+//! the map, see the path drawn and the status reach `reached`.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::float_cmp,
+    clippy::too_many_lines
+)]
+
+use std::io::{BufRead as _, BufReader};
+use std::net::TcpListener;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use fantoccini::actions::{InputSource as _, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
+use fantoccini::{Client, ClientBuilder, Locator};
+use serde_json::{Value, json};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+const WAIT: Duration = Duration::from_secs(60);
+
+/// A child process killed when the test ends, however it ends.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Starts `firefield demo` with its console on a free loopback port; returns it and the URL.
+fn start_demo() -> (Reaped, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_firefield"))
+        .args([
+            "demo",
+            "--scenario",
+            "wide-margin",
+            "--listen-http",
+            "127.0.0.1:0",
+            "--speedup",
+            "4",
+            "--json",
+        ])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut lines = BufReader::new(stdout).lines();
+        for line in lines.by_ref() {
+            let Ok(line) = line else { break };
+            let _ = tx.send(line);
+        }
+    });
+    let line = rx
+        .recv_timeout(WAIT)
+        .expect("the demo did not print its console URL");
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .trim_end_matches(';')
+        .to_owned();
+    // Keep reading (the summary comes at the end) so the pipe never fills.
+    std::thread::spawn(move || while rx.recv().is_ok() {});
+    (Reaped(child), url)
+}
+
+async fn browser(port: u16) -> Client {
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".to_owned(),
+        json!({
+            "binary": CHROMIUM,
+            "args": [
+                "--headless=new", "--no-sandbox", "--disable-gpu",
+                "--disable-background-networking", "--disable-component-update",
+                "--disable-sync", "--disable-dev-shm-usage", "--window-size=1280,900",
+            ],
+        }),
+    );
+    let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+    let deadline = std::time::Instant::now() + WAIT;
+    loop {
+        match ClientBuilder::new(connector.clone())
+            .capabilities(caps.clone())
+            .connect(&format!("http://127.0.0.1:{port}"))
+            .await
+        {
+            Ok(client) => return client,
+            Err(e) if std::time::Instant::now() < deadline => {
+                let _ = e;
+                tokio::time::sleep(Duration::from_millis(200)).await;
+            }
+            Err(e) => panic!("cannot start a browser session through chromedriver: {e}"),
+        }
+    }
+}
+
+/// Polls `f` until it returns `Some`, for at most [`WAIT`].
+async fn until<T, F, Fut>(what: &str, mut f: F) -> T
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Option<T>>,
+{
+    let deadline = tokio::time::Instant::now() + WAIT;
+    loop {
+        if let Some(v) = f().await {
+            return v;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "timed out waiting for {what}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+async fn attr(client: &Client, id: &str, name: &str) -> Option<String> {
+    let element = client.find(Locator::Id(id)).await.ok()?;
+    element.attr(name).await.ok().flatten()
+}
+
+async fn text(client: &Client, id: &str) -> Option<String> {
+    let element = client.find(Locator::Id(id)).await.ok()?;
+    element.text().await.ok()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_operator_clicks_a_goal_and_the_robot_reaches_it() {
+    assert!(
+        std::path::Path::new(CHROMEDRIVER).exists() && std::path::Path::new(CHROMIUM).exists(),
+        "this test needs Debian's chromium and chromium-driver: apt-get install chromium chromium-driver (.ci/run does)"
+    );
+    let (mut demo, url) = start_demo();
+    let port = free_port();
+    let _driver = Reaped(
+        Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let client = browser(port).await;
+    client.goto(&url).await.unwrap();
+
+    // The map arrives over the WebSocket and is drawn, with the robot.
+    until("the map to be drawn", || async {
+        let stamp = attr(&client, "map", "data-grid-stamp").await?;
+        let robot = attr(&client, "map", "data-robot-drawn").await?;
+        (!stamp.is_empty() && robot == "1").then_some(())
+    })
+    .await;
+    assert_eq!(
+        text(&client, "connection").await.as_deref(),
+        Some("connected")
+    );
+    assert_eq!(text(&client, "status").await.as_deref(), Some("idle"));
+
+    // Click the goal at (5, 0): offsets from the canvas centre, as WebDriver wants them.
+    let offsets = client
+        .execute(
+            "const c = document.getElementById('map'); const r = c.getBoundingClientRect();
+             const p = window.firefield.worldToClient(5.0, 0.0);
+             return [Math.round(p.x - r.width / 2), Math.round(p.y - r.height / 2)];",
+            vec![],
+        )
+        .await
+        .unwrap();
+    let (dx, dy) = (offsets[0].as_f64().unwrap(), offsets[1].as_f64().unwrap());
+    let canvas = client.find(Locator::Id("map")).await.unwrap();
+    let click = MouseActions::new("mouse".to_owned())
+        .then(PointerAction::MoveToElement {
+            element: canvas,
+            duration: None,
+            x: dx,
+            y: dy,
+        })
+        .then(PointerAction::Down {
+            button: MOUSE_BUTTON_LEFT,
+        })
+        .then(PointerAction::Up {
+            button: MOUSE_BUTTON_LEFT,
+        });
+    client.perform_actions(click).await.unwrap();
+
+    // The goal went out, a path is drawn, the robot follows it to the goal.
+    let points = until("the path to be drawn", || async {
+        let n: usize = attr(&client, "map", "data-path-points")
+            .await?
+            .parse()
+            .ok()?;
+        (n > 1).then_some(n)
+    })
+    .await;
+    assert!(points > 10, "a path of {points} poses");
+    let goal: Value = client
+        .execute("return window.firefield.state.goal;", vec![])
+        .await
+        .unwrap();
+    let (gx, gy) = (goal["x_m"].as_f64().unwrap(), goal["y_m"].as_f64().unwrap());
+    assert!(
+        (gx - 5.0).abs() < 0.15 && gy.abs() < 0.15,
+        "the clicked goal: {goal}"
+    );
+    let length: f64 = until("the path's exposure", || async {
+        text(&client, "path-length").await?.trim().parse().ok()
+    })
+    .await;
+    assert!(
+        length > 10.0,
+        "the detour around the fire is longer than 10 m: {length}"
+    );
+    until("the status to reach `reached`", || async {
+        (text(&client, "status").await? == "reached").then_some(())
+    })
+    .await;
+    let pose: Value = client
+        .execute("return window.firefield.state.pose;", vec![])
+        .await
+        .unwrap();
+    let (px, py) = (pose["x_m"].as_f64().unwrap(), pose["y_m"].as_f64().unwrap());
+    assert!(
+        (px - gx).hypot(py - gy) < 0.5,
+        "the robot at {pose}, the goal {goal}"
+    );
+    client.close().await.unwrap();
+
+    // Ctrl-C ends the demo cleanly.
+    let pid = demo.0.id().to_string();
+    let killed = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    assert!(killed.success());
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(status) = demo.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the demo outlived SIGINT by 20 s"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert!(status.success(), "{status}");
+}
