@@ -90,6 +90,12 @@ impl FieldNode {
         &self.fire_map
     }
 
+    /// Replaces the fire map: the edge's saved state, after a restart.
+    pub fn restore_fire_map(&mut self, map: FireMap) {
+        self.fire_map = map;
+        self.dirty = true;
+    }
+
     /// The last field computed.
     #[must_use]
     pub fn field(&self) -> Option<&Field> {

@@ -33,6 +33,8 @@ pub struct PlannerNode {
     pose: Option<(f64, f64)>,
     state: Option<PlanState>,
     last_cells: Vec<(usize, usize)>,
+    /// The last path published for the current goal: sent again by [`PlannerNode::refresh`].
+    last_path: Option<Path>,
     replans: u32,
 }
 
@@ -50,6 +52,7 @@ impl PlannerNode {
             pose: None,
             state: None,
             last_cells: Vec::new(),
+            last_path: None,
             replans: 0,
         }
     }
@@ -74,6 +77,7 @@ impl PlannerNode {
     pub fn on_goal(&mut self, now_ns: u64, goal: Goal) -> PlannerOutput {
         self.goal = Some(goal);
         self.last_cells.clear();
+        self.last_path = None;
         self.replans = 0;
         self.state = None;
         self.plan(now_ns)
@@ -85,6 +89,8 @@ impl PlannerNode {
             return PlannerOutput::default();
         };
         self.last_cells.clear();
+        self.last_path = None;
+        self.state = Some(state);
         PlannerOutput {
             path: None,
             status: Some(self.status(now_ns, &goal.goal_id, state, message.to_owned())),
@@ -147,6 +153,7 @@ impl PlannerNode {
         if (pose.x_m - goal.x_m).hypot(pose.y_m - goal.y_m) <= self.reached_tolerance_m {
             let goal_id = goal.goal_id.clone();
             self.goal = None;
+            self.last_path = None;
             self.state = Some(PlanState::Reached);
             return PlannerOutput {
                 path: None,
@@ -162,6 +169,46 @@ impl PlannerNode {
             self.plan(now_ns)
         } else {
             PlannerOutput::default()
+        }
+    }
+
+    /// The current path again, stamped `now_ns`, while the robot is to follow it: the robot's
+    /// watchdog takes a path as fresh when it arrives, and stops without one
+    /// (`stale_plan_s`). Nothing while planning, after a failure, or without a goal.
+    pub fn refresh(&mut self, now_ns: u64) -> Option<Path> {
+        let goal = self.goal.as_ref()?;
+        if !matches!(
+            self.state,
+            Some(PlanState::Following | PlanState::StartInHazard)
+        ) {
+            return None;
+        }
+        let path = self.last_path.as_mut()?;
+        if path.goal_id != goal.goal_id {
+            return None;
+        }
+        path.stamp_ns = now_ns;
+        Some(path.clone())
+    }
+
+    /// The planner's inputs are too old to plan on (no occupancy grid for longer than the
+    /// limit): it stops sending paths and reports `link_lost` once; the goal is kept, and the
+    /// next grid plans it again and publishes the path even if it is unchanged.
+    pub fn on_inputs_stale(&mut self, now_ns: u64, message: &str) -> PlannerOutput {
+        let Some(goal) = &self.goal else {
+            return PlannerOutput::default();
+        };
+        if self.state == Some(PlanState::LinkLost) {
+            return PlannerOutput::default();
+        }
+        let goal_id = goal.goal_id.clone();
+        self.grid = None;
+        self.last_cells.clear();
+        self.last_path = None;
+        self.state = Some(PlanState::LinkLost);
+        PlannerOutput {
+            path: None,
+            status: Some(self.status(now_ns, &goal_id, PlanState::LinkLost, message.to_owned())),
         }
     }
 
@@ -262,6 +309,9 @@ impl PlannerNode {
                 };
                 let status_changed = self.state != Some(state);
                 self.state = Some(state);
+                if changed {
+                    self.last_path = Some(path.clone());
+                }
                 PlannerOutput {
                     path: changed.then_some(path),
                     status: (changed || status_changed)
@@ -274,6 +324,7 @@ impl PlannerNode {
                     _ => PlanState::NoPath,
                 };
                 self.last_cells.clear();
+                self.last_path = None;
                 self.report(now_ns, &goal.goal_id, state, e.to_string(), None)
             }
         }

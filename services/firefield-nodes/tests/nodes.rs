@@ -317,3 +317,47 @@ fn a_cancel_drops_only_the_goal_it_names_and_a_stop_drops_any() {
     assert_eq!(status.state, PlanState::Stopped);
     assert!(p.goal().is_none());
 }
+
+#[test]
+fn the_planner_refreshes_its_path_and_stops_planning_on_stale_grids() {
+    let (occ, flux) = grid_with_fire();
+    let mut p = PlannerNode::new(robot());
+    // No goal, or no plan yet: nothing to refresh.
+    assert_eq!(p.refresh(1), None);
+    p.on_goal(1, goal(5.0, -1.6));
+    assert_eq!(p.refresh(2), None);
+    p.on_heat_flux(&flux).unwrap();
+    p.on_occupancy(2, &occ).unwrap();
+    let first = p.on_pose(3, &pose(-5.0, -1.6)).path.unwrap();
+    // While following, the same path again with a fresh stamp (the robot's watchdog).
+    let again = p.refresh(10).unwrap();
+    assert_eq!(again.stamp_ns, 10);
+    assert_eq!(
+        (again.goal_id.as_str(), &again.poses),
+        (first.goal_id.as_str(), &first.poses)
+    );
+    // The grid is too old: link_lost once, no more paths, the goal kept.
+    let lost = p.on_inputs_stale(11, "no occupancy grid for 6.0 s");
+    let status = lost.status.unwrap();
+    assert_eq!(
+        (status.state, status.goal_id.as_str()),
+        (PlanState::LinkLost, "g1")
+    );
+    assert!(lost.path.is_none());
+    assert_eq!(p.on_inputs_stale(12, "still"), PlannerOutput::default());
+    assert_eq!(p.refresh(13), None);
+    assert_eq!(p.goal().map(|g| g.goal_id.as_str()), Some("g1"));
+    // A fresh grid: the same path is published again at once, with `following`.
+    let back = p.on_occupancy(14, &occ).unwrap();
+    assert_eq!(back.path.unwrap().poses, first.poses);
+    assert_eq!(back.status.unwrap().state, PlanState::Following);
+    // Reached: nothing is refreshed any more.
+    p.on_pose(15, &pose(4.9, -1.55));
+    assert_eq!(p.refresh(16), None);
+    // A cancelled goal is not refreshed either.
+    p.on_goal(17, goal(5.0, -1.6));
+    p.on_pose(18, &pose(-5.0, -1.6));
+    assert!(p.refresh(19).is_some());
+    p.on_cancel(20, PlanState::Cancelled, "cancelled");
+    assert_eq!(p.refresh(21), None);
+}
