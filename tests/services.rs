@@ -19,7 +19,9 @@ use firefield_proto::msg::{
     DepthImage, Fires, Goal, Grid, Header, HotClusters, Path, PlanState, PointCloud, Pose, Status,
     ThermalImage,
 };
-use firefield_services::{FieldOptions, ShutdownHandle, run_field, run_perception, run_planner};
+use firefield_services::{
+    FieldOptions, PlannerOptions, ShutdownHandle, run_field, run_perception, run_planner,
+};
 use firefield_sim::{Scenario, Sim};
 
 const T0: u64 = 1_765_000_000_000_000_000;
@@ -146,6 +148,7 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         let options = FieldOptions {
             spec: GridSpec::square(20.0, 0.1, None).unwrap(),
             params: FieldParams::default(),
+            state_dir: None,
         };
         let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
         wait_alive(&hub, Service::Field).await;
@@ -230,7 +233,12 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
         let bus = within("the service session", Bus::open(&client))
             .await
             .unwrap();
-        let task = tokio::spawn(run_planner(bus, clock, handle.subscribe()));
+        let task = tokio::spawn(run_planner(
+            bus,
+            clock,
+            PlannerOptions::default(),
+            handle.subscribe(),
+        ));
         wait_alive(&hub, Service::Planner).await;
         let mut paths = hub.subscribe::<Path>(Topic::Path, 4).await.unwrap();
         let mut statuses = hub.subscribe::<Status>(Topic::Status, 8).await.unwrap();
@@ -304,5 +312,121 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
         assert_eq!(reached.state, PlanState::Reached);
         handle.stop();
         within("the planner to stop", task).await.unwrap().unwrap();
+    });
+}
+
+fn path_msg(goal_id: &str, to: [f64; 2]) -> Path {
+    let h = Header::map(T0, &RobotId::new("spot1").unwrap());
+    Path {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        goal_id: goal_id.to_owned(),
+        poses: vec![[-5.0, 0.0], to],
+        length_m: 10.0,
+        cost: 10.0,
+        max_heat_flux_w_m2: 0.0,
+        heat_dose_j_m2: 0.0,
+    }
+}
+
+/// How far the robot moves over the next `n` poses (20 Hz: 6 poses are 0.3 s).
+async fn moved_over(poses: &mut firefield_bus::Subscriber<Pose>, n: usize) -> f64 {
+    while poses.try_recv().is_some() {}
+    let first = within("a pose", poses.recv()).await.unwrap();
+    let mut last = first.clone();
+    for _ in 0..n {
+        last = within("a pose", poses.recv()).await.unwrap();
+    }
+    (last.x_m - first.x_m).hypot(last.y_m - first.y_m)
+}
+
+/// The next status in `state`.
+async fn status_in(statuses: &mut firefield_bus::Subscriber<Status>, state: PlanState) -> Status {
+    within(state.as_str(), async {
+        loop {
+            let s = statuses.recv().await.unwrap();
+            if s.state == state {
+                return s;
+            }
+        }
+    })
+    .await
+}
+
+#[test]
+fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
+    use firefield_services::{Pace, SimOptions, run_sim};
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let bus = within("the sim's session", Bus::open(&client))
+            .await
+            .unwrap();
+        let clock: Arc<dyn Clock> = Arc::new(firefield_bus::WallClock);
+        let scenario = Scenario::builtin("fire-off").unwrap();
+        let mut options = SimOptions::new(Pace::RealTime);
+        options.stale_plan = Duration::from_millis(500);
+        let task = tokio::spawn(run_sim(bus, clock, scenario, options, handle.subscribe()));
+        wait_alive(&hub, Service::Sim).await;
+        // A planner that stays alive but falls silent after one path.
+        let _planner = hub.alive(Service::Planner).await.unwrap();
+        let mut statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let mut poses = hub.subscribe::<Pose>(Topic::Pose, 64).await.unwrap();
+        let paths = hub.publisher::<Path>(Topic::Path, false).await.unwrap();
+        within("the sim's subscription", paths.wait_for_subscribers())
+            .await
+            .unwrap();
+        paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
+        let lost = status_in(&mut statuses, PlanState::LinkLost).await;
+        assert_eq!(lost.goal_id, "g1");
+        assert!(lost.message.contains("no fresh plan"), "{}", lost.message);
+        let moved = moved_over(&mut poses, 6).await;
+        assert!(moved < 0.01, "it walks {moved} m without a plan");
+
+        // A fresh path for the goal: it walks again and says so.
+        paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
+        let resumed = status_in(&mut statuses, PlanState::Following).await;
+        assert_eq!(resumed.goal_id, "g1");
+        assert!(
+            resumed.message.contains("fresh plan"),
+            "{}",
+            resumed.message
+        );
+        assert!(
+            moved_over(&mut poses, 4).await > 0.05,
+            "it does not walk again"
+        );
+
+        // A stop: it holds, and a path of the stopped goal still in flight does not move it.
+        let stop = hub
+            .publisher::<firefield_proto::msg::Stop>(Topic::Stop, false)
+            .await
+            .unwrap();
+        let h = Header::map(T0, hub.robot_id());
+        stop.put(&firefield_proto::msg::Stop {
+            stamp_ns: h.stamp_ns,
+            frame_id: h.frame_id,
+            robot_id: h.robot_id,
+            reason: "operator".into(),
+            goal_id: String::new(),
+        })
+        .await
+        .unwrap();
+        within("the robot to stand", async {
+            while moved_over(&mut poses, 2).await > 1e-6 {}
+        })
+        .await;
+        paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
+        let moved = moved_over(&mut poses, 6).await;
+        assert!(moved < 0.01, "a stopped goal's path moved it {moved} m");
+        // A new goal's path does.
+        paths.put(&path_msg("g2", [5.0, 0.0])).await.unwrap();
+        assert!(
+            moved_over(&mut poses, 6).await > 0.05,
+            "a new goal's path did not move it"
+        );
+        handle.stop();
+        within("the sim to stop", task).await.unwrap().unwrap();
     });
 }

@@ -85,9 +85,20 @@ impl BusConfig {
     /// The [`zenoh::Config`] this configuration stands for (the file, then the settings on
     /// top).
     pub fn to_zenoh(&self) -> Result<zenoh::Config, BusError> {
-        let mut config = match &self.zenoh_config {
-            Some(path) => load_file(path)?,
-            None => zenoh::Config::default(),
+        let mut config = if let Some(path) = &self.zenoh_config {
+            load_file(path)?
+        } else {
+            let mut config = zenoh::Config::default();
+            // A lost link is tried again within a second, not Zenoh's up to 4 s: the robot
+            // stands still until its plans come back.
+            insert(
+                &mut config,
+                "connect/retry",
+                RECONNECT,
+                "connect retry",
+                RECONNECT,
+            )?;
+            config
         };
         if let Some(mode) = &self.mode {
             if !MODES.contains(&mode.as_str()) {
@@ -124,6 +135,10 @@ impl BusConfig {
         Ok(config)
     }
 }
+
+/// How often a session tries a lost `connect` endpoint again (when no file says otherwise).
+pub const RECONNECT: &str =
+    "{ period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 }";
 
 fn load_file(path: &Path) -> Result<zenoh::Config, BusError> {
     let refuse = |reason: String| BusError::ConfigFile {

@@ -15,7 +15,7 @@ use firefield_sim::Scenario;
 use serde::Serialize;
 
 use crate::robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
-use crate::{FieldOptions, ServiceError, ShutdownHandle, run_field, run_planner};
+use crate::{FieldOptions, PlannerOptions, ServiceError, ShutdownHandle, run_field, run_planner};
 
 /// How the demo runs.
 #[derive(Debug, Clone)]
@@ -253,6 +253,7 @@ impl Services<'_> {
         tasks.spawn(run_planner(
             planner_bus,
             shared.clone(),
+            PlannerOptions::default(),
             self.shutdown.subscribe(),
         ));
         let perception_bus = Bus::open(self.config).await?;
@@ -387,7 +388,11 @@ async fn run_mission(
     let mut tasks = services
         .spawn(
             scenario,
-            FieldOptions { spec, params },
+            FieldOptions {
+                spec,
+                params,
+                state_dir: None,
+            },
             options.speedup,
             &trajectory,
         )

@@ -12,16 +12,48 @@ use firefield_proto::msg::{
     FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PointCloud, Pose, Status, Stop,
 };
 
+use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
 
 /// How often the field service publishes its unchanged outputs again.
 pub const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// The field service's start-up settings (its parameters then change live on `config/field`).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct FieldOptions {
     pub spec: GridSpec,
     pub params: FieldParams,
+    /// Where the fire map is kept across restarts (`fire_map.json`), if anywhere.
+    pub state_dir: Option<StateDir>,
+}
+
+/// The name of the field service's state file.
+pub const FIRE_MAP_STATE: &str = "fire_map";
+/// The name of the planner's state file.
+pub const GOAL_STATE: &str = "goal";
+
+/// The planner service's settings.
+#[derive(Debug, Clone)]
+pub struct PlannerOptions {
+    /// How often the current path is sent again while the robot follows it: the robot's
+    /// watchdog stops the robot when no path has come for its `stale_plan_s`.
+    pub refresh: std::time::Duration,
+    /// The planner does not plan on an occupancy grid received longer ago than this (the field
+    /// service sends its grid at least every [`REPUBLISH_PERIOD`]); it reports `link_lost`.
+    pub max_grid_age: std::time::Duration,
+    /// Where the current goal is kept across restarts (`goal.json`), if anywhere.
+    pub state_dir: Option<StateDir>,
+}
+
+impl Default for PlannerOptions {
+    /// The path every 250 ms; grids at most 5 s old; nothing kept on disk.
+    fn default() -> Self {
+        Self {
+            refresh: std::time::Duration::from_millis(250),
+            max_grid_age: std::time::Duration::from_secs(5),
+            state_dir: None,
+        }
+    }
 }
 
 /// Takes every sample waiting on `sub` (without waiting), newest last.
@@ -49,31 +81,12 @@ pub async fn run_field(
     let heat_flux = bus.publisher::<Grid>(Topic::HeatFlux, true).await?;
     let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
     let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
-    // A config already on the key (an operator's, the mission's) wins over the start-up
-    // parameters. Without one, the start-up parameters are published and kept for late
-    // joiners, so an operator tool knows them (and changes them on the same key).
-    let mut configured = false;
-    while let Some(m) = config.try_recv() {
-        configured = true;
-        let _ = node
-            .on_config(&m)
-            .map_err(|e| tracing::warn!(error = %e, "field config refused"));
-    }
-    let _start_config = if configured {
-        None
-    } else {
-        let publisher = bus
-            .publisher::<FieldConfig>(Topic::FieldConfig, true)
-            .await?;
-        publisher
-            .put(&start_config_message(
-                bus.robot_id(),
-                clock.now_ns(),
-                &options.params,
-            ))
-            .await?;
-        Some(publisher)
-    };
+    let robot = bus.robot_id().to_string();
+    let saver = options
+        .state_dir
+        .as_ref()
+        .map(|state| restore_fire_map(state, &robot, &mut node));
+    let _start_config = take_config(&bus, clock.as_ref(), &mut config, &mut node, &options).await?;
     tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
     // The last outputs, published again every REPUBLISH_PERIOD: a subscriber that missed both
     // the change and the late-joiner answer (a link coming up, a slow reply) still gets the map.
@@ -132,6 +145,9 @@ pub async fn run_field(
             last.1 = Some(h);
         }
         if let Some(f) = f {
+            if let Some(saver) = &saver {
+                saver.save(&robot, Some(node.fire_map()));
+            }
             fires.put(&f).await?;
             last.2 = Some(f);
         }
@@ -140,8 +156,59 @@ pub async fn run_field(
             last.0 = Some(o);
         }
     }
+    if let Some(saver) = saver {
+        saver.close().await;
+    }
     tracing::info!("field service stopped");
     Ok(())
+}
+
+/// A config already on the key (an operator's, the mission's) wins over the start-up
+/// parameters. Without one, the start-up parameters are published and kept for late joiners,
+/// so an operator tool knows them (and changes them on the same key): the publisher returned
+/// must live as long as the service.
+async fn take_config(
+    bus: &Bus,
+    clock: &dyn Clock,
+    config: &mut Subscriber<FieldConfig>,
+    node: &mut FieldNode,
+    options: &FieldOptions,
+) -> Result<Option<firefield_bus::Publisher<FieldConfig>>, ServiceError> {
+    let mut configured = false;
+    while let Some(m) = config.try_recv() {
+        configured = true;
+        let _ = node
+            .on_config(&m)
+            .map_err(|e| tracing::warn!(error = %e, "field config refused"));
+    }
+    Ok(if configured {
+        None
+    } else {
+        let publisher = bus
+            .publisher::<FieldConfig>(Topic::FieldConfig, true)
+            .await?;
+        publisher
+            .put(&start_config_message(
+                bus.robot_id(),
+                clock.now_ns(),
+                &options.params,
+            ))
+            .await?;
+        Some(publisher)
+    })
+}
+
+/// Loads the saved fire map into `node`; returns the writer of the next ones.
+fn restore_fire_map(state: &StateDir, robot: &str, node: &mut FieldNode) -> Saver {
+    match state.load::<firefield_core::firemap::FireMap>(FIRE_MAP_STATE, robot) {
+        Ok(Some(map)) => {
+            tracing::info!(fires = map.fires().len(), "fire map restored");
+            node.restore_fire_map(map);
+        }
+        Ok(None) => {}
+        Err(e) => tracing::warn!(error = %e, "saved fire map not used"),
+    }
+    Saver::spawn(state, FIRE_MAP_STATE)
 }
 
 /// `config/field` for the field service's start-up parameters (β: the planner's default).
@@ -183,6 +250,7 @@ async fn publish(
 pub async fn run_planner(
     bus: Bus,
     clock: Arc<dyn Clock>,
+    options: PlannerOptions,
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Planner).await?;
@@ -195,12 +263,47 @@ pub async fn run_planner(
     let paths = bus.publisher::<Path>(Topic::Path, true).await?;
     let statuses = bus.publisher::<Status>(Topic::Status, true).await?;
     let mut node = PlannerNode::new(bus.robot_id().clone());
+    let robot = bus.robot_id().to_string();
+    let saver = match &options.state_dir {
+        Some(state) => {
+            match state.load::<Goal>(GOAL_STATE, &robot) {
+                Ok(Some(goal)) => {
+                    tracing::info!(goal = %goal.goal_id, "goal restored");
+                    let out = node.on_goal(clock.now_ns(), goal);
+                    publish(out, &paths, &statuses).await?;
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!(error = %e, "saved goal not used"),
+            }
+            Some(Saver::spawn(state, GOAL_STATE))
+        }
+        None => None,
+    };
+    let mut saved_goal = node.goal().map(|g| g.goal_id.clone());
+    let mut last_grid_at: Option<tokio::time::Instant> = None;
+    let mut refresh = tokio::time::interval(options.refresh);
+    refresh.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tracing::info!(robot = %bus.robot_id(), "planner service up");
     loop {
         let out = tokio::select! {
             () = shutdown.wait() => break,
+            _ = refresh.tick() => {
+                let now = clock.now_ns();
+                match last_grid_at.map(|at| at.elapsed()) {
+                    Some(age) if age > options.max_grid_age => node.on_inputs_stale(
+                        now,
+                        &format!(
+                            "no occupancy grid from the field service for {:.1} s (limit {:.1} s)",
+                            age.as_secs_f64(),
+                            options.max_grid_age.as_secs_f64()
+                        ),
+                    ),
+                    _ => PlannerOutput { path: node.refresh(now), status: None },
+                }
+            }
             Some(g) = goals.recv() => node.on_goal(clock.now_ns(), g),
             Some(grid) = occupancy.recv() => {
+                last_grid_at = Some(tokio::time::Instant::now());
                 for h in drain(&mut heat_flux) {
                     let _ = node.on_heat_flux(&h).map_err(|e| tracing::warn!(error = %e, "heat flux dropped"));
                 }
@@ -218,6 +321,16 @@ pub async fn run_planner(
             Some(c) = config.recv() => node.on_config(clock.now_ns(), &c),
         };
         publish(out, &paths, &statuses).await?;
+        let goal = node.goal();
+        if goal.map(|g| &g.goal_id) != saved_goal.as_ref() {
+            saved_goal = goal.map(|g| g.goal_id.clone());
+            if let Some(saver) = &saver {
+                saver.save(&robot, goal);
+            }
+        }
+    }
+    if let Some(saver) = saver {
+        saver.close().await;
     }
     tracing::info!("planner service stopped");
     Ok(())

@@ -2,13 +2,16 @@
 //! and the simulator of `firefield-sim`: each runner subscribes, hands the decoded messages
 //! and the clock's `now` to its node, and publishes what the node returns, until told to stop.
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 mod demo;
 mod edge;
+pub mod persist;
 mod robot;
 mod shutdown;
 
 pub use demo::{Console, DemoOptions, DemoSummary, FireSummary, run_demo, run_demo_console};
-pub use edge::{FieldOptions, run_field, run_planner};
+pub use edge::{FieldOptions, PlannerOptions, run_field, run_planner};
 pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
 pub use shutdown::{Shutdown, ShutdownHandle};
 

@@ -82,6 +82,11 @@ pub struct SimOptions {
     pub lidar_period: Duration,
     /// Where to record the executed trajectory, if anywhere.
     pub trajectory: Option<Arc<Mutex<Vec<TrajectorySample>>>>,
+    /// The watchdog (`stale_plan_s`): while following, the robot stops and reports `link_lost`
+    /// when no path has arrived for this long, measured on its own monotonic clock from the
+    /// arrival of the last one (no clock agreement with the edge needed), or at once when the
+    /// planner's liveliness token goes away. It walks again on the next path that arrives.
+    pub stale_plan: Duration,
 }
 
 impl SimOptions {
@@ -94,6 +99,7 @@ impl SimOptions {
             camera_period: Duration::from_millis(200),
             lidar_period: Duration::from_millis(500),
             trajectory: None,
+            stale_plan: Duration::from_secs(1),
         }
     }
 }
@@ -117,6 +123,9 @@ pub async fn run_sim(
     let mut paths = bus.subscribe::<Path>(Topic::Path, 2).await?;
     let mut statuses = bus.subscribe::<Status>(Topic::Status, 8).await?;
     let mut stops = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
+    let planner_alive = liveliness(&bus, Service::Planner).await?;
+    let report = bus.publisher::<Status>(Topic::Status, false).await?;
+    let mut watchdog = Watchdog::new(options.stale_plan);
     let pose = bus.publisher::<Pose>(Topic::Pose, true).await?;
     let thermal = bus.publisher::<ThermalImage>(Topic::Thermal, false).await?;
     let depth = bus.publisher::<DepthImage>(Topic::Depth, false).await?;
@@ -138,17 +147,43 @@ pub async fn run_sim(
     loop {
         tokio::select! {
             () = shutdown.wait() => break,
-            Some(p) = paths.recv() => { sim.follow(&p); continue; }
+            Some(p) = paths.recv() => {
+                let verdict = watchdog.on_path(&p.goal_id);
+                if verdict != OnPath::Ignore {
+                    sim.follow(&p);
+                }
+                if verdict == OnPath::Resume {
+                    let message = "a fresh plan arrived: following it again".to_owned();
+                    tracing::info!(goal = %p.goal_id, "{message}");
+                    report.put(&robot_status(&bus, clock.now_ns(), &p.goal_id, PlanState::Following, message)).await?;
+                }
+                continue;
+            }
             Some(s) = statuses.recv() => {
-                if matches!(s.state, PlanState::NoPath | PlanState::GoalInHazard | PlanState::Cancelled | PlanState::Stopped | PlanState::LinkLost | PlanState::Reached) {
+                if watchdog.on_status(&s) {
                     sim.hold();
                 }
                 continue;
             }
-            // A cancel holds the robot through the planner's `cancelled` status, so that a
-            // cancel of an older goal does not stop the current one.
-            Some(s) = stops.recv() => { if s.is_stop() { sim.hold(); } continue; }
+            Some(s) = stops.recv() => { if watchdog.on_stop(&s) { sim.hold(); } continue; }
+            Ok(sample) = planner_alive.recv_async() => {
+                watchdog.on_planner_alive(sample.kind() == zenoh::sample::SampleKind::Put);
+                continue;
+            }
             _ = interval.tick() => {}
+        }
+        if let Some((goal_id, message)) = watchdog.check() {
+            sim.hold();
+            tracing::warn!(goal = %goal_id, "{message}");
+            report
+                .put(&robot_status(
+                    &bus,
+                    clock.now_ns(),
+                    &goal_id,
+                    PlanState::LinkLost,
+                    message,
+                ))
+                .await?;
         }
         if let Pace::Accelerated { clock, .. } = &options.pace {
             clock.advance_ns(tick);
@@ -180,4 +215,149 @@ pub async fn run_sim(
     }
     tracing::info!("simulated Spot stopped");
     Ok(())
+}
+
+/// The liveliness of `service` (its token's appearance and disappearance), current one first.
+async fn liveliness(
+    bus: &Bus,
+    service: Service,
+) -> Result<
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    ServiceError,
+> {
+    let key = firefield_proto::keys::alive(bus.robot_id(), service);
+    bus.session()
+        .liveliness()
+        .declare_subscriber(key.clone())
+        .history(true)
+        .await
+        .map_err(|e| ServiceError::Setup(format!("liveliness of {key}: {e}")))
+}
+
+fn robot_status(
+    bus: &Bus,
+    now_ns: u64,
+    goal_id: &str,
+    state: PlanState,
+    message: String,
+) -> Status {
+    let h = firefield_proto::msg::Header::map(now_ns, bus.robot_id());
+    Status {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        goal_id: goal_id.to_owned(),
+        state,
+        message,
+    }
+}
+
+/// What the robot does with a path that arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OnPath {
+    /// It belongs to a goal the operator stopped: still in flight when the stop came.
+    Ignore,
+    Follow,
+    /// Follow it: it ends a link loss.
+    Resume,
+}
+
+/// The robot's side of link safety: which goal it follows, when its last path came, and which
+/// goal an operator stopped (whose late paths must not move the robot again).
+#[derive(Debug)]
+struct Watchdog {
+    stale_plan: Duration,
+    /// The goal being followed and when its last path arrived.
+    following: Option<(String, tokio::time::Instant)>,
+    /// Stopped or cancelled: its paths still in flight are ignored.
+    halted: Option<String>,
+    /// The goal whose link was lost (the robot holds until a path comes).
+    lost: Option<String>,
+    planner_gone: bool,
+}
+
+impl Watchdog {
+    fn new(stale_plan: Duration) -> Self {
+        Self {
+            stale_plan,
+            following: None,
+            halted: None,
+            lost: None,
+            planner_gone: false,
+        }
+    }
+
+    /// A path arrived: what to do with it.
+    fn on_path(&mut self, goal_id: &str) -> OnPath {
+        if self.halted.as_deref() == Some(goal_id) {
+            return OnPath::Ignore;
+        }
+        self.halted = None;
+        self.planner_gone = false;
+        self.following = Some((goal_id.to_owned(), tokio::time::Instant::now()));
+        if self.lost.take().is_some() {
+            OnPath::Resume
+        } else {
+            OnPath::Follow
+        }
+    }
+
+    /// A status: whether the robot must hold.
+    fn on_status(&mut self, s: &Status) -> bool {
+        match s.state {
+            PlanState::Cancelled | PlanState::Stopped => {
+                self.halted = Some(s.goal_id.clone());
+                self.following = None;
+                true
+            }
+            PlanState::NoPath
+            | PlanState::GoalInHazard
+            | PlanState::LinkLost
+            | PlanState::Reached => {
+                self.following = None;
+                true
+            }
+            PlanState::Planning | PlanState::Following | PlanState::StartInHazard => false,
+        }
+    }
+
+    /// A stop holds at once; a cancel holds when it names the goal being followed.
+    fn on_stop(&mut self, s: &Stop) -> bool {
+        let current = self.following.as_ref().map(|(g, _)| g.clone());
+        if s.is_stop() || current.as_deref() == Some(s.goal_id.as_str()) {
+            self.halted = if s.is_stop() {
+                current
+            } else {
+                Some(s.goal_id.clone())
+            };
+            self.following = None;
+            return true;
+        }
+        false
+    }
+
+    fn on_planner_alive(&mut self, alive: bool) {
+        self.planner_gone = !alive;
+    }
+
+    /// The link is lost now: the goal and why (once per loss).
+    fn check(&mut self) -> Option<(String, String)> {
+        let (goal, at) = self.following.as_ref()?;
+        let age = at.elapsed();
+        let message = if self.planner_gone {
+            "the planner's liveliness token is gone: holding position".to_owned()
+        } else if age > self.stale_plan {
+            format!(
+                "no fresh plan for {:.1} s (limit {:.1} s): holding position",
+                age.as_secs_f64(),
+                self.stale_plan.as_secs_f64()
+            )
+        } else {
+            return None;
+        };
+        let goal = goal.clone();
+        self.following = None;
+        self.lost = Some(goal.clone());
+        Some((goal, message))
+    }
 }

@@ -12,8 +12,9 @@ use firefield_proto::RobotId;
 use firefield_proto::keys::Topic;
 use firefield_proto::msg::{FieldConfig, Goal};
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
+use firefield_services::persist::StateDir;
 use firefield_services::{
-    Console, DemoOptions, FieldOptions, Pace, ShutdownHandle, SimOptions, run_demo,
+    Console, DemoOptions, FieldOptions, Pace, PlannerOptions, ShutdownHandle, SimOptions, run_demo,
     run_demo_console, run_field, run_perception, run_planner, run_sim,
 };
 use firefield_sim::Scenario;
@@ -152,6 +153,9 @@ pub struct RunArgs {
     scenario: String,
     #[command(flatten)]
     http: HttpArgs,
+    /// Keep the edge's state here across restarts (field: the fire map; planner: the goal).
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -164,6 +168,10 @@ pub struct SplitArgs {
     /// Also send the scenario's goal and field parameters (robot side: once the planner listens).
     #[arg(long)]
     send_goal: bool,
+    /// Keep the edge's state here across restarts: the fire map and the current goal
+    /// (`firefield edge`; the robot keeps none).
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -211,6 +219,7 @@ fn spawn_service(
     bus: &Bus,
     scenario: &Scenario,
     handle: &ShutdownHandle,
+    state_dir: Option<&StateDir>,
     tasks: &mut tokio::task::JoinSet<Result<(), firefield_services::ServiceError>>,
 ) -> Result<()> {
     let clock: Arc<dyn Clock> = Arc::new(WallClock);
@@ -224,11 +233,16 @@ fn spawn_service(
             let options = FieldOptions {
                 spec: scenario.map.spec()?,
                 params: scenario.field.params()?,
+                state_dir: state_dir.cloned(),
             };
             tasks.spawn(run_field(bus, clock, options, stop));
         }
         ServiceName::Planner => {
-            tasks.spawn(run_planner(bus, clock, stop));
+            let options = PlannerOptions {
+                state_dir: state_dir.cloned(),
+                ..PlannerOptions::default()
+            };
+            tasks.spawn(run_planner(bus, clock, options, stop));
         }
         ServiceName::Sim => {
             tasks.spawn(run_sim(
@@ -251,10 +265,15 @@ async fn run_until_stopped(
     scenario: Scenario,
     send_goal: bool,
     gateway: Option<&HttpArgs>,
+    state_dir: Option<&std::path::Path>,
 ) -> Result<()> {
     firefield_bus::init_tracing();
     let handle = ShutdownHandle::new();
     stop_on_signal(&handle);
+    let state_dir = state_dir
+        .map(StateDir::open)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     // The HTTP side is checked and bound first: a bad address or tokens file fails fast.
     let http = match gateway {
         Some(http) => Some(http.bind().await?),
@@ -265,7 +284,7 @@ async fn run_until_stopped(
     tracing::info!(locators = ?bus.locators().await, "zenoh session open");
     let mut tasks = tokio::task::JoinSet::new();
     for &s in services {
-        spawn_service(s, &bus, &scenario, &handle, &mut tasks)?;
+        spawn_service(s, &bus, &scenario, &handle, state_dir.as_ref(), &mut tasks)?;
     }
     if let Some((listener, options)) = http {
         let with_tokens = options.tokens.is_some();
@@ -332,11 +351,15 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
         scenario,
         false,
         gateway,
+        a.state_dir.as_deref(),
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
 
 pub fn robot(a: &SplitArgs) -> Result<Outcome> {
+    if a.state_dir.is_some() {
+        bail!("--state-dir is for `firefield edge`: the robot keeps no state on disk");
+    }
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config(&scenario.robot_id)?;
     runtime()?.block_on(run_until_stopped(
@@ -344,6 +367,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         config,
         scenario,
         a.send_goal,
+        None,
         None,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
@@ -358,6 +382,7 @@ pub fn edge(a: &SplitArgs) -> Result<Outcome> {
         scenario,
         a.send_goal,
         None,
+        a.state_dir.as_deref(),
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }

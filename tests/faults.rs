@@ -1,0 +1,433 @@
+//! Faults on the robot–edge split, with real processes on TCP loopback (issue 7): the edge
+//! killed with SIGKILL and restarted comes back with its fire map and goal, the robot holds
+//! position (`link_lost`) while its plans are missing, and a cut TCP link recovers without
+//! restarting anything.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::float_cmp,
+    clippy::too_many_lines
+)]
+
+mod common;
+
+use std::io::{Read as _, Write as _};
+use std::net::{Shutdown, TcpListener, TcpStream};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use common::{data, path_str};
+use firefield_bus::{Bus, BusConfig, Subscriber};
+use firefield_proto::RobotId;
+use firefield_proto::keys::Topic;
+use firefield_proto::msg::{
+    Fires, Header, OperatorFire, OperatorFireAction, Path, PlanState, Pose, Status,
+};
+
+/// Kills the child when the test ends, whatever happens.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn spawn(args: &[&str]) -> Reaped {
+    Reaped(
+        Command::new(env!("CARGO_BIN_EXE_firefield"))
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start firefield"),
+    )
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// A peer session connected to `endpoints`, retried while the processes start.
+async fn observer(endpoints: &[String]) -> Bus {
+    let config = BusConfig {
+        connect: endpoints.to_vec(),
+        listen: vec!["tcp/127.0.0.1:0".to_owned()],
+        ..BusConfig::new(RobotId::new("spot1").unwrap())
+    };
+    tokio::time::timeout(Duration::from_secs(30), async {
+        loop {
+            match Bus::open(&config).await {
+                Ok(bus) => break bus,
+                Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+            }
+        }
+    })
+    .await
+    .expect("the observer connects within 30 s")
+}
+
+/// The first message on `sub` that `pick` accepts, within `limit`.
+async fn first<T: firefield_proto::Message>(
+    sub: &mut Subscriber<T>,
+    limit: Duration,
+    what: &str,
+    mut pick: impl FnMut(&T) -> bool,
+) -> T {
+    tokio::time::timeout(limit, async {
+        while let Some(m) = sub.recv().await {
+            if pick(&m) {
+                return m;
+            }
+        }
+        panic!("{what}: the subscription ended");
+    })
+    .await
+    .unwrap_or_else(|_| panic!("{what}: nothing within {limit:?}"))
+}
+
+/// Drops what is waiting on `sub`.
+fn drain<T: firefield_proto::Message>(sub: &mut Subscriber<T>) {
+    while sub.try_recv().is_some() {}
+}
+
+/// Asserts the robot stands still for `span` (poses keep coming, the position does not move).
+async fn assert_holds(poses: &mut Subscriber<Pose>, span: Duration) {
+    drain(poses);
+    let start = first(poses, Duration::from_secs(5), "a pose", |_| true).await;
+    let until = tokio::time::Instant::now() + span;
+    let mut seen = 0;
+    while tokio::time::Instant::now() < until {
+        let Ok(Some(p)) = tokio::time::timeout(Duration::from_secs(2), poses.recv()).await else {
+            panic!("no pose while holding");
+        };
+        seen += 1;
+        let moved = (p.x_m - start.x_m).hypot(p.y_m - start.y_m);
+        assert!(
+            moved < 0.02,
+            "the robot moved {moved:.3} m while it should hold"
+        );
+    }
+    assert!(seen > 3, "only {seen} poses in {span:?}");
+}
+
+#[test]
+fn an_edge_killed_with_sigkill_restarts_with_its_fire_map_and_goal() {
+    let state = tempfile::tempdir().unwrap();
+    let edge_port = free_port();
+    let robot_port = free_port();
+    let edge_endpoint = format!("tcp/127.0.0.1:{edge_port}");
+    let robot_endpoint = format!("tcp/127.0.0.1:{robot_port}");
+    let edge_config = data("../../deploy/zenoh/edge.json5");
+    let edge_args = [
+        "edge",
+        "--zenoh",
+        path_str(&edge_config),
+        "--listen",
+        &edge_endpoint,
+        "--scenario",
+        "fire-off",
+        "--state-dir",
+        path_str(state.path()),
+    ];
+    let mut edge = spawn(&edge_args);
+    let _robot = spawn(&[
+        "robot",
+        "--connect",
+        &edge_endpoint,
+        "--listen",
+        &robot_endpoint,
+        "--scenario",
+        "fire-off",
+        "--send-goal",
+    ]);
+
+    runtime().block_on(async {
+        let bus = observer(&[edge_endpoint.clone(), robot_endpoint.clone()]).await;
+        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
+        let mut paths = bus.subscribe::<Path>(Topic::Path, 64).await.unwrap();
+        let mut fires = bus.subscribe::<Fires>(Topic::Fires, 64).await.unwrap();
+        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
+        let operator = bus
+            .publisher::<OperatorFire>(Topic::OperatorFires, false)
+            .await
+            .unwrap();
+
+        // The robot walks its goal; an operator marks a fire off the route.
+        let following = first(&mut status, Duration::from_secs(60), "following", |s| {
+            s.state == PlanState::Following
+        })
+        .await;
+        let goal_id = following.goal_id.clone();
+        let header = Header::map(1, bus.robot_id());
+        operator
+            .put(&OperatorFire {
+                stamp_ns: header.stamp_ns,
+                frame_id: header.frame_id,
+                robot_id: header.robot_id,
+                action: OperatorFireAction::Add {
+                    fire_id: None,
+                    x_m: 0.0,
+                    y_m: 8.0,
+                    power_w: 20_000.0,
+                },
+            })
+            .await
+            .unwrap();
+        let marked = first(
+            &mut fires,
+            Duration::from_secs(10),
+            "the operator fire",
+            |f| f.fires.iter().any(|f| f.y_m == 8.0),
+        )
+        .await;
+        let fire = marked.fires.iter().find(|f| f.y_m == 8.0).unwrap().clone();
+        // Let the fire map reach the disk (it is saved off the service's loop).
+        let saved = state.path().join("fire_map.json");
+        tokio::time::timeout(Duration::from_secs(10), async {
+            while !std::fs::read_to_string(&saved).is_ok_and(|s| s.contains("20000")) {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await
+        .expect("the fire map is saved");
+        let moving = first(&mut poses, Duration::from_secs(10), "a pose", |p| {
+            p.x_m > -4.0
+        })
+        .await;
+        assert!(
+            moving.x_m < 4.0,
+            "the robot is nearly there already: {moving:?}"
+        );
+
+        // kill -9: no clean shutdown, no chance to save anything more.
+        edge.0.kill().unwrap();
+        edge.0.wait().unwrap();
+        let killed = Instant::now();
+        drain(&mut status);
+        let lost = first(&mut status, Duration::from_secs(5), "link_lost", |s| {
+            s.state == PlanState::LinkLost
+        })
+        .await;
+        let lost_after = killed.elapsed();
+        assert_eq!(lost.goal_id, goal_id);
+        assert!(
+            lost_after < Duration::from_secs(2),
+            "link_lost after {lost_after:?}"
+        );
+        assert_holds(&mut poses, Duration::from_millis(800)).await;
+
+        // Restart it: the planner has the goal from disk, the field the fire.
+        drain(&mut paths);
+        drain(&mut fires);
+        let _edge = spawn(&edge_args);
+        let restarted = Instant::now();
+        let path = first(
+            &mut paths,
+            Duration::from_secs(20),
+            "a path after restart",
+            |p| p.goal_id == goal_id,
+        )
+        .await;
+        let back_after = restarted.elapsed();
+        eprintln!(
+            "link_lost {lost_after:?} after the kill; a path {back_after:?} after the restart"
+        );
+        assert!(path.poses.len() >= 2);
+        assert!(
+            back_after < Duration::from_secs(2),
+            "the edge took {back_after:?} to plan again"
+        );
+        let restored = first(
+            &mut fires,
+            Duration::from_secs(10),
+            "fires after restart",
+            |f| !f.fires.is_empty(),
+        )
+        .await;
+        let again = restored
+            .fires
+            .iter()
+            .find(|f| f.y_m == 8.0)
+            .expect("the operator fire survives the restart");
+        assert_eq!(
+            (again.id, again.x_m, again.power_w),
+            (fire.id, fire.x_m, fire.power_w)
+        );
+        // The robot walks on, and reaches the goal it was given before the crash.
+        let reached = first(&mut status, Duration::from_secs(60), "reached", |s| {
+            s.state == PlanState::Reached
+        })
+        .await;
+        assert_eq!(reached.goal_id, goal_id);
+        bus.close().await;
+    });
+}
+
+/// A TCP relay whose connections can be cut (and new ones refused) and restored.
+struct Relay {
+    port: u16,
+    cut: Arc<AtomicBool>,
+    open: Arc<Mutex<Vec<TcpStream>>>,
+}
+
+impl Relay {
+    fn start(upstream: u16) -> Self {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let cut = Arc::new(AtomicBool::new(false));
+        let open: Arc<Mutex<Vec<TcpStream>>> = Arc::default();
+        let (cut2, open2) = (Arc::clone(&cut), Arc::clone(&open));
+        std::thread::spawn(move || {
+            for client in listener.incoming() {
+                let Ok(client) = client else { continue };
+                if cut2.load(Ordering::SeqCst) {
+                    let _ = client.shutdown(Shutdown::Both);
+                    continue;
+                }
+                let Ok(server) = TcpStream::connect(("127.0.0.1", upstream)) else {
+                    continue;
+                };
+                let mut list = open2.lock().unwrap();
+                list.push(client.try_clone().unwrap());
+                list.push(server.try_clone().unwrap());
+                drop(list);
+                pipe(client.try_clone().unwrap(), server.try_clone().unwrap());
+                pipe(server, client);
+            }
+        });
+        Self { port, cut, open }
+    }
+
+    /// Drops every connection and refuses new ones.
+    fn cut(&self) {
+        self.cut.store(true, Ordering::SeqCst);
+        for s in self.open.lock().unwrap().drain(..) {
+            let _ = s.shutdown(Shutdown::Both);
+        }
+    }
+
+    fn restore(&self) {
+        self.cut.store(false, Ordering::SeqCst);
+    }
+}
+
+fn pipe(mut from: TcpStream, mut to: TcpStream) {
+    std::thread::spawn(move || {
+        let mut buf = [0_u8; 16 * 1024];
+        loop {
+            match from.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    if to.write_all(&buf[..n]).is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+        let _ = to.shutdown(Shutdown::Both);
+    });
+}
+
+#[test]
+fn a_cut_link_holds_the_robot_and_recovers_without_a_restart() {
+    let edge_port = free_port();
+    let robot_port = free_port();
+    let edge_endpoint = format!("tcp/127.0.0.1:{edge_port}");
+    let robot_endpoint = format!("tcp/127.0.0.1:{robot_port}");
+    let edge_config = data("../../deploy/zenoh/edge.json5");
+    let _edge = spawn(&[
+        "edge",
+        "--zenoh",
+        path_str(&edge_config),
+        "--listen",
+        &edge_endpoint,
+        "--scenario",
+        "fire-off",
+    ]);
+    // The robot reaches the edge only through the relay.
+    let relay = Relay::start(edge_port);
+    let relayed = format!("tcp/127.0.0.1:{}", relay.port);
+    let _robot = spawn(&[
+        "robot",
+        "--connect",
+        &relayed,
+        "--listen",
+        &robot_endpoint,
+        "--scenario",
+        "fire-off",
+        "--send-goal",
+    ]);
+
+    runtime().block_on(async {
+        // The observer stands by the robot and hears only the robot's own messages (it still
+        // does while the link is cut); the goal is the scenario's, named after it.
+        let bus = observer(std::slice::from_ref(&robot_endpoint)).await;
+        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
+        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
+        let goal_id = "fire-off";
+        first(
+            &mut poses,
+            Duration::from_secs(60),
+            "the robot walking",
+            |p| p.x_m > -4.0,
+        )
+        .await;
+
+        relay.cut();
+        let cut = Instant::now();
+        let lost = first(&mut status, Duration::from_secs(5), "link_lost", |s| {
+            s.state == PlanState::LinkLost
+        })
+        .await;
+        assert_eq!(lost.goal_id, goal_id);
+        assert!(
+            cut.elapsed() < Duration::from_secs(3),
+            "{:?}",
+            cut.elapsed()
+        );
+        assert_holds(&mut poses, Duration::from_millis(1500)).await;
+
+        relay.restore();
+        let restored = Instant::now();
+        let resumed = first(
+            &mut status,
+            Duration::from_secs(20),
+            "following again",
+            |s| s.state == PlanState::Following && s.message.contains("fresh plan"),
+        )
+        .await;
+        eprintln!(
+            "following again {:?} after the link came back",
+            restored.elapsed()
+        );
+        assert_eq!(resumed.goal_id, goal_id);
+        // It walks on to the goal (5, 0).
+        first(
+            &mut poses,
+            Duration::from_secs(60),
+            "the robot at the goal",
+            |p| (p.x_m - 5.0).hypot(p.y_m) < 0.35,
+        )
+        .await;
+        bus.close().await;
+    });
+}
