@@ -116,9 +116,101 @@ fn robot_and_edge_processes_reach_the_goal_over_tcp() {
 }
 
 #[test]
+fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
+    let certs = tempfile::tempdir().unwrap();
+    let dir = path_str(certs.path());
+    let made = common::firefield(&["certs", "new", "--out", dir, "--json"]);
+    made.assert_ok();
+    assert_eq!(made.json()["roles"].as_array().unwrap().len(), 4);
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let _edge = spawn(&[
+        "edge",
+        "--tls-dir",
+        dir,
+        "--listen",
+        &endpoint,
+        "--scenario",
+        "fire-off",
+    ]);
+    let _robot = spawn(&[
+        "robot",
+        "--tls-dir",
+        dir,
+        "--connect",
+        &endpoint,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--scenario",
+        "fire-off",
+    ]);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let operator = BusConfig {
+            connect: vec![endpoint.clone()],
+            mode: Some("client".to_owned()),
+            tls: Some(firefield_bus::tls::Tls {
+                dir: certs.path().to_owned(),
+                role: firefield_bus::tls::Role::Operator,
+            }),
+            ..BusConfig::new(RobotId::new("spot1").unwrap())
+        };
+        let bus = tokio::time::timeout(Duration::from_secs(30), async {
+            loop {
+                match Bus::open(&operator).await {
+                    Ok(bus) => break bus,
+                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                }
+            }
+        })
+        .await
+        .expect("the edge accepts the operator's certificate within 30 s");
+        let mut status = bus.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let goals = bus
+            .publisher::<firefield_proto::msg::Goal>(Topic::Goal, false)
+            .await
+            .unwrap();
+        tokio::time::timeout(Duration::from_secs(30), goals.wait_for_subscribers())
+            .await
+            .expect("the planner subscribes within 30 s")
+            .unwrap();
+        let h = firefield_proto::msg::Header::map(1, bus.robot_id());
+        goals
+            .put(&firefield_proto::msg::Goal {
+                stamp_ns: h.stamp_ns,
+                frame_id: h.frame_id,
+                robot_id: h.robot_id,
+                goal_id: "over-tls".to_owned(),
+                x_m: 5.0,
+                y_m: 0.0,
+            })
+            .await
+            .unwrap();
+        // The robot's sensors reach the field service and the plan reaches the robot, all
+        // through the edge's access control.
+        let reached = tokio::time::timeout(Duration::from_secs(90), async {
+            while let Some(s) = status.recv().await {
+                if s.state == PlanState::Reached {
+                    return s;
+                }
+            }
+            panic!("status stream ended");
+        })
+        .await
+        .expect("the robot reaches the goal over TLS within 90 s");
+        assert_eq!(reached.goal_id, "over-tls");
+        bus.close().await;
+    });
+}
+
+#[test]
 fn deploy_zenoh_configs_open() {
     for (file, mode) in [
         ("edge.json5", "router"),
+        ("edge-tls.json5", "router"),
         ("robot.json5", "peer"),
         ("operator.json5", "client"),
     ] {

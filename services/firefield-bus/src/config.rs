@@ -15,7 +15,7 @@ pub const MODES: [&str; 3] = ["peer", "router", "client"];
 
 /// The link protocols this build of the bus speaks (the `transport_*` features of the `zenoh`
 /// dependency in the workspace `Cargo.toml`; keep the two in step).
-pub const PROTOCOLS: [&str; 1] = ["tcp"];
+pub const PROTOCOLS: [&str; 2] = ["tcp", "tls"];
 
 /// How long [`crate::Bus::subscribe`] waits by default for the latest values of late-joined
 /// state topics.
@@ -53,6 +53,11 @@ pub struct BusConfig {
     /// (default [`DEFAULT_HISTORY_TIMEOUT`]). Replies usually arrive in milliseconds; the
     /// timeout only matters when a publisher stops answering.
     pub history_timeout: Duration,
+    /// Mutual TLS on `tls/` endpoints with a role's certificate ([`crate::tls`]).
+    pub tls: Option<crate::tls::Tls>,
+    /// The router's access control by certificate role ([`crate::tls::access_control`]);
+    /// needs [`BusConfig::tls`].
+    pub access_control: bool,
 }
 
 impl BusConfig {
@@ -68,6 +73,8 @@ impl BusConfig {
             multicast_scouting: false,
             limits: Limits::DEFAULT,
             history_timeout: DEFAULT_HISTORY_TIMEOUT,
+            tls: None,
+            access_control: false,
         }
     }
 
@@ -122,6 +129,51 @@ impl BusConfig {
             "connect endpoint",
             &self.connect,
         )?;
+        let uses_tls = self
+            .listen
+            .iter()
+            .chain(&self.connect)
+            .any(|e| e.starts_with("tls/"));
+        match &self.tls {
+            Some(tls) => {
+                let settings = tls.zenoh_settings()?;
+                let dir = tls.dir.display().to_string();
+                insert(
+                    &mut config,
+                    "transport/link/tls",
+                    &settings,
+                    "TLS directory",
+                    &dir,
+                )?;
+            }
+            None if uses_tls => {
+                return Err(BusError::Setting {
+                    setting: "endpoint",
+                    value: self
+                        .listen
+                        .iter()
+                        .chain(&self.connect)
+                        .cloned()
+                        .collect::<Vec<_>>()
+                        .join(","),
+                    reason: "a tls/ endpoint needs certificates: give --tls-dir DIR --role ROLE"
+                        .to_owned(),
+                });
+            }
+            None => {}
+        }
+        if self.access_control {
+            if self.tls.is_none() {
+                return Err(BusError::Setting {
+                    setting: "access control",
+                    value: "on".to_owned(),
+                    reason: "it tells roles apart by their TLS certificates: give --tls-dir"
+                        .to_owned(),
+                });
+            }
+            let acl = crate::tls::access_control().to_string();
+            insert(&mut config, "access_control", &acl, "access control", "on")?;
+        }
         let key = "scouting/multicast/enabled";
         let file_enables = config.get_json(key).is_ok_and(|v| v.trim() == "true");
         let enabled = self.multicast_scouting || file_enables;
@@ -332,7 +384,30 @@ mod tests {
         let e = cfg.to_zenoh().unwrap_err().to_string();
         assert_eq!(
             e,
-            "invalid listen endpoint \"udp/127.0.0.1:0\": this build speaks only tcp, not udp"
+            "invalid listen endpoint \"udp/127.0.0.1:0\": this build speaks only tcp, tls, not udp"
+        );
+
+        // TLS endpoints need certificates; access control needs TLS to tell roles apart.
+        let mut cfg = BusConfig::new(spot());
+        cfg.listen = vec!["tls/127.0.0.1:0".to_owned()];
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(e.contains("--tls-dir"), "{e}");
+        let mut cfg = BusConfig::new(spot());
+        cfg.access_control = true;
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(
+            e.contains("access control") && e.contains("--tls-dir"),
+            "{e}"
+        );
+        let mut cfg = BusConfig::new(spot());
+        cfg.tls = Some(crate::tls::Tls {
+            dir: "/nonexistent/certs".into(),
+            role: crate::tls::Role::Robot,
+        });
+        let e = cfg.to_zenoh().unwrap_err().to_string();
+        assert!(
+            e.contains("/nonexistent/certs/ca.pem") && e.contains("certs new"),
+            "{e}"
         );
 
         let mut cfg = BusConfig::new(spot());

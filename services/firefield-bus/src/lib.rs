@@ -32,6 +32,7 @@ mod config;
 mod error;
 mod limiter;
 mod process;
+pub mod tls;
 
 pub use bus::{AliveToken, Bus, CBOR, Publisher, Subscriber};
 pub use clock::{Clock, SimClock, WallClock};

@@ -57,6 +57,9 @@ enum Command {
     /// Bearer tokens for the gateway.
     #[command(subcommand)]
     Token(commands::token::TokenCommand),
+    /// Certificates for mutual TLS between robot, edge and operator tools.
+    #[command(subcommand)]
+    Certs(commands::certs::CertsCommand),
 }
 
 /// clap's error as one line: the paragraph before its usage and tips, whitespace folded.
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Record(a) => commands::mcap::record(&a),
         Command::Mcap(c) => commands::mcap::mcap(&c),
         Command::Token(c) => commands::token::run(&c),
+        Command::Certs(c) => commands::certs::run(&c),
     };
     match result {
         Ok(outcome) => outcome.finish(),

@@ -13,3 +13,4 @@ mod invalid;
 mod liveliness;
 mod pubsub;
 mod signal;
+mod tls;

@@ -2,6 +2,7 @@
 //! reports an [`Outcome`](crate::output::Outcome).
 
 pub mod bench;
+pub mod certs;
 pub mod cluster;
 pub mod example;
 pub mod field;

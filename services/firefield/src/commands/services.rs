@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
+use firefield_bus::tls::{Role, Tls};
 use firefield_bus::{Bus, BusConfig, Clock, WallClock};
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::RobotId;
@@ -38,15 +39,54 @@ pub struct NetArgs {
     /// An endpoint to connect to, e.g. tcp/192.168.1.20:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     connect: Vec<String>,
+    /// Mutual TLS on tls/ endpoints with the certificates of `firefield certs new` (DIR/ca.pem,
+    /// DIR/ROLE.pem, DIR/ROLE.key); the edge also enforces who may publish what.
+    #[arg(long, value_name = "DIR")]
+    tls_dir: Option<PathBuf>,
+    /// The certificate to use from --tls-dir: robot, edge, operator or viewer (default: the
+    /// command's own: robot for `robot`, sim and perception; edge for `edge`, field and
+    /// planner; operator for the gateway).
+    #[arg(long, value_parser = parse_role, requires = "tls_dir")]
+    role: Option<Role>,
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    s.parse()
 }
 
 impl NetArgs {
+    /// The session's configuration; with --tls-dir, --role must be given.
     pub(crate) fn config(&self, default_robot: &str) -> Result<BusConfig> {
+        self.build(default_robot, None)
+    }
+
+    /// The session's configuration, with `role` as the default certificate.
+    pub(crate) fn config_as(&self, default_robot: &str, role: Role) -> Result<BusConfig> {
+        self.build(default_robot, Some(role))
+    }
+
+    fn build(&self, default_robot: &str, default_role: Option<Role>) -> Result<BusConfig> {
         let robot = RobotId::new(self.robot_id.as_deref().unwrap_or(default_robot))?;
+        let tls = match &self.tls_dir {
+            Some(dir) => {
+                let Some(role) = self.role.or(default_role) else {
+                    bail!("--tls-dir needs --role (robot, edge, operator or viewer)");
+                };
+                Some(Tls {
+                    dir: dir.clone(),
+                    role,
+                })
+            }
+            None => None,
+        };
+        // The edge is where the robot's and the operators' links arrive: it enforces the roles.
+        let access_control = tls.as_ref().is_some_and(|t| t.role == Role::Edge);
         Ok(BusConfig {
             zenoh_config: self.zenoh.clone(),
             listen: self.listen.clone(),
             connect: self.connect.clone(),
+            tls,
+            access_control,
             ..BusConfig::new(robot)
         })
     }
@@ -343,7 +383,12 @@ async fn send_mission(
 
 pub fn run(a: &RunArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
-    let config = a.net.config(&scenario.robot_id)?;
+    let role = match a.service {
+        ServiceName::Perception | ServiceName::Sim => Role::Robot,
+        ServiceName::Field | ServiceName::Planner => Role::Edge,
+        ServiceName::Gateway => Role::Operator,
+    };
+    let config = a.net.config_as(&scenario.robot_id, role)?;
     let gateway = (a.service == ServiceName::Gateway).then_some(&a.http);
     runtime()?.block_on(run_until_stopped(
         &[a.service],
@@ -361,7 +406,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         bail!("--state-dir is for `firefield edge`: the robot keeps no state on disk");
     }
     let scenario = scenario(&a.scenario)?;
-    let config = a.net.config(&scenario.robot_id)?;
+    let config = a.net.config_as(&scenario.robot_id, Role::Robot)?;
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Sim, ServiceName::Perception],
         config,
@@ -375,7 +420,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
 
 pub fn edge(a: &SplitArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
-    let config = a.net.config(&scenario.robot_id)?;
+    let config = a.net.config_as(&scenario.robot_id, Role::Edge)?;
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Field, ServiceName::Planner],
         config,

@@ -1,0 +1,252 @@
+//! Mutual TLS and the router's access control (issue 7): certificates from `make_certs`, a
+//! router with the edge's certificate and the ACL, and clients of each role on `tls/`.
+
+use std::path::Path;
+
+use firefield_bus::tls::{Role, Tls, make_certs};
+use firefield_bus::{Bus, BusConfig};
+use firefield_proto::keys::Topic;
+use firefield_proto::msg::{FieldConfig, Goal, Grid, GridSpec, Header};
+
+use crate::common::{STAMP_NS, pose, spot, within};
+
+fn router_config(dir: &Path) -> BusConfig {
+    BusConfig {
+        mode: Some("router".to_owned()),
+        listen: vec!["tls/127.0.0.1:0".to_owned()],
+        tls: Some(Tls {
+            dir: dir.to_owned(),
+            role: Role::Edge,
+        }),
+        access_control: true,
+        ..BusConfig::new(spot())
+    }
+}
+
+fn client_config(dir: &Path, role: Role, router: &[String]) -> BusConfig {
+    BusConfig {
+        mode: Some("client".to_owned()),
+        connect: router.to_vec(),
+        tls: Some(Tls {
+            dir: dir.to_owned(),
+            role,
+        }),
+        ..BusConfig::new(spot())
+    }
+}
+
+fn goal() -> Goal {
+    let h = Header::map(STAMP_NS, &spot());
+    Goal {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        goal_id: "g1".to_owned(),
+        x_m: 1.0,
+        y_m: 2.0,
+    }
+}
+
+fn occupancy() -> Grid {
+    let spec = GridSpec {
+        width: 2,
+        height: 2,
+        resolution_m: 0.1,
+        origin_x_m: 0.0,
+        origin_y_m: 0.0,
+    };
+    Grid::occupancy_from_u8(Header::map(STAMP_NS, &spot()), spec, vec![0, 254, 0, 0]).unwrap()
+}
+
+fn field_config() -> FieldConfig {
+    let h = Header::map(STAMP_NS, &spot());
+    FieldConfig {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        caution: 1.0,
+        beta: 10.0,
+        h_robot_m: 0.5,
+        robot_radius_m: 0.3,
+    }
+}
+
+/// Everything the client's link carried before this has been through the router: a
+/// subscription's history query (on the same link, after them) has been answered.
+async fn barrier(client: &Bus) {
+    let mut config = within(
+        "the barrier's subscription",
+        client.subscribe::<FieldConfig>(Topic::FieldConfig, 1),
+    )
+    .await
+    .unwrap();
+    within("the barrier's answer", config.recv()).await.unwrap();
+}
+
+// One story, told in order: the certificates, then each role at the router.
+#[allow(clippy::too_many_lines)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
+    let tmp = tempfile::tempdir().unwrap();
+    let certs = make_certs(tmp.path(), &[], false).unwrap();
+    assert_eq!(certs.roles.len(), 4);
+    for (_, cert, key) in &certs.roles {
+        let text = std::fs::read_to_string(cert).unwrap();
+        assert!(text.starts_with("-----BEGIN CERTIFICATE-----"), "{text}");
+        assert!(
+            std::fs::read_to_string(key)
+                .unwrap()
+                .contains("PRIVATE KEY")
+        );
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt as _;
+            let mode = std::fs::metadata(key).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o600, "{}", key.display());
+        }
+    }
+    // Not over an existing set without being told.
+    let again = make_certs(tmp.path(), &[], false).unwrap_err();
+    assert!(again.contains("--force"), "{again}");
+
+    let router = within("the router", Bus::open(&router_config(tmp.path())))
+        .await
+        .unwrap();
+    let locators = within("locators", router.locators()).await;
+    assert!(
+        locators.iter().all(|l| l.starts_with("tls/127.0.0.1:")),
+        "{locators:?}"
+    );
+    let mut goals = router.subscribe::<Goal>(Topic::Goal, 8).await.unwrap();
+    let mut grids = router.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
+    let mut poses = router.subscribe(Topic::Pose, 8).await.unwrap();
+    // The router's latest config answers the barrier queries.
+    let config = router
+        .publisher::<FieldConfig>(Topic::FieldConfig, true)
+        .await
+        .unwrap();
+    config.put(&field_config()).await.unwrap();
+
+    // An operator tool may send a goal, not an occupancy grid.
+    let operator = within(
+        "the operator's session",
+        Bus::open(&client_config(tmp.path(), Role::Operator, &locators)),
+    )
+    .await
+    .unwrap();
+    operator
+        .publisher::<Grid>(Topic::Occupancy, false)
+        .await
+        .unwrap()
+        .put(&occupancy())
+        .await
+        .unwrap();
+    operator
+        .publisher::<Goal>(Topic::Goal, false)
+        .await
+        .unwrap()
+        .put(&goal())
+        .await
+        .unwrap();
+    barrier(&operator).await;
+    assert_eq!(
+        within("the operator's goal", goals.recv()).await,
+        Some(goal())
+    );
+    assert_eq!(
+        grids.try_recv(),
+        None,
+        "an operator published field/occupancy"
+    );
+
+    // A viewer may send nothing.
+    let viewer = within(
+        "the viewer's session",
+        Bus::open(&client_config(tmp.path(), Role::Viewer, &locators)),
+    )
+    .await
+    .unwrap();
+    viewer
+        .publisher::<Goal>(Topic::Goal, false)
+        .await
+        .unwrap()
+        .put(&goal())
+        .await
+        .unwrap();
+    barrier(&viewer).await;
+    assert_eq!(goals.try_recv(), None, "a viewer published a goal");
+
+    // The robot may send its pose, not a goal.
+    let robot = within(
+        "the robot's session",
+        Bus::open(&client_config(tmp.path(), Role::Robot, &locators)),
+    )
+    .await
+    .unwrap();
+    robot
+        .publisher::<Goal>(Topic::Goal, false)
+        .await
+        .unwrap()
+        .put(&goal())
+        .await
+        .unwrap();
+    robot
+        .publisher(Topic::Pose, false)
+        .await
+        .unwrap()
+        .put(&pose(1.5))
+        .await
+        .unwrap();
+    barrier(&robot).await;
+    assert_eq!(
+        within("the robot's pose", poses.recv()).await,
+        Some(pose(1.5))
+    );
+    assert_eq!(goals.try_recv(), None, "the robot published a goal");
+
+    // Without a certificate, or with one from another CA, no session.
+    let no_cert = tmp.path().join("no-cert.json5");
+    std::fs::write(
+        &no_cert,
+        format!(
+            "{{ mode: \"client\", connect: {{ endpoints: [\"{}\"] }}, \
+             transport: {{ link: {{ tls: {{ root_ca_certificate: \"{}\" }} }} }} }}",
+            locators[0],
+            certs.ca.display()
+        ),
+    )
+    .unwrap();
+    let stranger = BusConfig {
+        zenoh_config: Some(no_cert),
+        ..BusConfig::new(spot())
+    };
+    assert!(
+        within("a session without a certificate", Bus::open(&stranger))
+            .await
+            .is_err(),
+        "a session without a certificate connected"
+    );
+    let other = tempfile::tempdir().unwrap();
+    make_certs(other.path(), &[], false).unwrap();
+    let foreign = client_config(other.path(), Role::Operator, &locators);
+    assert!(
+        within(
+            "a session with another CA's certificate",
+            Bus::open(&foreign)
+        )
+        .await
+        .is_err(),
+        "a session with a foreign certificate connected"
+    );
+    // A plain TCP client is refused locally: tls/ needs certificates.
+    let plain = BusConfig {
+        connect: locators.clone(),
+        ..BusConfig::new(spot())
+    };
+    let err = Bus::open(&plain).await.unwrap_err().to_string();
+    assert!(err.contains("--tls-dir"), "{err}");
+
+    for bus in [operator, viewer, robot, router] {
+        within("close", bus.close()).await;
+    }
+}
