@@ -173,6 +173,24 @@ impl FromRequestParts<App> for Caller {
     }
 }
 
+/// Path parameters whose every rejection (bad percent-encoding, invalid UTF-8) is a JSON
+/// error.
+pub(crate) struct Params<T>(pub T);
+
+impl<T: DeserializeOwned + Send> FromRequestParts<App> for Params<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, app: &App) -> Result<Self, Self::Rejection> {
+        match Path::<T>::from_request_parts(parts, app).await {
+            Ok(Path(v)) => Ok(Self(v)),
+            Err(rejection) => Err(ApiError::new(
+                StatusCode::BAD_REQUEST,
+                format!("bad path: {}", rejection.body_text()),
+            )),
+        }
+    }
+}
+
 /// A JSON body whose every rejection (bad JSON, wrong type, too large, no content type) is a
 /// JSON error.
 pub(crate) struct Body<T>(pub T);
@@ -304,7 +322,7 @@ async fn robots(State(app): State<App>, caller: Caller) -> axum::Json<Value> {
 async fn robot_state(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
 ) -> Result<axum::Json<Value>, ApiError> {
     let _ = caller;
     let robot = commands::known_robot(&app, &id)?;
@@ -317,7 +335,7 @@ async fn robot_state(
 async fn map_png(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
 ) -> Result<Response, ApiError> {
     let _ = caller;
     let robot = commands::known_robot(&app, &id)?;
@@ -340,7 +358,7 @@ async fn map_png(
 async fn send_goal(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
     Body(req): Body<GoalRequest>,
 ) -> Result<Reply, ApiError> {
     commands::goal(&app, &id, &caller, &req).await
@@ -349,7 +367,7 @@ async fn send_goal(
 async fn cancel_goal(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
 ) -> Result<Reply, ApiError> {
     commands::cancel(&app, &id, &caller).await
 }
@@ -357,7 +375,7 @@ async fn cancel_goal(
 async fn set_config(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
     Body(req): Body<ConfigRequest>,
 ) -> Result<Reply, ApiError> {
     commands::config(&app, &id, &caller, &req).await
@@ -366,7 +384,7 @@ async fn set_config(
 async fn add_fire(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
     Body(req): Body<FireRequest>,
 ) -> Result<Reply, ApiError> {
     commands::add_fire(&app, &id, &caller, &req).await
@@ -375,7 +393,7 @@ async fn add_fire(
 async fn clear_fire(
     State(app): State<App>,
     caller: Caller,
-    Path((id, fire_id)): Path<(String, String)>,
+    Params((id, fire_id)): Params<(String, String)>,
 ) -> Result<Reply, ApiError> {
     commands::clear_fire(&app, &id, &caller, &fire_id).await
 }
@@ -383,7 +401,7 @@ async fn clear_fire(
 async fn stop(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    Params(id): Params<String>,
 ) -> Result<Reply, ApiError> {
     commands::stop(&app, &id, &caller).await
 }

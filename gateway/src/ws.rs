@@ -6,7 +6,7 @@ use std::time::Duration;
 use axum::extract::rejection::QueryRejection;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::Response;
 use serde::Deserialize;
@@ -63,7 +63,7 @@ fn check_origin(app: &App, headers: &HeaderMap) -> Result<(), ApiError> {
 pub(crate) async fn upgrade(
     State(app): State<App>,
     caller: Caller,
-    Path(id): Path<String>,
+    crate::http::Params(id): crate::http::Params<String>,
     query: Result<Query<StreamQuery>, QueryRejection>,
     headers: HeaderMap,
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,

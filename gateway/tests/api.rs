@@ -731,3 +731,23 @@ async fn an_open_gateway_refuses_a_public_address() {
     assert!(firefield_gateway::check_bind("[::1]:8080".parse().unwrap(), false).is_ok());
     assert!(firefield_gateway::check_bind("0.0.0.0:8080".parse().unwrap(), true).is_ok());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_path_that_does_not_decode_is_a_json_error() {
+    // Found by tests/fuzz.rs: axum's own rejection was plain text.
+    let h = Harness::start(secured()).await;
+    for uri in [
+        "/api/v1/robots/spot1/fires/%f8",
+        "/api/v1/robots/%ff/state",
+        "/api/v1/robots/%c3%28/goal",
+    ] {
+        let method = if uri.ends_with("state") {
+            Method::GET
+        } else {
+            Method::DELETE
+        };
+        let (status, v) = h.json(method, uri, Some(OPERATOR), None).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{uri}: {v}");
+        assert!(v["error"].as_str().unwrap().contains("UTF-8"), "{uri}: {v}");
+    }
+}
