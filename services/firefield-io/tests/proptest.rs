@@ -3,6 +3,7 @@
 // Tests: a failed unwrap is a failed test, and values are compared bit-exactly on purpose.
 #![allow(clippy::unwrap_used, clippy::float_cmp)]
 
+use firefield_io::camera_info::parse_camera_info;
 use firefield_io::npy::{NpyData, encode_npy, parse_npy};
 use firefield_io::ply::{PlyCloud, PlyFormat, Precision, encode_ply, parse_ply};
 use nalgebra::Point3;
@@ -25,6 +26,12 @@ const NPY_PREFIXES: [&[u8]; 4] = [
     b"\x93NUMPY\x01\x00\x40\x00{'descr': '<f4', 'fortran_order': True, 'shape': (",
     b"\x93NUMPY\x02\x00\x10\x00\x00\x00{'descr': '|b1', ",
 ];
+
+/// A valid camera_info file, to damage.
+const CAMERA_INFO: &str = "image_width: 640\nimage_height: 512\ncamera_name: thermal\n\
+camera_matrix:\n  rows: 3\n  cols: 3\n  data: [500, 0, 319.5, 0, 501.5, 255.5, 0, 0, 1]\n\
+distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  \
+data: [-0.1, 0.01, 0.001, -0.001, 0]\n";
 
 fn format() -> impl Strategy<Value = PlyFormat> {
     prop_oneof![
@@ -125,5 +132,30 @@ proptest! {
         let array = parse_npy(&encode_npy(&shape, &values).unwrap()).unwrap();
         prop_assert_eq!(array.shape, shape);
         prop_assert_eq!(array.data, NpyData::I64(values));
+    }
+
+    #[test]
+    fn camera_info_parse_never_panics_on_damaged_files(
+        edits in prop::collection::vec((any::<usize>(), any::<u8>()), 0..8),
+        keep in 0..400_usize,
+    ) {
+        let bytes = mutate(CAMERA_INFO.as_bytes().to_vec(), &edits, keep);
+        let _ = parse_camera_info(&String::from_utf8_lossy(&bytes));
+    }
+
+    #[test]
+    fn camera_info_parse_never_panics_on_hostile_numbers(
+        width in prop_oneof![Just("0".to_owned()), Just("-1".to_owned()), Just("1e308".to_owned()),
+            Just("4294967296".to_owned()), Just(".nan".to_owned()), "[0-9]{1,12}"],
+        entry in prop_oneof![Just(".inf".to_owned()), Just("-.inf".to_owned()), Just(".nan".to_owned()),
+            Just("1e400".to_owned()), Just("~".to_owned()), Just("[1, 2]".to_owned()), "-?[0-9]{1,4}(\\.[0-9]{1,4})?"],
+        rows in 0..6_u32,
+    ) {
+        let text = format!(
+            "image_width: {width}\nimage_height: 512\ncamera_matrix:\n  rows: {rows}\n  cols: 3\n  \
+             data: [{entry}, 0, 319.5, 0, {entry}, 255.5, 0, 0, 1]\ndistortion_model: plumb_bob\n\
+             distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{entry}, 0, 0, 0, 0]\n"
+        );
+        let _ = parse_camera_info(&text);
     }
 }
