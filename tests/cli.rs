@@ -713,7 +713,12 @@ fn a_recorded_demo_reads_back_and_a_cut_recording_recovers() {
         );
     }
     for c in info["channels"].as_array().unwrap() {
-        assert_eq!(c["message_encoding"], "cbor");
+        // The wire keys in CBOR; beside them the Foxglove visualisation channels in JSON.
+        let foxglove = c["topic"].as_str().unwrap().starts_with("/foxglove/");
+        assert_eq!(
+            c["message_encoding"],
+            if foxglove { "json" } else { "cbor" }
+        );
         assert!(c["message_count"].as_u64().unwrap() > 0);
     }
     // A recorder killed mid-mission: the first half of the file, recovered into a whole one.

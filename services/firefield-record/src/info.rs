@@ -187,7 +187,7 @@ fn duration(start_ns: Option<u64>, end_ns: Option<u64>) -> Duration {
 
 /// Reading options for files that may lack their end: no end magic required (chunk CRCs are
 /// not checked, as with the reader's defaults).
-fn tolerant() -> LinearReaderOptions {
+pub(crate) fn tolerant() -> LinearReaderOptions {
     LinearReaderOptions::default().with_skip_end_magic(true)
 }
 
@@ -209,11 +209,26 @@ pub fn recover(
     input: impl AsRef<Path>,
     output: impl AsRef<Path>,
 ) -> Result<RecoverStats, RecordError> {
+    recover_with_progress(input, output, &mut |_, _| {})
+}
+
+/// [`recover`], telling `progress(bytes_read, input_bytes)` after each message.
+pub fn recover_with_progress(
+    input: impl AsRef<Path>,
+    output: impl AsRef<Path>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<RecoverStats, RecordError> {
     let (input, output) = (input.as_ref(), output.as_ref());
-    let source = File::open(input).map_err(|e| RecordError::Read {
+    let file = File::open(input).map_err(|e| RecordError::Read {
         path: input.to_path_buf(),
         reason: one_line(e),
     })?;
+    let total = file.metadata().map_or(0, |m| m.len());
+    let bytes_read = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let source = crate::read::Counting {
+        file,
+        read: std::sync::Arc::clone(&bytes_read),
+    };
     let write_error = |e: &dyn std::fmt::Display| RecordError::Write {
         path: output.to_path_buf(),
         reason: one_line(e),
@@ -234,6 +249,7 @@ pub fn recover(
                 writer.write(&message).map_err(|e| write_error(&e))?;
                 channels.insert(message.channel.id);
                 messages += 1;
+                progress(bytes_read.load(std::sync::atomic::Ordering::Relaxed), total);
             }
             Err(mcap::McapError::BadMagic) if messages == 0 => {
                 return Err(RecordError::Read {

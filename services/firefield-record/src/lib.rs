@@ -8,6 +8,10 @@
 //!   recorder killed mid-mission leaves a file readable up to its last second.
 //! - [`info`] tells what a file holds (channels, counts, times), like `mcap info`.
 //! - [`recover`] rewrites a truncated or unfinished file into a complete one.
+//! - [`foxglove`]: beside the wire channels, visualisation channels that Foxglove renders with
+//!   no plugin (grids, fires, path, robot, thermal cloud, the robot's transform).
+//! - [`messages`] reads a recording back in order (for replay); [`McapWriter`] writes one the
+//!   way the recorder does, on a clock of the caller's.
 //!
 //! ```no_run
 //! # async fn demo(bus: &firefield_bus::Bus) -> Result<(), firefield_record::RecordError> {
@@ -16,17 +20,20 @@
 //! // ... the mission ...
 //! let stats = recorder.stop().await?;
 //! let info = firefield_record::info(&stats.path)?;
-//! assert_eq!(info.message_count, stats.messages);
+//! assert_eq!(info.message_count, stats.messages + stats.foxglove_messages);
 //! # Ok(()) }
 //! ```
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 mod error;
+pub mod foxglove;
 mod info;
+mod read;
 mod recorder;
 pub mod schema;
 
 pub use error::RecordError;
-pub use info::{ChannelInfo, Info, RecoverStats, info, recover};
-pub use recorder::{RecordOptions, RecordStats, Recorder, stamp_ns};
+pub use info::{ChannelInfo, Info, RecoverStats, info, recover, recover_with_progress};
+pub use read::{Messages, Recorded, RecordedSchema, messages};
+pub use recorder::{McapWriter, RecordOptions, RecordStats, Recorder, stamp_ns};

@@ -33,6 +33,8 @@ pub struct RecordOptions {
     pub flush_interval: Duration,
     /// Where log times (receive times) come from (default the wall clock).
     pub clock: Arc<dyn Clock>,
+    /// Write the Foxglove visualisation channels beside the wire ones (default `true`).
+    pub foxglove: bool,
 }
 
 impl fmt::Debug for RecordOptions {
@@ -41,6 +43,7 @@ impl fmt::Debug for RecordOptions {
             .field("keys", &self.keys)
             .field("capacity", &self.capacity)
             .field("flush_interval", &self.flush_interval)
+            .field("foxglove", &self.foxglove)
             .finish_non_exhaustive()
     }
 }
@@ -52,6 +55,7 @@ impl Default for RecordOptions {
             capacity: 1024,
             flush_interval: Duration::from_secs(1),
             clock: Arc::new(WallClock),
+            foxglove: true,
         }
     }
 }
@@ -61,8 +65,10 @@ impl Default for RecordOptions {
 pub struct RecordStats {
     /// The file written.
     pub path: PathBuf,
-    /// Messages written.
+    /// Messages written on the wire (`cbor`) channels.
     pub messages: u64,
+    /// Messages written on the Foxglove visualisation channels.
+    pub foxglove_messages: u64,
     /// Channels (distinct keys) written.
     pub channels: usize,
     /// Samples lost because the queue to the writer was full.
@@ -116,7 +122,8 @@ impl Recorder {
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
         let path = path.as_ref().to_path_buf();
-        let sink = Sink::create(&path)?;
+        let mut sink = McapWriter::create(&path)?;
+        sink.set_foxglove(options.foxglove);
         let (events, receiver) = std::sync::mpsc::sync_channel(options.capacity.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
         let flush_interval = options.flush_interval;
@@ -211,14 +218,31 @@ impl Recorder {
     }
 }
 
-/// The MCAP writer with its channel and schema ids.
-struct Sink {
+/// An MCAP file being written the way the [`Recorder`] writes it: one `cbor` channel per key
+/// (the exact wire bytes, the JSON Schema of the key's proto type), beside it the Foxglove
+/// visualisation channels ([`crate::foxglove`]), lz4 chunks. [`McapWriter::write`] takes the
+/// log time as given, so a replay can record on its own clock; the caller flushes
+/// ([`McapWriter::flush`]) as often as it wants the file readable.
+pub struct McapWriter {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     channels: HashMap<String, u16>,
+    foxglove_channels: HashMap<String, u16>,
+    foxglove_schemas: HashMap<crate::foxglove::Schema, u16>,
+    foxglove: bool,
     sequence: u32,
     messages: u64,
+    foxglove_messages: u64,
     deletes: u64,
+}
+
+impl fmt::Debug for McapWriter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("McapWriter")
+            .field("path", &self.path)
+            .field("messages", &self.messages)
+            .finish_non_exhaustive()
+    }
 }
 
 /// The options of every file this crate writes: chunked, lz4-compressed, a chunk closed at
@@ -230,8 +254,10 @@ pub(crate) fn write_options() -> mcap::WriteOptions {
         .chunk_size(Some(4 * 1024 * 1024))
 }
 
-impl Sink {
-    fn create(path: &Path) -> Result<Self, RecordError> {
+impl McapWriter {
+    /// Creates `path`, replacing any file there, and writes the header.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, RecordError> {
+        let path = path.as_ref();
         let create_error = |e: &dyn fmt::Display| RecordError::Create {
             path: path.to_path_buf(),
             reason: one_line(e),
@@ -244,10 +270,31 @@ impl Sink {
             path: path.to_path_buf(),
             writer,
             channels: HashMap::new(),
+            foxglove_channels: HashMap::new(),
+            foxglove_schemas: HashMap::new(),
+            foxglove: true,
             sequence: 0,
             messages: 0,
+            foxglove_messages: 0,
             deletes: 0,
         })
+    }
+
+    /// The file being written.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether to write the Foxglove visualisation channels (on by default).
+    pub fn set_foxglove(&mut self, on: bool) {
+        self.foxglove = on;
+    }
+
+    /// Messages written on the `cbor` channels (the Foxglove ones not counted).
+    #[must_use]
+    pub fn messages(&self) -> u64 {
+        self.messages
     }
 
     fn write_error(&self, e: impl fmt::Display) -> RecordError {
@@ -285,14 +332,26 @@ impl Sink {
                 Err(RecvTimeoutError::Timeout) => {}
             }
             if flush_at.is_some_and(|at| Instant::now() >= at) {
-                self.writer.flush().map_err(|e| self.write_error(e))?;
+                self.flush()?;
                 flush_at = None;
             }
         }
         self.finish()
     }
 
-    fn write(&mut self, key: &str, payload: &[u8], log_time_ns: u64) -> Result<(), RecordError> {
+    /// Finishes the open chunk, so that everything written so far is readable from the file.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush().map_err(|e| self.write_error(e))
+    }
+
+    /// Writes the sample `payload` received on `key` at `log_time_ns` (publish time: its
+    /// `stamp_ns`), and the Foxglove messages that show it.
+    pub fn write(
+        &mut self,
+        key: &str,
+        payload: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
         let channel_id = if let Some(&id) = self.channels.get(key) {
             id
         } else {
@@ -310,27 +369,85 @@ impl Sink {
             self.channels.insert(key.to_owned(), id);
             id
         };
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.sequence,
-            log_time: log_time_ns,
-            publish_time: stamp_ns(payload).unwrap_or(0),
-        };
-        self.writer
-            .write_to_known_channel(&header, payload)
-            .map_err(|e| self.write_error(e))?;
-        self.sequence = self.sequence.wrapping_add(1);
+        let publish_time = stamp_ns(payload).unwrap_or(0);
+        self.write_record(channel_id, log_time_ns, publish_time, payload)?;
         self.messages += 1;
+        if !self.foxglove {
+            return Ok(());
+        }
+        for derived in crate::foxglove::derive(key, payload) {
+            let channel_id = self.foxglove_channel(&derived.topic, derived.schema)?;
+            let bytes = derived.message.to_string().into_bytes();
+            self.write_record(channel_id, log_time_ns, publish_time, &bytes)?;
+            self.foxglove_messages += 1;
+        }
         Ok(())
     }
 
-    fn finish(mut self) -> Result<RecordStats, RecordError> {
+    fn write_record(
+        &mut self,
+        channel_id: u16,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time,
+            publish_time,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.write_error(e))?;
+        self.sequence = self.sequence.wrapping_add(1);
+        Ok(())
+    }
+
+    fn foxglove_channel(
+        &mut self,
+        topic: &str,
+        schema: crate::foxglove::Schema,
+    ) -> Result<u16, RecordError> {
+        if let Some(&id) = self.foxglove_channels.get(topic) {
+            return Ok(id);
+        }
+        let schema_id = if let Some(&id) = self.foxglove_schemas.get(&schema) {
+            id
+        } else {
+            let id = self
+                .writer
+                .add_schema(
+                    schema.name(),
+                    SCHEMA_ENCODING,
+                    schema.json_schema().as_bytes(),
+                )
+                .map_err(|e| self.write_error(e))?;
+            self.foxglove_schemas.insert(schema, id);
+            id
+        };
+        let id = self
+            .writer
+            .add_channel(
+                schema_id,
+                topic,
+                crate::foxglove::MESSAGE_ENCODING,
+                &BTreeMap::new(),
+            )
+            .map_err(|e| self.write_error(e))?;
+        self.foxglove_channels.insert(topic.to_owned(), id);
+        Ok(id)
+    }
+
+    /// Writes the summary section and the footer, and syncs the file to disk.
+    pub fn finish(mut self) -> Result<RecordStats, RecordError> {
         self.writer.finish().map_err(|e| self.write_error(e))?;
         let Self {
             path,
             writer,
             channels,
             messages,
+            foxglove_messages,
             deletes,
             ..
         } = self;
@@ -348,6 +465,7 @@ impl Sink {
         Ok(RecordStats {
             path,
             messages,
+            foxglove_messages,
             channels: channels.len(),
             dropped: 0,
             deletes,

@@ -14,6 +14,15 @@ use firefield_proto::msg::{Grid, GridSpec, Header, PlanState, Pose, Status};
 use firefield_proto::{RobotId, encode};
 use firefield_record::{RecordOptions, Recorder, info, recover};
 
+/// These tests are about the wire channels; the Foxglove ones are tested with a real mission
+/// in the workspace's tests/record.rs.
+fn wire_only() -> RecordOptions {
+    RecordOptions {
+        foxglove: false,
+        ..RecordOptions::default()
+    }
+}
+
 const STEP: Duration = Duration::from_secs(10);
 const STAMP_NS: u64 = 1_700_000_000_000_000_000;
 
@@ -175,12 +184,9 @@ async fn records_every_sample_with_its_schema_and_reads_back() {
     let (router, client) = router_and_client().await;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("mission.mcap");
-    let recorder = within(
-        "start",
-        Recorder::start(&client, &path, RecordOptions::default()),
-    )
-    .await
-    .unwrap();
+    let recorder = within("start", Recorder::start(&client, &path, wire_only()))
+        .await
+        .unwrap();
     let sent = publish(&router, 4).await;
     let expected: usize = sent.values().map(Vec::len).sum();
     // Wait until the recorder has flushed everything (at most a second), without stopping it.
@@ -258,7 +264,7 @@ async fn a_truncated_file_is_recovered_up_to_the_cut() {
     let options = RecordOptions {
         flush_interval: Duration::ZERO,
         clock: Arc::new(clock.clone()),
-        ..RecordOptions::default()
+        ..wire_only()
     };
     let recorder = within("start", Recorder::start(&client, &path, options))
         .await
@@ -376,12 +382,9 @@ async fn unknown_keys_are_recorded_without_a_schema_and_deletes_are_counted() {
     let (router, client) = router_and_client().await;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("misc.mcap");
-    let recorder = within(
-        "start",
-        Recorder::start(&client, &path, RecordOptions::default()),
-    )
-    .await
-    .unwrap();
+    let recorder = within("start", Recorder::start(&client, &path, wire_only()))
+        .await
+        .unwrap();
     let key = "firefield/spot1/misc/thing";
     let publisher = within("publisher", router.publisher_key::<Pose>(key, false))
         .await
