@@ -51,6 +51,8 @@ enum Command {
     Bench(commands::bench::Args),
     /// Records every sample of the key space to an MCAP file.
     Record(commands::mcap::RecordArgs),
+    /// Publishes a recording's inputs back onto Zenoh (and re-runs the edge on them).
+    Replay(commands::replay::ReplayArgs),
     /// Reads and repairs MCAP recordings.
     #[command(subcommand)]
     Mcap(commands::mcap::McapCommand),
@@ -105,6 +107,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => commands::services::demo(&a),
         Command::Bench(a) => commands::bench::run(&a),
         Command::Record(a) => commands::mcap::record(&a),
+        Command::Replay(a) => commands::replay::run(&a),
         Command::Mcap(c) => commands::mcap::mcap(&c),
         Command::Token(c) => commands::token::run(&c),
         Command::Certs(c) => commands::certs::run(&c),

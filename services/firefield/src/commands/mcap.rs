@@ -79,6 +79,7 @@ pub fn record(a: &RecordArgs) -> Result<Outcome> {
         &json!({
             "out": stats.path,
             "messages": stats.messages,
+            "foxglove_messages": stats.foxglove_messages,
             "channels": stats.channels,
             "dropped": stats.dropped,
         }),
@@ -127,7 +128,13 @@ pub fn mcap(command: &McapCommand) -> Result<Outcome> {
             output,
             json,
         } => {
-            let stats = firefield_record::recover(input, output)?;
+            let total = std::fs::metadata(input).map_or(0, |m| m.len());
+            let bar = super::replay::recover_progress(total);
+            let stats = firefield_record::recover_with_progress(input, output, &mut |read, _| {
+                bar.set_position(read);
+            });
+            bar.finish_and_clear();
+            let stats = stats?;
             Outcome::new(
                 &json!({
                     "input": input,

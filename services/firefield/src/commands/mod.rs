@@ -11,5 +11,6 @@ pub mod mcap;
 pub mod model;
 pub mod plan;
 pub mod render;
+pub mod replay;
 pub mod services;
 pub mod token;

@@ -1,0 +1,424 @@
+//! `firefield replay`: a recorded mission's inputs back onto Zenoh with their original timing,
+//! and (`--run-edge`) the field and planner re-run on them, deterministically.
+
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use firefield_bus::Bus;
+use firefield_bus::zenoh;
+use firefield_core::field::FieldParams;
+use firefield_core::grid::GridSpec;
+use firefield_nodes::convert::grid_spec;
+use firefield_nodes::field::{FieldNode, FieldOutput};
+use firefield_nodes::planner::{PlannerNode, PlannerOutput};
+use firefield_proto::keys::{self, Topic};
+use firefield_proto::msg::{
+    FieldConfig, Goal, Grid, HotClusters, OperatorFire, PointCloud, Pose, Stop,
+};
+use firefield_proto::{Message, RobotId};
+use firefield_record::{McapWriter, Recorded, foxglove};
+
+use super::services::NetArgs;
+use crate::output::Outcome;
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording (an MCAP file written by `firefield record` or `demo --record`).
+    file: PathBuf,
+    /// Times faster than recorded (default 1: the original timing).
+    #[arg(long, value_parser = crate::args::positive, conflicts_with = "max_speed")]
+    speed: Option<f64>,
+    /// As fast as possible, every message in recorded order.
+    #[arg(long)]
+    max_speed: bool,
+    #[command(flatten)]
+    net: NetArgs,
+    /// Run field and planner in this process on the recorded inputs and publish what they
+    /// produce (deterministic: see the README's MCAP section).
+    #[arg(long)]
+    run_edge: bool,
+    /// With --run-edge: record the replayed inputs and the edge's outputs to this MCAP file.
+    #[arg(long, requires = "run_edge", value_name = "OUT.mcap")]
+    record: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The keys replayed: what the edge services take in (the robot's sensors and pose,
+/// perception's output, the operator's goals, stops, fires and field config). The edge's own
+/// outputs (`field/occupancy`, `field/heat_flux`, `field/fires`, `plan/path`, `plan/status`)
+/// are not, so that the edge re-run on the inputs publishes its own.
+#[must_use]
+pub fn is_input(topic: Topic) -> bool {
+    !matches!(
+        topic,
+        Topic::Occupancy | Topic::HeatFlux | Topic::Fires | Topic::Path | Topic::Status
+    )
+}
+
+/// How long replay waits for a subscriber on the robot's pose before starting anyway.
+const WAIT_FOR_SUBSCRIBERS: Duration = Duration::from_secs(5);
+
+/// The first robot with a firefield key in `file` (or `robot`), and the geometry of that
+/// robot's first occupancy grid (the field's map; `config/field` does not carry it).
+fn survey(file: &Path, robot: Option<&RobotId>) -> Result<(Option<RobotId>, Option<GridSpec>)> {
+    let mut found: Option<RobotId> = robot.cloned();
+    for m in firefield_record::messages(file)? {
+        let Ok(m) = m else { break };
+        let Some(parsed) = keys::parse(&m.topic) else {
+            continue;
+        };
+        if found.is_none() {
+            found = Some(parsed.robot_id.clone());
+        }
+        if Some(&parsed.robot_id) == found.as_ref() && parsed.topic() == Some(Topic::Occupancy) {
+            if let Ok(grid) = firefield_proto::decode::<Grid>(&m.data) {
+                if let Ok(spec) = grid_spec(&grid) {
+                    return Ok((found, Some(spec)));
+                }
+            }
+        }
+    }
+    Ok((found, None))
+}
+
+/// The default map when the recording has no grid: `firefield field`'s (20 m at 0.1 m,
+/// centred on the origin).
+fn default_spec() -> Result<GridSpec> {
+    Ok(GridSpec::new(200, 200, 0.1, -10.0, -10.0)?)
+}
+
+fn progress_bar(total_bytes: u64, what: &str) -> indicatif::ProgressBar {
+    if !std::io::stdout().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total_bytes);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:40}] {binary_bytes}/{binary_total_bytes} ({eta})",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_owned());
+    bar
+}
+
+/// A progress bar for `firefield mcap recover` (hidden when stdout is not a terminal).
+pub fn recover_progress(total_bytes: u64) -> indicatif::ProgressBar {
+    progress_bar(total_bytes, "recovering")
+}
+
+/// What a replay did.
+#[derive(Debug, Default, serde::Serialize)]
+struct ReplayStats {
+    file: PathBuf,
+    robot_id: String,
+    /// Recorded inputs published.
+    published: u64,
+    /// Messages skipped: the edge's outputs, other robots', Foxglove channels, unknown keys.
+    skipped: u64,
+    /// Recorded inputs the edge refused (invalid payloads), with --run-edge.
+    refused: u64,
+    /// Messages the edge published, with --run-edge.
+    edge_published: u64,
+    /// Recorded time covered, s.
+    duration_s: f64,
+    /// Why reading stopped before the file's end (a truncated file), if it did.
+    stopped_at: Option<String>,
+    record: Option<PathBuf>,
+    recorded_messages: Option<u64>,
+}
+
+pub fn run(a: &ReplayArgs) -> Result<Outcome> {
+    let speed = if a.max_speed {
+        None
+    } else {
+        Some(a.speed.unwrap_or(1.0))
+    };
+    // Fails with the reason when the file is missing or not MCAP, before any network.
+    let info = firefield_record::info(&a.file)?;
+    if info.message_count == 0 {
+        if let Some(reason) = &info.truncated {
+            bail!("cannot read {}: {reason}", a.file.display());
+        }
+    }
+    let (first, spec) = survey(&a.file, None)?;
+    let first = first
+        .with_context(|| format!("{} holds no firefield message to replay", a.file.display()))?;
+    // `--robot-id` picks another robot of the file.
+    let config = a.net.config(first.as_str())?;
+    let robot = config.robot_id.clone();
+    let spec = if robot == first {
+        spec
+    } else {
+        survey(&a.file, Some(&robot))?.1
+    };
+    let spec = match spec {
+        Some(spec) => spec,
+        None => default_spec()?,
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let stats = runtime.block_on(async {
+        firefield_bus::init_tracing();
+        let bus = Bus::open(&config).await?;
+        let result = replay(a, &bus, &robot, spec, speed).await;
+        bus.close().await;
+        result
+    })?;
+    Outcome::new(&stats, a.json)
+}
+
+/// Raw publishers, one per key, putting the recorded bytes as they were.
+struct Raw<'a> {
+    session: &'a zenoh::Session,
+    publishers: HashMap<String, zenoh::pubsub::Publisher<'static>>,
+}
+
+impl Raw<'_> {
+    async fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<()> {
+        if !self.publishers.contains_key(key) {
+            let publisher = self
+                .session
+                .declare_publisher(key.to_owned())
+                .encoding(zenoh::bytes::Encoding::APPLICATION_CBOR)
+                // A replay loses nothing: a full link waits instead of dropping the sample.
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .await
+                .map_err(|e| anyhow::anyhow!("cannot declare a publisher on {key}: {e}"))?;
+            self.publishers.insert(key.to_owned(), publisher);
+        }
+        if let Some(publisher) = self.publishers.get(key) {
+            publisher
+                .put(payload)
+                .await
+                .map_err(|e| anyhow::anyhow!("cannot put on {key}: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+async fn replay(
+    a: &ReplayArgs,
+    bus: &Bus,
+    robot: &RobotId,
+    spec: GridSpec,
+    speed: Option<f64>,
+) -> Result<ReplayStats> {
+    let mut raw = Raw {
+        session: bus.session(),
+        publishers: HashMap::new(),
+    };
+    if !a.run_edge {
+        // Give the remote edge services a moment to subscribe, so that the first messages are
+        // not lost to a subscription still on its way.
+        let probe = bus.publisher::<Pose>(Topic::Pose, false).await?;
+        if tokio::time::timeout(WAIT_FOR_SUBSCRIBERS, probe.wait_for_subscribers())
+            .await
+            .is_err()
+        {
+            tracing::warn!(
+                "nobody subscribes to {}: replaying anyway",
+                Topic::Pose.key(robot)
+            );
+        }
+    }
+    let mut writer = match &a.record {
+        Some(path) => Some(McapWriter::create(path)?),
+        None => None,
+    };
+    let mut edge = a.run_edge.then(|| Edge::new(robot.clone(), spec));
+    let mut messages = firefield_record::messages(&a.file)?;
+    let bar = progress_bar(messages.total_bytes(), "replaying");
+    let mut stats = ReplayStats {
+        file: a.file.clone(),
+        robot_id: robot.to_string(),
+        record: a.record.clone(),
+        ..ReplayStats::default()
+    };
+    let started = tokio::time::Instant::now();
+    let mut first_ns: Option<u64> = None;
+    let mut last_flush = std::time::Instant::now();
+    while let Some(m) = messages.next() {
+        bar.set_position(messages.bytes_read());
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                stats.stopped_at = Some(e.to_string());
+                break;
+            }
+        };
+        let Some(topic) = replayed_topic(&m, robot) else {
+            stats.skipped += 1;
+            continue;
+        };
+        let t0 = *first_ns.get_or_insert(m.log_time_ns);
+        let offset_ns = m.log_time_ns.saturating_sub(t0);
+        stats.duration_s = offset_ns as f64 * 1e-9;
+        if let Some(speed) = speed {
+            let due = started + Duration::from_secs_f64(offset_ns as f64 * 1e-9 / speed);
+            tokio::time::sleep_until(due).await;
+        }
+        if let Some(writer) = &mut writer {
+            writer.write(&m.topic, &m.data, m.log_time_ns)?;
+        }
+        let now_ns = m.log_time_ns;
+        let outputs = match &mut edge {
+            Some(edge) => match edge.on_input(topic, now_ns, &m.data) {
+                Ok(outputs) => outputs,
+                Err(e) => {
+                    stats.refused += 1;
+                    tracing::warn!(key = %m.topic, error = %e, "recorded input refused");
+                    Vec::new()
+                }
+            },
+            None => Vec::new(),
+        };
+        raw.put(&m.topic, m.data).await?;
+        stats.published += 1;
+        for (key, payload) in outputs {
+            if let Some(writer) = &mut writer {
+                writer.write(&key, &payload, now_ns)?;
+            }
+            raw.put(&key, payload).await?;
+            stats.edge_published += 1;
+        }
+        if let Some(writer) = &mut writer {
+            // Readable up to the last second, as the recorder's files are.
+            if last_flush.elapsed() >= Duration::from_secs(1) {
+                writer.flush()?;
+                last_flush = std::time::Instant::now();
+            }
+        }
+    }
+    bar.set_position(messages.bytes_read());
+    bar.finish_and_clear();
+    if let Some(writer) = writer {
+        let recorded = writer.finish()?;
+        stats.recorded_messages = Some(recorded.messages);
+    }
+    Ok(stats)
+}
+
+/// The topic of `m` when it is an input of `robot` to replay.
+fn replayed_topic(m: &Recorded, robot: &RobotId) -> Option<Topic> {
+    if foxglove::is_foxglove_topic(&m.topic) || m.message_encoding != "cbor" {
+        return None;
+    }
+    let parsed = keys::parse(&m.topic)?;
+    let topic = parsed.topic()?;
+    (parsed.robot_id == *robot && is_input(topic)).then_some(topic)
+}
+
+/// Field and planner as pure nodes, fed one recorded input at a time in recorded order, each
+/// at its recorded log time: the same inputs give the same outputs, bit for bit, at any speed.
+struct Edge {
+    field: FieldNode,
+    planner: PlannerNode,
+    robot: RobotId,
+}
+
+type Outputs = Vec<(String, Vec<u8>)>;
+
+impl Edge {
+    fn new(robot: RobotId, spec: GridSpec) -> Self {
+        Self {
+            field: FieldNode::new(robot.clone(), spec, FieldParams::default()),
+            planner: PlannerNode::new(robot.clone()),
+            robot,
+        }
+    }
+
+    /// Hands one recorded input to the nodes that take it and returns what they publish, in
+    /// the order the services publish it (heat flux, fires, occupancy, then the plan).
+    fn on_input(&mut self, topic: Topic, now_ns: u64, payload: &[u8]) -> Result<Outputs> {
+        let mut out = Outputs::new();
+        let field_input = match topic {
+            Topic::Pose => {
+                let pose: Pose = firefield_proto::decode(payload)?;
+                self.field.on_pose(&pose);
+                let planned = self.planner.on_pose(now_ns, &pose);
+                self.plan_outputs(planned, &mut out)?;
+                true
+            }
+            Topic::Lidar => {
+                let scan: PointCloud = firefield_proto::decode(payload)?;
+                self.field.on_lidar(&scan)?;
+                true
+            }
+            Topic::HotClusters => {
+                let hot: HotClusters = firefield_proto::decode(payload)?;
+                self.field.on_hot_clusters(now_ns, &hot)?;
+                true
+            }
+            Topic::OperatorFires => {
+                let fire: OperatorFire = firefield_proto::decode(payload)?;
+                self.field.on_operator_fire(now_ns, &fire)?;
+                true
+            }
+            Topic::FieldConfig => {
+                let config: FieldConfig = firefield_proto::decode(payload)?;
+                let refused = self.field.on_config(&config);
+                let planned = self.planner.on_config(now_ns, &config);
+                self.plan_outputs(planned, &mut out)?;
+                refused?;
+                true
+            }
+            Topic::Goal => {
+                let goal: Goal = firefield_proto::decode(payload)?;
+                let planned = self.planner.on_goal(now_ns, goal);
+                self.plan_outputs(planned, &mut out)?;
+                false
+            }
+            Topic::Stop => {
+                let stop: Stop = firefield_proto::decode(payload)?;
+                let planned = self.planner.on_stop(now_ns, &stop);
+                self.plan_outputs(planned, &mut out)?;
+                false
+            }
+            _ => false,
+        };
+        if field_input {
+            let FieldOutput {
+                occupancy,
+                heat_flux,
+                fires,
+            } = self.field.update(now_ns)?;
+            if let Some(h) = heat_flux {
+                self.planner.on_heat_flux(&h)?;
+                out.push(encoded(Topic::HeatFlux, &self.robot, &h)?);
+            }
+            if let Some(f) = fires {
+                out.push(encoded(Topic::Fires, &self.robot, &f)?);
+            }
+            if let Some(o) = occupancy {
+                out.push(encoded(Topic::Occupancy, &self.robot, &o)?);
+                let planned = self.planner.on_occupancy(now_ns, &o)?;
+                self.plan_outputs(planned, &mut out)?;
+            }
+        }
+        Ok(out)
+    }
+
+    fn plan_outputs(&self, planned: PlannerOutput, out: &mut Outputs) -> Result<()> {
+        if let Some(p) = planned.path {
+            out.push(encoded(Topic::Path, &self.robot, &p)?);
+        }
+        if let Some(s) = planned.status {
+            out.push(encoded(Topic::Status, &self.robot, &s)?);
+        }
+        Ok(())
+    }
+}
+
+fn encoded<T: Message + serde::Serialize>(
+    topic: Topic,
+    robot: &RobotId,
+    msg: &T,
+) -> Result<(String, Vec<u8>)> {
+    Ok((topic.key(robot), firefield_proto::encode(msg)?))
+}
