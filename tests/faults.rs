@@ -14,36 +14,18 @@ mod common;
 
 use std::io::{Read as _, Write as _};
 use std::net::{Shutdown, TcpListener, TcpStream};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{data, path_str};
+use common::{Reaped, data, free_port, path_str};
 use firefield_bus::{Bus, BusConfig, Subscriber};
 use firefield_proto::RobotId;
 use firefield_proto::keys::Topic;
 use firefield_proto::msg::{
     Fires, Header, OperatorFire, OperatorFireAction, Path, PlanState, Pose, Status,
 };
-
-/// Kills the child when the test ends, whatever happens.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn spawn(args: &[&str]) -> Reaped {
     Reaped(

@@ -6,22 +6,12 @@
 mod common;
 
 use std::io::{BufRead as _, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::*;
 
 const WAIT: Duration = Duration::from_secs(60);
-
-/// A child process killed when the test ends, however it ends.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 /// Starts `firefield run gateway` with `extra` arguments; returns it and the announced URL.
 fn start_gateway(extra: &[&str]) -> (Reaped, String) {

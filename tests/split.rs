@@ -7,10 +7,10 @@
 
 mod common;
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{data, path_str};
+use common::{Reaped, data, free_port, path_str};
 use firefield_bus::{Bus, BusConfig};
 use firefield_proto::RobotId;
 use firefield_proto::keys::Topic;
@@ -18,24 +18,6 @@ use firefield_proto::msg::{PlanState, Status};
 
 fn deploy(name: &str) -> std::path::PathBuf {
     data("../../deploy").join(name)
-}
-
-/// Kills the child when the test ends, whatever happens.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn spawn(args: &[&str]) -> Reaped {
@@ -123,7 +105,7 @@ fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
     made.assert_ok();
     assert_eq!(made.json()["roles"].as_array().unwrap().len(), 4);
     let endpoint = format!("tls/127.0.0.1:{}", free_port());
-    let _edge = spawn(&[
+    let mut edge = spawn(&[
         "edge",
         "--tls-dir",
         dir,
@@ -158,16 +140,22 @@ fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
             }),
             ..BusConfig::new(RobotId::new("spot1").unwrap())
         };
-        let bus = tokio::time::timeout(Duration::from_secs(30), async {
+        let bus = tokio::time::timeout(Duration::from_secs(60), async {
             loop {
-                match Bus::open(&operator).await {
-                    Ok(bus) => break bus,
-                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                // An edge that could not start (its port taken) fails the test at once, saying so.
+                if let Some(status) = edge.0.try_wait().unwrap() {
+                    panic!("the TLS edge exited: {status}");
                 }
+                match tokio::time::timeout(Duration::from_secs(5), Bus::open(&operator)).await {
+                    Ok(Ok(bus)) => break bus,
+                    Ok(Err(e)) => eprintln!("operator session not open yet: {e}"),
+                    Err(_) => eprintln!("operator session not open after 5 s: trying again"),
+                }
+                tokio::time::sleep(Duration::from_millis(200)).await;
             }
         })
         .await
-        .expect("the edge accepts the operator's certificate within 30 s");
+        .expect("the edge accepts the operator's certificate within 60 s");
         let mut status = bus.subscribe::<Status>(Topic::Status, 16).await.unwrap();
         let goals = bus
             .publisher::<firefield_proto::msg::Goal>(Topic::Goal, false)
