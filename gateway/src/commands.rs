@@ -440,15 +440,7 @@ pub(crate) async fn add_fire(
             "power_w = {power_w} W is out of range: give more than 0 W and at most {MAX_FIRE_POWER_W:e} W"
         )));
     }
-    let before: Vec<u32> = app
-        .fleet
-        .read(robot.as_str(), |r| {
-            r.fires
-                .as_ref()
-                .map(|f| f.value.fires.iter().map(|f| f.id).collect())
-                .unwrap_or_default()
-        })
-        .unwrap_or_default();
+    let before = fire_ids(app, &robot);
     // Listen before sending, so the answer cannot slip past.
     let mut updates = app.fleet.subscribe();
     let publishers = app.commands.publishers(&robot).await?;
@@ -516,15 +508,7 @@ pub(crate) async fn clear_fire(
             format!("fire id {fire_id:?} is not a fire id (a number)"),
         )
     })?;
-    let known: Vec<u32> = app
-        .fleet
-        .read(robot.as_str(), |r| {
-            r.fires
-                .as_ref()
-                .map(|f| f.value.fires.iter().map(|f| f.id).collect())
-                .unwrap_or_default()
-        })
-        .unwrap_or_default();
+    let known = fire_ids(app, &robot);
     if !known.contains(&fire_id) {
         let list = if known.is_empty() {
             "none".to_owned()
@@ -554,4 +538,16 @@ pub(crate) async fn clear_fire(
         StatusCode::ACCEPTED,
         json!({"fire_id": fire_id}),
     ))
+}
+
+/// The ids of the fires the gateway last saw for `robot`.
+fn fire_ids(app: &App, robot: &RobotId) -> Vec<u32> {
+    app.fleet
+        .read(robot.as_str(), |r| {
+            r.fires
+                .as_ref()
+                .map(|f| f.value.fires.iter().map(|f| f.id).collect())
+                .unwrap_or_default()
+        })
+        .unwrap_or_default()
 }

@@ -14,59 +14,19 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, dbscan};
-use firefield_core::field::{
-    Field, FieldParams, HeightGrid, LineOfSight, blend_occupancy, heat_flux, inflate,
-};
-use firefield_core::fire::Fire;
+use firefield_core::field::{Field, FieldParams, LineOfSight, blend_occupancy, heat_flux, inflate};
 use firefield_core::grid::GridSpec;
 use firefield_core::los;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
+use firefield_core::workload::{three_fires, walled_ground};
 use nalgebra::{Isometry3, Point3};
-
-/// Flat ground with 20 walls (2 m high, a tenth of the map long), as a LiDAR sees them.
-fn heights(spec: GridSpec, size_m: f64, rng: &mut SplitMix64) -> HeightGrid {
-    let half = size_m / 2.0;
-    let mut points: Vec<Point3<f64>> = (0..spec.len())
-        .map(|_| {
-            Point3::new(
-                rng.range(-half, half),
-                rng.range(-half, half),
-                rng.range(-0.02, 0.02),
-            )
-        })
-        .collect();
-    for k in 0..20 {
-        let (x0, y0) = (rng.range(-half, half), rng.range(-half, half));
-        let horizontal = k % 2 == 0;
-        for _ in 0..20_000 {
-            let t = rng.range(0.0, size_m / 10.0);
-            let (x, y) = if horizontal {
-                (x0 + t, y0)
-            } else {
-                (x0, y0 + t)
-            };
-            points.push(Point3::new(x, y, rng.range(0.0, 2.0)));
-        }
-    }
-    let mut grid = HeightGrid::new(spec);
-    grid.insert(&points);
-    grid
-}
-
-fn big_fires() -> [Fire; 3] {
-    [
-        Fire::from_power(10.0, 5.0, 78_500.0).expect("valid fire"),
-        Fire::from_power(-30.0, 40.0, 200_000.0).expect("valid fire"),
-        Fire::from_power(60.0, -50.0, 50_000.0).expect("valid fire"),
-    ]
-}
 
 fn bench_field(c: &mut Criterion) {
     let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
-    let grid = heights(spec, 200.0, &mut SplitMix64::new(2026));
-    let fires = big_fires();
+    let grid = walled_ground(spec, 200.0, &mut SplitMix64::new(2026));
+    let fires = three_fires().expect("valid fires");
     let params = FieldParams::default();
     let mut g = c.benchmark_group("field 2000x2000");
     g.sample_size(20).measurement_time(Duration::from_secs(8));
@@ -123,11 +83,11 @@ fn bench_field(c: &mut Criterion) {
 
 fn bench_plan(c: &mut Criterion) {
     let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
-    let grid = heights(spec, 200.0, &mut SplitMix64::new(2026));
+    let grid = walled_ground(spec, 200.0, &mut SplitMix64::new(2026));
     let field = Field::compute(
         &grid,
         (0.0, 0.0),
-        &big_fires(),
+        &three_fires().expect("valid fires"),
         FieldParams::default(),
         LineOfSight::Linear,
     );

@@ -21,3 +21,4 @@ pub mod los;
 pub mod plan;
 pub mod registration;
 pub mod rng;
+pub mod workload;

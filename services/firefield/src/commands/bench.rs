@@ -6,12 +6,13 @@ use std::time::Instant;
 use anyhow::Result;
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, dbscan};
-use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
+use firefield_core::field::{Field, FieldParams, LineOfSight};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
+use firefield_core::workload::{three_fires, walled_ground};
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
@@ -67,36 +68,6 @@ fn row(stage: &'static str, workload: &'static str, median_ms: f64, target_ms: f
     }
 }
 
-/// Flat ground with walls, as a LiDAR sees them, over a square map of `size_m`.
-fn heights(spec: GridSpec, size_m: f64, rng: &mut SplitMix64) -> HeightGrid {
-    let half = size_m / 2.0;
-    let mut points: Vec<Point3<f64>> = (0..spec.len())
-        .map(|_| {
-            Point3::new(
-                rng.range(-half, half),
-                rng.range(-half, half),
-                rng.range(-0.02, 0.02),
-            )
-        })
-        .collect();
-    for k in 0..20 {
-        let (x0, y0) = (rng.range(-half, half), rng.range(-half, half));
-        let horizontal = k % 2 == 0;
-        for _ in 0..20_000 {
-            let t = rng.range(0.0, size_m / 10.0);
-            let (x, y) = if horizontal {
-                (x0 + t, y0)
-            } else {
-                (x0, y0 + t)
-            };
-            points.push(Point3::new(x, y, rng.range(0.0, 2.0)));
-        }
-    }
-    let mut grid = HeightGrid::new(spec);
-    grid.insert(&points);
-    grid
-}
-
 pub fn run(a: &Args) -> Result<Outcome> {
     let mut rng = SplitMix64::new(2026);
     let mut results = Vec::new();
@@ -145,12 +116,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
 
     // Field: 2000 × 2000 cells, 3 fires, walls, line of sight.
     let big = GridSpec::square(200.0, 0.1, None)?;
-    let grid = heights(big, 200.0, &mut rng);
-    let fires = [
-        Fire::from_power(10.0, 5.0, 78_500.0)?,
-        Fire::from_power(-30.0, 40.0, 200_000.0)?,
-        Fire::from_power(60.0, -50.0, 50_000.0)?,
-    ];
+    let grid = walled_ground(big, 200.0, &mut rng);
+    let fires = three_fires()?;
     let field_params = FieldParams::default();
     let ms = median_ms(a.runs.min(3), || {
         Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear)
@@ -173,7 +140,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         150.0,
     ));
     let small = GridSpec::square(20.0, 0.1, None)?;
-    let small_grid = heights(small, 20.0, &mut rng);
+    let small_grid = walled_ground(small, 20.0, &mut rng);
     let small_fires = [Fire::from_power(0.0, 0.0, 78_500.0)?];
     let small_field = Field::compute(
         &small_grid,
