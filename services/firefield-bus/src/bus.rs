@@ -427,6 +427,10 @@ impl<T: Message> Subscriber<T> {
     ///
     /// Cancel-safe: a `recv` abandoned in a `select!` loses nothing.
     pub async fn recv(&mut self) -> Option<T> {
+        // Zenoh's channel does not take part in tokio's cooperative scheduling: a service
+        // whose inputs are always waiting would never give its worker thread to the others.
+        // The budget is spent before anything is taken, so a recv dropped here loses nothing.
+        tokio::task::coop::consume_budget().await;
         if let Some(msg) = self.history.pop_front() {
             return Some(msg);
         }

@@ -378,7 +378,10 @@ async fn run_mission(
     config
         .put(&scenario.field_config(clock.now_ns()).map_err(setup)?)
         .await?;
-    let goals = hub.publisher::<Goal>(Topic::Goal, false).await?;
+    // Kept for late joiners: the hub's own recorder matches the key at once, so waiting for a
+    // subscriber does not mean the planner has subscribed; the planner's late-joiner query
+    // finds the goal if the put beats its subscription.
+    let goals = hub.publisher::<Goal>(Topic::Goal, true).await?;
 
     let services = Services {
         config: &service_config,

@@ -440,6 +440,10 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
         ..DemoOptions::default()
     };
     let summary = if a.headless {
+        // Quiet unless asked: the summary is the output.
+        if std::env::var_os("RUST_LOG").is_some() {
+            firefield_bus::init_tracing();
+        }
         runtime()?.block_on(run_demo(&scenario, &options))?
     } else {
         runtime()?.block_on(async {
