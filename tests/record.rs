@@ -31,6 +31,11 @@ fn wall_recording() -> &'static Path {
             "--scenario",
             "wall",
             "--json",
+            // Twice real time, not the headless default of ten: the edge keeps up even on a
+            // loaded machine, so the live run is one the re-run can reproduce (a field service
+            // that falls behind folds inputs together; see the README's MCAP section).
+            "--speedup",
+            "2",
             "--record",
             path_str(&mcap),
         ]);
@@ -510,13 +515,14 @@ fn a_cut_recording_recovers_up_to_where_it_was_cut() {
 }
 
 /// The edge's outputs of a recording, as compared bit for bit: on each of `field/occupancy`
-/// and `field/heat_flux` the grid geometry and data bytes, on `plan/path` the goal and the
+/// and `field/heat_flux` the grid's stamp (that of the input it was computed on), geometry and
+/// data bytes, on `plan/path` the goal and the
 /// poses' f64 bits, each in recorded order; a message equal to the previous one on its key
 /// (the field service's periodic republish of an unchanged map) is counted once.
 #[derive(Debug, PartialEq)]
 struct EdgeOutputs {
-    occupancy: Vec<(u32, u32, u64, Vec<u8>)>,
-    heat_flux: Vec<(u32, u32, u64, Vec<u8>)>,
+    occupancy: Vec<(u64, u32, u32, u64, Vec<u8>)>,
+    heat_flux: Vec<(u64, u32, u32, u64, Vec<u8>)>,
     paths: Vec<(String, Vec<[u64; 2]>)>,
 }
 
@@ -536,7 +542,13 @@ fn edge_outputs(path: &Path) -> EdgeOutputs {
     for m in read_all(path) {
         let grid = || {
             let g: Grid = firefield_proto::decode(&m.data).unwrap();
-            (g.width, g.height, g.resolution_m.to_bits(), g.data)
+            (
+                g.stamp_ns,
+                g.width,
+                g.height,
+                g.resolution_m.to_bits(),
+                g.data,
+            )
         };
         match m.topic.as_str() {
             "firefield/spot1/field/occupancy" => push(&mut out.occupancy, grid()),
@@ -556,10 +568,32 @@ fn edge_outputs(path: &Path) -> EdgeOutputs {
     out
 }
 
-/// Whether `small` is `large` with some elements left out.
-fn is_subsequence<T: PartialEq>(small: &[T], large: &[T]) -> bool {
-    let mut rest = large.iter();
-    small.iter().all(|x| rest.any(|y| y == x))
+/// Fails unless every output of the live run is one of the re-run's, in the same order, and
+/// the live run has most of them; says how many it lacks. The live field publishes grids as
+/// state (Zenoh drops a put when the link's queue is full and the next grid supersedes it), so
+/// the recorder may miss one, and the live services stop with the mission, before the last
+/// inputs recorded reach them.
+fn reproduced<T: PartialEq>(what: &str, live: &[T], rerun: &[T], describe: impl Fn(&T) -> String) {
+    let list = |v: &[T]| v.iter().map(&describe).collect::<Vec<_>>().join(" ");
+    let mut rest = rerun.iter();
+    let in_order = live.iter().all(|x| rest.any(|y| y == x));
+    assert!(
+        in_order && 4 * live.len() >= 3 * rerun.len(),
+        "the re-run does not reproduce the live {what}s\n live:   {}\n re-run: {}",
+        list(live),
+        list(rerun)
+    );
+    eprintln!(
+        "live {what}s: {} of the re-run's {}, all reproduced in order",
+        live.len(),
+        rerun.len()
+    );
+}
+
+/// A grid as `stamp mod 10^11 ns:cells that are lethal`.
+fn grid_brief(g: &(u64, u32, u32, u64, Vec<u8>)) -> String {
+    let lethal = g.4.iter().filter(|&&c| c >= 99).count();
+    format!("{}:{lethal}", g.0 % 100_000_000_000)
 }
 
 fn replay_edge(input: &Path, output: &Path) -> serde_json::Value {
@@ -599,8 +633,8 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
         "{s}"
     );
     assert!(!out_b.paths.is_empty());
-    let lit = |g: &(u32, u32, u64, Vec<u8>)| {
-        g.3.chunks_exact(4)
+    let lit = |g: &(u64, u32, u32, u64, Vec<u8>)| {
+        g.4.chunks_exact(4)
             .any(|q| f32::from_le_bytes([q[0], q[1], q[2], q[3]]) > 100.0)
     };
     assert!(out_b.heat_flux.iter().any(lit));
@@ -608,18 +642,24 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
     // the replay's own recording (its inputs are the live ones, re-recorded).
     assert_eq!(out_b, out_b2);
     assert_eq!(out_b, out_c);
-    // Against the live mission there is no guarantee: the live field service merges the inputs
-    // that arrived while it was computing into one update, in an order of its own (pose, LiDAR,
-    // clusters), and fire decisions depend on the obstacles of the field before them; on a
-    // loaded machine that gives maps the one-input-at-a-time re-run never makes (seen once in
-    // four runs). Reported, not asserted, until the live service is made deterministic.
+    // And what the live mission gave: the live services take their inputs in the order of their
+    // stamps, as the re-run does, so every live grid and path is the re-run's, bit for bit.
     let out_a = edge_outputs(a);
-    eprintln!(
-        "live maps reproduced by the re-run: occupancy {}, heat flux {}, last occupancy equal {}",
-        is_subsequence(&out_a.occupancy, &out_b.occupancy),
-        is_subsequence(&out_a.heat_flux, &out_b.heat_flux),
-        out_a.occupancy.last() == out_b.occupancy.last()
+    reproduced(
+        "occupancy grid",
+        &out_a.occupancy,
+        &out_b.occupancy,
+        grid_brief,
     );
+    reproduced(
+        "heat flux grid",
+        &out_a.heat_flux,
+        &out_b.heat_flux,
+        grid_brief,
+    );
+    reproduced("path", &out_a.paths, &out_b.paths, |(_, poses)| {
+        format!("{}", poses.len())
+    });
     // Every recorded input is replayed, in recorded order, with its log time.
     let inputs = |p: &Path| -> Vec<(String, u64, Vec<u8>)> {
         read_all(p)

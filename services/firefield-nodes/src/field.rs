@@ -19,6 +19,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
+use crate::sequence::{Cadence, Sequencer};
 
 /// A hot cluster with fewer points is not taken as a fire: stereo outliers and mismatched
 /// edges come in groups of a few points, a flame in view gives hundreds.
@@ -30,6 +31,71 @@ pub struct FieldOutput {
     pub occupancy: Option<Grid>,
     pub heat_flux: Option<Grid>,
     pub fires: Option<Fires>,
+}
+
+/// An input of the field node. The field service and `firefield replay --run-edge` hand the
+/// node its inputs one at a time in the order of a [`Sequencer`] (see [`FieldInput::sequencer`]),
+/// each at its own stamp, so that the same inputs give the same outputs however they arrived.
+#[derive(Debug, Clone)]
+pub enum FieldInput {
+    Config(FieldConfig),
+    OperatorFire(OperatorFire),
+    Pose(Pose),
+    Lidar(PointCloud),
+    HotClusters(HotClusters),
+}
+
+impl FieldInput {
+    /// The streams in rank order (at equal stamps: config, operator fires, pose, LiDAR, hot
+    /// clusters): the robot's pose and sensors and perception's clusters are periodic, the
+    /// operator's commands sporadic.
+    pub const CADENCE: [Cadence; 5] = [
+        Cadence::Sporadic,
+        Cadence::Sporadic,
+        Cadence::Periodic,
+        Cadence::Periodic,
+        Cadence::Periodic,
+    ];
+
+    /// A quiet sensor stream holds the others up for at most this much stamp time.
+    pub const STALE_NS: u64 = 1_000_000_000;
+
+    /// At most this many inputs are held.
+    pub const CAPACITY: usize = 512;
+
+    /// The sequencer of the field's inputs.
+    #[must_use]
+    pub fn sequencer() -> Sequencer<Self> {
+        Sequencer::new(&Self::CADENCE, Self::STALE_NS, Self::CAPACITY)
+    }
+
+    /// This input's stream (its index in [`FieldInput::CADENCE`]).
+    #[must_use]
+    pub fn stream(&self) -> usize {
+        match self {
+            Self::Config(_) => 0,
+            Self::OperatorFire(_) => 1,
+            Self::Pose(_) => 2,
+            Self::Lidar(_) => 3,
+            Self::HotClusters(_) => 4,
+        }
+    }
+
+    #[must_use]
+    pub fn stamp_ns(&self) -> u64 {
+        match self {
+            Self::Config(m) => m.stamp_ns,
+            Self::OperatorFire(m) => m.stamp_ns,
+            Self::Pose(m) => m.stamp_ns,
+            Self::Lidar(m) => m.stamp_ns,
+            Self::HotClusters(m) => m.stamp_ns,
+        }
+    }
+
+    /// Pushes this input into `sequencer` on its stream at its stamp.
+    pub fn push_into(self, sequencer: &mut Sequencer<Self>) {
+        sequencer.push(self.stream(), self.stamp_ns(), self);
+    }
 }
 
 /// The field node.
@@ -45,6 +111,8 @@ pub struct FieldNode {
     fire_map: FireMap,
     /// The last field computed (for the obstacle grid used in clearing).
     field: Option<Field>,
+    /// Whether a config has been taken (see [`FieldNode::on_config`]).
+    configured: bool,
     dirty: bool,
     last_occupancy: Option<Vec<u8>>,
     last_flux: Option<Vec<u8>>,
@@ -68,7 +136,10 @@ impl FieldNode {
             ),
             fire_map: FireMap::new(FireMapParams::default()),
             field: None,
-            dirty: true,
+            configured: false,
+            // Nothing to publish before the first input that changes the map: the first map does
+            // not depend on which input a late-starting service happens to see first.
+            dirty: false,
             last_occupancy: None,
             last_flux: None,
             last_fires: None,
@@ -126,9 +197,14 @@ impl FieldNode {
             config.h_robot_m,
             config.robot_radius_m,
         )?;
+        // The first config, before any map, sets the parameters without computing a map: the
+        // first map comes with the first input that changes it, whatever the parameters
+        // started as (the live service's start-up ones, or a re-run's defaults).
+        let first = !self.configured && self.field.is_none();
+        self.configured = true;
         if params != self.params {
             self.params = params;
-            self.dirty = true;
+            self.dirty |= !first;
         }
         Ok(())
     }
@@ -211,6 +287,35 @@ impl FieldNode {
         };
         self.dirty = true;
         Ok(id)
+    }
+
+    /// Takes one input at its own stamp (the fire map's times are the inputs' stamps, never a
+    /// clock); the field is recomputed by the next [`FieldNode::update`].
+    pub fn apply(&mut self, input: &FieldInput) -> Result<(), NodeError> {
+        let stamp = input.stamp_ns();
+        match input {
+            FieldInput::Config(m) => self.on_config(m),
+            FieldInput::OperatorFire(m) => self.on_operator_fire(stamp, m).map(|_| ()),
+            FieldInput::Pose(m) => {
+                self.on_pose(m);
+                Ok(())
+            }
+            FieldInput::Lidar(m) => self.on_lidar(m).map(|_| ()),
+            FieldInput::HotClusters(m) => self.on_hot_clusters(stamp, m).map(|_| ()),
+        }
+    }
+
+    /// [`FieldNode::apply`], then [`FieldNode::update`] stamped with the input's stamp: the
+    /// outputs of one input. A refused input changes nothing and gives nothing.
+    pub fn step(&mut self, input: &FieldInput) -> Result<FieldOutput, NodeError> {
+        self.apply(input)?;
+        self.update(input.stamp_ns())
+    }
+
+    /// Whether an input since the last update changed what the field depends on.
+    #[must_use]
+    pub fn is_dirty(&self) -> bool {
+        self.dirty
     }
 
     /// Recomputes the field if an input changed; returns what changed since the last output.

@@ -6,6 +6,7 @@ pub mod convert;
 pub mod field;
 pub mod perception;
 pub mod planner;
+pub mod sequence;
 
 /// Why a node refused an input (it is dropped; the node's state is unchanged).
 #[derive(Debug, thiserror::Error)]

@@ -9,15 +9,88 @@ use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pos
 
 use crate::NodeError;
 use crate::convert::grid_spec;
+use crate::sequence::{Cadence, Sequencer};
 
 /// The robot is at the goal within this distance, m.
 pub const DEFAULT_REACHED_TOLERANCE_M: f64 = 0.3;
+
+/// Poses kept for plans on inputs stamped in the past (a grid is stamped with the sensor input
+/// it was computed on): at 50 Hz, 10 s.
+pub const POSE_HISTORY: usize = 512;
 
 /// What the planner publishes after an input.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PlannerOutput {
     pub path: Option<Path>,
     pub status: Option<Status>,
+}
+
+/// An input of the planner node, handed to it one at a time in the order of a [`Sequencer`]
+/// (see [`PlannerInput::sequencer`]) and at its own stamp, as the field's are: a grid is planned
+/// from the robot's pose at the grid's stamp, however the two arrived.
+#[derive(Debug, Clone)]
+pub enum PlannerInput {
+    Config(FieldConfig),
+    Goal(Goal),
+    Stop(Stop),
+    Pose(Pose),
+    HeatFlux(Grid),
+    Occupancy(Grid),
+}
+
+impl PlannerInput {
+    /// The streams in rank order: only the robot's pose is periodic. A grid is stamped with
+    /// the input it was computed on, so it waits for the pose stream to pass that stamp, and
+    /// its heat flux (published first, same stamp) comes before it.
+    pub const CADENCE: [Cadence; 6] = [
+        Cadence::Sporadic,
+        Cadence::Sporadic,
+        Cadence::Sporadic,
+        Cadence::Periodic,
+        Cadence::Sporadic,
+        Cadence::Sporadic,
+    ];
+
+    /// A quiet pose stream holds the others up for at most this much stamp time.
+    pub const STALE_NS: u64 = 1_000_000_000;
+
+    /// At most this many inputs are held.
+    pub const CAPACITY: usize = 256;
+
+    /// The sequencer of the planner's inputs.
+    #[must_use]
+    pub fn sequencer() -> Sequencer<Self> {
+        Sequencer::new(&Self::CADENCE, Self::STALE_NS, Self::CAPACITY)
+    }
+
+    /// This input's stream (its index in [`PlannerInput::CADENCE`]).
+    #[must_use]
+    pub fn stream(&self) -> usize {
+        match self {
+            Self::Config(_) => 0,
+            Self::Goal(_) => 1,
+            Self::Stop(_) => 2,
+            Self::Pose(_) => 3,
+            Self::HeatFlux(_) => 4,
+            Self::Occupancy(_) => 5,
+        }
+    }
+
+    #[must_use]
+    pub fn stamp_ns(&self) -> u64 {
+        match self {
+            Self::Config(m) => m.stamp_ns,
+            Self::Goal(m) => m.stamp_ns,
+            Self::Stop(m) => m.stamp_ns,
+            Self::Pose(m) => m.stamp_ns,
+            Self::HeatFlux(m) | Self::Occupancy(m) => m.stamp_ns,
+        }
+    }
+
+    /// Pushes this input into `sequencer` on its stream at its stamp.
+    pub fn push_into(self, sequencer: &mut Sequencer<Self>) {
+        sequencer.push(self.stream(), self.stamp_ns(), self);
+    }
 }
 
 /// The planner node.
@@ -29,8 +102,13 @@ pub struct PlannerNode {
     reached_tolerance_m: f64,
     goal: Option<Goal>,
     grid: Option<(GridSpec, Vec<f32>)>,
+    /// The stamp and bytes of the occupancy grid planned on: the field service's periodic
+    /// republish of it is not planned again.
+    grid_wire: Option<(u64, Vec<u8>)>,
     heat_flux: Option<(GridSpec, Vec<f32>)>,
-    pose: Option<(f64, f64)>,
+    /// The robot's recent poses by stamp (at most [`POSE_HISTORY`]): a plan starts at the
+    /// robot's pose at the stamp of the input that asked for it, as a transform lookup does.
+    poses: std::collections::VecDeque<(u64, (f64, f64))>,
     state: Option<PlanState>,
     last_cells: Vec<(usize, usize)>,
     /// The last path published for the current goal: sent again by [`PlannerNode::refresh`].
@@ -48,8 +126,9 @@ impl PlannerNode {
             reached_tolerance_m: DEFAULT_REACHED_TOLERANCE_M,
             goal: None,
             grid: None,
+            grid_wire: None,
             heat_flux: None,
-            pose: None,
+            poses: std::collections::VecDeque::new(),
             state: None,
             last_cells: Vec::new(),
             last_path: None,
@@ -116,12 +195,44 @@ impl PlannerNode {
         }
     }
 
-    /// `field/occupancy`: replan on the new grid.
+    /// Takes one input at its own stamp: the stamp of every path and status it gives.
+    pub fn step(&mut self, input: PlannerInput) -> Result<PlannerOutput, NodeError> {
+        let now_ns = input.stamp_ns();
+        Ok(match input {
+            PlannerInput::Config(m) => self.on_config(now_ns, &m),
+            PlannerInput::Goal(m) => self.on_goal(now_ns, m),
+            PlannerInput::Stop(m) => self.on_stop(now_ns, &m),
+            PlannerInput::Pose(m) => self.on_pose(now_ns, &m),
+            PlannerInput::HeatFlux(m) => {
+                self.on_heat_flux(&m)?;
+                PlannerOutput::default()
+            }
+            PlannerInput::Occupancy(m) => self.on_occupancy(now_ns, &m)?,
+        })
+    }
+
+    /// Whether `grid` is the occupancy grid already planned on (same stamp, same cells): the
+    /// field service sends its unchanged grid again every few seconds.
+    #[must_use]
+    pub fn is_current_grid(&self, grid: &Grid) -> bool {
+        self.grid.is_some()
+            && self
+                .grid_wire
+                .as_ref()
+                .is_some_and(|(stamp, data)| *stamp == grid.stamp_ns && *data == grid.data)
+    }
+
+    /// `field/occupancy`: replan on the new grid (the grid already planned on, sent again, is
+    /// ignored).
     pub fn on_occupancy(&mut self, now_ns: u64, grid: &Grid) -> Result<PlannerOutput, NodeError> {
+        if self.is_current_grid(grid) {
+            return Ok(PlannerOutput::default());
+        }
         let spec = grid_spec(grid)?;
         // Unknown cells (255) are taken as free, as the paper's unobserved cells are.
         let occupancy = grid.occupancy_f32(0.0)?;
         self.grid = Some((spec, occupancy));
+        self.grid_wire = Some((grid.stamp_ns, grid.data.clone()));
         Ok(self.plan(now_ns))
     }
 
@@ -145,8 +256,13 @@ impl PlannerNode {
 
     /// `state/pose`: the start of the next plan; reports `reached` at the goal.
     pub fn on_pose(&mut self, now_ns: u64, pose: &Pose) -> PlannerOutput {
-        let first = self.pose.is_none();
-        self.pose = Some((pose.x_m, pose.y_m));
+        let first = self.poses.is_empty();
+        // In stamp order (a pose out of order goes where it belongs), the oldest dropped.
+        let at = self.poses.partition_point(|(t, _)| *t <= pose.stamp_ns);
+        self.poses.insert(at, (pose.stamp_ns, (pose.x_m, pose.y_m)));
+        if self.poses.len() > POSE_HISTORY {
+            self.poses.pop_front();
+        }
         let Some(goal) = &self.goal else {
             return PlannerOutput::default();
         };
@@ -203,6 +319,7 @@ impl PlannerNode {
         }
         let goal_id = goal.goal_id.clone();
         self.grid = None;
+        self.grid_wire = None;
         self.last_cells.clear();
         self.last_path = None;
         self.state = Some(PlanState::LinkLost);
@@ -224,12 +341,19 @@ impl PlannerNode {
         }
     }
 
-    /// Plans from the robot to the goal on the current grid.
+    /// The robot's last pose stamped no later than `stamp_ns` (the oldest kept when all are
+    /// later).
+    fn pose_at(&self, stamp_ns: u64) -> Option<(f64, f64)> {
+        let after = self.poses.partition_point(|(t, _)| *t <= stamp_ns);
+        self.poses.get(after.saturating_sub(1)).map(|(_, xy)| *xy)
+    }
+
+    /// Plans from the robot (its pose at `now_ns`) to the goal on the current grid.
     fn plan(&mut self, now_ns: u64) -> PlannerOutput {
         let Some(goal) = self.goal.clone() else {
             return PlannerOutput::default();
         };
-        let (Some((spec, occupancy)), Some(start)) = (&self.grid, self.pose) else {
+        let (Some((spec, occupancy)), Some(start)) = (&self.grid, self.pose_at(now_ns)) else {
             return self.report(
                 now_ns,
                 &goal.goal_id,

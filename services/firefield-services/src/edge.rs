@@ -5,8 +5,9 @@ use std::sync::Arc;
 use firefield_bus::{Bus, Clock, Subscriber};
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
-use firefield_nodes::field::{FieldNode, FieldOutput};
-use firefield_nodes::planner::{PlannerNode, PlannerOutput};
+use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
+use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
+use firefield_nodes::sequence::Sequencer;
 use firefield_proto::keys::{Service, Topic};
 use firefield_proto::msg::{
     FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PointCloud, Pose, Status, Stop,
@@ -56,13 +57,48 @@ impl Default for PlannerOptions {
     }
 }
 
-/// Takes every sample waiting on `sub` (without waiting), newest last.
-fn drain<T: firefield_proto::Message>(sub: &mut Subscriber<T>) -> Vec<T> {
-    std::iter::from_fn(|| sub.try_recv()).collect()
+/// An input the sequencer has held for this long (wall clock) is released anyway: a stream
+/// whose inputs are on their way must not stop the service (see [`Sequencer`]).
+pub const MAX_HOLD: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// When more inputs than this that change the field are due at once, the field service is
+/// behind (keeping up, one LiDAR scan and one frame's clusters come due together): it folds
+/// them all in and updates once, instead of once per input, and so catches up.
+const MERGE_ABOVE: usize = 4;
+
+/// Inputs in the order of their stamps, each with the instant it arrived.
+type Ordered<T> = Sequencer<(tokio::time::Instant, T)>;
+
+/// Pushes `input` into `seq`, noting when it arrived.
+fn hold<T>(seq: &mut Ordered<T>, stream: usize, stamp_ns: u64, input: T) {
+    seq.push(stream, stamp_ns, (tokio::time::Instant::now(), input));
+}
+
+/// When the input next in order has been held for [`MAX_HOLD`].
+fn overdue<T>(seq: &Ordered<T>) -> Option<tokio::time::Instant> {
+    seq.peek().map(|(at, _)| *at + MAX_HOLD)
+}
+
+/// Waits until `at`, or for ever.
+async fn sleep_until(at: Option<tokio::time::Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(at).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// Every input of the field service, in one order (see [`FieldInput`]): the live field computes
+/// what `firefield replay --run-edge` computes on a recording of the same inputs.
+fn hold_field(seq: &mut Ordered<FieldInput>, input: FieldInput) {
+    hold(seq, input.stream(), input.stamp_ns(), input);
 }
 
 /// The field service: LiDAR, hot clusters, pose, operator fires and live config in; occupancy,
 /// heat flux and fires out whenever they change.
+///
+/// Inputs are taken one at a time in the order of their stamps (a [`Sequencer`]), each at its
+/// own stamp, and the field is updated after each one that changes it; outputs carry the stamp
+/// of the input they were computed on.
 pub async fn run_field(
     bus: Bus,
     clock: Arc<dyn Clock>,
@@ -70,9 +106,10 @@ pub async fn run_field(
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Field).await?;
-    let mut lidar = bus.subscribe::<PointCloud>(Topic::Lidar, 4).await?;
-    let mut hot = bus.subscribe::<HotClusters>(Topic::HotClusters, 8).await?;
-    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 1).await?;
+    let mut lidar = bus.subscribe::<PointCloud>(Topic::Lidar, 8).await?;
+    let mut hot = bus.subscribe::<HotClusters>(Topic::HotClusters, 16).await?;
+    // Every pose is kept: an input is computed with the pose at its stamp.
+    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
     let mut operator = bus
         .subscribe::<OperatorFire>(Topic::OperatorFires, 32)
         .await?;
@@ -86,75 +123,57 @@ pub async fn run_field(
         .state_dir
         .as_ref()
         .map(|state| restore_fire_map(state, &robot, &mut node));
-    let _start_config = take_config(&bus, clock.as_ref(), &mut config, &mut node, &options).await?;
+    let mut seq: Ordered<FieldInput> = Sequencer::new(
+        &FieldInput::CADENCE,
+        FieldInput::STALE_NS,
+        FieldInput::CAPACITY,
+    );
+    let _start_config = take_config(&bus, clock.as_ref(), &mut config, &mut seq, &options).await?;
     tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
+    let outputs = FieldPublishers {
+        occupancy: &occupancy,
+        heat_flux: &heat_flux,
+        fires: &fires,
+        saver: saver.as_ref(),
+        robot: &robot,
+    };
     // The last outputs, published again every REPUBLISH_PERIOD: a subscriber that missed both
     // the change and the late-joiner answer (a link coming up, a slow reply) still gets the map.
-    let mut last: (Option<Grid>, Option<Grid>, Option<Fires>) = (None, None, None);
+    let mut last = LastOutputs::default();
     let mut republish = tokio::time::interval(REPUBLISH_PERIOD);
     republish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut due: Vec<FieldInput> = Vec::new();
     loop {
-        // Wait for any input, then take everything else that is waiting, then update once.
         tokio::select! {
             () = shutdown.wait() => break,
             _ = republish.tick() => {
-                if let Some(h) = &last.1 { heat_flux.put(h).await?; }
-                if let Some(f) = &last.2 { fires.put(f).await?; }
-                if let Some(o) = &last.0 { occupancy.put(o).await?; }
+                last.republish(&outputs).await?;
                 continue;
             }
-            Some(m) = lidar.recv() => { let _ = node.on_lidar(&m).map_err(|e| tracing::warn!(error = %e, "lidar dropped")); }
-            Some(m) = hot.recv() => { let _ = node.on_hot_clusters(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "hot clusters dropped")); }
-            Some(m) = pose.recv() => node.on_pose(&m),
-            Some(m) = operator.recv() => { let _ = node.on_operator_fire(clock.now_ns(), &m).map_err(|e| tracing::warn!(error = %e, "operator fire refused")); }
-            Some(m) = config.recv() => {
-                let before = node.params();
-                let _ = node.on_config(&m).map_err(|e| tracing::warn!(error = %e, "field config refused"));
-                // The same parameters again (its own start-up config coming back): nothing to do.
-                if node.params() == before { continue; }
+            () = sleep_until(overdue(&seq)) => {
+                if let Some((_, input)) = seq.flush() { due.push(input); }
             }
+            Some(m) = lidar.recv() => hold_field(&mut seq, FieldInput::Lidar(m)),
+            Some(m) = hot.recv() => hold_field(&mut seq, FieldInput::HotClusters(m)),
+            Some(m) = pose.recv() => hold_field(&mut seq, FieldInput::Pose(m)),
+            Some(m) = operator.recv() => hold_field(&mut seq, FieldInput::OperatorFire(m)),
+            Some(m) = config.recv() => hold_field(&mut seq, FieldInput::Config(m)),
         }
-        for m in drain(&mut pose) {
-            node.on_pose(&m);
+        // Everything else waiting, then whatever is due, in order.
+        while let Some(m) = pose.try_recv() {
+            hold_field(&mut seq, FieldInput::Pose(m));
         }
-        for m in drain(&mut lidar) {
-            let _ = node
-                .on_lidar(&m)
-                .map_err(|e| tracing::warn!(error = %e, "lidar dropped"));
+        while let Some(m) = lidar.try_recv() {
+            hold_field(&mut seq, FieldInput::Lidar(m));
         }
-        for m in drain(&mut hot) {
-            let _ = node
-                .on_hot_clusters(clock.now_ns(), &m)
-                .map_err(|e| tracing::warn!(error = %e, "hot clusters dropped"));
+        while let Some(m) = hot.try_recv() {
+            hold_field(&mut seq, FieldInput::HotClusters(m));
         }
-        let out = match node.update(clock.now_ns()) {
-            Ok(out) => out,
-            Err(e) => {
-                tracing::warn!(error = %e, "field update failed");
-                continue;
-            }
-        };
-        let FieldOutput {
-            occupancy: o,
-            heat_flux: h,
-            fires: f,
-        } = out;
-        // Heat flux first: the planner reads it for the exposure of the plan the grid triggers.
-        if let Some(h) = h {
-            heat_flux.put(&h).await?;
-            last.1 = Some(h);
-        }
-        if let Some(f) = f {
-            if let Some(saver) = &saver {
-                saver.save(&robot, Some(node.fire_map()));
-            }
-            fires.put(&f).await?;
-            last.2 = Some(f);
-        }
-        if let Some(o) = o {
-            occupancy.put(&o).await?;
-            last.0 = Some(o);
-        }
+        due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
+        last.run(&mut node, &mut due, &outputs).await?;
+        // Zenoh's channels and puts do not count against tokio's budget: without this, a
+        // service with inputs always waiting would keep its worker thread from the others.
+        tokio::task::yield_now().await;
     }
     if let Some(saver) = saver {
         saver.close().await;
@@ -163,23 +182,134 @@ pub async fn run_field(
     Ok(())
 }
 
+/// Where the field service's outputs go.
+struct FieldPublishers<'a> {
+    occupancy: &'a firefield_bus::Publisher<Grid>,
+    heat_flux: &'a firefield_bus::Publisher<Grid>,
+    fires: &'a firefield_bus::Publisher<Fires>,
+    saver: Option<&'a Saver>,
+    robot: &'a str,
+}
+
+/// The field service's last outputs.
+#[derive(Default)]
+struct LastOutputs {
+    occupancy: Option<Grid>,
+    heat_flux: Option<Grid>,
+    fires: Option<Fires>,
+}
+
+impl LastOutputs {
+    /// Hands the inputs that are due to the node one at a time, updating the field after each
+    /// that changes it (or once after all of them when the service is behind), and publishes
+    /// what changed.
+    async fn run(
+        &mut self,
+        node: &mut FieldNode,
+        due: &mut Vec<FieldInput>,
+        to: &FieldPublishers<'_>,
+    ) -> Result<(), ServiceError> {
+        let changing = due
+            .iter()
+            .filter(|i| !matches!(i, FieldInput::Pose(_)))
+            .count();
+        let merge = changing > MERGE_ABOVE;
+        if merge {
+            tracing::warn!(
+                inputs = changing,
+                "field service behind: folding the inputs due into one update"
+            );
+        }
+        let mut stamp = None;
+        for input in due.drain(..) {
+            let what = match &input {
+                FieldInput::Config(_) => "field config refused",
+                FieldInput::OperatorFire(_) => "operator fire refused",
+                FieldInput::Pose(_) => "pose dropped",
+                FieldInput::Lidar(_) => "lidar dropped",
+                FieldInput::HotClusters(_) => "hot clusters dropped",
+            };
+            if let Err(e) = node.apply(&input) {
+                tracing::warn!(error = %e, "{what}");
+            }
+            stamp = Some(input.stamp_ns());
+            if !merge && node.is_dirty() {
+                self.update(node, input.stamp_ns(), to).await?;
+            }
+        }
+        if let (true, Some(stamp)) = (merge && node.is_dirty(), stamp) {
+            self.update(node, stamp, to).await?;
+        }
+        Ok(())
+    }
+
+    /// Updates the field at `stamp_ns` and publishes what changed.
+    async fn update(
+        &mut self,
+        node: &mut FieldNode,
+        stamp_ns: u64,
+        to: &FieldPublishers<'_>,
+    ) -> Result<(), ServiceError> {
+        let FieldOutput {
+            occupancy,
+            heat_flux,
+            fires,
+        } = match node.update(stamp_ns) {
+            Ok(out) => out,
+            Err(e) => {
+                tracing::warn!(error = %e, "field update failed");
+                return Ok(());
+            }
+        };
+        // Heat flux first: the planner takes it for the exposure of the plan the grid triggers.
+        if let Some(h) = heat_flux {
+            to.heat_flux.put(&h).await?;
+            self.heat_flux = Some(h);
+        }
+        if let Some(f) = fires {
+            if let Some(saver) = to.saver {
+                saver.save(to.robot, Some(node.fire_map()));
+            }
+            to.fires.put(&f).await?;
+            self.fires = Some(f);
+        }
+        if let Some(o) = occupancy {
+            to.occupancy.put(&o).await?;
+            self.occupancy = Some(o);
+        }
+        Ok(())
+    }
+
+    async fn republish(&self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
+        if let Some(h) = &self.heat_flux {
+            to.heat_flux.put(h).await?;
+        }
+        if let Some(f) = &self.fires {
+            to.fires.put(f).await?;
+        }
+        if let Some(o) = &self.occupancy {
+            to.occupancy.put(o).await?;
+        }
+        Ok(())
+    }
+}
+
 /// A config already on the key (an operator's, the mission's) wins over the start-up
 /// parameters. Without one, the start-up parameters are published and kept for late joiners,
 /// so an operator tool knows them (and changes them on the same key): the publisher returned
-/// must live as long as the service.
+/// must live as long as the service. Either way the config goes in order with the other inputs,
+/// as a re-run of a recording takes it.
 async fn take_config(
     bus: &Bus,
     clock: &dyn Clock,
     config: &mut Subscriber<FieldConfig>,
-    node: &mut FieldNode,
+    seq: &mut Ordered<FieldInput>,
     options: &FieldOptions,
 ) -> Result<Option<firefield_bus::Publisher<FieldConfig>>, ServiceError> {
     let mut configured = false;
     while let Some(m) = config.try_recv() {
         configured = true;
-        let _ = node
-            .on_config(&m)
-            .map_err(|e| tracing::warn!(error = %e, "field config refused"));
+        hold_field(seq, FieldInput::Config(m));
     }
     Ok(if configured {
         None
@@ -187,13 +317,9 @@ async fn take_config(
         let publisher = bus
             .publisher::<FieldConfig>(Topic::FieldConfig, true)
             .await?;
-        publisher
-            .put(&start_config_message(
-                bus.robot_id(),
-                clock.now_ns(),
-                &options.params,
-            ))
-            .await?;
+        let start = start_config_message(bus.robot_id(), clock.now_ns(), &options.params);
+        publisher.put(&start).await?;
+        hold_field(seq, FieldInput::Config(start));
         Some(publisher)
     })
 }
@@ -229,6 +355,29 @@ fn start_config_message(
     }
 }
 
+/// The planner's timer: the current path again, or `link_lost` when the grids have stopped.
+fn on_tick(
+    node: &mut PlannerNode,
+    now: u64,
+    last_grid_at: Option<tokio::time::Instant>,
+    options: &PlannerOptions,
+) -> PlannerOutput {
+    match last_grid_at.map(|at| at.elapsed()) {
+        Some(age) if age > options.max_grid_age => node.on_inputs_stale(
+            now,
+            &format!(
+                "no occupancy grid from the field service for {:.1} s (limit {:.1} s)",
+                age.as_secs_f64(),
+                options.max_grid_age.as_secs_f64()
+            ),
+        ),
+        _ => PlannerOutput {
+            path: node.refresh(now),
+            status: None,
+        },
+    }
+}
+
 /// Publishes what the planner produced.
 async fn publish(
     out: PlannerOutput,
@@ -257,7 +406,8 @@ pub async fn run_planner(
     let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await?;
     let mut occupancy = bus.subscribe::<Grid>(Topic::Occupancy, 1).await?;
     let mut heat_flux = bus.subscribe::<Grid>(Topic::HeatFlux, 1).await?;
-    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 1).await?;
+    // Every pose is kept: a grid is planned from the pose at its stamp.
+    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
     let mut stop = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
     let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
     let paths = bus.publisher::<Path>(Topic::Path, true).await?;
@@ -283,51 +433,62 @@ pub async fn run_planner(
     let mut last_grid_at: Option<tokio::time::Instant> = None;
     let mut refresh = tokio::time::interval(options.refresh);
     refresh.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut seq: Ordered<PlannerInput> = Sequencer::new(
+        &PlannerInput::CADENCE,
+        PlannerInput::STALE_NS,
+        PlannerInput::CAPACITY,
+    );
+    let mut due: Vec<PlannerInput> = Vec::new();
     tracing::info!(robot = %bus.robot_id(), "planner service up");
     loop {
-        let out = tokio::select! {
+        // Each event is an output of the planner's own timer, or an input to put in order.
+        let (now_out, input) = tokio::select! {
             () = shutdown.wait() => break,
-            _ = refresh.tick() => {
-                let now = clock.now_ns();
-                match last_grid_at.map(|at| at.elapsed()) {
-                    Some(age) if age > options.max_grid_age => node.on_inputs_stale(
-                        now,
-                        &format!(
-                            "no occupancy grid from the field service for {:.1} s (limit {:.1} s)",
-                            age.as_secs_f64(),
-                            options.max_grid_age.as_secs_f64()
-                        ),
-                    ),
-                    _ => PlannerOutput { path: node.refresh(now), status: None },
-                }
+            _ = refresh.tick() => (Some(on_tick(&mut node, clock.now_ns(), last_grid_at, &options)), None),
+            () = sleep_until(overdue(&seq)) => {
+                if let Some((_, input)) = seq.flush() { due.push(input); }
+                (None, None)
             }
-            Some(g) = goals.recv() => node.on_goal(clock.now_ns(), g),
+            Some(g) = goals.recv() => (None, Some(PlannerInput::Goal(g))),
             Some(grid) = occupancy.recv() => {
                 last_grid_at = Some(tokio::time::Instant::now());
-                for h in drain(&mut heat_flux) {
-                    let _ = node.on_heat_flux(&h).map_err(|e| tracing::warn!(error = %e, "heat flux dropped"));
-                }
-                match node.on_occupancy(clock.now_ns(), &grid) {
-                    Ok(out) => out,
-                    Err(e) => { tracing::warn!(error = %e, "occupancy dropped"); PlannerOutput::default() }
-                }
+                // The field's periodic republish of the grid planned on: nothing new.
+                (None, (!node.is_current_grid(&grid)).then_some(PlannerInput::Occupancy(grid)))
             }
-            Some(h) = heat_flux.recv() => {
-                let _ = node.on_heat_flux(&h).map_err(|e| tracing::warn!(error = %e, "heat flux dropped"));
-                PlannerOutput::default()
-            }
-            Some(p) = pose.recv() => node.on_pose(clock.now_ns(), &p),
-            Some(s) = stop.recv() => node.on_stop(clock.now_ns(), &s),
-            Some(c) = config.recv() => node.on_config(clock.now_ns(), &c),
+            Some(h) = heat_flux.recv() => (None, Some(PlannerInput::HeatFlux(h))),
+            Some(p) = pose.recv() => (None, Some(PlannerInput::Pose(p))),
+            Some(s) = stop.recv() => (None, Some(PlannerInput::Stop(s))),
+            Some(c) = config.recv() => (None, Some(PlannerInput::Config(c))),
         };
-        publish(out, &paths, &statuses).await?;
-        let goal = node.goal();
-        if goal.map(|g| &g.goal_id) != saved_goal.as_ref() {
-            saved_goal = goal.map(|g| g.goal_id.clone());
-            if let Some(saver) = &saver {
-                saver.save(&robot, goal);
+        if let Some(out) = now_out {
+            publish(out, &paths, &statuses).await?;
+        }
+        for input in input.into_iter().chain(std::iter::from_fn(|| {
+            pose.try_recv().map(PlannerInput::Pose)
+        })) {
+            hold(&mut seq, input.stream(), input.stamp_ns(), input);
+        }
+        due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
+        for input in due.drain(..) {
+            let what = match &input {
+                PlannerInput::Occupancy(_) => "occupancy dropped",
+                PlannerInput::HeatFlux(_) => "heat flux dropped",
+                _ => "planner input dropped",
+            };
+            match node.step(input) {
+                Ok(out) => publish(out, &paths, &statuses).await?,
+                Err(e) => tracing::warn!(error = %e, "{what}"),
+            }
+            let goal = node.goal();
+            if goal.map(|g| &g.goal_id) != saved_goal.as_ref() {
+                saved_goal = goal.map(|g| g.goal_id.clone());
+                if let Some(saver) = &saver {
+                    saver.save(&robot, goal);
+                }
             }
         }
+        // As the field service does: let the worker thread's other tasks run.
+        tokio::task::yield_now().await;
     }
     if let Some(saver) = saver {
         saver.close().await;

@@ -12,12 +12,11 @@ use firefield_bus::zenoh;
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
-use firefield_nodes::field::{FieldNode, FieldOutput};
-use firefield_nodes::planner::{PlannerNode, PlannerOutput};
+use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
+use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
+use firefield_nodes::sequence::Sequencer;
 use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{
-    FieldConfig, Goal, Grid, HotClusters, OperatorFire, PointCloud, Pose, Stop,
-};
+use firefield_proto::msg::{FieldConfig, Goal, Grid, Pose, Stop};
 use firefield_proto::{Message, RobotId};
 use firefield_record::{McapWriter, Recorded, foxglove};
 
@@ -268,7 +267,7 @@ async fn replay(
         }
         let now_ns = m.log_time_ns;
         let outputs = match &mut edge {
-            Some(edge) => match edge.on_input(topic, now_ns, &m.data) {
+            Some(edge) => match edge.on_input(topic, &m.data) {
                 Ok(outputs) => outputs,
                 Err(e) => {
                     stats.refused += 1;
@@ -280,13 +279,7 @@ async fn replay(
         };
         raw.put(&m.topic, m.data).await?;
         stats.published += 1;
-        for (key, payload) in outputs {
-            if let Some(writer) = &mut writer {
-                writer.write(&key, &payload, now_ns)?;
-            }
-            raw.put(&key, payload).await?;
-            stats.edge_published += 1;
-        }
+        publish_edge(outputs, now_ns, &mut raw, writer.as_mut(), &mut stats).await?;
         if let Some(writer) = &mut writer {
             // Readable up to the last second, as the recorder's files are.
             if last_flush.elapsed() >= Duration::from_secs(1) {
@@ -295,6 +288,12 @@ async fn replay(
             }
         }
     }
+    if let Some(edge) = &mut edge {
+        // What the sequencers still held at the end of the recording.
+        let now_ns = first_ns.map_or(0, |t0| t0 + (stats.duration_s * 1e9) as u64);
+        let outputs = edge.finish()?;
+        publish_edge(outputs, now_ns, &mut raw, writer.as_mut(), &mut stats).await?;
+    }
     bar.set_position(messages.bytes_read());
     bar.finish_and_clear();
     if let Some(writer) = writer {
@@ -302,6 +301,24 @@ async fn replay(
         stats.recorded_messages = Some(recorded.messages);
     }
     Ok(stats)
+}
+
+/// Publishes what the re-run edge produced (and records it, with `--record`).
+async fn publish_edge(
+    outputs: Outputs,
+    now_ns: u64,
+    raw: &mut Raw<'_>,
+    mut writer: Option<&mut McapWriter>,
+    stats: &mut ReplayStats,
+) -> Result<()> {
+    for (key, payload) in outputs {
+        if let Some(writer) = writer.as_deref_mut() {
+            writer.write(&key, &payload, now_ns)?;
+        }
+        raw.put(&key, payload).await?;
+        stats.edge_published += 1;
+    }
+    Ok(())
 }
 
 /// The topic of `m` when it is an input of `robot` to replay.
@@ -314,11 +331,15 @@ fn replayed_topic(m: &Recorded, robot: &RobotId) -> Option<Topic> {
     (parsed.robot_id == *robot && is_input(topic)).then_some(topic)
 }
 
-/// Field and planner as pure nodes, fed one recorded input at a time in recorded order, each
-/// at its recorded log time: the same inputs give the same outputs, bit for bit, at any speed.
+/// Field and planner as pure nodes, fed the recorded inputs through the sequencers the live
+/// services use ([`FieldInput`], [`PlannerInput`]), each input at its own stamp: the same
+/// inputs give the same outputs, bit for bit, at any speed, and the same as the live services
+/// gave (see the README's MCAP section for when that holds).
 struct Edge {
     field: FieldNode,
     planner: PlannerNode,
+    field_inputs: Sequencer<FieldInput>,
+    planner_inputs: Sequencer<PlannerInput>,
     robot: RobotId,
 }
 
@@ -329,79 +350,109 @@ impl Edge {
         Self {
             field: FieldNode::new(robot.clone(), spec, FieldParams::default()),
             planner: PlannerNode::new(robot.clone()),
+            field_inputs: FieldInput::sequencer(),
+            planner_inputs: PlannerInput::sequencer(),
             robot,
         }
     }
 
-    /// Hands one recorded input to the nodes that take it and returns what they publish, in
-    /// the order the services publish it (heat flux, fires, occupancy, then the plan).
-    fn on_input(&mut self, topic: Topic, now_ns: u64, payload: &[u8]) -> Result<Outputs> {
-        let mut out = Outputs::new();
-        let field_input = match topic {
+    /// Hands one recorded input to the sequencers of the nodes that take it, runs the nodes
+    /// on what is due, and returns what they publish.
+    fn on_input(&mut self, topic: Topic, payload: &[u8]) -> Result<Outputs> {
+        match topic {
             Topic::Pose => {
-                let pose: Pose = firefield_proto::decode(payload)?;
-                self.field.on_pose(&pose);
-                let planned = self.planner.on_pose(now_ns, &pose);
-                self.plan_outputs(planned, &mut out)?;
-                true
+                let pose: Pose = decoded(payload)?;
+                FieldInput::Pose(pose.clone()).push_into(&mut self.field_inputs);
+                PlannerInput::Pose(pose).push_into(&mut self.planner_inputs);
             }
-            Topic::Lidar => {
-                let scan: PointCloud = firefield_proto::decode(payload)?;
-                self.field.on_lidar(&scan)?;
-                true
-            }
+            Topic::Lidar => FieldInput::Lidar(decoded(payload)?).push_into(&mut self.field_inputs),
             Topic::HotClusters => {
-                let hot: HotClusters = firefield_proto::decode(payload)?;
-                self.field.on_hot_clusters(now_ns, &hot)?;
-                true
+                FieldInput::HotClusters(decoded(payload)?).push_into(&mut self.field_inputs);
             }
             Topic::OperatorFires => {
-                let fire: OperatorFire = firefield_proto::decode(payload)?;
-                self.field.on_operator_fire(now_ns, &fire)?;
-                true
+                FieldInput::OperatorFire(decoded(payload)?).push_into(&mut self.field_inputs);
             }
             Topic::FieldConfig => {
-                let config: FieldConfig = firefield_proto::decode(payload)?;
-                let refused = self.field.on_config(&config);
-                let planned = self.planner.on_config(now_ns, &config);
-                self.plan_outputs(planned, &mut out)?;
-                refused?;
-                true
+                let config: FieldConfig = decoded(payload)?;
+                FieldInput::Config(config.clone()).push_into(&mut self.field_inputs);
+                PlannerInput::Config(config).push_into(&mut self.planner_inputs);
             }
             Topic::Goal => {
-                let goal: Goal = firefield_proto::decode(payload)?;
-                let planned = self.planner.on_goal(now_ns, goal);
-                self.plan_outputs(planned, &mut out)?;
-                false
+                PlannerInput::Goal(decoded::<Goal>(payload)?).push_into(&mut self.planner_inputs);
             }
             Topic::Stop => {
-                let stop: Stop = firefield_proto::decode(payload)?;
-                let planned = self.planner.on_stop(now_ns, &stop);
-                self.plan_outputs(planned, &mut out)?;
-                false
+                PlannerInput::Stop(decoded::<Stop>(payload)?).push_into(&mut self.planner_inputs);
             }
-            _ => false,
-        };
-        if field_input {
-            let FieldOutput {
-                occupancy,
-                heat_flux,
-                fires,
-            } = self.field.update(now_ns)?;
-            if let Some(h) = heat_flux {
-                self.planner.on_heat_flux(&h)?;
-                out.push(encoded(Topic::HeatFlux, &self.robot, &h)?);
-            }
-            if let Some(f) = fires {
-                out.push(encoded(Topic::Fires, &self.robot, &f)?);
-            }
-            if let Some(o) = occupancy {
-                out.push(encoded(Topic::Occupancy, &self.robot, &o)?);
-                let planned = self.planner.on_occupancy(now_ns, &o)?;
-                self.plan_outputs(planned, &mut out)?;
+            _ => {}
+        }
+        self.run(false)
+    }
+
+    /// The end of the recording: everything still held, in order.
+    fn finish(&mut self) -> Result<Outputs> {
+        self.run(true)
+    }
+
+    /// Runs the nodes on their inputs that are due (all of them when `flush`), in the order
+    /// the services publish: heat flux, fires, occupancy, then the plan.
+    fn run(&mut self, flush: bool) -> Result<Outputs> {
+        let mut out = Outputs::new();
+        let mut refused = None;
+        loop {
+            let next = if flush {
+                self.field_inputs.flush()
+            } else {
+                self.field_inputs.pop()
+            };
+            let Some(input) = next else { break };
+            match self.field.step(&input) {
+                Ok(field) => self.field_outputs(field, &mut out)?,
+                Err(e) => refused = Some(e),
             }
         }
-        Ok(out)
+        loop {
+            let next = if flush {
+                self.planner_inputs.flush()
+            } else {
+                self.planner_inputs.pop()
+            };
+            let Some(input) = next else { break };
+            match self.planner.step(input) {
+                Ok(planned) => self.plan_outputs(planned, &mut out)?,
+                Err(e) => refused = Some(e),
+            }
+        }
+        match refused {
+            // The outputs of the other inputs are published all the same.
+            Some(e) if out.is_empty() => Err(e.into()),
+            Some(e) => {
+                tracing::warn!(error = %e, "recorded input refused");
+                Ok(out)
+            }
+            None => Ok(out),
+        }
+    }
+
+    /// The field's outputs, published; its grids go on to the planner as the live planner
+    /// receives them.
+    fn field_outputs(&mut self, field: FieldOutput, out: &mut Outputs) -> Result<()> {
+        let FieldOutput {
+            occupancy,
+            heat_flux,
+            fires,
+        } = field;
+        if let Some(h) = heat_flux {
+            out.push(encoded(Topic::HeatFlux, &self.robot, &h)?);
+            PlannerInput::HeatFlux(h).push_into(&mut self.planner_inputs);
+        }
+        if let Some(f) = fires {
+            out.push(encoded(Topic::Fires, &self.robot, &f)?);
+        }
+        if let Some(o) = occupancy {
+            out.push(encoded(Topic::Occupancy, &self.robot, &o)?);
+            PlannerInput::Occupancy(o).push_into(&mut self.planner_inputs);
+        }
+        Ok(())
     }
 
     fn plan_outputs(&self, planned: PlannerOutput, out: &mut Outputs) -> Result<()> {
@@ -413,6 +464,12 @@ impl Edge {
         }
         Ok(())
     }
+}
+
+fn decoded<T: serde::de::DeserializeOwned + firefield_proto::Validate>(
+    payload: &[u8],
+) -> Result<T> {
+    Ok(firefield_proto::decode(payload)?)
 }
 
 fn encoded<T: Message + serde::Serialize>(
