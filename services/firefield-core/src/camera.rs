@@ -29,6 +29,7 @@ pub struct PlumbBob {
 impl PlumbBob {
     /// Applies the distortion to normalised image coordinates `(x', y')`.
     #[must_use]
+    #[inline]
     pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
         let r2 = x * x + y * y;
         let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
@@ -75,6 +76,7 @@ impl PlumbBob {
 /// 2^52 rounds to the nearest integer, ties to even, in the default rounding mode. Values of
 /// magnitude 2^52 or more are already integers (or not finite) and are returned as they are.
 #[must_use]
+#[inline]
 pub fn round_ties_even(x: f64) -> f64 {
     const TWO_52: f64 = 4_503_599_627_370_496.0;
     if x.abs() < TWO_52 {
@@ -86,6 +88,21 @@ pub fn round_ties_even(x: f64) -> f64 {
     } else {
         x
     }
+}
+
+/// What [`CameraModel::pixel_indices`] gives a point with no pixel.
+pub(crate) const NO_PIXEL: usize = usize::MAX;
+
+/// [`round_ties_even`] for the pixel test, by bit operations only (no branch): the same value
+/// below 2^52 in magnitude; at or above it, a value just as far beyond any image (or infinite).
+#[must_use]
+#[inline]
+fn round_to_integer(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    // x ≥ 0 (and +0.0): (x + 2^52) − 2^52; x < 0 (and −0.0): (x − 2^52) + 2^52, as
+    // `round_ties_even` computes them. NaN stays NaN.
+    let s = TWO_52.copysign(x);
+    (x + s) - s
 }
 
 /// A pinhole camera with its image size and plumb_bob distortion.
@@ -216,6 +233,7 @@ impl CameraModel {
     /// point is not in front of the camera (`z ≤ 0`), not finite, or beyond the radius where the
     /// distortion model is valid.
     #[must_use]
+    #[inline]
     pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
         if !(p.z > 0.0) || !p.x.is_finite() || !p.y.is_finite() || !p.z.is_finite() {
             return None;
@@ -234,6 +252,7 @@ impl CameraModel {
     /// The pixel `(col, row)` a point lands on (`round(u)`, `round(v)`, ties to even as NumPy
     /// rounds), or `None` when it is behind the camera or outside the image.
     #[must_use]
+    #[inline]
     pub fn pixel(&self, p: &Point3<f64>) -> Option<(u32, u32)> {
         let (u, v) = self.project(p)?;
         let col = round_ties_even(u);
@@ -242,6 +261,40 @@ impl CameraModel {
             Some((col as u32, row as u32))
         } else {
             None
+        }
+    }
+
+    /// [`Self::pixel`] of every point (optical frame) as a row-major pixel index,
+    /// `row · width + col`, or [`NO_PIXEL`]: the same decision on the same arithmetic, written
+    /// without a branch so that the loop vectorises and never mispredicts (points fall in and
+    /// out of view at random). `out` takes as many values as there are points.
+    #[inline]
+    // `&` between the tests is deliberate: evaluating them all is what keeps the loop free of
+    // branches.
+    #[allow(clippy::needless_bitwise_bool)]
+    pub(crate) fn pixel_indices(&self, points: &[Point3<f64>], out: &mut [usize]) {
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        for (o, p) in out.iter_mut().zip(points) {
+            // Every test is evaluated and combined with `&`; where one fails, the values
+            // computed past it may be meaningless (infinite, NaN) but are not used.
+            let in_front = (p.z > 0.0) & p.x.is_finite() & p.y.is_finite() & p.z.is_finite();
+            let x = p.x / p.z;
+            let y = p.y / p.z;
+            let in_model = !(x * x + y * y > self.max_r2);
+            let (xd, yd) = self.distortion.distort(x, y);
+            let u = self.fx * xd + self.skew * yd + self.cx;
+            let v = self.fy * yd + self.cy;
+            let col = round_to_integer(u);
+            let row = round_to_integer(v);
+            // NaN fails every comparison.
+            let in_image = (col >= 0.0) & (row >= 0.0) & (col < w) & (row < h);
+            // Exact in the image (row, col < 2^32); a saturating cast elsewhere, not used.
+            let index = (row * w + col) as usize;
+            *o = if in_front & in_model & in_image {
+                index
+            } else {
+                NO_PIXEL
+            };
         }
     }
 
@@ -314,6 +367,60 @@ mod tests {
             assert!(got == want, "{x}: {got} vs {want}");
         }
         assert!(round_ties_even(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn pixel_indices_decide_exactly_as_pixel() {
+        let mut rng = crate::rng::SplitMix64::new(23);
+        let folding = CameraModel::new(
+            64,
+            48,
+            [40.0, 0.3, 31.5, 0.0, 41.0, 23.5, 0.0, 0.0, 1.0],
+            PlumbBob {
+                k1: -0.3,
+                k2: 0.01,
+                p1: 0.002,
+                p2: -0.001,
+                k3: 0.0,
+            },
+        )
+        .unwrap();
+        let pinhole = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap();
+        for cam in [camera(), folding, pinhole] {
+            let (w, h) = (f64::from(cam.width()), f64::from(cam.height()));
+            let mut points = vec![
+                Point3::new(0.0, 0.0, 0.0),
+                Point3::new(0.0, 0.0, -1.0),
+                Point3::new(f64::NAN, 0.0, 1.0),
+                Point3::new(0.0, f64::INFINITY, 1.0),
+                Point3::new(0.0, 0.0, f64::INFINITY),
+                Point3::new(1e300, 1e300, 1e-300),
+                Point3::new(-1e300, 0.0, 1e-300),
+                Point3::new(3.0, 0.0, 1.0),
+            ];
+            // Rays through pixel borders and centres (ties), just inside and outside the
+            // image, and random points in and far out of view.
+            for _ in 0..20_000 {
+                let u = (rng.range(-2.0, w + 2.0) * 2.0).round() / 2.0;
+                let v = (rng.range(-2.0, h + 2.0) * 2.0).round() / 2.0;
+                let z = rng.range(0.1, 20.0);
+                points.push(cam.unproject_rectified(u, v, z));
+                points.push(Point3::new(
+                    rng.range(-30.0, 30.0),
+                    rng.range(-30.0, 30.0),
+                    rng.range(-5.0, 10.0),
+                ));
+            }
+            let mut got = vec![0; points.len()];
+            cam.pixel_indices(&points, &mut got);
+            for (p, &index) in points.iter().zip(&got) {
+                let want = cam.pixel(p).map_or(NO_PIXEL, |(col, row)| {
+                    row as usize * cam.width() as usize + col as usize
+                });
+                assert_eq!(index, want, "{p:?}");
+            }
+            assert!(got.iter().filter(|&&i| i != NO_PIXEL).count() > 5000);
+        }
     }
 
     #[test]

@@ -3,10 +3,9 @@
 //! distortion, and takes the temperature of the pixel it lands on.
 
 use nalgebra::{Isometry3, Point3};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::camera::CameraModel;
+use crate::camera::{CameraModel, NO_PIXEL};
 
 /// Default scale of 16-bit thermal counts: 0.1 K per count (decikelvin, as on Spot CAM+IR).
 pub const DEFAULT_SCALE_K_PER_COUNT: f64 = 0.1;
@@ -135,6 +134,13 @@ pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
 }
 
 /// Registers a depth cloud (depth optical frame) with a thermal image.
+///
+/// Each block of [`BLOCK_POINTS`] points is done in two passes: first the pixel of every
+/// point (arithmetic on the points alone), then the pixels are read. The reads land anywhere in
+/// the image and mostly miss the cache; in a loop of their own they overlap instead of each
+/// waiting behind the projection of the next point. Clouds of at least
+/// [`PARALLEL_MIN_POINTS`] points are split in two halves, one per thread, when rayon has more
+/// than one; the result does not depend on it.
 pub fn register(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
@@ -150,40 +156,50 @@ pub fn register(
             camera_height: camera.height(),
         });
     }
-    let (kept, temperature_k, mut stats) = if points.len() >= PARALLEL_MIN_POINTS {
-        // Chunks registered in parallel and joined in order: the same points, temperatures and
-        // counts as one pass over them.
-        let parts: Vec<Registered> = points
-            .par_chunks(CHUNK_POINTS)
-            .map(|chunk| register_chunk(chunk, thermal_from_depth, camera, image, hot_k))
-            .collect();
-        let n_kept = parts.iter().map(|part| part.points.len()).sum();
-        let mut kept = Vec::with_capacity(n_kept);
-        let mut temperature_k = Vec::with_capacity(n_kept);
-        let mut stats = RegistrationStats::default();
-        for part in parts {
-            kept.extend_from_slice(&part.points);
-            temperature_k.extend_from_slice(&part.temperature_k);
-            stats += part.stats;
+    let run = |points: &[Point3<f64>], capacity: usize| {
+        let mut part = Registered {
+            points: Vec::with_capacity(capacity),
+            temperature_k: Vec::with_capacity(capacity),
+            stats: RegistrationStats::default(),
+        };
+        let mut pixels = [NO_PIXEL; BLOCK_POINTS];
+        for block in points.chunks(BLOCK_POINTS) {
+            register_block(
+                block,
+                thermal_from_depth,
+                camera,
+                image,
+                hot_k,
+                &mut pixels,
+                &mut part,
+            );
         }
-        (kept, temperature_k, stats)
-    } else {
-        let part = register_chunk(points, thermal_from_depth, camera, image, hot_k);
-        (part.points, part.temperature_k, part.stats)
+        part
     };
-    stats.n_points_in = points.len();
-    Ok(Registered {
-        points: kept,
-        temperature_k,
-        stats,
-    })
+    let mut whole = if points.len() >= PARALLEL_MIN_POINTS && rayon::current_num_threads() > 1 {
+        // Two halves, joined in order: the same points, temperatures and counts as one pass.
+        let (first, second) = points.split_at(points.len() / 2);
+        // The first half's vectors have room for both, so the second is copied once.
+        let (mut a, b) = rayon::join(|| run(first, points.len()), || run(second, second.len()));
+        a.points.extend_from_slice(&b.points);
+        a.temperature_k.extend_from_slice(&b.temperature_k);
+        a.stats += b.stats;
+        a
+    } else {
+        run(points, points.len())
+    };
+    whole.stats.n_points_in = points.len();
+    Ok(whole)
 }
 
-/// Clouds of at least this many points are registered on several threads, in chunks of
-/// [`CHUNK_POINTS`]; the result does not depend on it.
+/// Clouds of at least this many points are registered on two threads (when rayon has them);
+/// the result does not depend on it.
 pub const PARALLEL_MIN_POINTS: usize = 1 << 16;
-/// Points per chunk of a parallel registration.
-const CHUNK_POINTS: usize = 1 << 14;
+/// Points per block of the two passes of [`register`]: a block's buffers stay in L1.
+const BLOCK_POINTS: usize = 512;
+/// The pixel code of a point that is not valid ([`is_valid_depth_point`]); a valid point outside
+/// the thermal camera's view has [`NO_PIXEL`].
+const INVALID: usize = usize::MAX - 1;
 
 impl std::ops::AddAssign for RegistrationStats {
     fn add_assign(&mut self, rhs: Self) {
@@ -196,54 +212,72 @@ impl std::ops::AddAssign for RegistrationStats {
     }
 }
 
-/// [`register`] of one run of points, sequentially (the image is known to fit the camera).
-fn register_chunk(
+/// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `pixels`
+/// is scratch.
+fn register_block(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     image: &ThermalImage,
     hot_k: f64,
-) -> Registered {
-    let mut stats = RegistrationStats {
-        n_points_in: points.len(),
-        ..RegistrationStats::default()
-    };
-    let mut kept = Vec::with_capacity(points.len());
-    let mut temperature_k = Vec::with_capacity(points.len());
-    for p in points {
-        if !is_valid_depth_point(p) {
-            stats.n_invalid += 1;
-            continue;
-        }
-        kept.push(*p);
-        let in_thermal = thermal_from_depth * p;
-        let t = match camera.pixel(&in_thermal) {
-            None => {
-                stats.n_outside_view += 1;
-                f64::NAN
-            }
-            Some((col, row)) => {
-                let t = image.at(col, row).map_or(f64::NAN, f64::from);
-                if t.is_nan() {
-                    stats.n_no_reading += 1;
-                } else {
-                    stats.n_with_temperature += 1;
-                    if t > hot_k {
-                        stats.n_hot += 1;
-                    }
-                }
-                t
-            }
-        };
-        temperature_k.push(t);
+    pixels: &mut [usize; BLOCK_POINTS],
+    out: &mut Registered,
+) {
+    // Pass 1: the pixel (row-major index) of every point, or why it has none.
+    let mut in_thermal = [Point3::origin(); BLOCK_POINTS];
+    for (q, p) in in_thermal.iter_mut().zip(points) {
+        *q = thermal_from_depth * p;
     }
-    Registered {
-        points: kept,
-        temperature_k,
-        stats,
+    let n = points.len().min(BLOCK_POINTS);
+    camera.pixel_indices(&in_thermal[..n], &mut pixels[..n]);
+    for (code, p) in pixels.iter_mut().zip(points) {
+        if !is_valid_depth_point(p) {
+            *code = INVALID;
+        }
+    }
+    // Pass 2: the temperatures, in a loop of reads alone (they overlap), with selects where a
+    // point's fate is random from one point to the next; the image is never empty, so pixel 0
+    // exists to be read in vain.
+    let mut temperature_k = [0.0f64; BLOCK_POINTS];
+    let (mut n_invalid, mut n_outside_view, mut n_no_reading) = (0, 0, 0);
+    let (mut n_with_temperature, mut n_hot) = (0, 0);
+    for (t, &code) in temperature_k.iter_mut().zip(&pixels[..n]) {
+        let in_view = code < INVALID;
+        let reading = image
+            .kelvin
+            .get(if in_view { code } else { 0 })
+            .map_or(f64::NAN, |&k| f64::from(k));
+        // A select on the bits, which the compiler keeps a select.
+        *t = f64::from_bits(if in_view {
+            reading.to_bits()
+        } else {
+            f64::NAN.to_bits()
+        });
+        let has_reading = !t.is_nan();
+        n_invalid += usize::from(code == INVALID);
+        n_outside_view += usize::from(code == NO_PIXEL);
+        n_no_reading += usize::from(in_view && !has_reading);
+        n_with_temperature += usize::from(has_reading);
+        n_hot += usize::from(*t > hot_k);
+    }
+    let stats = &mut out.stats;
+    stats.n_invalid += n_invalid;
+    stats.n_outside_view += n_outside_view;
+    stats.n_no_reading += n_no_reading;
+    stats.n_with_temperature += n_with_temperature;
+    stats.n_hot += n_hot;
+    if n_invalid == 0 {
+        out.points.extend_from_slice(points);
+        out.temperature_k.extend_from_slice(&temperature_k[..n]);
+    } else {
+        for ((p, &t), &code) in points.iter().zip(&temperature_k).zip(pixels.iter()) {
+            if code != INVALID {
+                out.points.push(*p);
+                out.temperature_k.push(t);
+            }
+        }
     }
 }
-
 /// Back-projects a rectified depth image (row-major units of `depth_scale_m`, 0 = no depth) into
 /// the depth optical frame: pixel `(u, v)` holding `d` is `z = d·scale`,
 /// `x = (u − cx)·z/fx`, `y = (v − cy)·z/fy`. Zero pixels become points at zero depth, which
@@ -306,6 +340,55 @@ mod tests {
     fn coded_image() -> ThermalImage {
         let kelvin = (0..160 * 120).map(|i| 300.0 + i as f32 * 0.01).collect();
         ThermalImage::from_kelvin(160, 120, kelvin).unwrap()
+    }
+
+    /// [`register`] as it was first written, one point at a time: the reference the faster one
+    /// must equal, to the bit.
+    fn reference_register(
+        points: &[Point3<f64>],
+        thermal_from_depth: &Isometry3<f64>,
+        camera: &CameraModel,
+        image: &ThermalImage,
+        hot_k: f64,
+    ) -> Registered {
+        let mut stats = RegistrationStats {
+            n_points_in: points.len(),
+            ..RegistrationStats::default()
+        };
+        let mut kept = Vec::with_capacity(points.len());
+        let mut temperature_k = Vec::with_capacity(points.len());
+        for p in points {
+            if !is_valid_depth_point(p) {
+                stats.n_invalid += 1;
+                continue;
+            }
+            kept.push(*p);
+            let in_thermal = thermal_from_depth * p;
+            let t = match camera.pixel(&in_thermal) {
+                None => {
+                    stats.n_outside_view += 1;
+                    f64::NAN
+                }
+                Some((col, row)) => {
+                    let t = image.at(col, row).map_or(f64::NAN, f64::from);
+                    if t.is_nan() {
+                        stats.n_no_reading += 1;
+                    } else {
+                        stats.n_with_temperature += 1;
+                        if t > hot_k {
+                            stats.n_hot += 1;
+                        }
+                    }
+                    t
+                }
+            };
+            temperature_k.push(t);
+        }
+        Registered {
+            points: kept,
+            temperature_k,
+            stats,
+        }
     }
 
     #[test]
@@ -386,13 +469,62 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
         );
         let whole = register(&points, &iso, &cam, &img, 301.0).unwrap();
-        let one_pass = register_chunk(&points, &iso, &cam, &img, 301.0);
+        let one_pass = reference_register(&points, &iso, &cam, &img, 301.0);
         assert_eq!(whole.points, one_pass.points);
         assert_eq!(whole.stats, one_pass.stats);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&whole.temperature_k), bits(&one_pass.temperature_k));
         assert!(whole.stats.n_invalid > 0 && whole.stats.n_outside_view > 0);
         assert!(whole.stats.n_hot > 0 && whole.stats.n_hot < whole.stats.n_with_temperature);
+    }
+
+    #[test]
+    fn registration_equals_the_reference_on_one_thread_and_on_two() {
+        let cam = camera();
+        // Pixels without a reading here and there.
+        let mut kelvin: Vec<f32> = (0..160 * 120).map(|i| 300.0 + i as f32 * 0.01).collect();
+        for k in kelvin.iter_mut().step_by(13) {
+            *k = f32::NAN;
+        }
+        let img = ThermalImage::from_kelvin(160, 120, kelvin).unwrap();
+        let iso = Isometry3::from_parts(
+            Translation3::new(-0.03, 0.02, 0.01),
+            UnitQuaternion::from_euler_angles(-0.02, 0.01, 0.03),
+        );
+        let mut rng = crate::rng::SplitMix64::new(31);
+        for (n, invalid_every) in [(0, 0), (1, 1), (1500, 0), (3000, 7), (200_001, 1009)] {
+            let points: Vec<Point3<f64>> = (0..n)
+                .map(|i| {
+                    if invalid_every > 0 && i % invalid_every == 0 {
+                        Point3::new(0.0, f64::NAN, 0.0)
+                    } else {
+                        Point3::new(
+                            rng.range(-3.0, 3.0),
+                            rng.range(-2.0, 2.0),
+                            rng.range(-0.5, 8.0),
+                        )
+                    }
+                })
+                .collect();
+            let want = reference_register(&points, &iso, &cam, &img, 305.0);
+            let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let got = pool
+                    .install(|| register(&points, &iso, &cam, &img, 305.0))
+                    .unwrap();
+                assert_eq!(got.points, want.points, "{n} points, {threads} threads");
+                assert_eq!(got.stats, want.stats, "{n} points, {threads} threads");
+                assert_eq!(bits(&got.temperature_k), bits(&want.temperature_k));
+            }
+            if n > 1000 {
+                let s = want.stats;
+                assert!(s.n_outside_view > 0 && s.n_no_reading > 0 && s.n_hot > 0);
+            }
+        }
     }
 
     proptest! {
