@@ -3,9 +3,6 @@
 //! cells it cuts past to be passable; the octile heuristic makes A* return Dijkstra's optimum.
 //! A start inside a hazard gets an escape plan (SPEC section 2).
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use serde::{Deserialize, Serialize};
 
 use crate::grid::{Cell, GridError, GridSpec};
@@ -166,7 +163,17 @@ impl CostMap {
     pub fn plan_cells(&self, start: Cell, goal: Cell) -> Result<Plan, PlanError> {
         let escape = self.is_lethal(start);
         if !escape {
-            return astar(&self.spec, &self.cost, start, goal, false);
+            // The cost of a cell from its occupancy, as `new` computed it (the same bits): a
+            // quarter of the memory the search would otherwise read.
+            let beta = self.beta;
+            let cost_of = |o: f32| {
+                if o >= 1.0 {
+                    f64::INFINITY
+                } else {
+                    1.0 + beta * f64::from(o)
+                }
+            };
+            return search(&self.spec, &self.occupancy, cost_of, start, goal, false);
         }
         // Escape: the lethal region the robot stands in becomes traversable at the highest finite
         // cost, so the plan is the cheapest way out of it and on to the goal.
@@ -251,51 +258,138 @@ pub(crate) fn neighbour(spec: &GridSpec, (r, c): Cell, dr: i8, dc: i8) -> Option
     (r < spec.height() && c < spec.width()).then_some((r, c))
 }
 
-/// An open-list entry. The heap orders by `f` (smallest first), then by `g` (deepest first),
-/// as `f64::total_cmp` orders them; the keys hold that order as integers, computed once per
-/// push instead of at every comparison.
+/// An open-list entry. The list pops the smallest `f` first and, among equal `f`, the deepest
+/// (largest `g`), as `f64::total_cmp` orders them; `rank` holds that order as one unsigned
+/// integer (`!key(f)` above `key(g)`), so that a comparison is a single, branch-free integer
+/// comparison, computed once per push instead of at every comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Open {
-    f_key: i64,
-    g_key: i64,
+    /// `!order_key(f)`: larger pops first.
+    rank_f: u64,
+    /// `order_key(g)`.
+    g_key: u64,
     index: u32,
 }
 
-/// The integer whose order is `f64::total_cmp`'s order of `x` (the same transform it applies).
-fn order_key(x: f64) -> i64 {
-    let bits = x.to_bits() as i64;
-    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
-}
+impl Open {
+    fn new(f: f64, g: f64, index: u32) -> Self {
+        Self {
+            rank_f: !order_key(f),
+            g_key: order_key(g),
+            index,
+        }
+    }
 
-/// The inverse of [`order_key`] (the transform is its own inverse).
-fn from_order_key(key: i64) -> f64 {
-    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
-}
+    fn rank(&self) -> u128 {
+        (u128::from(self.rank_f) << 64) | u128::from(self.g_key)
+    }
 
-impl Ord for Open {
-    fn cmp(&self, other: &Self) -> Ordering {
-        // Min-heap on f; among equal f, the deeper node (larger g) first.
-        other
-            .f_key
-            .cmp(&self.f_key)
-            .then_with(|| self.g_key.cmp(&other.g_key))
+    fn g(&self) -> f64 {
+        from_order_key(self.g_key)
     }
 }
 
-impl PartialOrd for Open {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+/// The unsigned integer whose order is `f64::total_cmp`'s order of `x` (its transform, then the
+/// sign bit flipped to take signed order to unsigned).
+fn order_key(x: f64) -> u64 {
+    let bits = x.to_bits() as i64;
+    ((bits ^ ((((bits >> 63) as u64) >> 1) as i64)) as u64) ^ (1 << 63)
+}
+
+/// The inverse of [`order_key`].
+fn from_order_key(key: u64) -> f64 {
+    let bits = (key ^ (1 << 63)) as i64;
+    f64::from_bits((bits ^ ((((bits >> 63) as u64) >> 1) as i64)) as u64)
+}
+
+/// The open list: a binary max-heap on [`Open::rank`] that moves its entries exactly as
+/// `std::collections::BinaryHeap` does (push: sift up; pop: the last entry to the root, sift
+/// down to the bottom, sift up). Entries of equal rank therefore come off in the very order
+/// they did with `BinaryHeap`, and the plans, which depend on it among equal-cost paths, are
+/// the same; what is faster is the comparison, one integer compare on a precomputed rank
+/// (std's ordering went through two `Ordering`s and branches).
+#[derive(Debug)]
+struct OpenList {
+    data: Vec<Open>,
+}
+
+impl OpenList {
+    fn with_capacity(capacity: usize) -> Self {
+        Self {
+            data: Vec::with_capacity(capacity),
+        }
+    }
+
+    fn push(&mut self, item: Open) {
+        let old_len = self.data.len();
+        self.data.push(item);
+        self.sift_up(0, old_len);
+    }
+
+    fn pop(&mut self) -> Option<Open> {
+        let mut item = self.data.pop()?;
+        if let Some(root) = self.data.first_mut() {
+            std::mem::swap(&mut item, root);
+            self.sift_down_to_bottom(0);
+        }
+        Some(item)
+    }
+
+    /// Moves the entry at `pos` up while it ranks above its parent, no higher than `start`.
+    fn sift_up(&mut self, start: usize, mut pos: usize) {
+        let Some(&element) = self.data.get(pos) else {
+            return;
+        };
+        let rank = element.rank();
+        while pos > start {
+            let parent = (pos - 1) / 2;
+            let above = self.data[parent];
+            if rank <= above.rank() {
+                break;
+            }
+            self.data[pos] = above;
+            pos = parent;
+        }
+        self.data[pos] = element;
+    }
+
+    /// Moves the entry at `pos` down to a leaf along the higher children, then up again.
+    fn sift_down_to_bottom(&mut self, mut pos: usize) {
+        let end = self.data.len();
+        let start = pos;
+        let Some(&element) = self.data.get(pos) else {
+            return;
+        };
+        let mut child = 2 * pos + 1;
+        while child <= end.saturating_sub(2) {
+            // The right child on a tie, as std takes it.
+            child += usize::from(self.data[child].rank() <= self.data[child + 1].rank());
+            self.data[pos] = self.data[child];
+            pos = child;
+            child = 2 * pos + 1;
+        }
+        if child == end - 1 {
+            self.data[pos] = self.data[child];
+            pos = child;
+        }
+        self.data[pos] = element;
+        self.sift_up(start, pos);
     }
 }
 
 /// The cells from start to goal by the parent links, and the path's length.
-fn trace_back(spec: &GridSpec, parent: &[u32], start: usize, goal: usize) -> (Vec<Cell>, f64) {
+fn trace_back(
+    spec: &GridSpec,
+    parent: impl Fn(usize) -> usize,
+    start: usize,
+    goal: usize,
+) -> (Vec<Cell>, f64) {
     let res = spec.resolution_m();
     let mut cells = vec![spec.cell(goal)];
     let mut at = goal;
     let mut length_m = 0.0;
     while at != start {
-        let p = parent[at] as usize;
+        let p = parent(at);
         let (a, b) = (spec.cell(at), spec.cell(p));
         length_m += if a.0 != b.0 && a.1 != b.1 {
             res * std::f64::consts::SQRT_2
@@ -317,117 +411,169 @@ fn astar(
     goal: Cell,
     escape: bool,
 ) -> Result<Plan, PlanError> {
+    search(spec, cost, |c: f64| c, start, goal, escape)
+}
+
+/// A cell's state during a search, in one place so that relaxing a neighbour touches one cache
+/// line, not three.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    /// Best cost found so far from the start.
+    g: f64,
+    /// The cell it was reached from (`NO_PARENT` for none), and [`CLOSED`] once expanded.
+    link: u32,
+}
+
+/// [`Node::link`]'s flag of an expanded cell (indices are below `MAX_CELLS` < 2^31).
+const CLOSED: u32 = 1 << 31;
+/// [`Node::link`] of a cell not reached yet.
+const NO_PARENT: u32 = CLOSED - 1;
+
+/// [`astar`] on the cost `cost_of(cells[i])` of every cell (per metre, infinite where lethal).
+fn search<T: Copy>(
+    spec: &GridSpec,
+    cells: &[T],
+    cost_of: impl Fn(T) -> f64,
+    start: Cell,
+    goal: Cell,
+    escape: bool,
+) -> Result<Plan, PlanError> {
     let res = spec.resolution_m();
     let diagonal = res * std::f64::consts::SQRT_2;
     let n = spec.len();
     let (w, h) = (spec.width(), spec.height());
-    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in u32.
+    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in 31 bits.
     let heuristic = |r: usize, c: usize| {
         let dr = r.abs_diff(goal.0) as f64;
         let dc = c.abs_diff(goal.1) as f64;
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
-    let mut g = vec![f64::INFINITY; n];
-    let mut parent = vec![u32::MAX; n];
-    let mut closed = vec![false; n];
-    let mut open = BinaryHeap::with_capacity(1024.max(n / 64));
+    let mut node = vec![
+        Node {
+            g: f64::INFINITY,
+            link: NO_PARENT,
+        };
+        n
+    ];
+    let mut open = OpenList::with_capacity(1024.max(n / 64));
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
-    g[start_index] = 0.0;
-    open.push(Open {
-        f_key: order_key(heuristic(start.0, start.1)),
-        g_key: order_key(0.0),
-        index: start_index as u32,
-    });
+    node[start_index].g = 0.0;
+    open.push(Open::new(
+        heuristic(start.0, start.1),
+        0.0,
+        start_index as u32,
+    ));
+    let at = |j: usize| cost_of(cells[j]);
     let mut expanded = 0usize;
-    while let Some(Open { index, g_key, .. }) = open.pop() {
-        let index = index as usize;
-        if closed[index] {
+    while let Some(entry) = open.pop() {
+        let index = entry.index as usize;
+        if node[index].link & CLOSED != 0 {
             continue;
         }
-        closed[index] = true;
+        node[index].link |= CLOSED;
         expanded += 1;
         if index == goal_index {
             break;
         }
         // The entry's own g: usually the cell's, but an older entry whose f ties a newer one's
         // after rounding is taken first (it is deeper), and then its g is the one relaxed from.
-        let g_here = from_order_key(g_key);
-        let (r, c) = (index / w, index % w);
-        // Each candidate move: passable target, not closed, cheaper than known.
-        let mut relax = |j: usize, cost_j: f64, nr: usize, nc: usize, step: f64| {
-            if closed[j] {
-                return;
+        let g_here = entry.g();
+        let (moves, n_moves) = moves_from(index, (w, h), &at, (res, diagonal));
+        for &(j, cost_j, nr, nc, step) in &moves[..n_moves] {
+            let target = &mut node[j];
+            if target.link & CLOSED != 0 {
+                continue;
             }
             let candidate = g_here + step * cost_j;
-            if candidate < g[j] {
-                g[j] = candidate;
-                parent[j] = index as u32;
-                open.push(Open {
-                    f_key: order_key(candidate + heuristic(nr, nc)),
-                    g_key: order_key(candidate),
-                    index: j as u32,
-                });
+            if candidate < target.g {
+                target.g = candidate;
+                target.link = index as u32;
+                open.push(Open::new(
+                    candidate + heuristic(nr, nc),
+                    candidate,
+                    j as u32,
+                ));
             }
-        };
-        let at = |j: usize| cost[j];
-        let cost_n = if r + 1 < h {
-            at(index + w)
-        } else {
-            f64::INFINITY
-        };
-        let cost_s = if r > 0 { at(index - w) } else { f64::INFINITY };
-        let cost_e = if c + 1 < w {
-            at(index + 1)
-        } else {
-            f64::INFINITY
-        };
-        let cost_w = if c > 0 { at(index - 1) } else { f64::INFINITY };
-        let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
-        let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
-        if north {
-            relax(index + w, cost_n, r + 1, c, res);
-        }
-        if south {
-            relax(index - w, cost_s, r - 1, c, res);
-        }
-        if east {
-            relax(index + 1, cost_e, r, c + 1, res);
-        }
-        if west {
-            relax(index - 1, cost_w, r, c - 1, res);
-        }
-        // A diagonal needs both cells it cuts past to be passable (which also keeps it on the grid).
-        if north && east && at(index + w + 1).is_finite() {
-            relax(index + w + 1, at(index + w + 1), r + 1, c + 1, diagonal);
-        }
-        if north && west && at(index + w - 1).is_finite() {
-            relax(index + w - 1, at(index + w - 1), r + 1, c - 1, diagonal);
-        }
-        if south && east && at(index - w + 1).is_finite() {
-            relax(index - w + 1, at(index - w + 1), r - 1, c + 1, diagonal);
-        }
-        if south && west && at(index - w - 1).is_finite() {
-            relax(index - w - 1, at(index - w - 1), r - 1, c - 1, diagonal);
         }
     }
-    if !closed[goal_index] {
+    if node[goal_index].link & CLOSED == 0 {
         return Err(PlanError::NoPath { start, goal });
     }
-    let (cells, length_m) = trace_back(spec, &parent, start_index, goal_index);
+    let parent = |i: usize| (node[i].link & !CLOSED) as usize;
+    let (cells, length_m) = trace_back(spec, parent, start_index, goal_index);
     Ok(Plan {
         cells,
-        cost: g[goal_index],
+        cost: node[goal_index].g,
         length_m,
         expanded,
         escape,
     })
 }
 
+/// A candidate move of [`search`]: target index, its cost per metre, its cell, the step length.
+type Move = (usize, f64, usize, usize, f64);
+
+/// The passable moves out of cell `index` of a `w × h` grid, in the order they are relaxed (the
+/// order entries enter the open list, on which ties depend): N, S, E, W, then the diagonals,
+/// each of which also needs both cells it cuts past to be passable (which keeps it on the grid).
+#[inline(always)] // called once per expansion, in the hot loop
+fn moves_from(
+    index: usize,
+    (w, h): (usize, usize),
+    at: &impl Fn(usize) -> f64,
+    (res, diagonal): (f64, f64),
+) -> ([Move; 8], usize) {
+    let (r, c) = (index / w, index % w);
+    let cost_n = if r + 1 < h {
+        at(index + w)
+    } else {
+        f64::INFINITY
+    };
+    let cost_s = if r > 0 { at(index - w) } else { f64::INFINITY };
+    let cost_e = if c + 1 < w {
+        at(index + 1)
+    } else {
+        f64::INFINITY
+    };
+    let cost_w = if c > 0 { at(index - 1) } else { f64::INFINITY };
+    let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
+    let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
+    let mut moves = [(0, 0.0, 0, 0, 0.0); 8];
+    let mut n_moves = 0;
+    let mut add = |j: usize, cost_j: f64, nr: usize, nc: usize, step: f64| {
+        if cost_j.is_finite() {
+            moves[n_moves] = (j, cost_j, nr, nc, step);
+            n_moves += 1;
+        }
+    };
+    // Wrapping: an index off the grid is never used (its move has infinite cost).
+    let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
+    add(up, cost_n, r + 1, c, res);
+    add(down, cost_s, r.wrapping_sub(1), c, res);
+    add(index + 1, cost_e, r, c + 1, res);
+    add(index.wrapping_sub(1), cost_w, r, c.wrapping_sub(1), res);
+    if north && east {
+        add(up + 1, at(up + 1), r + 1, c + 1, diagonal);
+    }
+    if north && west {
+        add(up - 1, at(up - 1), r + 1, c - 1, diagonal);
+    }
+    if south && east {
+        add(down + 1, at(down + 1), r - 1, c + 1, diagonal);
+    }
+    if south && west {
+        add(down - 1, at(down - 1), r - 1, c - 1, diagonal);
+    }
+    (moves, n_moves)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use std::cmp::Ordering;
+    use std::collections::BinaryHeap;
 
     /// A plain Dijkstra on SPEC's graph, written independently of the A* above.
     fn dijkstra(
@@ -708,6 +854,40 @@ mod tests {
             astar(&spec, &cost, (0, 0), (47, 63), false),
             reference_astar(&spec, &cost, (0, 0), (47, 63), false)
         );
+    }
+
+    #[test]
+    fn plans_from_the_occupancy_equal_the_reference_on_the_costs() {
+        // `plan_cells` reads the occupancy, not the cost array: the same plans, to the bit.
+        let mut rng = crate::rng::SplitMix64::new(99);
+        for (w, h, beta) in [(150, 110, 10.0), (64, 64, 0.0), (91, 37, 3.7)] {
+            let spec = GridSpec::new(w, h, 0.1, 0.0, 0.0).unwrap();
+            let occupancy: Vec<f32> = (0..spec.len())
+                .map(|i| {
+                    let (r, c) = spec.cell(i);
+                    let x = rng.unit();
+                    if x < 0.08 {
+                        1.0
+                    } else if (r / 9 + c / 13) % 2 == 0 {
+                        0.0
+                    } else {
+                        (x * x) as f32
+                    }
+                })
+                .collect();
+            let map = CostMap::new(spec, occupancy, beta).unwrap();
+            let cells = [(0, 0), (h - 1, w - 1), (h / 2, 1), (3, w - 2)];
+            for &s in &cells {
+                for &t in &cells {
+                    if map.is_lethal(s) || map.is_lethal(t) {
+                        continue;
+                    }
+                    let got = map.plan_cells(s, t);
+                    let want = reference_astar(&spec, map.costs(), s, t, false);
+                    assert_eq!(got, want, "{w}x{h}, {s:?} -> {t:?}");
+                }
+            }
+        }
     }
 
     fn free(n: usize) -> (GridSpec, Vec<f32>) {
