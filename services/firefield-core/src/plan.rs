@@ -517,7 +517,9 @@ type Move = (usize, f64, usize, usize, f64);
 /// The passable moves out of cell `index` of a `w × h` grid, in the order they are relaxed (the
 /// order entries enter the open list, on which ties depend): N, S, E, W, then the diagonals,
 /// each of which also needs both cells it cuts past to be passable (which keeps it on the grid).
-#[inline(always)] // called once per expansion, in the hot loop
+// Measured: without it the call is not inlined into the loop of every expansion, a tenth slower.
+#[allow(clippy::inline_always)]
+#[inline(always)]
 fn moves_from(
     index: usize,
     (w, h): (usize, usize),
