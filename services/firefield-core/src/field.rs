@@ -150,6 +150,41 @@ impl HeightGrid {
         stats
     }
 
+    /// [`Self::insert`], and the cells whose height it raised (row-major indices, sorted, each
+    /// once): what an incremental field needs to look at again.
+    pub fn insert_changed<'a>(
+        &mut self,
+        points: impl IntoIterator<Item = &'a Point3<f64>>,
+    ) -> (InsertStats, Vec<usize>) {
+        let mut stats = InsertStats::default();
+        let mut changed = Vec::new();
+        for p in points {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                stats.n_invalid += 1;
+                continue;
+            }
+            let Some(cell) = self.spec.cell_of(p.x, p.y) else {
+                stats.n_outside += 1;
+                continue;
+            };
+            stats.n_inside += 1;
+            let i = self.spec.index(cell);
+            let Some(h) = self.height_m.get_mut(i) else {
+                continue;
+            };
+            let z = p.z as f32;
+            // `max` as `insert` takes it: a NaN height is replaced, never kept.
+            let raised = h.max(z);
+            if raised.to_bits() != h.to_bits() {
+                *h = raised;
+                changed.push(i);
+            }
+        }
+        changed.sort_unstable();
+        changed.dedup();
+        (stats, changed)
+    }
+
     /// Number of cells that have been observed.
     #[must_use]
     pub fn n_observed(&self) -> usize {
@@ -470,6 +505,121 @@ pub fn heat_flux(
     (flux, inside)
 }
 
+/// The heat flux, the inside of the fires and the blended occupancy of every cell in one
+/// row-parallel pass, from each fire's visibility mask (`None`: seen from everywhere): equal,
+/// bit for bit, to [`heat_flux`] with those masks followed by [`blend_occupancy`] on `inflated`.
+pub(crate) fn flux_and_occupancy(
+    spec: &GridSpec,
+    fires: &[Fire],
+    masks: &[Option<&[bool]>],
+    inflated: &[bool],
+    q_danger_w_m2: f64,
+) -> (Vec<f32>, Vec<bool>, Vec<f32>) {
+    let w = spec.width();
+    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
+    let mut flux = vec![0.0f32; spec.len()];
+    let mut inside = vec![false; spec.len()];
+    let mut occupancy = vec![0.0f32; spec.len()];
+    let row_pass = |row: usize, out: (&mut [f32], &mut [bool], &mut [f32]), sum: &mut Vec<f64>| {
+        let (flux, inside, occupancy) = out;
+        flux_row(spec, &xs, fires, masks, row, sum, inside);
+        let blocked = inflated.get(row * w..(row + 1) * w).unwrap_or(&[]);
+        for ((((q, o), &s), &b), &i) in flux
+            .iter_mut()
+            .zip(occupancy.iter_mut())
+            .zip(sum.iter())
+            .zip(blocked)
+            .zip(inside.iter())
+        {
+            *q = s as f32;
+            *o = if b || i {
+                1.0
+            } else {
+                (f64::from(*q) / q_danger_w_m2).min(1.0) as f32
+            };
+        }
+    };
+    if spec.len() >= los::PARALLEL_MIN_CELLS {
+        flux.par_chunks_mut(w)
+            .zip(inside.par_chunks_mut(w))
+            .zip(occupancy.par_chunks_mut(w))
+            .enumerate()
+            .for_each_init(Vec::new, |sum, (row, ((f, i), o))| {
+                row_pass(row, (f, i, o), sum);
+            });
+    } else {
+        let mut sum = Vec::new();
+        for (row, ((f, i), o)) in flux
+            .chunks_mut(w)
+            .zip(inside.chunks_mut(w))
+            .zip(occupancy.chunks_mut(w))
+            .enumerate()
+        {
+            row_pass(row, (f, i, o), &mut sum);
+        }
+    }
+    (flux, inside, occupancy)
+}
+
+/// The f64 heat-flux sums of one row into `sum` (fires in order, as [`heat_flux`] adds them) and
+/// the row's inside-a-fire flags into `inside`, which only a fire's bounding box can set.
+pub(crate) fn flux_row(
+    spec: &GridSpec,
+    xs: &[f64],
+    fires: &[Fire],
+    masks: &[Option<&[bool]>],
+    row: usize,
+    sum: &mut Vec<f64>,
+    inside: &mut [bool],
+) {
+    let w = spec.width();
+    sum.clear();
+    sum.resize(w, 0.0);
+    inside.fill(false);
+    let (_, y) = spec.centre((row, 0));
+    for (k, fire) in fires.iter().enumerate() {
+        let dy = y - fire.y_m;
+        let r2 = fire.radius_m * fire.radius_m;
+        let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+        // `if d2 > r2 { d2 } else { r2 }` is `d2.max(r2)` for every d2 that is not NaN (none is).
+        let q = |x: f64| {
+            let dx = x - fire.x_m;
+            let d2 = dx * dx + dy * dy;
+            kq / if d2 > r2 { d2 } else { r2 }
+        };
+        match masks.get(k).copied().flatten() {
+            None => {
+                for (s, &x) in sum.iter_mut().zip(xs) {
+                    *s += q(x);
+                }
+            }
+            Some(mask) => {
+                let row_mask = mask.get(row * w..(row + 1) * w).unwrap_or(&[]);
+                // Branch-free: adding +0.0 leaves a sum (never -0.0) unchanged.
+                for ((s, &x), &visible) in sum.iter_mut().zip(xs).zip(row_mask) {
+                    let q = q(x);
+                    *s += if visible { q } else { 0.0 };
+                }
+            }
+        }
+        // Inside the hemisphere: only where |dy| < r and |dx| < r (then d2 ≥ r2 otherwise,
+        // rounding being monotonic), one cell of margin for the column bounds.
+        if dy.abs() < fire.radius_m {
+            let res = spec.resolution_m();
+            let lo = ((fire.x_m - fire.radius_m - spec.origin_x_m()) / res).floor() - 1.0;
+            let hi = ((fire.x_m + fire.radius_m - spec.origin_x_m()) / res).ceil() + 1.0;
+            let lo = lo.clamp(0.0, w as f64) as usize;
+            let hi = hi.clamp(0.0, w as f64) as usize;
+            for col in lo..hi {
+                if let (Some(&x), Some(cell)) = (xs.get(col), inside.get_mut(col)) {
+                    let dx = x - fire.x_m;
+                    *cell |= dx * dx + dy * dy < r2;
+                }
+            }
+        }
+    }
+}
+
 /// The blended occupancy `O = max(O_geom, min(T / q_danger, 1))`, with geometric obstacles
 /// (already inflated) and the inside of every fire at 1.
 #[must_use]
@@ -501,6 +651,27 @@ pub fn blend_occupancy(
             .map(blend)
             .collect()
     }
+}
+
+/// The occluders of `obstacle` and every fire's visibility mask for `mode` (`Linear` and
+/// `Bresenham` decide the same; `None` gives no masks), fires on two threads on large grids.
+pub(crate) fn visibility_masks(
+    spec: &GridSpec,
+    obstacle: &[bool],
+    fires: &[Fire],
+    mode: LineOfSight,
+) -> (Option<los::Occluders>, Vec<Option<Vec<bool>>>) {
+    if mode == LineOfSight::None {
+        return (None, vec![None; fires.len()]);
+    }
+    let occluders = los::Occluders::new(spec, obstacle);
+    let sight = |fire: &Fire| Some(occluders.visibility((fire.x_m, fire.y_m)));
+    let masks = if spec.len() >= los::PARALLEL_MIN_CELLS && fires.len() > 1 {
+        fires.par_iter().map(sight).collect()
+    } else {
+        fires.iter().map(sight).collect()
+    };
+    (Some(occluders), masks)
 }
 
 /// Everything Algorithm 1 produces, for one set of inputs.
@@ -535,13 +706,15 @@ impl Field {
         let ground_m = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
         let obstacle = heights.obstacles(ground_m, params.h_robot_m());
         let inflated = inflate(&spec, &obstacle, params.robot_radius_m());
-        let (heat_flux_w_m2, inside_fire) = heat_flux(&spec, &obstacle, fires, mode);
-        let occupancy = blend_occupancy(
-            &inflated,
-            &heat_flux_w_m2,
-            &inside_fire,
-            params.q_danger_w_m2(),
-        );
+        let (heat_flux_w_m2, inside_fire, occupancy) = if mode == LineOfSight::Bresenham {
+            let (flux, inside) = heat_flux(&spec, &obstacle, fires, mode);
+            let occupancy = blend_occupancy(&inflated, &flux, &inside, params.q_danger_w_m2());
+            (flux, inside, occupancy)
+        } else {
+            let masks = visibility_masks(&spec, &obstacle, fires, mode).1;
+            let masks: Vec<Option<&[bool]>> = masks.iter().map(|m| m.as_deref()).collect();
+            flux_and_occupancy(&spec, fires, &masks, &inflated, params.q_danger_w_m2())
+        };
         Self {
             spec,
             params,
@@ -812,6 +985,40 @@ mod tests {
             assert_eq!(occupancy[start..end], part[..]);
         }
         assert!(obstacle.iter().any(|&o| o) && !obstacle.iter().all(|&o| o));
+    }
+
+    #[test]
+    fn the_fused_full_update_equals_its_stages_bit_for_bit() {
+        // Field::compute runs flux and blend in one pass; it must equal the public stages.
+        for (w, h) in [(330, 250), (90, 70)] {
+            let (spec, obstacle, mut fires) = walled_scene(w, h, 7 + w as u64);
+            // A fire whose hemisphere covers many cells, at the map's edge.
+            fires.push(Fire::from_power(-(w as f64) * 0.05, 0.3, 2_000_000.0).unwrap());
+            let mut heights = HeightGrid::new(spec);
+            let points: Vec<Point3<f64>> = (0..spec.len())
+                .map(|i| {
+                    let (x, y) = spec.centre(spec.cell(i));
+                    Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
+                })
+                .collect();
+            heights.insert(&points);
+            for radius_m in [0.0, 0.25] {
+                let params = FieldParams::new(Caution::default(), 0.5, radius_m).unwrap();
+                for mode in [LineOfSight::Linear, LineOfSight::None] {
+                    let field = Field::compute(&heights, (0.0, 0.0), &fires, params, mode);
+                    assert_eq!(field.obstacle, obstacle);
+                    let inflated = inflate(&spec, &obstacle, radius_m);
+                    let (flux, inside) = heat_flux(&spec, &obstacle, &fires, mode);
+                    let occupancy = blend_occupancy(&inflated, &flux, &inside, 2500.0);
+                    assert_eq!(field.inflated, inflated);
+                    assert_eq!(field.inside_fire, inside);
+                    assert!(inside.iter().filter(|&&i| i).count() > 50);
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&field.heat_flux_w_m2), bits(&flux), "{w}x{h} {mode:?}");
+                    assert_eq!(bits(&field.occupancy), bits(&occupancy), "{w}x{h} {mode:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! Stages, in pipeline order: [`camera`] and [`registration`] (thermal–depth fusion),
 //! [`dbscan`] and [`detect`] (hot clusters and the fire fit), [`fire`] (Stefan–Boltzmann and
 //! inverse-square model), [`field`] with [`los`] and [`grid`] (Algorithm 1), [`plan`] (cost map
-//! and A*), [`exposure`] (what a path costs the robot in heat), [`firemap`] (fire memory).
+//! and A*), [`incremental`] (the field kept up to date as scans and fires change), [`exposure`] (what a path costs the robot in heat), [`firemap`] (fire memory).
 
 #![cfg_attr(test, allow(clippy::float_cmp))] // tests compare exact, expected values
 
@@ -17,6 +17,7 @@ pub mod field;
 pub mod fire;
 pub mod firemap;
 pub mod grid;
+pub mod incremental;
 pub mod los;
 pub mod plan;
 pub mod registration;

@@ -189,7 +189,7 @@ impl Occluders {
                     major,
                     minor,
                 };
-                self.cast((sr, sc), o, out, 0);
+                self.cast((sr, sc), o, out, 0, None);
             }
             // The source's own cell sees itself.
             if (0..self.height).contains(&sr) && (0..self.width).contains(&sc) {
@@ -207,7 +207,7 @@ impl Occluders {
                     major,
                     minor,
                 };
-                self.cast((sr, sc), o, out, split as i64);
+                self.cast((sr, sc), o, out, split as i64, None);
             }
         };
         if w * h >= PARALLEL_MIN_CELLS {
@@ -220,8 +220,16 @@ impl Occluders {
     }
 
     /// Marks the visible cells of octant `o` around `source` in `out`, the rows from `row0` on
-    /// (cells of other rows are decided but not written).
-    fn cast(&self, (sr, sc): (i64, i64), o: Octant, out: &mut [bool], row0: i64) {
+    /// (cells of other rows are decided but not written); with `window`, only the cells whose
+    /// slope lies in `[window.0, window.1)` (the others start hidden).
+    fn cast(
+        &self,
+        (sr, sc): (i64, i64),
+        o: Octant,
+        out: &mut [bool],
+        row0: i64,
+        window: Option<((i64, i64), (i64, i64))>,
+    ) {
         let (w, h) = (self.width, self.height);
         let row1 = row0 + out.len() as i64 / w;
         // The steps k whose major coordinate lies on the grid, and the minor steps j on it.
@@ -238,7 +246,11 @@ impl Occluders {
         } else {
             (on_grid(sc, o.major, w), on_grid(sr, o.minor, h))
         };
-        let mut hidden: Vec<Hidden> = Vec::new();
+        // Slopes of the octant are in [0, 1]; a window hides all but its own from the start.
+        let mut hidden: Vec<Hidden> = match window {
+            None => Vec::new(),
+            Some((a, b)) => vec![Hidden { lo: (-1, 1), hi: a }, Hidden { lo: b, hi: (2, 1) }],
+        };
         let mut merged: Vec<Hidden> = Vec::new();
         let mut fresh: Vec<Hidden> = Vec::new();
         // Minor coordinate of step j, and the step of a minor coordinate.
@@ -316,6 +328,179 @@ impl Occluders {
             if let [only] = hidden.as_slice() {
                 if !less((0, 1), only.lo) && less((1, 1), only.hi) {
                     break;
+                }
+            }
+        }
+    }
+}
+
+/// The eight octants of [`Occluders::visibility_from_cell`], as `(steep, major, minor)`.
+const OCTANTS: [(bool, i64, i64); 8] = [
+    (true, -1, -1),
+    (true, -1, 1),
+    (false, -1, -1),
+    (false, 1, -1),
+    (true, 1, -1),
+    (true, 1, 1),
+    (false, -1, 1),
+    (false, 1, 1),
+];
+
+impl Occluders {
+    /// Takes the obstacle cells `changed` (row-major indices whose value in `obstacle` changed)
+    /// into the runs: the runs of their rows and columns are rebuilt, nothing else.
+    pub fn update(&mut self, obstacle: &[bool], changed: &[usize]) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let runs_of = |cells: &mut dyn Iterator<Item = bool>| {
+            let mut runs = Vec::new();
+            let mut open: Option<i64> = None;
+            let mut n = 0i64;
+            for o in cells {
+                match (o, open) {
+                    (true, None) => open = Some(n),
+                    (false, Some(first)) => {
+                        runs.push((first, n - 1));
+                        open = None;
+                    }
+                    _ => {}
+                }
+                n += 1;
+            }
+            if let Some(first) = open {
+                runs.push((first, n - 1));
+            }
+            runs
+        };
+        let mut rows: Vec<usize> = changed.iter().map(|&i| i / w).collect();
+        let mut cols: Vec<usize> = changed.iter().map(|&i| i % w).collect();
+        rows.sort_unstable();
+        rows.dedup();
+        cols.sort_unstable();
+        cols.dedup();
+        for r in rows {
+            let row = obstacle.get(r * w..(r + 1) * w).unwrap_or(&[]);
+            let mut cells = (0..w).map(|c| row.get(c).copied().unwrap_or(false));
+            if let Some(runs) = self.row_runs.get_mut(r) {
+                *runs = runs_of(&mut cells);
+            }
+        }
+        for c in cols {
+            let mut cells = (0..h).map(|r| obstacle.get(r * w + c).copied().unwrap_or(false));
+            if let Some(runs) = self.col_runs.get_mut(c) {
+                *runs = runs_of(&mut cells);
+            }
+        }
+    }
+
+    /// Brings `visible`, the [`Self::visibility`] from `source_xy_m` before the obstacle cells
+    /// `changed` changed (these runs already hold the change, see [`Self::update`]), up to date,
+    /// and returns the cells whose visibility changed (sorted).
+    ///
+    /// Only the cells a changed cell can shadow are swept again: in each octant, those whose
+    /// slope from the source lies in the union of the slope intervals the changed cells hide
+    /// (their shadow cone, out to the map's edge). The work is that cone's area, not the map's
+    /// (a change next to the source has a cone of nearly everything).
+    pub fn update_visibility(
+        &self,
+        source_xy_m: (f64, f64),
+        visible: &mut [bool],
+        changed: &[usize],
+    ) -> Vec<usize> {
+        let Some((sr, sc)) = source_cell(&self.spec, source_xy_m) else {
+            return Vec::new();
+        };
+        let w = self.width;
+        // (index, value before): the cells swept again.
+        let mut before: Vec<(usize, bool)> = Vec::new();
+        for (steep, major, minor) in OCTANTS {
+            let o = Octant {
+                steep,
+                major,
+                minor,
+            };
+            // The hull of the slope intervals the changed cells of this octant hide.
+            let mut window: Option<((i64, i64), (i64, i64))> = None;
+            for &i in changed {
+                let (r, c) = ((i as i64) / w, (i as i64) % w);
+                let (dmajor, dminor) = if steep {
+                    (r - sr, c - sc)
+                } else {
+                    (c - sc, r - sr)
+                };
+                let (k, j) = (dmajor * major, dminor * minor);
+                if k < 1 || j < 0 || j > k {
+                    continue;
+                }
+                let (lo, hi) = ((2 * j - 1, 2 * k), (2 * j + 1, 2 * k));
+                window = Some(match window {
+                    None => (lo, hi),
+                    Some((a, b)) => (
+                        if less(lo, a) { lo } else { a },
+                        if less(b, hi) { hi } else { b },
+                    ),
+                });
+            }
+            let Some((a, b)) = window else {
+                continue;
+            };
+            // Clear the cone's cells, remembering them, then sweep the cone alone.
+            self.for_each_in_cone((sr, sc), o, (a, b), |index| {
+                if let Some(v) = visible.get_mut(index) {
+                    before.push((index, *v));
+                    *v = false;
+                }
+            });
+            self.cast((sr, sc), o, visible, 0, Some((a, b)));
+        }
+        // The source's own cell sees itself (it is in no cone, but stay exact).
+        if (0..self.height).contains(&sr) && (0..self.width).contains(&sc) {
+            if let Some(cell) = visible.get_mut((sr * w + sc) as usize) {
+                *cell = true;
+            }
+        }
+        // A cell on an octant's edge may have been swept twice: its first value is the old one.
+        before.sort_by_key(|&(index, _)| index);
+        before.dedup_by_key(|&mut (index, _)| index);
+        before
+            .into_iter()
+            .filter(|&(index, old)| visible.get(index).is_some_and(|&v| v != old))
+            .map(|(index, _)| index)
+            .collect()
+    }
+
+    /// Calls `f` with the index of every grid cell of octant `o` (steps k ≥ 1) whose slope lies
+    /// in `[a, b)`.
+    fn for_each_in_cone(
+        &self,
+        (sr, sc): (i64, i64),
+        o: Octant,
+        (a, b): ((i64, i64), (i64, i64)),
+        mut f: impl FnMut(usize),
+    ) {
+        let (w, h) = (self.width, self.height);
+        let on_grid = |origin: i64, dir: i64, len: i64| {
+            if dir > 0 {
+                (-origin, len - 1 - origin)
+            } else {
+                (origin - (len - 1), origin)
+            }
+        };
+        let ((k_lo, k_hi), (j_lo_grid, j_hi_grid)) = if o.steep {
+            (on_grid(sr, o.major, h), on_grid(sc, o.minor, w))
+        } else {
+            (on_grid(sc, o.major, w), on_grid(sr, o.minor, h))
+        };
+        for k in k_lo.max(1)..=k_hi {
+            let j0 = j_lo_grid.max(0).max(ceil_times(k, a));
+            let j1 = j_hi_grid.min(k).min(ceil_times(k, b) - 1);
+            for j in j0..=j1 {
+                let (r, c) = if o.steep {
+                    (sr + o.major * k, sc + o.minor * j)
+                } else {
+                    (sr + o.minor * j, sc + o.major * k)
+                };
+                if (0..h).contains(&r) && (0..w).contains(&c) {
+                    f((r * w + c) as usize);
                 }
             }
         }

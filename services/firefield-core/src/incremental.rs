@@ -1,0 +1,558 @@
+//! The field of [`Field::compute`] kept up to date as inputs change, doing the work that the
+//! change calls for instead of the whole map's (issue 6, "field, incremental").
+//!
+//! What each update costs, honestly:
+//! - [`IncrementalField::insert_scan`]: the scan's points, plus the local ground (the cells
+//!   within 10 m of the robot). If the ground moved, every obstacle may change: a full update.
+//!   Otherwise only cells whose obstacle flag flipped matter: their rows' and columns' runs,
+//!   the robot-radius disk around them (inflation), and per fire the shadow cone they cast
+//!   (out to the map's edge; nearly everything for a change next to a fire). No flip: nothing.
+//! - [`IncrementalField::set_robot`]: the local ground; a full update only if it moved.
+//! - [`IncrementalField::set_fires`] (one fire added, moved or removed): that fire's
+//!   visibility sweep, then one pass of flux and blend over the map (the flux of every fire is
+//!   summed per cell in f64 in fire order, as `Field::compute` does; keeping every fire's
+//!   contribution per cell to avoid it would cost 8 bytes per cell per fire). No obstacle,
+//!   ground, inflation or other fire's visibility work.
+//!
+//! The result equals [`Field::compute`] on the same inputs, cell for cell and bit for bit
+//! (tested on random scans, robot moves and fire moves).
+
+use nalgebra::Point3;
+
+use crate::field::{
+    Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy, flux_row,
+    inflate, visibility_masks,
+};
+use crate::fire::Fire;
+use crate::grid::GridSpec;
+use crate::los::Occluders;
+
+/// What an update recomputed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldUpdate {
+    /// Nothing the field depends on changed.
+    Unchanged,
+    /// The local ground moved (or the fires changed wholesale): everything was recomputed.
+    Full,
+    /// Obstacle cells flipped: `cells` cells were evaluated again (flux and occupancy).
+    Window { flipped: usize, cells: usize },
+    /// The fires changed: their flux and the occupancy were evaluated again over the map, the
+    /// visibility of `swept` fires swept again.
+    Fires { swept: usize },
+}
+
+/// A [`Field`] and what it was computed from, updated incrementally.
+#[derive(Debug, Clone)]
+pub struct IncrementalField {
+    heights: HeightGrid,
+    robot_xy_m: (f64, f64),
+    mode: LineOfSight,
+    field: Field,
+    /// The runs of `field.obstacle` (none without line of sight).
+    occluders: Option<Occluders>,
+    /// Per fire, its visibility (`None` without line of sight).
+    visible: Vec<Option<Vec<bool>>>,
+}
+
+impl IncrementalField {
+    /// The field of these inputs, computed in full. `Bresenham` and `Linear` decide line of
+    /// sight alike; both are kept up to date with the linear sweep.
+    #[must_use]
+    pub fn new(
+        heights: HeightGrid,
+        robot_xy_m: (f64, f64),
+        fires: &[Fire],
+        params: FieldParams,
+        mode: LineOfSight,
+    ) -> Self {
+        let spec = *heights.spec();
+        let empty = Field {
+            spec,
+            params,
+            ground_m: None,
+            obstacle: Vec::new(),
+            inflated: Vec::new(),
+            heat_flux_w_m2: Vec::new(),
+            inside_fire: Vec::new(),
+            occupancy: Vec::new(),
+            fires: fires.to_vec(),
+        };
+        let mut state = Self {
+            heights,
+            robot_xy_m,
+            mode,
+            field: empty,
+            occluders: None,
+            visible: Vec::new(),
+        };
+        state.recompute();
+        state
+    }
+
+    /// The current field.
+    #[must_use]
+    pub fn field(&self) -> &Field {
+        &self.field
+    }
+
+    /// The height grid the field is computed from.
+    #[must_use]
+    pub fn heights(&self) -> &HeightGrid {
+        &self.heights
+    }
+
+    /// Everything again, from the heights, the robot and the fires.
+    fn recompute(&mut self) {
+        let spec = *self.heights.spec();
+        let params = self.field.params;
+        let ground_m = self
+            .heights
+            .local_ground_m(self.robot_xy_m.0, self.robot_xy_m.1);
+        let obstacle = self.heights.obstacles(ground_m, params.h_robot_m());
+        let inflated = inflate(&spec, &obstacle, params.robot_radius_m());
+        let (occluders, visible) = visibility_masks(&spec, &obstacle, &self.field.fires, self.mode);
+        self.field.ground_m = ground_m;
+        self.field.obstacle = obstacle;
+        self.field.inflated = inflated;
+        self.occluders = occluders;
+        self.visible = visible;
+        self.reflux();
+    }
+
+    /// Flux, inside and occupancy over the whole map from the current masks.
+    fn reflux(&mut self) {
+        let masks: Vec<Option<&[bool]>> = self.visible.iter().map(|m| m.as_deref()).collect();
+        let (flux, inside, occupancy) = flux_and_occupancy(
+            &self.field.spec,
+            &self.field.fires,
+            &masks,
+            &self.field.inflated,
+            self.field.params.q_danger_w_m2(),
+        );
+        self.field.heat_flux_w_m2 = flux;
+        self.field.inside_fire = inside;
+        self.field.occupancy = occupancy;
+    }
+
+    /// Moves the robot: only the local ground depends on it.
+    pub fn set_robot(&mut self, robot_xy_m: (f64, f64)) -> FieldUpdate {
+        self.robot_xy_m = robot_xy_m;
+        let ground_m = self.heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
+        if ground_m == self.field.ground_m {
+            FieldUpdate::Unchanged
+        } else {
+            self.recompute();
+            FieldUpdate::Full
+        }
+    }
+
+    /// Adds a LiDAR scan (map frame) to the heights and updates the field.
+    pub fn insert_scan<'a>(
+        &mut self,
+        points: impl IntoIterator<Item = &'a Point3<f64>>,
+    ) -> (InsertStats, FieldUpdate) {
+        let (stats, raised) = self.heights.insert_changed(points);
+        if raised.is_empty() {
+            return (stats, FieldUpdate::Unchanged);
+        }
+        let ground_m = self
+            .heights
+            .local_ground_m(self.robot_xy_m.0, self.robot_xy_m.1);
+        if ground_m != self.field.ground_m {
+            self.recompute();
+            return (stats, FieldUpdate::Full);
+        }
+        // The same ground: a cell's flag changes only if its height did.
+        let h_robot_m = self.field.params.h_robot_m();
+        let heights = self.heights.heights_m();
+        let flipped: Vec<usize> = raised
+            .into_iter()
+            .filter(|&i| {
+                let now = ground_m.is_some_and(|g| {
+                    heights
+                        .get(i)
+                        .is_some_and(|&h| f64::from(h) - g > h_robot_m)
+                });
+                self.field.obstacle.get(i).is_some_and(|&was| was != now)
+            })
+            .collect();
+        if flipped.is_empty() {
+            return (stats, FieldUpdate::Unchanged);
+        }
+        for &i in &flipped {
+            if let Some(o) = self.field.obstacle.get_mut(i) {
+                *o = !*o;
+            }
+        }
+        let mut dirty = self.reinflate(&flipped);
+        if let Some(occluders) = self.occluders.as_mut() {
+            occluders.update(&self.field.obstacle, &flipped);
+        }
+        if let Some(occluders) = &self.occluders {
+            for (fire, mask) in self.field.fires.iter().zip(self.visible.iter_mut()) {
+                if let Some(mask) = mask.as_mut() {
+                    dirty.extend(occluders.update_visibility((fire.x_m, fire.y_m), mask, &flipped));
+                }
+            }
+        }
+        dirty.sort_unstable();
+        dirty.dedup();
+        self.reevaluate(&dirty);
+        let update = FieldUpdate::Window {
+            flipped: flipped.len(),
+            cells: dirty.len(),
+        };
+        (stats, update)
+    }
+
+    /// Inflation again around the `flipped` obstacle cells; returns the cells it changed.
+    fn reinflate(&mut self, flipped: &[usize]) -> Vec<usize> {
+        let spec = self.field.spec;
+        let radius_m = self.field.params.robot_radius_m();
+        if !(radius_m > 0.0) {
+            for &i in flipped {
+                if let (Some(d), Some(&o)) =
+                    (self.field.inflated.get_mut(i), self.field.obstacle.get(i))
+                {
+                    *d = o;
+                }
+            }
+            return flipped.to_vec();
+        }
+        // As `inflate` decides: an obstacle whose centre is within the radius (squared cell
+        // distances are exact integers in f64).
+        let r_cells2 = (radius_m / spec.resolution_m()).powi(2) * (1.0 + 1e-9);
+        let reach = r_cells2.sqrt().floor() as i64 + 1;
+        let offsets: Vec<(i64, i64)> = (-reach..=reach)
+            .flat_map(|dr| (-reach..=reach).map(move |dc| (dr, dc)))
+            .filter(|&(dr, dc)| ((dr * dr + dc * dc) as f64) <= r_cells2)
+            .collect();
+        let (w, h) = (spec.width() as i64, spec.height() as i64);
+        let cell_at = |r: i64, c: i64| {
+            ((0..h).contains(&r) && (0..w).contains(&c)).then(|| (r * w + c) as usize)
+        };
+        let mut around: Vec<usize> = Vec::new();
+        for &i in flipped {
+            let (r, c) = ((i as i64) / w, (i as i64) % w);
+            around.extend(
+                offsets
+                    .iter()
+                    .filter_map(|&(dr, dc)| cell_at(r + dr, c + dc)),
+            );
+        }
+        around.sort_unstable();
+        around.dedup();
+        let mut changed = Vec::new();
+        for i in around {
+            let (r, c) = ((i as i64) / w, (i as i64) % w);
+            let now = offsets.iter().any(|&(dr, dc)| {
+                cell_at(r + dr, c + dc)
+                    .is_some_and(|j| self.field.obstacle.get(j).copied().unwrap_or(false))
+            });
+            if let Some(d) = self.field.inflated.get_mut(i) {
+                if *d != now {
+                    *d = now;
+                    changed.push(i);
+                }
+            }
+        }
+        changed
+    }
+
+    /// Flux and occupancy of the `cells` again (sorted), from the current masks.
+    fn reevaluate(&mut self, cells: &[usize]) {
+        let spec = self.field.spec;
+        let w = spec.width();
+        let masks: Vec<Option<&[bool]>> = self.visible.iter().map(|m| m.as_deref()).collect();
+        let q_danger = self.field.params.q_danger_w_m2();
+        let mut start = 0;
+        let mut sum = Vec::new();
+        let mut inside = vec![false; w];
+        let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
+        while start < cells.len() {
+            // The dirty cells of one row, evaluated with that row's pass.
+            let row = cells[start] / w;
+            let end = start + cells[start..].partition_point(|&i| i / w == row);
+            row_cells(
+                &spec,
+                &xs,
+                &self.field.fires,
+                &masks,
+                row,
+                &mut sum,
+                &mut inside,
+            );
+            for &i in &cells[start..end] {
+                let col = i % w;
+                let (Some(&s), Some(&b), Some(&inside)) =
+                    (sum.get(col), self.field.inflated.get(i), inside.get(col))
+                else {
+                    continue;
+                };
+                let q = s as f32;
+                if let Some(f) = self.field.heat_flux_w_m2.get_mut(i) {
+                    *f = q;
+                }
+                if let Some(o) = self.field.occupancy.get_mut(i) {
+                    *o = if b || inside {
+                        1.0
+                    } else {
+                        (f64::from(q) / q_danger).min(1.0) as f32
+                    };
+                }
+            }
+            start = end;
+        }
+    }
+
+    /// Replaces the fires; the fires that stay where they were keep their visibility.
+    pub fn set_fires(&mut self, fires: &[Fire]) -> FieldUpdate {
+        if fires == self.field.fires.as_slice() {
+            return FieldUpdate::Unchanged;
+        }
+        let mut swept = 0;
+        let mut visible = Vec::with_capacity(fires.len());
+        for fire in fires {
+            // An unchanged fire's mask is reused (the first one of the same position).
+            let same = self
+                .field
+                .fires
+                .iter()
+                .position(|old| (old.x_m, old.y_m) == (fire.x_m, fire.y_m));
+            let mask = match (same, &self.occluders) {
+                (_, None) => None,
+                (Some(k), Some(_)) => self.visible.get(k).cloned().flatten(),
+                (None, Some(occluders)) => {
+                    swept += 1;
+                    Some(occluders.visibility((fire.x_m, fire.y_m)))
+                }
+            };
+            visible.push(mask);
+        }
+        self.field.fires = fires.to_vec();
+        self.visible = visible;
+        self.reflux();
+        FieldUpdate::Fires { swept }
+    }
+
+    /// Moves (or changes) fire `index`; an index past the end adds the fire at the end.
+    pub fn move_fire(&mut self, index: usize, fire: Fire) -> FieldUpdate {
+        let mut fires = self.field.fires.clone();
+        match fires.get_mut(index) {
+            Some(slot) => *slot = fire,
+            None => fires.push(fire),
+        }
+        self.set_fires(&fires)
+    }
+
+    /// Removes fire `index` (nothing if there is none).
+    pub fn remove_fire(&mut self, index: usize) -> FieldUpdate {
+        let mut fires = self.field.fires.clone();
+        if index >= fires.len() {
+            return FieldUpdate::Unchanged;
+        }
+        fires.remove(index);
+        self.set_fires(&fires)
+    }
+
+    /// The grid geometry.
+    #[must_use]
+    pub fn spec(&self) -> &GridSpec {
+        self.heights.spec()
+    }
+}
+
+/// [`flux_row`], for [`IncrementalField::reevaluate`].
+fn row_cells(
+    spec: &GridSpec,
+    xs: &[f64],
+    fires: &[Fire],
+    masks: &[Option<&[bool]>],
+    row: usize,
+    sum: &mut Vec<f64>,
+    inside: &mut [bool],
+) {
+    flux_row(spec, xs, fires, masks, row, sum, inside);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fire::Caution;
+    use crate::rng::SplitMix64;
+
+    fn assert_same(state: &IncrementalField, robot: (f64, f64), mode: LineOfSight, what: &str) {
+        let want = Field::compute(
+            state.heights(),
+            robot,
+            &state.field().fires,
+            state.field().params,
+            mode,
+        );
+        let got = state.field();
+        assert_eq!(got.ground_m, want.ground_m, "{what}: ground");
+        assert_eq!(got.obstacle, want.obstacle, "{what}: obstacles");
+        assert_eq!(got.inflated, want.inflated, "{what}: inflation");
+        assert_eq!(got.inside_fire, want.inside_fire, "{what}: inside");
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(
+            bits(&got.heat_flux_w_m2) == bits(&want.heat_flux_w_m2),
+            "{what}: flux differs at {} cells",
+            got.heat_flux_w_m2
+                .iter()
+                .zip(&want.heat_flux_w_m2)
+                .filter(|(a, b)| a.to_bits() != b.to_bits())
+                .count()
+        );
+        assert!(
+            bits(&got.occupancy) == bits(&want.occupancy),
+            "{what}: occupancy"
+        );
+        assert_eq!(got, &want, "{what}");
+    }
+
+    /// Flat ground with a few walls, over a `w × h` map at 0.1 m.
+    fn ground(rng: &mut SplitMix64, w: usize, h: usize) -> HeightGrid {
+        let spec = GridSpec::new(w, h, 0.1, -(w as f64) * 0.05, -(h as f64) * 0.05).unwrap();
+        let (hx, hy) = (w as f64 * 0.05, h as f64 * 0.05);
+        let mut points: Vec<Point3<f64>> = (0..w * h)
+            .map(|_| {
+                Point3::new(
+                    rng.range(-hx, hx),
+                    rng.range(-hy, hy),
+                    rng.range(-0.02, 0.02),
+                )
+            })
+            .collect();
+        for _ in 0..4 {
+            let (x0, y0) = (rng.range(-hx, hx), rng.range(-hy, hy));
+            let along_x = rng.unit() < 0.5;
+            for _ in 0..300 {
+                let t = rng.range(0.0, hx.min(hy));
+                let (x, y) = if along_x { (x0 + t, y0) } else { (x0, y0 + t) };
+                points.push(Point3::new(x, y, rng.range(0.0, 1.5)));
+            }
+        }
+        let mut grid = HeightGrid::new(spec);
+        grid.insert(&points);
+        grid
+    }
+
+    /// A scan: a short wall or box somewhere (tall), or a few low points (no flip).
+    fn scan(rng: &mut SplitMix64, spec: &GridSpec) -> Vec<Point3<f64>> {
+        let (w, h) = (spec.width() as f64 * 0.1, spec.height() as f64 * 0.1);
+        let (ox, oy) = (spec.origin_x_m(), spec.origin_y_m());
+        // Mostly beyond the local ground's 10 m (there, the ground moves and all is redone).
+        let (mut x0, mut y0) = (ox + rng.range(0.0, w), oy + rng.range(0.0, h));
+        for _ in 0..20 {
+            if x0.hypot(y0) > 15.0 || rng.unit() < 0.1 {
+                break;
+            }
+            (x0, y0) = (ox + rng.range(0.0, w), oy + rng.range(0.0, h));
+        }
+        let tall = rng.unit() < 0.8;
+        (0..rng.range(5.0, 120.0) as usize)
+            .map(|_| {
+                let z = if tall {
+                    rng.range(0.6, 2.0)
+                } else {
+                    rng.range(-0.01, 0.01)
+                };
+                Point3::new(x0 + rng.range(0.0, 1.5), y0 + rng.range(0.0, 0.4), z)
+            })
+            .collect()
+    }
+
+    fn random_fire(rng: &mut SplitMix64, spec: &GridSpec) -> Fire {
+        let (w, h) = (spec.width() as f64 * 0.1, spec.height() as f64 * 0.1);
+        Fire::from_power(
+            spec.origin_x_m() + rng.range(-0.1, 1.1) * w,
+            spec.origin_y_m() + rng.range(-0.1, 1.1) * h,
+            rng.range(5_000.0, 200_000.0),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn incremental_updates_equal_the_full_field_cell_for_cell() {
+        let mut rng = SplitMix64::new(66);
+        for (case, (w, h)) in [(90, 70), (400, 340), (520, 260), (240, 480)]
+            .into_iter()
+            .enumerate()
+        {
+            for mode in [
+                LineOfSight::Linear,
+                LineOfSight::Bresenham,
+                LineOfSight::None,
+            ] {
+                let radius_m = if case % 2 == 0 { 0.3 } else { 0.0 };
+                let params = FieldParams::new(Caution::default(), 0.5, radius_m).unwrap();
+                let heights = ground(&mut rng, w, h);
+                let spec = *heights.spec();
+                let mut fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
+                let mut robot = (0.0, 0.0);
+                let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
+                assert_same(&state, robot, mode, "new");
+                let mut windows = 0;
+                for step in 0..40 {
+                    let what = format!("{w}x{h} {mode:?} step {step}");
+                    match step % 8 {
+                        0 => {
+                            let k = (rng.unit() * fires.len() as f64) as usize;
+                            let fire = random_fire(&mut rng, &spec);
+                            state.move_fire(k, fire);
+                            if let Some(slot) = fires.get_mut(k) {
+                                *slot = fire;
+                            }
+                        }
+                        1 if fires.len() > 1 => {
+                            state.remove_fire(0);
+                            fires.remove(0);
+                        }
+                        2 => {
+                            let fire = random_fire(&mut rng, &spec);
+                            state.move_fire(usize::MAX, fire);
+                            fires.push(fire);
+                        }
+                        3 => {
+                            robot = (rng.range(-0.5, 0.5), rng.range(-0.5, 0.5));
+                            state.set_robot(robot);
+                        }
+                        _ => {
+                            let points = scan(&mut rng, &spec);
+                            let (_, update) = state.insert_scan(&points);
+                            windows += usize::from(matches!(update, FieldUpdate::Window { .. }));
+                        }
+                    }
+                    assert_eq!(state.field().fires, fires, "{what}");
+                    assert_same(&state, robot, mode, &what);
+                }
+                // The scans did take the incremental path, not only the full one.
+                if case > 0 {
+                    assert!(windows > 5, "{w}x{h} {mode:?}: {windows} window updates");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_scan_that_flips_nothing_changes_nothing() {
+        let mut rng = SplitMix64::new(5);
+        let heights = ground(&mut rng, 80, 80);
+        let spec = *heights.spec();
+        let fires = [random_fire(&mut rng, &spec)];
+        let mut state = IncrementalField::new(
+            heights,
+            (0.0, 0.0),
+            &fires,
+            FieldParams::default(),
+            LineOfSight::Linear,
+        );
+        let before = state.field().clone();
+        // Points below the ground's highest cells: nothing is raised.
+        let low = [Point3::new(0.05, 0.05, -1.0), Point3::new(1.0, 1.0, -0.5)];
+        assert_eq!(state.insert_scan(&low).1, FieldUpdate::Unchanged);
+        assert_eq!(state.field(), &before);
+        assert_eq!(state.set_fires(&fires), FieldUpdate::Unchanged);
+    }
+}
