@@ -11,11 +11,13 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, dbscan};
 use firefield_core::field::{Field, FieldParams, LineOfSight, blend_occupancy, heat_flux, inflate};
+use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
+use firefield_core::incremental::{FieldUpdate, IncrementalField};
 use firefield_core::los;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
@@ -77,6 +79,61 @@ fn bench_field(c: &mut Criterion) {
                 LineOfSight::Bresenham,
             )
         });
+    });
+    g.finish();
+}
+
+/// The incremental field at 2000 × 2000: one LiDAR scan that adds a wall far from the robot
+/// (beyond the local ground's 10 m), and one fire moved. The state is cloned outside the timing.
+fn bench_incremental(c: &mut Criterion) {
+    let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
+    let grid = walled_ground(spec, 200.0, &mut SplitMix64::new(2026));
+    let fires = three_fires().expect("valid fires");
+    let state = IncrementalField::new(
+        grid,
+        (0.0, 0.0),
+        &fires,
+        FieldParams::default(),
+        LineOfSight::Linear,
+    );
+    let mut rng = SplitMix64::new(9);
+    // 600 points of a 3 m wall, 1.5 m high, 30 m from the robot and 25 m from the nearest fire.
+    let scan: Vec<Point3<f64>> = (0..600)
+        .map(|_| {
+            Point3::new(
+                rng.range(30.0, 33.0),
+                rng.range(-20.0, -19.9),
+                rng.range(0.6, 1.5),
+            )
+        })
+        .collect();
+    let moved = Fire::from_power(12.0, 6.0, 78_500.0).expect("valid fire");
+    {
+        let mut check = state.clone();
+        let (_, update) = check.insert_scan(&scan);
+        assert!(matches!(update, FieldUpdate::Window { .. }), "{update:?}");
+    }
+    let mut g = c.benchmark_group("field incremental 2000x2000");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.bench_function("one LiDAR scan (a 3 m wall, 30 m away)", |b| {
+        b.iter_batched(
+            || state.clone(),
+            |mut s| {
+                s.insert_scan(black_box(&scan));
+                s
+            },
+            BatchSize::LargeInput,
+        );
+    });
+    g.bench_function("one fire moved", |b| {
+        b.iter_batched(
+            || state.clone(),
+            |mut s| {
+                s.move_fire(0, black_box(moved));
+                s
+            },
+            BatchSize::LargeInput,
+        );
     });
     g.finish();
 }
@@ -175,6 +232,7 @@ fn bench_register(c: &mut Criterion) {
 criterion_group!(
     benches,
     bench_field,
+    bench_incremental,
     bench_plan,
     bench_dbscan,
     bench_register

@@ -563,7 +563,7 @@ pub(crate) fn flux_and_occupancy(
 
 /// The f64 heat-flux sums of one row into `sum` (fires in order, as [`heat_flux`] adds them) and
 /// the row's inside-a-fire flags into `inside`, which only a fire's bounding box can set.
-pub(crate) fn flux_row(
+fn flux_row(
     spec: &GridSpec,
     xs: &[f64],
     fires: &[Fire],

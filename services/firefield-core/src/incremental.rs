@@ -20,10 +20,10 @@
 use nalgebra::Point3;
 
 use crate::field::{
-    Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy, flux_row,
-    inflate, visibility_masks,
+    Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy, inflate,
+    visibility_masks,
 };
-use crate::fire::Fire;
+use crate::fire::{CHI, Fire};
 use crate::grid::GridSpec;
 use crate::los::Occluders;
 
@@ -259,49 +259,41 @@ impl IncrementalField {
         changed
     }
 
-    /// Flux and occupancy of the `cells` again (sorted), from the current masks.
+    /// Flux and occupancy of the `cells` again, from the current masks, one cell at a time by
+    /// the arithmetic of the full pass (fires in order, f64 sum, then f32).
     fn reevaluate(&mut self, cells: &[usize]) {
         let spec = self.field.spec;
-        let w = spec.width();
-        let masks: Vec<Option<&[bool]>> = self.visible.iter().map(|m| m.as_deref()).collect();
         let q_danger = self.field.params.q_danger_w_m2();
-        let mut start = 0;
-        let mut sum = Vec::new();
-        let mut inside = vec![false; w];
-        let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
-        while start < cells.len() {
-            // The dirty cells of one row, evaluated with that row's pass.
-            let row = cells[start] / w;
-            let end = start + cells[start..].partition_point(|&i| i / w == row);
-            row_cells(
-                &spec,
-                &xs,
-                &self.field.fires,
-                &masks,
-                row,
-                &mut sum,
-                &mut inside,
-            );
-            for &i in &cells[start..end] {
-                let col = i % w;
-                let (Some(&s), Some(&b), Some(&inside)) =
-                    (sum.get(col), self.field.inflated.get(i), inside.get(col))
-                else {
-                    continue;
-                };
-                let q = s as f32;
-                if let Some(f) = self.field.heat_flux_w_m2.get_mut(i) {
-                    *f = q;
-                }
-                if let Some(o) = self.field.occupancy.get_mut(i) {
-                    *o = if b || inside {
-                        1.0
-                    } else {
-                        (f64::from(q) / q_danger).min(1.0) as f32
-                    };
-                }
+        for &i in cells {
+            let (row, col) = spec.cell(i);
+            let (x, _) = spec.centre((0, col));
+            let (_, y) = spec.centre((row, 0));
+            let mut sum = 0.0f64;
+            let mut inside = false;
+            for (fire, mask) in self.field.fires.iter().zip(&self.visible) {
+                let (dx, dy) = (x - fire.x_m, y - fire.y_m);
+                let r2 = fire.radius_m * fire.radius_m;
+                let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+                let d2 = dx * dx + dy * dy;
+                inside |= d2 < r2;
+                let q = kq / if d2 > r2 { d2 } else { r2 };
+                let visible = mask
+                    .as_ref()
+                    .is_none_or(|m| m.get(i).copied().unwrap_or(false));
+                sum += if visible { q } else { 0.0 };
             }
-            start = end;
+            let q = sum as f32;
+            let blocked = self.field.inflated.get(i).copied().unwrap_or(false);
+            if let Some(f) = self.field.heat_flux_w_m2.get_mut(i) {
+                *f = q;
+            }
+            if let Some(o) = self.field.occupancy.get_mut(i) {
+                *o = if blocked || inside {
+                    1.0
+                } else {
+                    (f64::from(q) / q_danger).min(1.0) as f32
+                };
+            }
         }
     }
 
@@ -360,19 +352,6 @@ impl IncrementalField {
     pub fn spec(&self) -> &GridSpec {
         self.heights.spec()
     }
-}
-
-/// [`flux_row`], for [`IncrementalField::reevaluate`].
-fn row_cells(
-    spec: &GridSpec,
-    xs: &[f64],
-    fires: &[Fire],
-    masks: &[Option<&[bool]>],
-    row: usize,
-    sum: &mut Vec<f64>,
-    inside: &mut [bool],
-) {
-    flux_row(spec, xs, fires, masks, row, sum, inside);
 }
 
 #[cfg(test)]
