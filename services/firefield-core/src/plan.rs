@@ -163,17 +163,7 @@ impl CostMap {
     pub fn plan_cells(&self, start: Cell, goal: Cell) -> Result<Plan, PlanError> {
         let escape = self.is_lethal(start);
         if !escape {
-            // The cost of a cell from its occupancy, as `new` computed it (the same bits): a
-            // quarter of the memory the search would otherwise read.
-            let beta = self.beta;
-            let cost_of = |o: f32| {
-                if o >= 1.0 {
-                    f64::INFINITY
-                } else {
-                    1.0 + beta * f64::from(o)
-                }
-            };
-            return search(&self.spec, &self.occupancy, cost_of, start, goal, false);
+            return astar(&self.spec, &self.cost, start, goal, false);
         }
         // Escape: the lethal region the robot stands in becomes traversable at the highest finite
         // cost, so the plan is the cheapest way out of it and on to the goal.
@@ -414,21 +404,6 @@ fn astar(
     search(spec, cost, |c: f64| c, start, goal, escape)
 }
 
-/// A cell's state during a search, in one place so that relaxing a neighbour touches one cache
-/// line, not three.
-#[derive(Debug, Clone, Copy)]
-struct Node {
-    /// Best cost found so far from the start.
-    g: f64,
-    /// The cell it was reached from (`NO_PARENT` for none), and [`CLOSED`] once expanded.
-    link: u32,
-}
-
-/// [`Node::link`]'s flag of an expanded cell (indices are below `MAX_CELLS` < 2^31).
-const CLOSED: u32 = 1 << 31;
-/// [`Node::link`] of a cell not reached yet.
-const NO_PARENT: u32 = CLOSED - 1;
-
 /// [`astar`] on the cost `cost_of(cells[i])` of every cell (per metre, infinite where lethal).
 fn search<T: Copy>(
     spec: &GridSpec,
@@ -442,23 +417,19 @@ fn search<T: Copy>(
     let diagonal = res * std::f64::consts::SQRT_2;
     let n = spec.len();
     let (w, h) = (spec.width(), spec.height());
-    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in 31 bits.
+    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in u32.
     let heuristic = |r: usize, c: usize| {
         let dr = r.abs_diff(goal.0) as f64;
         let dc = c.abs_diff(goal.1) as f64;
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
-    let mut node = vec![
-        Node {
-            g: f64::INFINITY,
-            link: NO_PARENT,
-        };
-        n
-    ];
+    let mut g = vec![f64::INFINITY; n];
+    let mut parent = vec![u32::MAX; n];
+    let mut closed = vec![false; n];
     let mut open = OpenList::with_capacity(1024.max(n / 64));
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
-    node[start_index].g = 0.0;
+    g[start_index] = 0.0;
     open.push(Open::new(
         heuristic(start.0, start.1),
         0.0,
@@ -468,10 +439,10 @@ fn search<T: Copy>(
     let mut expanded = 0usize;
     while let Some(entry) = open.pop() {
         let index = entry.index as usize;
-        if node[index].link & CLOSED != 0 {
+        if closed[index] {
             continue;
         }
-        node[index].link |= CLOSED;
+        closed[index] = true;
         expanded += 1;
         if index == goal_index {
             break;
@@ -481,14 +452,13 @@ fn search<T: Copy>(
         let g_here = entry.g();
         let (moves, n_moves) = moves_from(index, (w, h), &at, (res, diagonal));
         for &(j, cost_j, nr, nc, step) in &moves[..n_moves] {
-            let target = &mut node[j];
-            if target.link & CLOSED != 0 {
+            if closed[j] {
                 continue;
             }
             let candidate = g_here + step * cost_j;
-            if candidate < target.g {
-                target.g = candidate;
-                target.link = index as u32;
+            if candidate < g[j] {
+                g[j] = candidate;
+                parent[j] = index as u32;
                 open.push(Open::new(
                     candidate + heuristic(nr, nc),
                     candidate,
@@ -497,14 +467,13 @@ fn search<T: Copy>(
             }
         }
     }
-    if node[goal_index].link & CLOSED == 0 {
+    if !closed[goal_index] {
         return Err(PlanError::NoPath { start, goal });
     }
-    let parent = |i: usize| (node[i].link & !CLOSED) as usize;
-    let (cells, length_m) = trace_back(spec, parent, start_index, goal_index);
+    let (cells, length_m) = trace_back(spec, |i| parent[i] as usize, start_index, goal_index);
     Ok(Plan {
         cells,
-        cost: node[goal_index].g,
+        cost: g[goal_index],
         length_m,
         expanded,
         escape,
