@@ -1,7 +1,8 @@
 //! The fuzz targets on stable, for a bounded time: every harness function over every file of
 //! its corpus (`fuzz/corpus/<target>/`) and of its regressions (`fuzz/regressions/<target>/`),
-//! then over deterministic pseudo-random and mutated inputs. `FIREFIELD_FUZZ_CASES` sets the
-//! number of generated inputs per target (default 2000); a failing input is written to the
+//! then over deterministic pseudo-random and mutated inputs; and the inputs of known, still
+//! unfixed bugs (`fuzz/known-bugs/<target>/`) must still fail. `FIREFIELD_FUZZ_CASES` sets the
+//! number of generated inputs per target (default 10 000); a failing input is written to the
 //! temporary directory and named in the failure, to be replayed with
 //! `cargo +nightly fuzz run <target> <file>` or added to `fuzz/regressions/<target>/`.
 
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use ciborium::Value;
 use firefield_fuzz_harness::{TARGETS, Target, Verdict, seeds};
 
-const DEFAULT_CASES: u64 = 2000;
+const DEFAULT_CASES: u64 = 10_000;
 
 fn fuzz_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -112,6 +113,23 @@ fn corpus_and_regression_files_meet_their_verdicts() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// Inputs that break an invariant today (`fuzz/known-bugs/<target>/`), each a bug reported
+/// and not yet fixed, named after it. They must still fail: once one passes, its bug is fixed
+/// and the file belongs in `fuzz/regressions/<target>/`, where it must keep passing.
+#[test]
+fn known_bugs_still_reproduce() {
+    for target in TARGETS {
+        for (name, bytes) in files(&fuzz_dir().join("known-bugs").join(target.name)) {
+            assert!(
+                run(target, &bytes).is_err(),
+                "fuzz/known-bugs/{t}/{name} no longer breaks an invariant: its bug is fixed; \
+                 move it to fuzz/regressions/{t}/",
+                t = target.name
+            );
+        }
+    }
+}
+
 #[test]
 fn generated_inputs_break_no_invariant() {
     let cases = std::env::var("FIREFIELD_FUZZ_CASES")
@@ -206,6 +224,30 @@ const INTERESTING: &[&[u8]] = &[
     b" ",
     b"\0",
     b"\xff\xfe",
+];
+
+/// Numbers that text parsers must refuse or carry through without harm.
+const NUMBERS: &[&[u8]] = &[
+    b".nan",
+    b".inf",
+    b"-.inf",
+    b"nan",
+    b"inf",
+    b"1e999",
+    b"-1e999",
+    b"1e308",
+    b"-1e308",
+    b"1e-320",
+    b"-0",
+    b"0",
+    b"-1",
+    b"4294967295",
+    b"4294967296",
+    b"18446744073709551616",
+    b"1000000000",
+    b"0x10",
+    b"1_000",
+    b"",
 ];
 
 /// One input: random bytes, or a corpus file with a few mutations: of its CBOR structure
@@ -356,7 +398,22 @@ fn mutate_value(rng: &mut Rng, root: &mut Value) {
 fn mutate(rng: &mut Rng, input: &mut Vec<u8>, corpus: &[(String, Vec<u8>)]) {
     let len = input.len();
     let at = if len == 0 { 0 } else { rng.below(len + 1) };
-    match rng.below(9) {
+    match rng.below(10) {
+        9 if len > 0 => {
+            // In text (PLY, YAML, a .npy header): a number replaced by a hostile one.
+            let is_number = |b: &u8| b.is_ascii_digit() || b"+-.eE".contains(b);
+            let start = (rng.below(len)..len).find(|&i| input[i].is_ascii_digit());
+            if let Some(start) = start {
+                let start = (0..start)
+                    .rev()
+                    .take_while(|&i| is_number(&input[i]))
+                    .last()
+                    .unwrap_or(start);
+                let end = (start..len).find(|&i| !is_number(&input[i])).unwrap_or(len);
+                let token = *rng.pick(NUMBERS);
+                input.splice(start..end, token.iter().copied());
+            }
+        }
         0 if len > 0 => {
             let i = rng.below(len);
             input[i] ^= 1 << rng.below(8);
