@@ -76,7 +76,7 @@ pub(crate) fn finite_all(field: &str, values: &[f64]) -> Result<(), ProtoError> 
     Ok(())
 }
 
-fn out_of_range(field: &str, value: f64, expected: &str) -> ProtoError {
+pub(crate) fn out_of_range(field: &str, value: f64, expected: &str) -> ProtoError {
     ProtoError::OutOfRange {
         field: field.to_owned(),
         value: value.to_string(),

@@ -121,7 +121,7 @@ impl ThermalImage {
                 Ok(bulk::f32_le(&self.data).collect())
             }
             ThermalEncoding::CountsU16 => {
-                positive("scale_k_per_count", self.scale_k_per_count)?;
+                scale_k_per_count(self.scale_k_per_count)?;
                 let scale = self.scale_k_per_count;
                 Ok(bulk::u16_from_le_bytes(&self.data)?
                     .into_iter()
@@ -136,7 +136,7 @@ impl Validate for ThermalImage {
     fn validate_with(&self, limits: &Limits) -> Result<(), ProtoError> {
         validate::header(&self.frame_id, &self.robot_id, limits)?;
         self.check_layout(limits.max_cells)?;
-        positive("scale_k_per_count", self.scale_k_per_count)?;
+        scale_k_per_count(self.scale_k_per_count)?;
         if self.encoding == ThermalEncoding::KelvinF32 {
             validate::f32_le_finite("data", &self.data)?;
         }
@@ -149,6 +149,24 @@ impl Validate for ThermalImage {
         self.map_from_robot
             .validate_with(limits)
             .map_err(|e| e.at("map_from_robot"))
+    }
+}
+
+/// The largest `scale_k_per_count` taken: 65 535 counts are then 65 535 K, finite as an f32
+/// (radiometric cameras use about 0.01–0.1 K per count). A scale near `f32::MAX` made counts
+/// infinite kelvin (found by the fuzzer: `fuzz/regressions/proto_thermal_image/`).
+pub const MAX_SCALE_K_PER_COUNT: f64 = 1.0;
+
+fn scale_k_per_count(value: f64) -> Result<(), ProtoError> {
+    positive("scale_k_per_count", value)?;
+    if value <= MAX_SCALE_K_PER_COUNT {
+        Ok(())
+    } else {
+        Err(validate::out_of_range(
+            "scale_k_per_count",
+            value,
+            "a value ≤ 1 K per count",
+        ))
     }
 }
 

@@ -14,7 +14,16 @@ pub enum CameraError {
     NotFinite { name: &'static str, value: f64 },
     #[error("focal length {name} = {value} must be positive")]
     BadFocalLength { name: &'static str, value: f64 },
+    #[error(
+        "distortion coefficient {name} = {value} is out of range (|{name}| ≤ {MAX_DISTORTION})"
+    )]
+    DistortionOutOfRange { name: &'static str, value: f64 },
 }
+
+/// The largest distortion coefficient taken. Real lenses have |k|, |p| of order 1 (fisheye
+/// fits reach tens); much larger ones overflow the projection to NaN (found by the fuzzer:
+/// `fuzz/regressions/camera_info/`).
+pub const MAX_DISTORTION: f64 = 1.0e4;
 
 /// plumb_bob distortion coefficients `k1 k2 p1 p2 k3`, as in a ROS `camera_info`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -149,6 +158,9 @@ impl CameraModel {
         ] {
             if !value.is_finite() {
                 return Err(CameraError::NotFinite { name, value });
+            }
+            if value.abs() > MAX_DISTORTION {
+                return Err(CameraError::DistortionOutOfRange { name, value });
             }
         }
         let [fx, skew, cx, _, fy, cy, ..] = camera_matrix;

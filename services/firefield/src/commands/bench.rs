@@ -9,6 +9,7 @@ use firefield_core::dbscan::{DbscanParams, dbscan};
 use firefield_core::field::{Field, FieldParams, LineOfSight};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
+use firefield_core::incremental::IncrementalField;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
@@ -23,6 +24,10 @@ pub struct Args {
     /// Repetitions of each workload (the median is reported).
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
     runs: u32,
+    /// Worker threads for the stages that use them (registration and the field's rows): the
+    /// targets are stated for one core.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: u32,
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
@@ -40,22 +45,30 @@ struct Row {
 #[derive(Debug, Serialize)]
 struct Summary {
     runs: u32,
-    /// Single-threaded, as the targets are stated.
+    /// Worker threads (`--threads`; 1 by default, as the targets are stated).
     threads: u32,
     results: Vec<Row>,
 }
 
 /// Median wall time of `runs` calls, ms.
 fn median_ms<T>(runs: u32, mut f: impl FnMut() -> T) -> f64 {
-    let mut times: Vec<f64> = (0..runs)
+    median_ms_from(runs, || (), |()| f())
+}
+
+/// Median wall time of `runs` calls of `f` on a fresh `setup()` each (not timed), ms.
+fn median_ms_from<S, T>(runs: u32, mut setup: impl FnMut() -> S, mut f: impl FnMut(S) -> T) -> f64 {
+    let mut times: Vec<f64> = (0..runs.max(1))
         .map(|_| {
+            let input = setup();
             let start = Instant::now();
-            std::hint::black_box(f());
-            start.elapsed().as_secs_f64() * 1e3
+            let out = std::hint::black_box(f(input));
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            drop(out);
+            ms
         })
         .collect();
     times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    times.get(times.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 fn row(stage: &'static str, workload: &'static str, median_ms: f64, target_ms: f64) -> Row {
@@ -69,6 +82,22 @@ fn row(stage: &'static str, workload: &'static str, median_ms: f64, target_ms: f
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads as usize)
+        .build()?;
+    let results = pool.install(|| workloads(a.runs))?;
+    Outcome::new(
+        &Summary {
+            runs: a.runs,
+            threads: a.threads,
+            results,
+        },
+        a.json,
+    )
+}
+
+/// Each workload of the targets, measured.
+fn workloads(runs: u32) -> Result<Vec<Row>> {
     let mut rng = SplitMix64::new(2026);
     let mut results = Vec::new();
 
@@ -84,7 +113,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             )
         })
         .collect();
-    let ms = median_ms(a.runs, || {
+    let ms = median_ms(runs, || {
         register(&cloud, &Isometry3::identity(), &camera, &image, 373.15)
     });
     results.push(row(
@@ -106,7 +135,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         })
         .collect();
     let params = DbscanParams::default();
-    let ms = median_ms(a.runs.min(3), || dbscan(&hot, params));
+    let ms = median_ms(runs.min(3), || dbscan(&hot, params));
     results.push(row(
         "clustering",
         "DBSCAN on 200k hot points, eps 0.5, min_samples 2",
@@ -119,7 +148,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let grid = walled_ground(big, 200.0, &mut rng);
     let fires = three_fires()?;
     let field_params = FieldParams::default();
-    let ms = median_ms(a.runs.min(3), || {
+    let ms = median_ms(runs.min(3), || {
         Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear)
     });
     results.push(row(
@@ -132,7 +161,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
     let field = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
-    let ms = median_ms(a.runs.min(3), || map.plan((-99.95, -99.95), (99.95, 99.95)));
+    let ms = median_ms(runs.min(3), || map.plan((-99.95, -99.95), (99.95, 99.95)));
     results.push(row(
         "planning",
         "A* on 2000×2000, opposite corners, heat field",
@@ -150,15 +179,62 @@ pub fn run(a: &Args) -> Result<Outcome> {
         LineOfSight::Linear,
     );
     let small_map = CostMap::new(small, small_field.occupancy, DEFAULT_BETA)?;
-    let ms = median_ms(a.runs, || small_map.plan((-9.95, -9.95), (9.95, 9.95)));
+    let ms = median_ms(runs, || small_map.plan((-9.95, -9.95), (9.95, 9.95)));
     results.push(row("planning", "A* on the paper's 200×200", ms, 2.0));
 
-    Outcome::new(
-        &Summary {
-            runs: a.runs,
-            threads: 1,
-            results,
+    results.extend(incremental(runs, grid, &fires, field_params, &mut rng)?);
+    Ok(results)
+}
+
+/// The incremental field at 2000 × 2000 (the state is copied outside the timing): one LiDAR
+/// scan of a 3 m wall 30 m from the robot, and one fire moved. "Proportional to what changed":
+/// their targets are the full update's.
+fn incremental(
+    runs: u32,
+    grid: firefield_core::field::HeightGrid,
+    fires: &[Fire],
+    field_params: FieldParams,
+    rng: &mut SplitMix64,
+) -> Result<Vec<Row>> {
+    let mut results = Vec::new();
+    let state = IncrementalField::new(grid, (0.0, 0.0), fires, field_params, LineOfSight::Linear);
+    let scan: Vec<Point3<f64>> = (0..600)
+        .map(|_| {
+            Point3::new(
+                rng.range(30.0, 33.0),
+                rng.range(-20.0, -19.9),
+                rng.range(0.6, 1.5),
+            )
+        })
+        .collect();
+    let ms = median_ms_from(
+        runs.min(3),
+        || state.clone(),
+        |mut s| {
+            s.insert_scan(&scan);
+            s
         },
-        a.json,
-    )
+    );
+    results.push(row(
+        "field, incremental",
+        "2000×2000: one LiDAR scan (a 3 m wall, 30 m away)",
+        ms,
+        30.0,
+    ));
+    let moved = Fire::from_power(12.0, 6.0, 78_500.0)?;
+    let ms = median_ms_from(
+        runs.min(3),
+        || state.clone(),
+        |mut s| {
+            s.move_fire(0, moved);
+            s
+        },
+    );
+    results.push(row(
+        "field, incremental",
+        "2000×2000: one fire moved",
+        ms,
+        30.0,
+    ));
+    Ok(results)
 }
