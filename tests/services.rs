@@ -166,6 +166,7 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         let grid = within("the occupancy grid", occupancy.recv())
             .await
             .unwrap();
+        let first_grid = grid.clone();
         assert_eq!((grid.width, grid.height), (200, 200));
         let lethal = grid
             .occupancy_u8()
@@ -208,9 +209,27 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         })
         .await
         .unwrap();
-        let one = within("the fire", fires.recv()).await.unwrap();
+        // The clusters wait in the field's sequencer for the pose, which never comes, until
+        // they have been held 2 s; meanwhile the field republishes its last outputs.
+        let one = within("the fire", async {
+            loop {
+                let f = fires.recv().await.unwrap();
+                if !f.fires.is_empty() {
+                    break f;
+                }
+            }
+        })
+        .await;
         assert_eq!(one.fires.len(), 1);
-        let grid = within("the new grid", occupancy.recv()).await.unwrap();
+        let grid = within("the new grid", async {
+            loop {
+                let g = occupancy.recv().await.unwrap();
+                if g.stamp_ns != first_grid.stamp_ns || g.data != first_grid.data {
+                    break g;
+                }
+            }
+        })
+        .await;
         assert!(
             grid.occupancy_u8()
                 .unwrap()
