@@ -19,7 +19,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
-use crate::sequence::{Cadence, Sequencer};
+use crate::sequence::{Cadence, Sequenced};
 
 /// A hot cluster with fewer points is not taken as a fire: stereo outliers and mismatched
 /// edges come in groups of a few points, a flame in view gives hundreds.
@@ -34,7 +34,7 @@ pub struct FieldOutput {
 }
 
 /// An input of the field node. The field service and `firefield replay --run-edge` hand the
-/// node its inputs one at a time in the order of a [`Sequencer`] (see [`FieldInput::sequencer`]),
+/// node its inputs one at a time in the order of a [`Sequencer`] (see [`Sequenced::sequencer`]),
 /// each at its own stamp, so that the same inputs give the same outputs however they arrived.
 #[derive(Debug, Clone)]
 pub enum FieldInput {
@@ -45,33 +45,20 @@ pub enum FieldInput {
     HotClusters(HotClusters),
 }
 
-impl FieldInput {
+impl Sequenced for FieldInput {
     /// The streams in rank order (at equal stamps: config, operator fires, pose, LiDAR, hot
     /// clusters): the robot's pose and sensors and perception's clusters are periodic, the
     /// operator's commands sporadic.
-    pub const CADENCE: [Cadence; 5] = [
+    const CADENCE: &'static [Cadence] = &[
         Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Periodic,
         Cadence::Periodic,
         Cadence::Periodic,
     ];
+    const CAPACITY: usize = 512;
 
-    /// A quiet sensor stream holds the others up for at most this much stamp time.
-    pub const STALE_NS: u64 = 1_000_000_000;
-
-    /// At most this many inputs are held.
-    pub const CAPACITY: usize = 512;
-
-    /// The sequencer of the field's inputs.
-    #[must_use]
-    pub fn sequencer() -> Sequencer<Self> {
-        Sequencer::new(&Self::CADENCE, Self::STALE_NS, Self::CAPACITY)
-    }
-
-    /// This input's stream (its index in [`FieldInput::CADENCE`]).
-    #[must_use]
-    pub fn stream(&self) -> usize {
+    fn stream(&self) -> usize {
         match self {
             Self::Config(_) => 0,
             Self::OperatorFire(_) => 1,
@@ -81,8 +68,7 @@ impl FieldInput {
         }
     }
 
-    #[must_use]
-    pub fn stamp_ns(&self) -> u64 {
+    fn stamp_ns(&self) -> u64 {
         match self {
             Self::Config(m) => m.stamp_ns,
             Self::OperatorFire(m) => m.stamp_ns,
@@ -90,11 +76,6 @@ impl FieldInput {
             Self::Lidar(m) => m.stamp_ns,
             Self::HotClusters(m) => m.stamp_ns,
         }
-    }
-
-    /// Pushes this input into `sequencer` on its stream at its stamp.
-    pub fn push_into(self, sequencer: &mut Sequencer<Self>) {
-        sequencer.push(self.stream(), self.stamp_ns(), self);
     }
 }
 

@@ -9,7 +9,7 @@ use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pos
 
 use crate::NodeError;
 use crate::convert::grid_spec;
-use crate::sequence::{Cadence, Sequencer};
+use crate::sequence::{Cadence, Sequenced};
 
 /// The robot is at the goal within this distance, m.
 pub const DEFAULT_REACHED_TOLERANCE_M: f64 = 0.3;
@@ -26,7 +26,7 @@ pub struct PlannerOutput {
 }
 
 /// An input of the planner node, handed to it one at a time in the order of a [`Sequencer`]
-/// (see [`PlannerInput::sequencer`]) and at its own stamp, as the field's are: a grid is planned
+/// (see [`Sequenced::sequencer`]) and at its own stamp, as the field's are: a grid is planned
 /// from the robot's pose at the grid's stamp, however the two arrived.
 #[derive(Debug, Clone)]
 pub enum PlannerInput {
@@ -38,11 +38,11 @@ pub enum PlannerInput {
     Occupancy(Grid),
 }
 
-impl PlannerInput {
+impl Sequenced for PlannerInput {
     /// The streams in rank order: only the robot's pose is periodic. A grid is stamped with
     /// the input it was computed on, so it waits for the pose stream to pass that stamp, and
     /// its heat flux (published first, same stamp) comes before it.
-    pub const CADENCE: [Cadence; 6] = [
+    const CADENCE: &'static [Cadence] = &[
         Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Sporadic,
@@ -50,22 +50,9 @@ impl PlannerInput {
         Cadence::Sporadic,
         Cadence::Sporadic,
     ];
+    const CAPACITY: usize = 256;
 
-    /// A quiet pose stream holds the others up for at most this much stamp time.
-    pub const STALE_NS: u64 = 1_000_000_000;
-
-    /// At most this many inputs are held.
-    pub const CAPACITY: usize = 256;
-
-    /// The sequencer of the planner's inputs.
-    #[must_use]
-    pub fn sequencer() -> Sequencer<Self> {
-        Sequencer::new(&Self::CADENCE, Self::STALE_NS, Self::CAPACITY)
-    }
-
-    /// This input's stream (its index in [`PlannerInput::CADENCE`]).
-    #[must_use]
-    pub fn stream(&self) -> usize {
+    fn stream(&self) -> usize {
         match self {
             Self::Config(_) => 0,
             Self::Goal(_) => 1,
@@ -76,8 +63,7 @@ impl PlannerInput {
         }
     }
 
-    #[must_use]
-    pub fn stamp_ns(&self) -> u64 {
+    fn stamp_ns(&self) -> u64 {
         match self {
             Self::Config(m) => m.stamp_ns,
             Self::Goal(m) => m.stamp_ns,
@@ -85,11 +71,6 @@ impl PlannerInput {
             Self::Pose(m) => m.stamp_ns,
             Self::HeatFlux(m) | Self::Occupancy(m) => m.stamp_ns,
         }
-    }
-
-    /// Pushes this input into `sequencer` on its stream at its stamp.
-    pub fn push_into(self, sequencer: &mut Sequencer<Self>) {
-        sequencer.push(self.stream(), self.stamp_ns(), self);
     }
 }
 

@@ -31,6 +31,33 @@ pub enum Cadence {
     Sporadic,
 }
 
+/// An input type with streams to put in order: the field's and the planner's inputs.
+pub trait Sequenced: Sized {
+    /// The streams in rank order (at equal stamps the earlier stream's input comes first).
+    const CADENCE: &'static [Cadence];
+    /// A quiet periodic stream holds the others up for at most this much stamp time.
+    const STALE_NS: u64 = 1_000_000_000;
+    /// At most this many inputs are held.
+    const CAPACITY: usize;
+
+    /// This input's stream (its index in [`Sequenced::CADENCE`]).
+    fn stream(&self) -> usize;
+
+    fn stamp_ns(&self) -> u64;
+
+    /// A sequencer of these inputs, holding items of type `T` (the input itself, or the input
+    /// with the instant it arrived).
+    #[must_use]
+    fn sequencer<T>() -> Sequencer<T> {
+        Sequencer::new(Self::CADENCE, Self::STALE_NS, Self::CAPACITY)
+    }
+
+    /// Pushes this input into `sequencer` on its stream at its stamp.
+    fn push_into(self, sequencer: &mut Sequencer<Self>) {
+        sequencer.push(self.stream(), self.stamp_ns(), self);
+    }
+}
+
 /// The sort key of an input: its stamp, its stream's rank, its arrival on that stream.
 type Key = (u64, usize, u64);
 

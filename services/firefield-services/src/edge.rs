@@ -7,7 +7,7 @@ use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
 use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
-use firefield_nodes::sequence::Sequencer;
+use firefield_nodes::sequence::{Sequenced, Sequencer};
 use firefield_proto::keys::{Service, Topic};
 use firefield_proto::msg::{
     FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PointCloud, Pose, Status, Stop,
@@ -69,9 +69,13 @@ const MERGE_ABOVE: usize = 4;
 /// Inputs in the order of their stamps, each with the instant it arrived.
 type Ordered<T> = Sequencer<(tokio::time::Instant, T)>;
 
-/// Pushes `input` into `seq`, noting when it arrived.
-fn hold<T>(seq: &mut Ordered<T>, stream: usize, stamp_ns: u64, input: T) {
-    seq.push(stream, stamp_ns, (tokio::time::Instant::now(), input));
+/// Pushes `input` into `seq` on its stream at its stamp, noting when it arrived.
+fn hold<T: Sequenced>(seq: &mut Ordered<T>, input: T) {
+    seq.push(
+        input.stream(),
+        input.stamp_ns(),
+        (tokio::time::Instant::now(), input),
+    );
 }
 
 /// When the input next in order has been held for [`MAX_HOLD`].
@@ -85,12 +89,6 @@ async fn sleep_until(at: Option<tokio::time::Instant>) {
         Some(at) => tokio::time::sleep_until(at).await,
         None => std::future::pending().await,
     }
-}
-
-/// Every input of the field service, in one order (see [`FieldInput`]): the live field computes
-/// what `firefield replay --run-edge` computes on a recording of the same inputs.
-fn hold_field(seq: &mut Ordered<FieldInput>, input: FieldInput) {
-    hold(seq, input.stream(), input.stamp_ns(), input);
 }
 
 /// The field service: LiDAR, hot clusters, pose, operator fires and live config in; occupancy,
@@ -123,11 +121,7 @@ pub async fn run_field(
         .state_dir
         .as_ref()
         .map(|state| restore_fire_map(state, &robot, &mut node));
-    let mut seq: Ordered<FieldInput> = Sequencer::new(
-        &FieldInput::CADENCE,
-        FieldInput::STALE_NS,
-        FieldInput::CAPACITY,
-    );
+    let mut seq: Ordered<FieldInput> = FieldInput::sequencer();
     let _start_config = take_config(&bus, clock.as_ref(), &mut config, &mut seq, &options).await?;
     tracing::info!(robot = %bus.robot_id(), cells = options.spec.len(), "field service up");
     let outputs = FieldPublishers {
@@ -153,21 +147,21 @@ pub async fn run_field(
             () = sleep_until(overdue(&seq)) => {
                 if let Some((_, input)) = seq.flush() { due.push(input); }
             }
-            Some(m) = lidar.recv() => hold_field(&mut seq, FieldInput::Lidar(m)),
-            Some(m) = hot.recv() => hold_field(&mut seq, FieldInput::HotClusters(m)),
-            Some(m) = pose.recv() => hold_field(&mut seq, FieldInput::Pose(m)),
-            Some(m) = operator.recv() => hold_field(&mut seq, FieldInput::OperatorFire(m)),
-            Some(m) = config.recv() => hold_field(&mut seq, FieldInput::Config(m)),
+            Some(m) = lidar.recv() => hold(&mut seq, FieldInput::Lidar(m)),
+            Some(m) = hot.recv() => hold(&mut seq, FieldInput::HotClusters(m)),
+            Some(m) = pose.recv() => hold(&mut seq, FieldInput::Pose(m)),
+            Some(m) = operator.recv() => hold(&mut seq, FieldInput::OperatorFire(m)),
+            Some(m) = config.recv() => hold(&mut seq, FieldInput::Config(m)),
         }
         // Everything else waiting, then whatever is due, in order.
         while let Some(m) = pose.try_recv() {
-            hold_field(&mut seq, FieldInput::Pose(m));
+            hold(&mut seq, FieldInput::Pose(m));
         }
         while let Some(m) = lidar.try_recv() {
-            hold_field(&mut seq, FieldInput::Lidar(m));
+            hold(&mut seq, FieldInput::Lidar(m));
         }
         while let Some(m) = hot.try_recv() {
-            hold_field(&mut seq, FieldInput::HotClusters(m));
+            hold(&mut seq, FieldInput::HotClusters(m));
         }
         due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
         last.run(&mut node, &mut due, &outputs).await?;
@@ -309,7 +303,7 @@ async fn take_config(
     let mut configured = false;
     while let Some(m) = config.try_recv() {
         configured = true;
-        hold_field(seq, FieldInput::Config(m));
+        hold(seq, FieldInput::Config(m));
     }
     Ok(if configured {
         None
@@ -319,7 +313,7 @@ async fn take_config(
             .await?;
         let start = start_config_message(bus.robot_id(), clock.now_ns(), &options.params);
         publisher.put(&start).await?;
-        hold_field(seq, FieldInput::Config(start));
+        hold(seq, FieldInput::Config(start));
         Some(publisher)
     })
 }
@@ -433,11 +427,7 @@ pub async fn run_planner(
     let mut last_grid_at: Option<tokio::time::Instant> = None;
     let mut refresh = tokio::time::interval(options.refresh);
     refresh.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let mut seq: Ordered<PlannerInput> = Sequencer::new(
-        &PlannerInput::CADENCE,
-        PlannerInput::STALE_NS,
-        PlannerInput::CAPACITY,
-    );
+    let mut seq: Ordered<PlannerInput> = PlannerInput::sequencer();
     let mut due: Vec<PlannerInput> = Vec::new();
     tracing::info!(robot = %bus.robot_id(), "planner service up");
     loop {
@@ -466,7 +456,7 @@ pub async fn run_planner(
         for input in input.into_iter().chain(std::iter::from_fn(|| {
             pose.try_recv().map(PlannerInput::Pose)
         })) {
-            hold(&mut seq, input.stream(), input.stamp_ns(), input);
+            hold(&mut seq, input);
         }
         due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
         for input in due.drain(..) {

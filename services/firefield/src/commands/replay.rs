@@ -14,7 +14,7 @@ use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
 use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
 use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
-use firefield_nodes::sequence::Sequencer;
+use firefield_nodes::sequence::{Sequenced, Sequencer};
 use firefield_proto::keys::{self, Topic};
 use firefield_proto::msg::{FieldConfig, Goal, Grid, Pose, Stop};
 use firefield_proto::{Message, RobotId};
