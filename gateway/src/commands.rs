@@ -13,12 +13,13 @@ use firefield_proto::keys::Topic;
 use firefield_proto::msg::{
     FieldConfig, FireSource, Goal, Grid, Header, OperatorFire, OperatorFireAction, PlanState, Stop,
 };
-use serde::Deserialize;
 use serde_json::{Value, json};
 use tokio::sync::Mutex;
 
 use crate::App;
 use crate::http::{ApiError, Caller};
+use crate::parse::{self, CommandError};
+pub(crate) use crate::parse::{ConfigRequest, FireRequest, GoalRequest};
 use crate::state::{Kind, Robot, Timed};
 
 /// A command's answer: the HTTP status and the JSON body.
@@ -34,40 +35,6 @@ impl Reply {
     }
 }
 
-/// `POST .../goal`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct GoalRequest {
-    pub x_m: f64,
-    pub y_m: f64,
-}
-
-/// `PUT .../config`: any of the three; the others keep their current value.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct ConfigRequest {
-    pub caution: Option<f64>,
-    pub beta: Option<f64>,
-    pub robot_radius_m: Option<f64>,
-}
-
-/// `POST .../fires`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct FireRequest {
-    pub x_m: f64,
-    pub y_m: f64,
-    pub power_w: f64,
-}
-
-/// The largest caution accepted (q_danger = 25 W/m² at 100).
-const MAX_CAUTION: f64 = 100.0;
-/// The largest β accepted.
-const MAX_BETA: f64 = 1.0e6;
-/// The largest robot radius accepted, m.
-const MAX_ROBOT_RADIUS_M: f64 = 5.0;
-/// The largest operator fire accepted, W (a large warehouse fire is tens of MW).
-const MAX_FIRE_POWER_W: f64 = 1.0e9;
 /// Occupancy byte of a lethal cell (O = 1), which the planner never enters.
 const LETHAL: u8 = 254;
 
@@ -146,24 +113,12 @@ fn unprocessable(message: impl Into<String>) -> ApiError {
     ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, message)
 }
 
-fn finite(name: &str, v: f64) -> Result<f64, ApiError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(unprocessable(format!(
-            "{name} must be a finite number, not {v}"
-        )))
-    }
-}
-
-fn in_range(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ApiError> {
-    finite(name, v)?;
-    if (lo..=hi).contains(&v) {
-        Ok(v)
-    } else {
-        Err(unprocessable(format!(
-            "{name} = {v}{unit} is out of range: give {lo}{unit} to {hi}{unit}"
-        )))
+impl From<CommandError> for ApiError {
+    fn from(e: CommandError) -> Self {
+        Self::new(
+            StatusCode::from_u16(e.status).unwrap_or(StatusCode::BAD_REQUEST),
+            e.message,
+        )
     }
 }
 
@@ -262,7 +217,8 @@ pub(crate) async fn goal(
 ) -> Result<Reply, ApiError> {
     caller.require_operator()?;
     let robot = known_robot(app, robot_id)?;
-    let (x, y) = (finite("x_m", req.x_m)?, finite("y_m", req.y_m)?);
+    req.check()?;
+    let (x, y) = (req.x_m, req.y_m);
     app.fleet
         .read(robot.as_str(), |r| check_goal(r, x, y))
         .unwrap_or(Ok(()))?;
@@ -388,18 +344,10 @@ pub(crate) async fn config(
                 ),
             )
         })?;
-    let caution = match req.caution {
-        Some(v) => in_range("caution", v, 0.0, MAX_CAUTION, "")?,
-        None => current.caution,
-    };
-    let beta = match req.beta {
-        Some(v) => in_range("beta", v, 0.0, MAX_BETA, "")?,
-        None => current.beta,
-    };
-    let robot_radius_m = match req.robot_radius_m {
-        Some(v) => in_range("robot_radius_m", v, 0.0, MAX_ROBOT_RADIUS_M, " m")?,
-        None => current.robot_radius_m,
-    };
+    req.check()?;
+    let caution = req.caution.unwrap_or(current.caution);
+    let beta = req.beta.unwrap_or(current.beta);
+    let robot_radius_m = req.robot_radius_m.unwrap_or(current.robot_radius_m);
     let header = app.commands.header(&robot);
     let config = FieldConfig {
         stamp_ns: header.stamp_ns,
@@ -433,13 +381,8 @@ pub(crate) async fn add_fire(
 ) -> Result<Reply, ApiError> {
     caller.require_operator()?;
     let robot = known_robot(app, robot_id)?;
-    let (x, y) = (finite("x_m", req.x_m)?, finite("y_m", req.y_m)?);
-    let power_w = finite("power_w", req.power_w)?;
-    if !(power_w > 0.0 && power_w <= MAX_FIRE_POWER_W) {
-        return Err(unprocessable(format!(
-            "power_w = {power_w} W is out of range: give more than 0 W and at most {MAX_FIRE_POWER_W:e} W"
-        )));
-    }
+    req.check()?;
+    let (x, y, power_w) = (req.x_m, req.y_m, req.power_w);
     let before = fire_ids(app, &robot);
     // Listen before sending, so the answer cannot slip past.
     let mut updates = app.fleet.subscribe();
@@ -502,12 +445,7 @@ pub(crate) async fn clear_fire(
 ) -> Result<Reply, ApiError> {
     caller.require_operator()?;
     let robot = known_robot(app, robot_id)?;
-    let fire_id: u32 = fire_id.parse().map_err(|_| {
-        ApiError::new(
-            StatusCode::BAD_REQUEST,
-            format!("fire id {fire_id:?} is not a fire id (a number)"),
-        )
-    })?;
+    let fire_id = parse::fire_id(fire_id)?;
     let known = fire_ids(app, &robot);
     if !known.contains(&fire_id) {
         let list = if known.is_empty() {

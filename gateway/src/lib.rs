@@ -20,6 +20,7 @@ mod assets;
 mod commands;
 mod http;
 mod ingest;
+pub mod parse;
 mod state;
 pub mod tokens;
 mod ws;

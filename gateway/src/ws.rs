@@ -9,32 +9,21 @@ use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::Response;
-use serde::Deserialize;
 use serde_json::{Value, json};
 use tokio::sync::{Semaphore, broadcast, mpsc};
 use tokio::time::Instant;
 
 use crate::App;
-use crate::commands::{self, ConfigRequest, FireRequest, GoalRequest, Reply};
+use crate::commands::{self, Reply};
 use crate::http::{self, ApiError, Caller, StreamQuery};
+use crate::parse::{self, ClientRequest, Command};
 use crate::state::{self, Kind};
 
-/// Grid rate when the client does not ask for one, Hz.
-const DEFAULT_GRID_HZ: f64 = 2.0;
-/// The fastest grid rate a client may ask for, Hz.
-const MAX_GRID_HZ: f64 = 10.0;
 /// Commands of one connection running at once.
 const MAX_IN_FLIGHT: usize = 8;
 
 fn grid_hz(requested: Option<f64>) -> Result<f64, ApiError> {
-    match requested {
-        None => Ok(DEFAULT_GRID_HZ),
-        Some(hz) if hz.is_finite() && hz >= 0.0 => Ok(hz.min(MAX_GRID_HZ)),
-        Some(hz) => Err(ApiError::new(
-            StatusCode::BAD_REQUEST,
-            format!("grid_hz = {hz}: give a rate from 0 (no grids) to {MAX_GRID_HZ} Hz"),
-        )),
-    }
+    parse::grid_hz(requested).map_err(ApiError::from)
 }
 
 /// A browser page from another site must not drive the robot with the operator's token: the
@@ -93,34 +82,6 @@ pub(crate) async fn upgrade(
             .run()
             .await;
         }))
-}
-
-/// What a client sends.
-#[derive(Debug, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case")]
-enum ClientMessage {
-    Subscribe {
-        grid_hz: f64,
-    },
-    Goal {
-        x_m: f64,
-        y_m: f64,
-    },
-    Cancel,
-    Stop,
-    Config {
-        caution: Option<f64>,
-        beta: Option<f64>,
-        robot_radius_m: Option<f64>,
-    },
-    FireAdd {
-        x_m: f64,
-        y_m: f64,
-        power_w: f64,
-    },
-    FireClear {
-        fire_id: Value,
-    },
 }
 
 fn reply_json(request_id: &Value, reply: Result<Reply, ApiError>) -> Value {
@@ -253,30 +214,18 @@ impl Stream {
         replies: &mpsc::Sender<Value>,
         in_flight: &Arc<Semaphore>,
     ) {
-        let bad = |request_id: &Value, message: String| {
-            reply_json(
-                request_id,
-                Err(ApiError::new(StatusCode::BAD_REQUEST, message)),
-            )
-        };
-        let value: Value = match serde_json::from_str(text) {
-            Ok(v) => v,
-            Err(e) => {
-                let v = bad(&Value::Null, format!("not JSON: {e}"));
+        let ClientRequest {
+            request_id,
+            command,
+        } = match parse::parse_client_message(text) {
+            Ok(request) => request,
+            Err((request_id, e)) => {
+                let v = reply_json(&request_id, Err(e.into()));
                 self.send(&v).await;
                 return;
             }
         };
-        let request_id = value.get("request_id").cloned().unwrap_or(Value::Null);
-        let message: ClientMessage = match serde_json::from_value(value) {
-            Ok(m) => m,
-            Err(e) => {
-                let v = bad(&request_id, format!("not a command: {e}"));
-                self.send(&v).await;
-                return;
-            }
-        };
-        if let ClientMessage::Subscribe { grid_hz: hz } = message {
+        if let Command::Subscribe { grid_hz: hz } = command {
             match grid_hz(Some(hz)) {
                 Ok(hz) => {
                     self.grid_hz = hz;
@@ -314,36 +263,16 @@ impl Stream {
             replies.clone(),
         );
         tokio::spawn(async move {
-            let reply = match message {
-                ClientMessage::Goal { x_m, y_m } => {
-                    commands::goal(&app, &robot, &caller, &GoalRequest { x_m, y_m }).await
+            let reply = match &command {
+                Command::Goal(req) => commands::goal(&app, &robot, &caller, req).await,
+                Command::Cancel => commands::cancel(&app, &robot, &caller).await,
+                Command::Stop => commands::stop(&app, &robot, &caller).await,
+                Command::Config(req) => commands::config(&app, &robot, &caller, req).await,
+                Command::AddFire(req) => commands::add_fire(&app, &robot, &caller, req).await,
+                Command::ClearFire { fire_id } => {
+                    commands::clear_fire(&app, &robot, &caller, fire_id).await
                 }
-                ClientMessage::Cancel => commands::cancel(&app, &robot, &caller).await,
-                ClientMessage::Stop => commands::stop(&app, &robot, &caller).await,
-                ClientMessage::Config {
-                    caution,
-                    beta,
-                    robot_radius_m,
-                } => {
-                    let req = ConfigRequest {
-                        caution,
-                        beta,
-                        robot_radius_m,
-                    };
-                    commands::config(&app, &robot, &caller, &req).await
-                }
-                ClientMessage::FireAdd { x_m, y_m, power_w } => {
-                    commands::add_fire(&app, &robot, &caller, &FireRequest { x_m, y_m, power_w })
-                        .await
-                }
-                ClientMessage::FireClear { fire_id } => {
-                    let id = match &fire_id {
-                        Value::String(s) => s.clone(),
-                        other => other.to_string(),
-                    };
-                    commands::clear_fire(&app, &robot, &caller, &id).await
-                }
-                ClientMessage::Subscribe { .. } => return,
+                Command::Subscribe { .. } => return,
             };
             // The connection may have closed meanwhile; nobody is left to tell.
             let _ = replies.send(reply_json(&request_id, reply)).await;

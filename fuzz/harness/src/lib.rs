@@ -3,7 +3,7 @@
 //! (`tests/corpus.rs`).
 //!
 //! Every function takes arbitrary bytes, hands them to the real decoder or parser a service
-//! uses on outside input, and checks what must hold of the answer:
+//! (or the gateway, for operator commands) uses on outside input, and checks what must hold of the answer:
 //! - it never panics (the fuzzer and the test catch a panic themselves);
 //! - whatever is accepted is valid, stays within the limits it was decoded under, and
 //!   re-encodes to something that decodes to the same value (where a writer exists);
@@ -12,10 +12,12 @@
 //! A broken invariant is returned as a [`Violation`]; [`enforce`] turns it into the panic
 //! libFuzzer reports as a crash.
 
+mod gateway;
 mod io;
 mod proto;
 pub mod seeds;
 
+pub use gateway::gateway_json;
 pub use io::{camera_info, npy, ply, png_u16};
 pub use proto::{
     TIGHT_LIMITS, proto_depth_image, proto_field_config, proto_fires, proto_goal, proto_grid,
@@ -124,6 +126,10 @@ pub const TARGETS: &[Target] = &[
     Target {
         name: "png_u16",
         check: png_u16,
+    },
+    Target {
+        name: "gateway_json",
+        check: gateway_json,
     },
 ];
 

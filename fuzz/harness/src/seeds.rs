@@ -59,6 +59,7 @@ pub fn seeds(target: &str) -> Vec<Seed> {
         "npy" => npy(&mut out),
         "camera_info" => camera_info(&mut out),
         "png_u16" => png_u16(&mut out),
+        "gateway_json" => gateway_json(&mut out),
         _ => {}
     }
     out.0
@@ -754,4 +755,94 @@ fn crc32(bytes: &[u8]) -> u32 {
         }
     }
     !crc
+}
+
+/// Operator commands: each seed is its selector byte (`gateway::Surface`), then the JSON.
+fn gateway_json(out: &mut Seeds) {
+    use crate::gateway::Surface;
+    use firefield_gateway::parse::Route;
+    let mut add = |name: &str, surface: Surface, json: &str| {
+        let mut bytes = vec![surface.selector()];
+        bytes.extend_from_slice(json.as_bytes());
+        out.add(name, bytes);
+    };
+    let (goal, config, fire, ws) = (
+        Surface::Http(Route::Goal),
+        Surface::Http(Route::Config),
+        Surface::Http(Route::AddFire),
+        Surface::WebSocket,
+    );
+    add("valid-goal.json", goal, r#"{"x_m": 4.5, "y_m": -2.25}"#);
+    add(
+        "valid-config.json",
+        config,
+        r#"{"caution": 1.5, "beta": 10, "robot_radius_m": 0.3}"#,
+    );
+    add("valid-config-empty.json", config, "{}");
+    add(
+        "valid-fire.json",
+        fire,
+        r#"{"x_m": 7, "y_m": 3, "power_w": 78500}"#,
+    );
+    add(
+        "valid-ws-goal.json",
+        ws,
+        r#"{"type": "goal", "request_id": "r1", "x_m": 1, "y_m": 2}"#,
+    );
+    add(
+        "valid-ws-subscribe.json",
+        ws,
+        r#"{"type": "subscribe", "grid_hz": 50}"#,
+    );
+    add(
+        "valid-ws-fire-clear.json",
+        ws,
+        r#"{"type": "fire_clear", "fire_id": "2"}"#,
+    );
+    add("valid-ws-stop.json", ws, r#"{"type": "stop"}"#);
+    add(
+        "valid-ws-config.json",
+        ws,
+        r#"{"type": "config", "request_id": 3, "caution": 2}"#,
+    );
+    add(
+        "valid-ws-fire-add.json",
+        ws,
+        r#"{"type": "fire_add", "x_m": 1, "y_m": 1, "power_w": 1e6}"#,
+    );
+    add("bad-goal-missing-y.json", goal, r#"{"x_m": 4.5}"#);
+    add(
+        "bad-goal-extra-field.json",
+        goal,
+        r#"{"x_m": 1, "y_m": 2, "z_m": 0}"#,
+    );
+    add("bad-goal-huge.json", goal, r#"{"x_m": 1e400, "y_m": 0}"#);
+    add("bad-config-caution.json", config, r#"{"caution": 101}"#);
+    add("bad-config-beta-text.json", config, r#"{"beta": "ten"}"#);
+    add(
+        "bad-fire-zero-power.json",
+        fire,
+        r#"{"x_m": 0, "y_m": 0, "power_w": 0}"#,
+    );
+    add(
+        "bad-fire-truncated.json",
+        fire,
+        r#"{"x_m": 0, "y_m": 0, "pow"#,
+    );
+    add(
+        "bad-ws-unknown-type.json",
+        ws,
+        r#"{"type": "fly", "request_id": "r9"}"#,
+    );
+    add(
+        "bad-ws-fire-clear.json",
+        ws,
+        r#"{"type": "fire_clear", "fire_id": -1}"#,
+    );
+    add(
+        "bad-ws-subscribe.json",
+        ws,
+        r#"{"type": "subscribe", "grid_hz": -1}"#,
+    );
+    add("bad-ws-not-json.json", ws, "goal 1 2");
 }
