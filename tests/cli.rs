@@ -746,3 +746,41 @@ fn a_recorded_demo_reads_back_and_a_cut_recording_recovers() {
     firefield(&["mcap", "info", path_str(&dir.path().join("nothing.mcap"))])
         .assert_error(1, "nothing.mcap");
 }
+
+#[test]
+fn services_take_per_topic_limits_from_a_file_and_refuse_a_bad_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let bad_topic = write("bad-topic.toml", "[topic.\"sensors/sonar\"]\nmax_cells = 10\n");
+    let zero = write("zero.toml", "[default]\nmax_message_bytes = 0\n");
+    let good = write(
+        "good.toml",
+        "[default]\nmax_message_bytes = 1048576\n[topic.\"sensors/depth\"]\nmax_cells = 4096\n",
+    );
+    let listen = ["--listen", "tcp/127.0.0.1:0"];
+    let out = dir.path().join("r.mcap");
+    let record = |limits: &Path| {
+        let mut args = vec![
+            "record",
+            "--out",
+            path_str(&out),
+            "--duration-s",
+            "0.2",
+            "--limits",
+            path_str(limits),
+        ];
+        args.extend_from_slice(&listen);
+        firefield(&args)
+    };
+    record(&bad_topic).assert_error(1, "no such topic");
+    record(&zero).assert_error(1, "max_message_bytes = 0");
+    record(&dir.path().join("missing.toml")).assert_error(1, "cannot read");
+    record(&good).assert_ok();
+    let mut field = vec!["run", "field", "--limits", path_str(&bad_topic)];
+    field.extend_from_slice(&listen);
+    firefield(&field).assert_error(1, "sensors/sonar");
+}

@@ -19,6 +19,7 @@ use zenoh::sample::{Sample, SampleKind};
 
 use crate::config::BusConfig;
 use crate::error::{BusError, one_line};
+use crate::key_limits::KeyLimits;
 use crate::limiter::WarnLimiter;
 
 /// The Zenoh encoding of every payload the bus sends (`application/cbor`,
@@ -35,7 +36,7 @@ pub const CBOR: Encoding = Encoding::APPLICATION_CBOR;
 pub struct Bus {
     session: zenoh::Session,
     robot_id: RobotId,
-    limits: Limits,
+    limits: Arc<KeyLimits>,
     history_timeout: Duration,
 }
 
@@ -68,7 +69,7 @@ impl Bus {
         Ok(Self {
             session,
             robot_id: cfg.robot_id.clone(),
-            limits: cfg.limits,
+            limits: Arc::new(cfg.limits.clone()),
             history_timeout: cfg.history_timeout,
         })
     }
@@ -88,9 +89,9 @@ impl Bus {
         &self.robot_id
     }
 
-    /// The limits applied to every decoded payload.
+    /// The limits applied to decoded payloads, per topic.
     #[must_use]
-    pub fn limits(&self) -> &Limits {
+    pub fn limits(&self) -> &KeyLimits {
         &self.limits
     }
 
@@ -166,8 +167,8 @@ impl Bus {
         Ok(Publisher {
             inner: Arc::new(PublisherInner {
                 robot: keys::parse(&key).map(|parsed| parsed.robot_id),
+                limits: *self.limits.for_key(&key),
                 key,
-                limits: self.limits,
                 publisher,
                 cache,
                 _queryable: queryable,
@@ -224,7 +225,7 @@ impl Bus {
         let mut subscriber = Subscriber {
             key,
             capacity,
-            limits: self.limits,
+            limits: Arc::clone(&self.limits),
             inner,
             history: VecDeque::new(),
             dropped: 0,
@@ -385,13 +386,13 @@ impl<T: Message> Publisher<T> {
 /// A typed, bounded subscriber.
 ///
 /// Payloads that do not decode as a valid `T` (not CBOR, another message type, NaN, sizes
-/// over the [`Limits`], a `robot_id` other than the key's) are dropped: [`Subscriber::dropped`]
+/// over the [`Limits`] of the sample's key (see [`KeyLimits`]), a `robot_id` other than the key's) are dropped: [`Subscriber::dropped`]
 /// counts them, and a warning naming the key and the reason is logged, at most once per key
 /// per second. Delete samples are ignored.
 pub struct Subscriber<T> {
     key: String,
     capacity: usize,
-    limits: Limits,
+    limits: Arc<KeyLimits>,
     inner: zenoh::pubsub::Subscriber<RingChannelHandler<Sample>>,
     /// Latest values obtained at declaration, delivered before the live samples.
     history: VecDeque<T>,
@@ -470,7 +471,7 @@ impl<T: Message> Subscriber<T> {
             tracing::debug!(key, "ignoring a delete sample");
             return None;
         }
-        match decode_for_key(key, &sample.payload().to_bytes(), &self.limits) {
+        match decode_for_key(key, &sample.payload().to_bytes(), self.limits.for_key(key)) {
             Ok(msg) => Some(msg),
             Err(reason) => {
                 self.dropped += 1;

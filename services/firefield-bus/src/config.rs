@@ -9,6 +9,7 @@ use firefield_proto::{Limits, RobotId};
 use zenoh::config::EndPoint;
 
 use crate::error::{BusError, one_line};
+use crate::key_limits::KeyLimits;
 
 /// The Zenoh modes a service may run in.
 pub const MODES: [&str; 3] = ["peer", "router", "client"];
@@ -47,8 +48,8 @@ pub struct BusConfig {
     pub mode: Option<String>,
     /// Discover peers and routers by UDP multicast (default `false`).
     pub multicast_scouting: bool,
-    /// Bounds applied to every decoded payload.
-    pub limits: Limits,
+    /// Bounds applied to decoded payloads, per topic (default: [`Limits::DEFAULT`] for all).
+    pub limits: KeyLimits,
     /// How long a new subscriber waits for the latest values of late-joined state topics
     /// (default [`DEFAULT_HISTORY_TIMEOUT`]). Replies usually arrive in milliseconds; the
     /// timeout only matters when a publisher stops answering.
@@ -71,7 +72,7 @@ impl BusConfig {
             robot_id,
             mode: None,
             multicast_scouting: false,
-            limits: Limits::DEFAULT,
+            limits: KeyLimits::new(Limits::DEFAULT),
             history_timeout: DEFAULT_HISTORY_TIMEOUT,
             tls: None,
             access_control: false,

@@ -18,6 +18,14 @@ pub enum BusError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A limits file ([`crate::KeyLimits`]) could not be read or was refused.
+    #[error("limits {origin}: {reason}")]
+    Limits {
+        /// The file (or whatever the text came from).
+        origin: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A setting of [`crate::BusConfig`] (an endpoint, the mode) was refused.
     #[error("invalid {setting} {value:?}: {reason}")]
     Setting {

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use firefield_bus::tls::{Role, Tls};
-use firefield_bus::{Bus, BusConfig, Clock, WallClock};
+use firefield_bus::{Bus, BusConfig, Clock, KeyLimits, WallClock};
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::RobotId;
 use firefield_proto::keys::Topic;
@@ -48,6 +48,11 @@ pub struct NetArgs {
     /// planner; operator for the gateway).
     #[arg(long, value_parser = parse_role, requires = "tls_dir")]
     role: Option<Role>,
+    /// Payload limits per topic, a TOML file: `[default]` and `[topic."sensors/depth"]`
+    /// tables of max_message_bytes, max_cells, max_points, max_items, max_id_chars,
+    /// max_text_chars (see firefield_bus::KeyLimits); what exceeds them is dropped and counted.
+    #[arg(long, value_name = "FILE.toml")]
+    limits: Option<PathBuf>,
 }
 
 fn parse_role(s: &str) -> Result<Role, String> {
@@ -81,8 +86,13 @@ impl NetArgs {
         };
         // The edge is where the robot's and the operators' links arrive: it enforces the roles.
         let access_control = tls.as_ref().is_some_and(|t| t.role == Role::Edge);
+        let limits = match &self.limits {
+            Some(path) => KeyLimits::load(path)?,
+            None => KeyLimits::default(),
+        };
         Ok(BusConfig {
             zenoh_config: self.zenoh.clone(),
+            limits,
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             tls,
