@@ -755,7 +755,10 @@ fn services_take_per_topic_limits_from_a_file_and_refuse_a_bad_one() {
         std::fs::write(&path, text).unwrap();
         path
     };
-    let bad_topic = write("bad-topic.toml", "[topic.\"sensors/sonar\"]\nmax_cells = 10\n");
+    let bad_topic = write(
+        "bad-topic.toml",
+        "[topic.\"sensors/sonar\"]\nmax_cells = 10\n",
+    );
     let zero = write("zero.toml", "[default]\nmax_message_bytes = 0\n");
     let good = write(
         "good.toml",

@@ -413,3 +413,200 @@ fn a_cut_link_holds_the_robot_and_recovers_without_a_restart() {
         bus.close().await;
     });
 }
+
+/// A Zenoh router in the test process, on loopback, that the edge services and the robot meet
+/// at, so each edge service can run, die and restart as a process of its own.
+async fn router() -> (Bus, String) {
+    let config = BusConfig {
+        mode: Some("router".to_owned()),
+        listen: vec!["tcp/127.0.0.1:0".to_owned()],
+        ..BusConfig::new(RobotId::new("spot1").unwrap())
+    };
+    let bus = tokio::time::timeout(Duration::from_secs(10), Bus::open(&config))
+        .await
+        .expect("the router opens within 10 s")
+        .unwrap();
+    let locator = bus
+        .locators()
+        .await
+        .into_iter()
+        .find(|l| l.starts_with("tcp/127.0.0.1:"))
+        .expect("a loopback locator");
+    (bus, locator)
+}
+
+#[test]
+fn each_edge_service_killed_alone_comes_back_where_it_was() {
+    let field_state = tempfile::tempdir().unwrap();
+    let planner_state = tempfile::tempdir().unwrap();
+    runtime().block_on(async {
+        let (bus, hub) = router().await;
+        let service = |name: &'static str, state: &std::path::Path| {
+            vec![
+                "run".to_owned(),
+                name.to_owned(),
+                "--connect".to_owned(),
+                hub.clone(),
+                "--listen".to_owned(),
+                "tcp/127.0.0.1:0".to_owned(),
+                "--scenario".to_owned(),
+                "fire-off".to_owned(),
+                "--state-dir".to_owned(),
+                path_str(state).to_owned(),
+            ]
+        };
+        let start = |args: &[String]| spawn(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let field_args = service("field", field_state.path());
+        let planner_args = service("planner", planner_state.path());
+        let mut field = start(&field_args);
+        let mut planner = start(&planner_args);
+        let _robot = spawn(&[
+            "robot",
+            "--connect",
+            &hub,
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--scenario",
+            "fire-off",
+            "--send-goal",
+        ]);
+        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
+        let mut paths = bus.subscribe::<Path>(Topic::Path, 64).await.unwrap();
+        let mut fires = bus.subscribe::<Fires>(Topic::Fires, 64).await.unwrap();
+        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
+        let mut grids = bus
+            .subscribe::<firefield_proto::msg::Grid>(Topic::Occupancy, 4)
+            .await
+            .unwrap();
+        let operator = bus
+            .publisher::<OperatorFire>(Topic::OperatorFires, false)
+            .await
+            .unwrap();
+
+        let following = first(&mut status, Duration::from_secs(60), "following", |s| {
+            s.state == PlanState::Following
+        })
+        .await;
+        let goal_id = following.goal_id.clone();
+        let header = Header::map(1, bus.robot_id());
+        operator
+            .put(&OperatorFire {
+                stamp_ns: header.stamp_ns,
+                frame_id: header.frame_id,
+                robot_id: header.robot_id,
+                action: OperatorFireAction::Add {
+                    fire_id: None,
+                    x_m: 0.0,
+                    y_m: 8.0,
+                    power_w: 20_000.0,
+                },
+            })
+            .await
+            .unwrap();
+        let marked = first(
+            &mut fires,
+            Duration::from_secs(10),
+            "the operator fire",
+            |f| f.fires.iter().any(|f| f.y_m == 8.0),
+        )
+        .await;
+        let fire = marked.fires.iter().find(|f| f.y_m == 8.0).unwrap().clone();
+        let saved = field_state.path().join("fire_map.json");
+        tokio::time::timeout(Duration::from_secs(10), async {
+            while !std::fs::read_to_string(&saved).is_ok_and(|s| s.contains("20000")) {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await
+        .expect("the fire map is saved");
+
+        // The planner alone, kill -9: the robot holds; restarted, it plans the goal it had.
+        planner.0.kill().unwrap();
+        planner.0.wait().unwrap();
+        let killed = Instant::now();
+        drain(&mut status);
+        let lost = first(&mut status, Duration::from_secs(5), "link_lost", |s| {
+            s.state == PlanState::LinkLost
+        })
+        .await;
+        let lost_after = killed.elapsed();
+        assert_eq!(lost.goal_id, goal_id);
+        assert!(
+            lost_after < Duration::from_secs(2),
+            "link_lost after {lost_after:?}"
+        );
+        assert_holds(&mut poses, Duration::from_millis(800)).await;
+        drain(&mut paths);
+        let _planner = start(&planner_args);
+        let restarted = Instant::now();
+        let restarted_ns = firefield_bus::Clock::now_ns(&firefield_bus::WallClock);
+        // Planned by the new process (stamped by its wall clock), not a path still in flight.
+        let path = first(
+            &mut paths,
+            Duration::from_secs(20),
+            "a path after restart",
+            |p| p.goal_id == goal_id && p.stamp_ns >= restarted_ns,
+        )
+        .await;
+        let planner_back = restarted.elapsed();
+        assert!(path.poses.len() >= 2);
+        assert!(
+            planner_back < Duration::from_secs(2),
+            "the planner took {planner_back:?} to plan again"
+        );
+        first(
+            &mut status,
+            Duration::from_secs(10),
+            "following again",
+            |s| s.state == PlanState::Following && s.goal_id == goal_id,
+        )
+        .await;
+
+        // The field service alone, kill -9: the planner keeps its last grid meanwhile;
+        // restarted, the field has the operator fire again and publishes fresh grids.
+        field.0.kill().unwrap();
+        field.0.wait().unwrap();
+        drain(&mut fires);
+        drain(&mut grids);
+        let _field = start(&field_args);
+        let restarted = Instant::now();
+        let restored = first(
+            &mut fires,
+            Duration::from_secs(20),
+            "fires after restart",
+            |f| f.fires.iter().any(|f| f.y_m == 8.0),
+        )
+        .await;
+        let fires_back = restarted.elapsed();
+        let again = restored.fires.iter().find(|f| f.y_m == 8.0).unwrap();
+        assert_eq!(
+            (again.id, again.x_m, again.power_w),
+            (fire.id, fire.x_m, fire.power_w)
+        );
+        let grid = first(
+            &mut grids,
+            Duration::from_secs(20),
+            "a grid after restart",
+            |_| true,
+        )
+        .await;
+        let grid_back = restarted.elapsed();
+        assert!(grid.width > 0 && grid.height > 0);
+        eprintln!(
+            "planner: link_lost {lost_after:?} after the kill, a path {planner_back:?} after \
+             the restart; field: its fires {fires_back:?} and a grid {grid_back:?} after the \
+             restart"
+        );
+        assert!(
+            fires_back < Duration::from_secs(2) && grid_back < Duration::from_secs(2),
+            "the field took {fires_back:?} (fires) and {grid_back:?} (grid) to come back"
+        );
+
+        let reached = first(&mut status, Duration::from_secs(60), "reached", |s| {
+            s.state == PlanState::Reached
+        })
+        .await;
+        assert_eq!(reached.goal_id, goal_id);
+        bus.close().await;
+    });
+}

@@ -449,3 +449,81 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         within("the sim to stop", task).await.unwrap().unwrap();
     });
 }
+
+#[test]
+fn field_publishes_what_it_still_holds_when_it_stops() {
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let options = FieldOptions {
+            spec: GridSpec::square(20.0, 0.1, None).unwrap(),
+            params: FieldParams::default(),
+            state_dir: None,
+        };
+        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
+        wait_alive(&hub, Service::Field).await;
+        let mut fires = hub.subscribe::<Fires>(Topic::Fires, 8).await.unwrap();
+        let hot = hub
+            .publisher::<HotClusters>(Topic::HotClusters, false)
+            .await
+            .unwrap();
+        within("field's subscriptions", hot.wait_for_subscribers())
+            .await
+            .unwrap();
+        let h = Header::map(T0, hub.robot_id());
+        hot.put(&HotClusters {
+            stamp_ns: h.stamp_ns,
+            frame_id: h.frame_id,
+            robot_id: h.robot_id,
+            clusters: vec![firefield_proto::msg::HotCluster {
+                id: 0,
+                n_points: 300,
+                centroid: [1.0, 2.0, 0.3],
+                min: [0.75, 1.8, 0.0],
+                max: [1.25, 2.2, 0.5],
+                max_temperature_k: 465.65,
+            }],
+            fire: Some(0),
+            n_hot: 300,
+            view: None,
+        })
+        .await
+        .unwrap();
+        // A query to the field's session travels behind the put on the same link: once it is
+        // answered, the clusters are in the field's queue, where they wait for a pose (none
+        // comes) for up to 2 s.
+        let replies = hub
+            .session()
+            .get(firefield_proto::keys::fires(hub.robot_id()))
+            .await
+            .unwrap();
+        within("the barrier query", async {
+            while replies.recv_async().await.is_ok() {}
+        })
+        .await;
+        let stopped = std::time::Instant::now();
+        handle.stop();
+        within("field to stop", task).await.unwrap().unwrap();
+        // Stopping does not lose them: the fire is computed and published on the way out.
+        let fire = within("the fire, published as the field stops", async {
+            loop {
+                let f = fires.recv().await.unwrap();
+                if !f.fires.is_empty() {
+                    break f;
+                }
+            }
+        })
+        .await;
+        assert_eq!(fire.fires.len(), 1);
+        assert!((fire.fires[0].x_m - 1.0).abs() < 0.3, "{fire:?}");
+        assert!(
+            stopped.elapsed() < Duration::from_secs(2),
+            "the field stopped and published after {:?}, not at once",
+            stopped.elapsed()
+        );
+    });
+}

@@ -3,11 +3,12 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, BufWriter};
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use mcap::sans_io::LinearReaderOptions;
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
 use crate::error::{RecordError, one_line};
 use crate::recorder::write_options;
@@ -82,16 +83,18 @@ impl std::fmt::Display for Info {
     }
 }
 
-/// Reads what `path` holds: from its summary section when it has one, else by reading it
-/// through as far as it is readable.
+/// Reads what `path` holds: from its summary section when it has one (read from the end of
+/// the file: only the footer and the summary are loaded), else by reading it through, message
+/// by message, as far as it is readable. Memory use does not grow with the file.
 pub fn info(path: impl AsRef<Path>) -> Result<Info, RecordError> {
     let path = path.as_ref();
     let read_error = |e: &dyn std::fmt::Display| RecordError::Read {
         path: path.to_path_buf(),
         reason: one_line(e),
     };
-    let bytes = std::fs::read(path).map_err(|e| read_error(&e))?;
-    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
+    let mut file = File::open(path).map_err(|e| read_error(&e))?;
+    // A file without a summary, or with a damaged one, is scanned instead.
+    if let Ok(Some(summary)) = read_summary(&mut file) {
         if let Some(stats) = &summary.stats {
             let mut channels: Vec<ChannelInfo> = summary
                 .channels
@@ -127,14 +130,35 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info, RecordError> {
             });
         }
     }
-    scan(path, &bytes)
+    file.seek(SeekFrom::Start(0)).map_err(|e| read_error(&e))?;
+    scan(path, BufReader::new(file))
 }
 
-fn scan(path: &Path, bytes: &[u8]) -> Result<Info, RecordError> {
+/// The summary section of `source`, seeking to the footer and reading only the summary.
+fn read_summary(source: &mut (impl Read + Seek)) -> Result<Option<mcap::Summary>, String> {
+    let file_size = source.seek(SeekFrom::End(0)).map_err(one_line)?;
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(file_size));
+    while let Some(event) = reader.next_event() {
+        match event.map_err(one_line)? {
+            SummaryReadEvent::SeekRequest(to) => {
+                let at = source.seek(to).map_err(one_line)?;
+                reader.notify_seeked(at);
+            }
+            SummaryReadEvent::ReadRequest(need) => {
+                let read = source.read(reader.insert(need)).map_err(one_line)?;
+                reader.notify_read(read);
+            }
+        }
+    }
+    Ok(reader.finish())
+}
+
+fn scan(path: &Path, source: impl Read) -> Result<Info, RecordError> {
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     let (mut count, mut start, mut end) = (0_u64, None::<u64>, None::<u64>);
     let mut truncated = None;
-    for message in mcap::io::MessageReader::new_with_options(bytes, tolerant()) {
+    for message in mcap::io::MessageReader::new_with_options(source, tolerant()) {
         let message = match message {
             Ok(message) => message,
             Err(e)

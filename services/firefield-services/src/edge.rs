@@ -137,9 +137,10 @@ pub async fn run_field(
     let mut republish = tokio::time::interval(REPUBLISH_PERIOD);
     republish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut due: Vec<FieldInput> = Vec::new();
+    let mut stopping = false;
     loop {
         tokio::select! {
-            () = shutdown.wait() => break,
+            () = shutdown.wait() => stopping = true,
             _ = republish.tick() => {
                 last.republish(&outputs).await?;
                 continue;
@@ -164,7 +165,14 @@ pub async fn run_field(
             hold(&mut seq, FieldInput::HotClusters(m));
         }
         due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
+        if stopping {
+            // What is still held waits for nothing more: it is computed and published.
+            due.extend(std::iter::from_fn(|| seq.flush()).map(|(_, input)| input));
+        }
         last.run(&mut node, &mut due, &outputs).await?;
+        if stopping {
+            break;
+        }
         // Zenoh's channels and puts do not count against tokio's budget: without this, a
         // service with inputs always waiting would keep its worker thread from the others.
         tokio::task::yield_now().await;
@@ -430,10 +438,14 @@ pub async fn run_planner(
     let mut seq: Ordered<PlannerInput> = PlannerInput::sequencer();
     let mut due: Vec<PlannerInput> = Vec::new();
     tracing::info!(robot = %bus.robot_id(), "planner service up");
+    let mut stopping = false;
     loop {
         // Each event is an output of the planner's own timer, or an input to put in order.
         let (now_out, input) = tokio::select! {
-            () = shutdown.wait() => break,
+            () = shutdown.wait() => {
+                stopping = true;
+                (None, None)
+            }
             _ = refresh.tick() => (Some(on_tick(&mut node, clock.now_ns(), last_grid_at, &options)), None),
             () = sleep_until(overdue(&seq)) => {
                 if let Some((_, input)) = seq.flush() { due.push(input); }
@@ -459,6 +471,10 @@ pub async fn run_planner(
             hold(&mut seq, input);
         }
         due.extend(std::iter::from_fn(|| seq.pop()).map(|(_, input)| input));
+        if stopping {
+            // What is still held waits for nothing more: it is planned and published.
+            due.extend(std::iter::from_fn(|| seq.flush()).map(|(_, input)| input));
+        }
         for input in due.drain(..) {
             let what = match &input {
                 PlannerInput::Occupancy(_) => "occupancy dropped",
@@ -476,6 +492,9 @@ pub async fn run_planner(
                     saver.save(&robot, goal);
                 }
             }
+        }
+        if stopping {
+            break;
         }
         // As the field service does: let the worker thread's other tasks run.
         tokio::task::yield_now().await;
