@@ -1,7 +1,9 @@
 //! The field service's logic (edge): accumulates LiDAR into the height grid, keeps the fire
-//! map (observations, clearing when seen cold, operator fires), and recomputes the fire-aware
-//! occupancy and heat flux (Algorithm 1) when an input changed. Outputs are produced only when
-//! they differ from the last ones.
+//! map (observations, clearing when seen cold, operator fires), and keeps the fire-aware
+//! occupancy and heat flux (Algorithm 1) up to date when an input changed, with an
+//! [`IncrementalField`]: a LiDAR scan or a fire change costs what it changes, and the result
+//! is [`Field::compute`]'s on the same inputs, bit for bit. Outputs are produced only when they
+//! differ from the last ones.
 
 use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
 use firefield_core::fire::{self, Caution, Fire};
@@ -9,6 +11,7 @@ use firefield_core::firemap::{
     FireMap, FireMapChange, FireMapParams, FireSource, Observation, Sees, ThermalView,
 };
 use firefield_core::grid::GridSpec;
+use firefield_core::incremental::IncrementalField;
 use firefield_core::los;
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
@@ -87,11 +90,15 @@ pub struct FieldNode {
     params: FieldParams,
     mode: LineOfSight,
     min_fire_points: u32,
-    heights: HeightGrid,
+    /// LiDAR points taken since the last update, folded into the field by the next
+    /// [`FieldNode::update`] (until then, clearing judges occlusion on the last field, as the
+    /// field published says).
+    pending_points: Vec<Point3<f64>>,
     robot_xy: (f64, f64),
     fire_map: FireMap,
-    /// The last field computed (for the obstacle grid used in clearing).
-    field: Option<Field>,
+    /// The field of the last update and what it was computed from (`None` before the first):
+    /// its obstacles judge occlusion in clearing.
+    field: Option<IncrementalField>,
     /// Whether a config has been taken (see [`FieldNode::on_config`]).
     configured: bool,
     dirty: bool,
@@ -110,7 +117,7 @@ impl FieldNode {
             // The paper's Bresenham cells, found in time linear in the map.
             mode: LineOfSight::Linear,
             min_fire_points: DEFAULT_MIN_FIRE_POINTS,
-            heights: HeightGrid::new(spec),
+            pending_points: Vec::new(),
             robot_xy: (
                 spec.origin_x_m() + 0.5 * spec.width() as f64 * spec.resolution_m(),
                 spec.origin_y_m() + 0.5 * spec.height() as f64 * spec.resolution_m(),
@@ -151,17 +158,28 @@ impl FieldNode {
     /// The last field computed.
     #[must_use]
     pub fn field(&self) -> Option<&Field> {
-        self.field.as_ref()
+        self.field.as_ref().map(IncrementalField::field)
     }
 
-    /// A LiDAR scan in the map frame.
+    /// A LiDAR scan in the map frame; its points go into the height grid at the next
+    /// [`FieldNode::update`] (a cell's height is the max seen, so the order does not matter).
     pub fn on_lidar(&mut self, scan: &PointCloud) -> Result<InsertStats, NodeError> {
-        let points: Vec<Point3<f64>> = scan
-            .xyz()?
-            .iter()
-            .map(|p| Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
-            .collect();
-        let stats = self.heights.insert(&points);
+        let mut stats = InsertStats::default();
+        self.pending_points.reserve(scan.n_points as usize);
+        for p in scan.xyz()? {
+            let point = Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            // Counted as `HeightGrid::insert` counts them.
+            if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
+                stats.n_invalid += 1;
+                continue;
+            }
+            if self.spec.cell_of(point.x, point.y).is_none() {
+                stats.n_outside += 1;
+                continue;
+            }
+            stats.n_inside += 1;
+            self.pending_points.push(point);
+        }
         self.dirty = true;
         Ok(stats)
     }
@@ -228,7 +246,10 @@ impl FieldNode {
                     camera(&v.intrinsics, v.width, v.height)?,
                     v.max_range_m,
                 ),
-                obstacles: self.field.as_ref().map(|f| (f.spec, f.obstacle.as_slice())),
+                obstacles: self
+                    .field
+                    .as_ref()
+                    .map(|f| (f.field().spec, f.field().obstacle.as_slice())),
             }),
             None => None,
         };
@@ -306,16 +327,15 @@ impl FieldNode {
             return Ok(out);
         }
         self.dirty = false;
-        let fires = self.fire_map.active();
-        let field = Field::compute(&self.heights, self.robot_xy, &fires, self.params, self.mode);
         let header = Header::map(now_ns, &self.robot);
         let spec = wire_spec(&self.spec);
+        let field = self.refresh_field();
         let occupancy = Grid::occupancy_from_f32(header.clone(), spec, &field.occupancy)?;
+        let flux = Grid::heat_flux_from_f32(header.clone(), spec, &field.heat_flux_w_m2)?;
         if self.last_occupancy.as_ref() != Some(&occupancy.data) {
             self.last_occupancy = Some(occupancy.data.clone());
             out.occupancy = Some(occupancy);
         }
-        let flux = Grid::heat_flux_from_f32(header.clone(), spec, &field.heat_flux_w_m2)?;
         if self.last_flux.as_ref() != Some(&flux.data) {
             self.last_flux = Some(flux.data.clone());
             out.heat_flux = Some(flux);
@@ -326,8 +346,33 @@ impl FieldNode {
             self.last_fires = Some(key);
             out.fires = Some(fires_msg);
         }
-        self.field = Some(field);
         Ok(out)
+    }
+
+    /// The field of the current inputs: the pending points, the robot and the fires folded
+    /// into the incremental field (built in full the first time and when the parameters
+    /// changed).
+    fn refresh_field(&mut self) -> &Field {
+        let fires = self.fire_map.active();
+        let points = std::mem::take(&mut self.pending_points);
+        let state = match self.field.take() {
+            Some(mut state) if state.field().params == self.params => {
+                state.set_robot(self.robot_xy);
+                state.insert_scan(&points);
+                state.set_fires(&fires);
+                state
+            }
+            state => {
+                let mut heights = match state {
+                    // New parameters: everything again, on the heights seen so far.
+                    Some(state) => state.heights().clone(),
+                    None => HeightGrid::new(self.spec),
+                };
+                heights.insert(&points);
+                IncrementalField::new(heights, self.robot_xy, &fires, self.params, self.mode)
+            }
+        };
+        self.field.insert(state).field()
     }
 
     fn fires_message(&self, header: Header) -> Fires {

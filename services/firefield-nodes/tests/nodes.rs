@@ -361,3 +361,142 @@ fn the_planner_refreshes_its_path_and_stops_planning_on_stale_grids() {
     p.on_cancel(20, PlanState::Cancelled, "cancelled");
     assert_eq!(p.refresh(21), None);
 }
+
+/// The node keeps its field incrementally (issue 6); what it publishes is still
+/// `Field::compute` on everything it was given, bit for bit: scans that flip obstacles,
+/// scans that change nothing, the robot moving, fires added, moved and cleared, a new config.
+#[test]
+fn field_node_grids_equal_the_full_computation_bit_for_bit() {
+    use firefield_core::field::{Field, HeightGrid, LineOfSight};
+    use firefield_nodes::convert::wire_spec;
+    let spec = spec();
+    let mut node = FieldNode::new(robot(), spec, FieldParams::default());
+    let mut heights = HeightGrid::new(spec);
+    let mut robot_xy = (0.0, 0.0);
+    let mut params = FieldParams::default();
+    let mut stamp = 1;
+    let check = |node: &mut FieldNode, heights: &HeightGrid, robot_xy, params, stamp| {
+        let out = node.update(stamp).unwrap();
+        let fires = node.fire_map().active();
+        let want = Field::compute(heights, robot_xy, &fires, params, LineOfSight::Linear);
+        let got = node.field().unwrap();
+        assert_eq!(got, &want, "at {stamp}");
+        let header = Header::map(stamp, &robot());
+        if let Some(o) = out.occupancy {
+            let expected =
+                Grid::occupancy_from_f32(header.clone(), wire_spec(&spec), &want.occupancy)
+                    .unwrap();
+            assert_eq!(o, expected, "occupancy at {stamp}");
+        }
+        if let Some(h) = out.heat_flux {
+            let expected =
+                Grid::heat_flux_from_f32(header, wire_spec(&spec), &want.heat_flux_w_m2).unwrap();
+            assert_eq!(h.data, expected.data, "heat flux at {stamp}");
+        }
+    };
+    let insert = |heights: &mut HeightGrid, scan: &PointCloud| {
+        let points: Vec<nalgebra::Point3<f64>> = scan
+            .xyz()
+            .unwrap()
+            .iter()
+            .map(|p| nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+            .collect();
+        heights.insert(&points);
+    };
+    let scan = lidar();
+    node.on_lidar(&scan).unwrap();
+    insert(&mut heights, &scan);
+    check(&mut node, &heights, robot_xy, params, stamp);
+    let add = |stamp: u64, x_m: f64, fire_id: Option<u32>| OperatorFire {
+        stamp_ns: stamp,
+        frame_id: "map".into(),
+        robot_id: "spot1".into(),
+        action: OperatorFireAction::Add {
+            fire_id,
+            x_m,
+            y_m: -2.0,
+            power_w: 78_500.0,
+        },
+    };
+    for step in 0..24_u32 {
+        stamp += 1;
+        let t = f64::from(step);
+        match step % 6 {
+            0 => {
+                // A short wall somewhere: obstacles flip.
+                let wall: Vec<[f32; 3]> = (0..15)
+                    .map(|k| {
+                        [
+                            (t * 0.7 - 8.0) as f32 + k as f32 * 0.1,
+                            (5.0 - t * 0.3) as f32,
+                            1.2,
+                        ]
+                    })
+                    .collect();
+                let scan = PointCloud::from_xyz(Header::map(stamp, &robot()), &wall).unwrap();
+                node.on_lidar(&scan).unwrap();
+                insert(&mut heights, &scan);
+            }
+            1 => {
+                let id = node.fire_map().fires().first().map(|f| f.id);
+                node.on_operator_fire(stamp, &add(stamp, t * 0.5 - 6.0, id))
+                    .unwrap();
+            }
+            2 => {
+                robot_xy = (t * 0.2 - 2.0, 1.0 - t * 0.1);
+                node.on_pose(&Pose::new(
+                    Header::map(stamp, &robot()),
+                    robot_xy.0,
+                    robot_xy.1,
+                    0.0,
+                    0.0,
+                ));
+                // A pose alone changes nothing published; with the next scan it counts.
+                assert_eq!(node.update(stamp).unwrap(), FieldOutput::default());
+                let low = PointCloud::from_xyz(Header::map(stamp, &robot()), &[[3.05, 3.05, 0.01]])
+                    .unwrap();
+                node.on_lidar(&low).unwrap();
+                insert(&mut heights, &low);
+            }
+            3 => {
+                node.on_hot_clusters(
+                    stamp,
+                    &clusters(stamp, vec![cluster(t * 0.3 - 4.0, -4.0, 300)], None),
+                )
+                .unwrap();
+            }
+            4 => {
+                let config = FieldConfig {
+                    stamp_ns: stamp,
+                    frame_id: "map".into(),
+                    robot_id: "spot1".into(),
+                    caution: 1.0 + t * 0.1,
+                    beta: 10.0,
+                    h_robot_m: 0.5,
+                    robot_radius_m: if step % 12 == 4 { 0.2 } else { 0.0 },
+                };
+                node.on_config(&config).unwrap();
+                params = node.params();
+            }
+            _ => {
+                // Two scans before one update (the service behind, folding its inputs).
+                for k in 0..2 {
+                    let wall: Vec<[f32; 3]> = (0..10)
+                        .map(|i| {
+                            [
+                                -6.0 + i as f32 * 0.1,
+                                -7.0 + k as f32 * 2.0 + (t as f32) * 0.1,
+                                0.9,
+                            ]
+                        })
+                        .collect();
+                    let scan = PointCloud::from_xyz(Header::map(stamp, &robot()), &wall).unwrap();
+                    node.on_lidar(&scan).unwrap();
+                    insert(&mut heights, &scan);
+                }
+            }
+        }
+        check(&mut node, &heights, robot_xy, params, stamp);
+    }
+    assert!(!node.fire_map().fires().is_empty());
+}
