@@ -46,6 +46,10 @@ pub enum Topic {
     Occupancy,
     /// `field/heat_flux`: [`crate::msg::Grid`], encoding `f32_le`, W/m².
     HeatFlux,
+    /// `field/occupancy_update`: [`crate::msg::GridUpdate`] of `field/occupancy`.
+    OccupancyUpdate,
+    /// `field/heat_flux_update`: [`crate::msg::GridUpdate`] of `field/heat_flux`.
+    HeatFluxUpdate,
     /// `field/fires`: [`crate::msg::Fires`].
     Fires,
     /// `field/operator_fires`: [`crate::msg::OperatorFire`].
@@ -64,7 +68,7 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in SPEC order.
-    pub const ALL: [Self; 15] = [
+    pub const ALL: [Self; 17] = [
         Self::Pose,
         Self::Thermal,
         Self::Depth,
@@ -73,6 +77,8 @@ impl Topic {
         Self::ThermalCloud,
         Self::Occupancy,
         Self::HeatFlux,
+        Self::OccupancyUpdate,
+        Self::HeatFluxUpdate,
         Self::Fires,
         Self::OperatorFires,
         Self::Goal,
@@ -94,6 +100,8 @@ impl Topic {
             Self::ThermalCloud => ("perception", "thermal_cloud"),
             Self::Occupancy => ("field", "occupancy"),
             Self::HeatFlux => ("field", "heat_flux"),
+            Self::OccupancyUpdate => ("field", "occupancy_update"),
+            Self::HeatFluxUpdate => ("field", "heat_flux_update"),
             Self::Fires => ("field", "fires"),
             Self::OperatorFires => ("field", "operator_fires"),
             Self::Goal => ("plan", "goal"),
@@ -140,6 +148,7 @@ impl Topic {
             Self::Lidar | Self::ThermalCloud => "PointCloud",
             Self::HotClusters => "HotClusters",
             Self::Occupancy | Self::HeatFlux => "Grid",
+            Self::OccupancyUpdate | Self::HeatFluxUpdate => "GridUpdate",
             Self::Fires => "Fires",
             Self::OperatorFires => "OperatorFire",
             Self::Goal => "Goal",
@@ -147,6 +156,28 @@ impl Topic {
             Self::Status => "Status",
             Self::Stop => "Stop",
             Self::FieldConfig => "FieldConfig",
+        }
+    }
+
+    /// The key of the windowed updates of a grid topic (`field/occupancy_update` for
+    /// [`Topic::Occupancy`]; see [`crate::updates`]).
+    #[must_use]
+    pub const fn update_topic(self) -> Option<Self> {
+        match self {
+            Self::Occupancy => Some(Self::OccupancyUpdate),
+            Self::HeatFlux => Some(Self::HeatFluxUpdate),
+            _ => None,
+        }
+    }
+
+    /// The grid topic whose windowed updates this topic carries ([`Topic::Occupancy`] for
+    /// `field/occupancy_update`).
+    #[must_use]
+    pub const fn updated_grid(self) -> Option<Self> {
+        match self {
+            Self::OccupancyUpdate => Some(Self::Occupancy),
+            Self::HeatFluxUpdate => Some(Self::HeatFlux),
+            _ => None,
         }
     }
 
@@ -277,6 +308,21 @@ pub fn occupancy(robot: &RobotId) -> String {
 #[must_use]
 pub fn heat_flux(robot: &RobotId) -> String {
     Topic::HeatFlux.key(robot)
+}
+
+/// `firefield/{robot}/field/occupancy_update`. Payload: [`crate::msg::GridUpdate`], the
+/// changed window of the occupancy grid when it is much smaller than the grid (see
+/// [`crate::updates`]); `field/occupancy` still carries every full grid that is not sent so.
+#[must_use]
+pub fn occupancy_update(robot: &RobotId) -> String {
+    Topic::OccupancyUpdate.key(robot)
+}
+
+/// `firefield/{robot}/field/heat_flux_update`. Payload: [`crate::msg::GridUpdate`] of the
+/// heat-flux grid (encoding `f32_le`), as [`occupancy_update`].
+#[must_use]
+pub fn heat_flux_update(robot: &RobotId) -> String {
+    Topic::HeatFluxUpdate.key(robot)
 }
 
 /// `firefield/{robot}/field/fires`. Payload: [`crate::msg::Fires`] (the edge's fire map).

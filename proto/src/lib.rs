@@ -19,6 +19,7 @@ pub mod keys;
 mod lenient;
 pub mod msg;
 mod robot_id;
+pub mod updates;
 mod validate;
 
 pub use codec::{ENCODING, decode, decode_with_limits, encode};

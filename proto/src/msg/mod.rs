@@ -13,6 +13,7 @@
 
 mod field;
 mod grid;
+mod grid_update;
 mod plan;
 mod sensors;
 
@@ -21,6 +22,7 @@ pub use field::{
     OperatorFireAction, ThermalView,
 };
 pub use grid::{Grid, GridEncoding, GridSpec, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN};
+pub use grid_update::{GridUpdate, Window};
 pub use plan::{Goal, Path, PlanState, Status, Stop};
 pub use sensors::{
     DEFAULT_SCALE_K_PER_COUNT, DepthImage, PointCloud, ThermalEncoding, ThermalImage,

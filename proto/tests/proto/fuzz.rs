@@ -83,6 +83,11 @@ const NAMES: &[&str] = &[
     "thermal_from_depth",
     "robot_from_depth",
     "has_temperature",
+    "base_stamp_ns",
+    "col",
+    "row",
+    "window_width",
+    "window_height",
 ];
 
 /// Strings our enums and ids use.

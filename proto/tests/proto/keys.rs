@@ -24,6 +24,14 @@ fn every_key_has_the_spec_layout() {
         ),
         (keys::occupancy(&r), "firefield/spot1/field/occupancy"),
         (keys::heat_flux(&r), "firefield/spot1/field/heat_flux"),
+        (
+            keys::occupancy_update(&r),
+            "firefield/spot1/field/occupancy_update",
+        ),
+        (
+            keys::heat_flux_update(&r),
+            "firefield/spot1/field/heat_flux_update",
+        ),
         (keys::fires(&r), "firefield/spot1/field/fires"),
         (
             keys::operator_fires(&r),
@@ -78,6 +86,20 @@ fn topics_are_distinct_and_match_the_functions() {
     assert_eq!(Topic::FieldConfig.to_string(), "config/field");
     assert_eq!(Topic::HeatFlux.suffix(), "field/heat_flux");
     assert_eq!(Topic::HeatFlux.payload(), "Grid");
+    assert_eq!(Topic::HeatFluxUpdate.payload(), "GridUpdate");
+    assert_eq!(Topic::OccupancyUpdate.payload(), "GridUpdate");
+    for topic in Topic::ALL {
+        let update = topic.update_topic();
+        assert_eq!(
+            update.is_some(),
+            matches!(topic, Topic::Occupancy | Topic::HeatFlux),
+            "{topic}"
+        );
+        if let Some(update) = update {
+            assert_eq!(update.updated_grid(), Some(topic));
+            assert_eq!(update.suffix(), format!("{topic}_update"));
+        }
+    }
     assert_eq!(Topic::from_parts("plan", "stop"), Some(Topic::Stop));
     assert_eq!(Topic::from_parts("plan", "nope"), None);
 }

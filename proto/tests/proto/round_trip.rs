@@ -29,6 +29,8 @@ fn every_message_round_trips() {
     round_trip(&samples::operator_clear());
     round_trip(&samples::occupancy());
     round_trip(&samples::heat_flux());
+    round_trip(&samples::occupancy_update());
+    round_trip(&samples::heat_flux_update());
     round_trip(&samples::goal());
     round_trip(&samples::path());
     round_trip(&samples::status());

@@ -2,9 +2,9 @@
 
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
-    DepthImage, FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridSpec, Header, HotCluster,
-    HotClusters, Intrinsics, OperatorFire, OperatorFireAction, Path, PlanState, PointCloud, Pose,
-    Status, Stop, ThermalEncoding, ThermalImage, ThermalView, Transform,
+    DepthImage, FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridSpec, GridUpdate, Header,
+    HotCluster, HotClusters, Intrinsics, OperatorFire, OperatorFireAction, Path, PlanState,
+    PointCloud, Pose, Status, Stop, ThermalEncoding, ThermalImage, ThermalView, Transform,
 };
 
 pub const STAMP_NS: u64 = 1_717_171_717_123_456_789;
@@ -158,6 +158,43 @@ pub fn heat_flux() -> Grid {
     Grid::heat_flux_from_f32(header(), grid_spec(), &values).unwrap()
 }
 
+/// The window of columns 1..3 of rows 1..2 of [`occupancy`], on top of the grid stamped one
+/// second earlier.
+pub fn occupancy_update() -> GridUpdate {
+    let h = header();
+    let spec = grid_spec();
+    GridUpdate {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        width: spec.width,
+        height: spec.height,
+        resolution_m: spec.resolution_m,
+        origin_x_m: spec.origin_x_m,
+        origin_y_m: spec.origin_y_m,
+        encoding: firefield_proto::msg::GridEncoding::OccupancyU8,
+        base_stamp_ns: STAMP_NS - 1_000_000_000,
+        col: 1,
+        row: 1,
+        window_width: 2,
+        window_height: 1,
+        data: vec![0, 254],
+    }
+}
+
+/// One cell (row 2, column 3) of [`heat_flux`].
+pub fn heat_flux_update() -> GridUpdate {
+    GridUpdate {
+        encoding: firefield_proto::msg::GridEncoding::F32Le,
+        col: 3,
+        row: 2,
+        window_width: 1,
+        window_height: 1,
+        data: 1250.5_f32.to_le_bytes().to_vec(),
+        ..occupancy_update()
+    }
+}
+
 pub fn goal() -> Goal {
     Goal {
         stamp_ns: STAMP_NS,
@@ -300,6 +337,10 @@ macro_rules! for_each_message_type {
             $body
         }
         {
+            type $T = GridUpdate;
+            $body
+        }
+        {
             type $T = Goal;
             $body
         }
@@ -346,6 +387,8 @@ pub fn all_encoded() -> Vec<Vec<u8>> {
         encode(&operator_clear()).unwrap(),
         encode(&occupancy()).unwrap(),
         encode(&heat_flux()).unwrap(),
+        encode(&occupancy_update()).unwrap(),
+        encode(&heat_flux_update()).unwrap(),
         encode(&goal()).unwrap(),
         encode(&path()).unwrap(),
         encode(&status()).unwrap(),

@@ -126,6 +126,51 @@ fn wrong_data_length_is_refused_with_a_clear_message() {
 }
 
 #[test]
+fn grid_update_windows_must_fit_the_grid_and_their_data() {
+    let update = samples::occupancy_update();
+    update.validate().unwrap();
+    samples::heat_flux_update().validate().unwrap();
+    // Outside the 4 × 3 grid, by its corner or by its size (with sums that overflow u32).
+    for (col, row, w, h) in [
+        (3, 1, 2, 1),
+        (1, 3, 2, 1),
+        (0, 0, 5, 1),
+        (u32::MAX, 0, 2, 1),
+        (0, u32::MAX, 2, 1),
+    ] {
+        let mut bad = update.clone();
+        (bad.col, bad.row, bad.window_width, bad.window_height) = (col, row, w, h);
+        bad.data = vec![0; (w * h) as usize];
+        let err = refusal(&bad);
+        assert!(err.to_string().contains("outside the 4 × 3 grid"), "{err}");
+    }
+    let mut empty = update.clone();
+    empty.window_width = 0;
+    empty.data.clear();
+    assert!(matches!(refusal(&empty), ProtoError::Dimensions { .. }));
+    // A window of 2^40 cells: refused on its dimensions, before any data is looked at.
+    let mut huge = update.clone();
+    (huge.window_width, huge.window_height) = (1 << 20, 1 << 20);
+    assert!(matches!(refusal(&huge), ProtoError::Dimensions { .. }));
+    let mut short = update.clone();
+    short.data.pop();
+    assert_eq!(
+        refusal(&short).to_string(),
+        "grid update data is 1 bytes, expected 2 for 2 × 1 occupancy_u8"
+    );
+    let mut nan = samples::heat_flux_update();
+    nan.data = f32::NAN.to_le_bytes().to_vec();
+    assert!(matches!(refusal(&nan), ProtoError::NotFinite { .. }));
+    let mut grid = update.clone();
+    grid.width = 1 << 20;
+    grid.height = 1 << 20;
+    assert!(matches!(refusal(&grid), ProtoError::Dimensions { .. }));
+    let mut origin = update;
+    origin.origin_x_m = f64::INFINITY;
+    assert!(matches!(refusal(&origin), ProtoError::NotFinite { .. }));
+}
+
+#[test]
 fn huge_or_empty_dimensions_are_refused_before_the_data() {
     let mut grid = samples::occupancy();
     grid.width = 1 << 20;

@@ -194,6 +194,43 @@ fn grid_keys_and_data_is_a_byte_string() {
 }
 
 #[test]
+fn grid_update_keys_and_data_is_a_byte_string() {
+    for (update, encoding, len) in [
+        (samples::occupancy_update(), "occupancy_u8", 2),
+        (samples::heat_flux_update(), "f32_le", 4),
+    ] {
+        let v = value_of(&update);
+        assert_keys(
+            &v,
+            &[
+                "width",
+                "height",
+                "resolution_m",
+                "origin_x_m",
+                "origin_y_m",
+                "encoding",
+                "base_stamp_ns",
+                "col",
+                "row",
+                "window_width",
+                "window_height",
+                "data",
+            ],
+        );
+        assert_eq!(field(&v, "encoding").as_text(), Some(encoding));
+        let data = field(&v, "data");
+        assert!(
+            matches!(data, Value::Bytes(b) if b.len() == len),
+            "data must be a CBOR byte string, got {data:?}"
+        );
+        assert_eq!(
+            field(&v, "base_stamp_ns"),
+            &Value::Integer((samples::STAMP_NS - 1_000_000_000).into())
+        );
+    }
+}
+
+#[test]
 fn plan_keys_and_state_spelling() {
     let v = value_of(&samples::goal());
     assert_keys(&v, &["goal_id", "x_m", "y_m"]);
