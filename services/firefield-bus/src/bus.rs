@@ -323,6 +323,27 @@ impl<T: Message> Publisher<T> {
     /// `latest` publisher also keeps it for late joiners.
     pub async fn put(&self, msg: &T) -> Result<(), BusError> {
         let inner = &*self.inner;
+        let payload = self.keep(msg)?;
+        inner
+            .publisher
+            .put(payload)
+            .await
+            .map_err(|e| BusError::Put {
+                key: inner.key.clone(),
+                reason: one_line(e),
+            })
+    }
+
+    /// Validates and encodes `msg` as [`Publisher::put`] does and keeps it as the late-joiner
+    /// answer, without putting it: the state subscribers already have another way (a grid
+    /// sent as a windowed update on another key). Without `latest` it only validates.
+    pub fn set_latest(&self, msg: &T) -> Result<(), BusError> {
+        self.keep(msg).map(drop)
+    }
+
+    /// The payload of `msg`, validated and encoded; kept for late joiners with `latest`.
+    fn keep(&self, msg: &T) -> Result<ZBytes, BusError> {
+        let inner = &*self.inner;
         let invalid = |source| BusError::Invalid {
             key: inner.key.clone(),
             source,
@@ -335,14 +356,7 @@ impl<T: Message> Publisher<T> {
         if let Some(cache) = &inner.cache {
             *cache.lock().unwrap_or_else(PoisonError::into_inner) = Some(payload.clone());
         }
-        inner
-            .publisher
-            .put(payload)
-            .await
-            .map_err(|e| BusError::Put {
-                key: inner.key.clone(),
-                reason: one_line(e),
-            })
+        Ok(payload)
     }
 
     /// Whether some subscriber currently matches the key (as far as this session knows).

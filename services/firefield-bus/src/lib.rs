@@ -30,6 +30,7 @@ mod bus;
 mod clock;
 mod config;
 mod error;
+mod grids;
 mod limiter;
 mod process;
 pub mod tls;
@@ -38,6 +39,7 @@ pub use bus::{AliveToken, Bus, CBOR, Publisher, Subscriber};
 pub use clock::{Clock, SimClock, WallClock};
 pub use config::{BusConfig, DEFAULT_HISTORY_TIMEOUT, MODES, PROTOCOLS};
 pub use error::BusError;
+pub use grids::GridSubscriber;
 pub use process::{init_tracing, shutdown_signal};
 
 /// Re-exported so that services name the same Zenoh as the bus.

@@ -53,6 +53,9 @@ impl Role {
             Self::Edge => &[
                 "field/occupancy",
                 "field/heat_flux",
+                // Windowed updates of the two grids.
+                "field/occupancy_update",
+                "field/heat_flux_update",
                 "field/fires",
                 "plan/path",
                 "plan/status",

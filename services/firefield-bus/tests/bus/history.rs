@@ -105,3 +105,88 @@ async fn events_are_not_replayed_and_empty_history_returns_fast() {
     );
     assert_eq!(late.try_recv(), None, "a goal must not be replayed");
 }
+
+/// 1024 × 512 occupancy (512 KiB, over `WINDOW_MIN_BYTES`), free but for `cells`.
+fn big_grid(stamp_ns: u64, cells: &[(usize, u8)]) -> Grid {
+    let spec = GridSpec {
+        width: 1024,
+        height: 512,
+        resolution_m: 0.1,
+        origin_x_m: -50.0,
+        origin_y_m: -25.0,
+    };
+    let mut data = vec![0_u8; 1024 * 512];
+    for &(i, v) in cells {
+        data[i] = v;
+    }
+    Grid::occupancy_from_u8(Header::map(stamp_ns, &spot()), spec, data).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates() {
+    use firefield_proto::msg::GridUpdate;
+    use firefield_proto::updates::{Encoded, GridEncoder};
+    let a = listener().await;
+    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+        .await
+        .unwrap();
+    let updates = within(
+        "publisher",
+        a.publisher::<GridUpdate>(Topic::OccupancyUpdate, false),
+    )
+    .await
+    .unwrap();
+    let b = connect_to(&a).await;
+    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+        .await
+        .unwrap();
+    let mut plain = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    within("matching", updates.wait_for_subscribers())
+        .await
+        .unwrap();
+    within("matching", full.wait_for_subscribers())
+        .await
+        .unwrap();
+
+    let mut encoder = GridEncoder::default();
+    let g1 = big_grid(STAMP_NS, &[]);
+    assert_eq!(encoder.encode(g1.clone()), Encoded::Full);
+    within("put", full.put(&g1)).await.unwrap();
+    assert_eq!(within("g1", grids.recv()).await, Some(g1.clone()));
+    assert_eq!(within("g1", plain.recv()).await, Some(g1.clone()));
+
+    // A change of one cell: an update on its key, the full grid kept for late joiners only.
+    let g2 = big_grid(STAMP_NS + 1, &[(7000, 254)]);
+    let Encoded::Update(u2) = encoder.encode(g2.clone()) else {
+        panic!("one cell changed");
+    };
+    full.set_latest(&g2).unwrap();
+    within("put", updates.put(&u2)).await.unwrap();
+    assert_eq!(within("g2", grids.recv()).await, Some(g2.clone()));
+    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    assert_eq!(late.try_recv(), Some(g2.clone()), "the current full grid");
+    // Nothing was put on the full key.
+    assert_eq!(plain.try_recv(), None);
+
+    // An update missed (never sent): the next one does not apply, the grid stays g2 until the
+    // next full grid.
+    let g3 = big_grid(STAMP_NS + 2, &[(7000, 254), (9000, 100)]);
+    let Encoded::Update(_) = encoder.encode(g3.clone()) else {
+        panic!("one cell changed");
+    };
+    let g4 = big_grid(STAMP_NS + 3, &[(7000, 254), (9000, 100), (1, 3)]);
+    let Encoded::Update(u4) = encoder.encode(g4.clone()) else {
+        panic!("one cell changed");
+    };
+    within("put", updates.put(&u4)).await.unwrap();
+    within("put", full.put(&g4)).await.unwrap();
+    assert_eq!(within("g4", grids.recv()).await, Some(g4.clone()));
+    // The update (put before g4, so already here) does not apply on g4 either.
+    assert_eq!(grids.try_recv(), None);
+    assert_eq!(grids.refused(), 1);
+    assert_eq!(grids.grid("spot1"), Some(&g4));
+}
