@@ -19,8 +19,8 @@ pub mod seeds;
 pub use io::{camera_info, npy, ply, png_u16};
 pub use proto::{
     TIGHT_LIMITS, proto_depth_image, proto_field_config, proto_fires, proto_goal, proto_grid,
-    proto_hot_clusters, proto_operator_fire, proto_path, proto_point_cloud, proto_pose,
-    proto_status, proto_stop, proto_thermal_image,
+    proto_grid_update, proto_hot_clusters, proto_operator_fire, proto_path, proto_point_cloud,
+    proto_pose, proto_status, proto_stop, proto_thermal_image,
 };
 
 /// What the code under test did with an input that broke no invariant.
@@ -76,6 +76,10 @@ pub const TARGETS: &[Target] = &[
     Target {
         name: "proto_grid",
         check: proto_grid,
+    },
+    Target {
+        name: "proto_grid_update",
+        check: proto_grid_update,
     },
     Target {
         name: "proto_goal",

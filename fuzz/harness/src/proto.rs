@@ -18,10 +18,10 @@ use std::fmt::Debug;
 
 use ciborium::Value;
 use firefield_proto::msg::{
-    DepthImage, FieldConfig, Fires, Goal, Grid, GridEncoding, HotClusters, OperatorFire,
-    OperatorFireAction, Path, PointCloud, Pose, Status, Stop, ThermalImage,
+    DepthImage, FieldConfig, Fires, Goal, Grid, GridEncoding, GridUpdate, HotClusters,
+    OperatorFire, OperatorFireAction, Path, PointCloud, Pose, Status, Stop, ThermalImage,
 };
-use firefield_proto::{Limits, Message, RobotId, decode_with_limits, encode, keys};
+use firefield_proto::{Limits, Message, RobotId, Validate, decode_with_limits, encode, keys};
 
 use crate::{Outcome, Verdict, Violation, ensure};
 
@@ -286,6 +286,72 @@ impl Sizes for Grid {
     }
 }
 
+impl Sizes for GridUpdate {
+    fn sizes(&self, limits: &Limits) -> Result<(), String> {
+        dims("grid", self.width, self.height, limits.max_cells)?;
+        let cells = dims(
+            "grid window",
+            self.window_width,
+            self.window_height,
+            limits.max_cells,
+        )?;
+        data_len(
+            "grid update",
+            self.data.len(),
+            cells,
+            self.encoding.cell_bytes(),
+        )?;
+        ensure(
+            u64::from(self.col) + u64::from(self.window_width) <= u64::from(self.width)
+                && u64::from(self.row) + u64::from(self.window_height) <= u64::from(self.height),
+            || {
+                format!(
+                    "accepted a {} × {} window at ({}, {}) of a {} × {} grid",
+                    self.window_width,
+                    self.window_height,
+                    self.col,
+                    self.row,
+                    self.width,
+                    self.height
+                )
+            },
+        )?;
+        ensure(self.resolution_m > 0.0, || {
+            format!("accepted resolution_m = {}", self.resolution_m)
+        })?;
+        if self.encoding == GridEncoding::F32Le {
+            let values = firefield_proto::bulk::f32_from_le_bytes(&self.data)
+                .map_err(|e| format!("the window's data is not f32s: {e}"))?;
+            read_values("the window's heat flux", &values, cells)?;
+        }
+        // Applied on a full grid of its geometry (when small enough to build for every
+        // input), it gives a grid that is valid.
+        let grid_cells = dims("grid", self.width, self.height, limits.max_cells)?;
+        if grid_cells > 1 << 16 {
+            return Ok(());
+        }
+        let base = Grid {
+            stamp_ns: self.base_stamp_ns,
+            frame_id: self.frame_id.clone(),
+            robot_id: self.robot_id.clone(),
+            width: self.width,
+            height: self.height,
+            resolution_m: self.resolution_m,
+            origin_x_m: self.origin_x_m,
+            origin_y_m: self.origin_y_m,
+            encoding: self.encoding,
+            data: vec![0; (grid_cells * self.encoding.cell_bytes()) as usize],
+        };
+        let mut assembler = firefield_proto::updates::GridAssembler::default();
+        assembler.apply_full(base);
+        let grid = assembler
+            .apply_update(self)
+            .map_err(|e| format!("an accepted update does not apply on its base: {e}"))?;
+        grid.validate_with(limits)
+            .map_err(|e| format!("an accepted update gives an invalid grid: {e}"))
+    }
+}
+
 impl Sizes for Goal {
     fn sizes(&self, limits: &Limits) -> Result<(), String> {
         ensure(!self.goal_id.is_empty(), || {
@@ -407,6 +473,7 @@ message_targets! {
     proto_fires: Fires, "field/fires";
     proto_operator_fire: OperatorFire, "field/operator_fires";
     proto_grid: Grid, "field/occupancy and field/heat_flux";
+    proto_grid_update: GridUpdate, "field/occupancy_update and field/heat_flux_update";
     proto_goal: Goal, "plan/goal";
     proto_path: Path, "plan/path";
     proto_status: Status, "plan/status";

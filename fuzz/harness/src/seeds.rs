@@ -9,9 +9,10 @@ use firefield_io::image::{Gray16, encode_png_u16};
 use firefield_io::npy::encode_npy;
 use firefield_io::ply::{PlyCloud, PlyFormat, Precision, encode_ply};
 use firefield_proto::msg::{
-    DepthImage, FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridSpec, Header, HotCluster,
-    HotClusters, Intrinsics, OperatorFire, OperatorFireAction, Path, PlanState, PointCloud, Pose,
-    Status, Stop, ThermalEncoding, ThermalImage, ThermalView, Transform,
+    DepthImage, FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridEncoding, GridSpec,
+    GridUpdate, Header, HotCluster, HotClusters, Intrinsics, OperatorFire, OperatorFireAction,
+    Path, PlanState, PointCloud, Pose, Status, Stop, ThermalEncoding, ThermalImage, ThermalView,
+    Transform,
 };
 use firefield_proto::{bulk, encode};
 use nalgebra::Point3;
@@ -47,6 +48,7 @@ pub fn seeds(target: &str) -> Vec<Seed> {
         "proto_fires" => proto_fires(&mut out),
         "proto_operator_fire" => proto_operator_fire(&mut out),
         "proto_grid" => proto_grid(&mut out),
+        "proto_grid_update" => proto_grid_update(&mut out),
         "proto_goal" => proto_goal(&mut out),
         "proto_path" => proto_path(&mut out),
         "proto_status" => proto_status(&mut out),
@@ -336,6 +338,72 @@ fn proto_grid(out: &mut Seeds) {
     }
     out.cbor("bad-nan-heat-flux.cbor", &nan);
     out.cbor_damaged("occupancy", &occupancy);
+}
+
+fn proto_grid_update(out: &mut Seeds) {
+    let h = header();
+    let occupancy = GridUpdate {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        width: 4,
+        height: 3,
+        resolution_m: 0.1,
+        origin_x_m: -10.0,
+        origin_y_m: -10.0,
+        encoding: GridEncoding::OccupancyU8,
+        base_stamp_ns: STAMP_NS - 200_000_000,
+        col: 1,
+        row: 1,
+        window_width: 3,
+        window_height: 2,
+        data: vec![0, 127, 254, 255, 3, 1],
+    };
+    let flux = GridUpdate {
+        encoding: GridEncoding::F32Le,
+        col: 2,
+        row: 0,
+        window_width: 2,
+        window_height: 1,
+        data: bulk::f32_to_le_bytes(&[250.5, 1.0e4]),
+        ..occupancy.clone()
+    };
+    out.cbor("valid-occupancy-update.cbor", &occupancy);
+    out.cbor("valid-heat-flux-update.cbor", &flux);
+    out.cbor(
+        "bad-window-past-the-edge.cbor",
+        &GridUpdate {
+            col: 2,
+            ..occupancy.clone()
+        },
+    );
+    out.cbor(
+        "bad-window-overflows-u32.cbor",
+        &GridUpdate {
+            row: u32::MAX,
+            ..occupancy.clone()
+        },
+    );
+    out.cbor(
+        "bad-window-data-short.cbor",
+        &GridUpdate {
+            data: vec![0; 5],
+            ..occupancy.clone()
+        },
+    );
+    out.cbor(
+        "bad-window-1e9-cells.cbor",
+        &GridUpdate {
+            window_width: 1_000_000_000,
+            ..occupancy.clone()
+        },
+    );
+    let mut nan = flux.clone();
+    if let Some(cell) = nan.data.get_mut(..4) {
+        cell.copy_from_slice(&f32::NAN.to_le_bytes());
+    }
+    out.cbor("bad-nan-heat-flux-update.cbor", &nan);
+    out.cbor_damaged("occupancy-update", &occupancy);
 }
 
 fn goal() -> Goal {
