@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use firefield_bus::{Bus, BusError, Subscriber};
+use firefield_bus::{Bus, BusError, GridSubscriber, Subscriber};
 use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, GridEncoding, Path, Pose, Status};
+use firefield_proto::msg::{FieldConfig, Fires, Goal, GridEncoding, Path, Pose, Status};
 use zenoh::sample::SampleKind;
 
 use crate::state::{Fleet, Kind, Timed};
@@ -17,8 +17,9 @@ pub(crate) struct Inputs {
     status: Subscriber<Status>,
     fires: Subscriber<Fires>,
     config: Subscriber<FieldConfig>,
-    occupancy: Subscriber<Grid>,
-    heat_flux: Subscriber<Grid>,
+    /// Full grids and their windowed updates, assembled per robot.
+    occupancy: GridSubscriber,
+    heat_flux: GridSubscriber,
     alive: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
@@ -45,8 +46,8 @@ impl Inputs {
             status: bus.subscribe_fleet(Topic::Status, 64).await?,
             fires: bus.subscribe_fleet(Topic::Fires, 16).await?,
             config: bus.subscribe_fleet(Topic::FieldConfig, 16).await?,
-            occupancy: bus.subscribe_fleet(Topic::Occupancy, 2).await?,
-            heat_flux: bus.subscribe_fleet(Topic::HeatFlux, 2).await?,
+            occupancy: bus.subscribe_grid_fleet(Topic::Occupancy, 2).await?,
+            heat_flux: bus.subscribe_grid_fleet(Topic::HeatFlux, 2).await?,
             alive,
         })
     }

@@ -5,12 +5,12 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use firefield_bus::{Bus, BusConfig, Clock, SimClock, Subscriber};
+use firefield_bus::{Bus, BusConfig, Clock, GridSubscriber, SimClock, Subscriber};
 use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::keys::Topic;
-use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, Path, PlanState, Status};
+use firefield_proto::msg::{FieldConfig, Fires, Goal, Path, PlanState, Status};
 use firefield_sim::Scenario;
 use serde::Serialize;
 
@@ -115,8 +115,9 @@ struct Timed<T> {
 struct Observer {
     statuses: Subscriber<Status>,
     paths: Subscriber<Path>,
-    fluxes: Subscriber<Grid>,
-    occupancies: Subscriber<Grid>,
+    /// Full grids and their windowed updates, assembled.
+    fluxes: GridSubscriber,
+    occupancies: GridSubscriber,
     fires: Subscriber<Fires>,
     flux_history: Vec<Timed<(GridSpec, Vec<f32>)>>,
     last_fires: Option<Fires>,
@@ -131,8 +132,8 @@ impl Observer {
         Ok(Self {
             statuses: hub.subscribe(Topic::Status, 64).await?,
             paths: hub.subscribe(Topic::Path, 64).await?,
-            fluxes: hub.subscribe(Topic::HeatFlux, 64).await?,
-            occupancies: hub.subscribe(Topic::Occupancy, 4).await?,
+            fluxes: hub.subscribe_grid(Topic::HeatFlux, 64).await?,
+            occupancies: hub.subscribe_grid(Topic::Occupancy, 4).await?,
             fires: hub.subscribe(Topic::Fires, 16).await?,
             flux_history: Vec::new(),
             last_fires: None,

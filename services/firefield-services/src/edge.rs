@@ -10,8 +10,10 @@ use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
 use firefield_nodes::sequence::{Sequenced, Sequencer};
 use firefield_proto::keys::{Service, Topic};
 use firefield_proto::msg::{
-    FieldConfig, Fires, Goal, Grid, HotClusters, OperatorFire, Path, PointCloud, Pose, Status, Stop,
+    FieldConfig, Fires, Goal, Grid, GridUpdate, HotClusters, OperatorFire, Path, PointCloud, Pose,
+    Status, Stop,
 };
+use firefield_proto::updates::{Encoded, GridEncoder};
 
 use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
@@ -94,6 +96,11 @@ async fn sleep_until(at: Option<tokio::time::Instant>) {
 /// The field service: LiDAR, hot clusters, pose, operator fires and live config in; occupancy,
 /// heat flux and fires out whenever they change.
 ///
+/// A grid whose change fits a window much smaller than the grid goes out as a
+/// [`GridUpdate`] on its `_update` key (see [`firefield_proto::updates`]), the full grid then
+/// only becoming its key's late-joiner answer; every other grid, and the periodic republish,
+/// go in full.
+///
 /// Inputs are taken one at a time in the order of their stamps (a [`Sequencer`]), each at its
 /// own stamp, and the field is updated after each one that changes it; outputs carry the stamp
 /// of the input they were computed on.
@@ -114,6 +121,13 @@ pub async fn run_field(
     let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
     let occupancy = bus.publisher::<Grid>(Topic::Occupancy, true).await?;
     let heat_flux = bus.publisher::<Grid>(Topic::HeatFlux, true).await?;
+    // Updates are not state: a late joiner gets the full grid from its key's queryable.
+    let occupancy_update = bus
+        .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
+        .await?;
+    let heat_flux_update = bus
+        .publisher::<GridUpdate>(Topic::HeatFluxUpdate, false)
+        .await?;
     let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
     let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
     let robot = bus.robot_id().to_string();
@@ -127,6 +141,8 @@ pub async fn run_field(
     let outputs = FieldPublishers {
         occupancy: &occupancy,
         heat_flux: &heat_flux,
+        occupancy_update: &occupancy_update,
+        heat_flux_update: &heat_flux_update,
         fires: &fires,
         saver: saver.as_ref(),
         robot: &robot,
@@ -180,17 +196,42 @@ pub async fn run_field(
 struct FieldPublishers<'a> {
     occupancy: &'a firefield_bus::Publisher<Grid>,
     heat_flux: &'a firefield_bus::Publisher<Grid>,
+    occupancy_update: &'a firefield_bus::Publisher<GridUpdate>,
+    heat_flux_update: &'a firefield_bus::Publisher<GridUpdate>,
     fires: &'a firefield_bus::Publisher<Fires>,
     saver: Option<&'a Saver>,
     robot: &'a str,
 }
 
-/// The field service's last outputs.
+/// The field service's last outputs (the grids' with how the next one goes).
 #[derive(Default)]
 struct LastOutputs {
-    occupancy: Option<Grid>,
-    heat_flux: Option<Grid>,
+    occupancy: GridEncoder,
+    heat_flux: GridEncoder,
     fires: Option<Fires>,
+}
+
+/// Sends `grid` as `encoder` says: in full on `full`, or as the update of its changed window
+/// on `updates`, the full grid then becoming `full`'s late-joiner answer (kept before the
+/// update goes, so that whoever sees the update and asks gets the grid it gives).
+async fn send_grid(
+    encoder: &mut GridEncoder,
+    grid: Grid,
+    full: &firefield_bus::Publisher<Grid>,
+    updates: &firefield_bus::Publisher<GridUpdate>,
+) -> Result<(), ServiceError> {
+    let encoded = encoder.encode(grid);
+    let Some(grid) = encoder.last() else {
+        return Ok(());
+    };
+    match encoded {
+        Encoded::Full => full.put(grid).await?,
+        Encoded::Update(update) => {
+            full.set_latest(grid)?;
+            updates.put(&update).await?;
+        }
+    }
+    Ok(())
 }
 
 impl LastOutputs {
@@ -257,8 +298,7 @@ impl LastOutputs {
         };
         // Heat flux first: the planner takes it for the exposure of the plan the grid triggers.
         if let Some(h) = heat_flux {
-            to.heat_flux.put(&h).await?;
-            self.heat_flux = Some(h);
+            send_grid(&mut self.heat_flux, h, to.heat_flux, to.heat_flux_update).await?;
         }
         if let Some(f) = fires {
             if let Some(saver) = to.saver {
@@ -268,20 +308,21 @@ impl LastOutputs {
             self.fires = Some(f);
         }
         if let Some(o) = occupancy {
-            to.occupancy.put(&o).await?;
-            self.occupancy = Some(o);
+            send_grid(&mut self.occupancy, o, to.occupancy, to.occupancy_update).await?;
         }
         Ok(())
     }
 
+    /// The last outputs again, the grids in full: this resynchronises a subscriber that
+    /// missed an update.
     async fn republish(&self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
-        if let Some(h) = &self.heat_flux {
+        if let Some(h) = self.heat_flux.last() {
             to.heat_flux.put(h).await?;
         }
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
         }
-        if let Some(o) = &self.occupancy {
+        if let Some(o) = self.occupancy.last() {
             to.occupancy.put(o).await?;
         }
         Ok(())
@@ -398,8 +439,10 @@ pub async fn run_planner(
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Planner).await?;
     let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await?;
-    let mut occupancy = bus.subscribe::<Grid>(Topic::Occupancy, 1).await?;
-    let mut heat_flux = bus.subscribe::<Grid>(Topic::HeatFlux, 1).await?;
+    // Full grids and their windowed updates, assembled; an update that does not apply is
+    // dropped (and counted), the last grid kept until the next full one.
+    let mut occupancy = bus.subscribe_grid(Topic::Occupancy, 1).await?;
+    let mut heat_flux = bus.subscribe_grid(Topic::HeatFlux, 1).await?;
     // Every pose is kept: a grid is planned from the pose at its stamp.
     let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
     let mut stop = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
