@@ -539,20 +539,39 @@ fn edge_outputs(path: &Path) -> EdgeOutputs {
         heat_flux: Vec::new(),
         paths: Vec::new(),
     };
+    // Grids sent as windowed updates count as the full grid they give.
+    let mut occupancy = firefield_proto::updates::GridAssembler::default();
+    let mut heat_flux = firefield_proto::updates::GridAssembler::default();
     for m in read_all(path) {
-        let grid = || {
-            let g: Grid = firefield_proto::decode(&m.data).unwrap();
+        let brief = |g: &Grid| {
             (
                 g.stamp_ns,
                 g.width,
                 g.height,
                 g.resolution_m.to_bits(),
-                g.data,
+                g.data.clone(),
             )
         };
+        let full = || -> Grid { firefield_proto::decode(&m.data).unwrap() };
+        let update =
+            || -> firefield_proto::msg::GridUpdate { firefield_proto::decode(&m.data).unwrap() };
         match m.topic.as_str() {
-            "firefield/spot1/field/occupancy" => push(&mut out.occupancy, grid()),
-            "firefield/spot1/field/heat_flux" => push(&mut out.heat_flux, grid()),
+            "firefield/spot1/field/occupancy" => {
+                push(&mut out.occupancy, brief(occupancy.apply_full(full())));
+            }
+            "firefield/spot1/field/heat_flux" => {
+                push(&mut out.heat_flux, brief(heat_flux.apply_full(full())));
+            }
+            "firefield/spot1/field/occupancy_update" => {
+                if let Ok(g) = occupancy.apply_update(&update()) {
+                    push(&mut out.occupancy, brief(g));
+                }
+            }
+            "firefield/spot1/field/heat_flux_update" => {
+                if let Ok(g) = heat_flux.apply_update(&update()) {
+                    push(&mut out.heat_flux, brief(g));
+                }
+            }
             "firefield/spot1/plan/path" => {
                 let p: PlanPath = firefield_proto::decode(&m.data).unwrap();
                 let poses = p
@@ -669,6 +688,8 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
                     && ![
                         "field/occupancy",
                         "field/heat_flux",
+                        "field/occupancy_update",
+                        "field/heat_flux_update",
                         "field/fires",
                         "plan/path",
                         "plan/status",

@@ -10,11 +10,16 @@
 //! |---|---|---|
 //! | `field/occupancy` | `/foxglove/{robot}/occupancy` | `foxglove.Grid`, one UINT8 `occupancy` field (`round(O·254)`, 255 unknown) |
 //! | `field/heat_flux` | `/foxglove/{robot}/heat_flux` | `foxglove.Grid`, one FLOAT32 `heat_flux_w_m2` field |
+//! | `field/occupancy_update`, `field/heat_flux_update` | the grid's topic above | the full `foxglove.Grid` the update gives ([`GridFrames`]) |
 //! | `field/fires` | `/foxglove/{robot}/scene/fires` | `foxglove.SceneUpdate`: a sphere per fire (its hemisphere's radius), a ring at its safe distance, a label |
 //! | `plan/path` | `/foxglove/{robot}/scene/path` | `foxglove.SceneUpdate`: the path as a line strip |
 //! | `state/pose` | `/foxglove/{robot}/scene/robot` | `foxglove.SceneUpdate`: the robot's body and heading in `base_link` |
 //! | `state/pose` | `/foxglove/{robot}/tf` | `foxglove.FrameTransform` `map` → `base_link` |
 //! | `perception/thermal_cloud` | `/foxglove/{robot}/thermal_cloud` | `foxglove.PointCloud` with x, y, z and a FLOAT32 `temperature_k` field |
+//!
+//! A windowed grid update is shown as the full grid it assembles (the grid of its key plus the
+//! updates since, see [`firefield_proto::updates`]), so a viewer always has the whole map; an
+//! update that does not apply (one missed) shows nothing until the next full grid.
 //!
 //! Grids, fires, path and cloud are in the `map` frame. Each scene entity has a topic of its
 //! own, so that a viewer seeking in the file (which shows the latest message of each topic)
@@ -22,7 +27,10 @@
 
 use base64::Engine;
 use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{Fires, Grid, GridEncoding, Path, PointCloud, Pose};
+use std::collections::HashMap;
+
+use firefield_proto::msg::{Fires, Grid, GridEncoding, GridUpdate, Path, PointCloud, Pose};
+use firefield_proto::updates::GridAssembler;
 use serde::de::DeserializeOwned;
 use serde_json::{Value, json};
 
@@ -134,6 +142,59 @@ pub fn derive(key: &str, payload: &[u8]) -> Vec<Derived> {
             .map(|m| vec![out("thermal_cloud", Schema::PointCloud, m)])
             .unwrap_or_default(),
         _ => Vec::new(),
+    }
+}
+
+/// [`derive`] with the grids assembled: a full grid is kept per key, and a windowed update
+/// gives the Foxglove grid of the full grid it assembles on top of it.
+#[derive(Debug, Default)]
+pub struct GridFrames {
+    /// Per full-grid key (`firefield/{robot}/field/occupancy`, ...).
+    grids: HashMap<String, GridAssembler>,
+}
+
+impl GridFrames {
+    /// The Foxglove messages showing `payload` received on `key` (see [`derive`]).
+    pub fn derive(&mut self, key: &str, payload: &[u8]) -> Vec<Derived> {
+        let Some(parsed) = keys::parse(key) else {
+            return Vec::new();
+        };
+        let Some(topic) = parsed.topic() else {
+            return Vec::new();
+        };
+        let robot = &parsed.robot_id;
+        let derived = |grid_topic: Topic, g: &Grid| {
+            vec![Derived {
+                topic: format!("/foxglove/{robot}/{}", grid_topic.name()),
+                schema: Schema::Grid,
+                message: grid(g),
+            }]
+        };
+        match (topic, topic.updated_grid()) {
+            (Topic::Occupancy | Topic::HeatFlux, _) => match decode::<Grid>(payload) {
+                Ok(g) => {
+                    let assembler = self.grids.entry(key.to_owned()).or_default();
+                    derived(topic, assembler.apply_full(g))
+                }
+                Err(_) => Vec::new(),
+            },
+            (_, Some(grid_topic)) => {
+                let Ok(update) = decode::<GridUpdate>(payload) else {
+                    return Vec::new();
+                };
+                let Some(assembler) = self.grids.get_mut(&grid_topic.key(robot)) else {
+                    return Vec::new();
+                };
+                match assembler.apply_update(&update) {
+                    Ok(g) => derived(grid_topic, g),
+                    Err(e) => {
+                        tracing::debug!(key, error = %e, "grid update not shown");
+                        Vec::new()
+                    }
+                }
+            }
+            _ => derive(key, payload),
+        }
     }
 }
 
@@ -552,5 +613,49 @@ mod tests {
         assert!(derive("firefield/spot1/field/heat_flux", b"\xff\x00garbage").is_empty());
         assert!(derive("firefield/spot1/misc/thing", b"").is_empty());
         assert!(derive("elsewhere", b"").is_empty());
+    }
+
+    #[test]
+    fn a_grid_update_shows_the_full_grid_it_assembles() {
+        use firefield_proto::updates::{Encoded, GridEncoder};
+        let spec = firefield_proto::msg::GridSpec {
+            width: 1024,
+            height: 512,
+            resolution_m: 0.1,
+            origin_x_m: -10.0,
+            origin_y_m: -5.0,
+        };
+        let mut cells = vec![0_u8; 1024 * 512];
+        let first = Grid::occupancy_from_u8(header(), spec, cells.clone()).unwrap();
+        cells[1024 * 7 + 3] = 254;
+        let mut h = header();
+        h.stamp_ns += 1;
+        let second = Grid::occupancy_from_u8(h, spec, cells).unwrap();
+        let mut encoder = GridEncoder::default();
+        encoder.encode(first.clone());
+        let Encoded::Update(update) = encoder.encode(second.clone()) else {
+            panic!("one cell changed");
+        };
+        let mut frames = GridFrames::default();
+        let key = "firefield/spot1/field/occupancy_update";
+        let update_bytes = firefield_proto::encode(&update).unwrap();
+        // No full grid yet: nothing to show.
+        assert!(frames.derive(key, &update_bytes).is_empty());
+        let full = frames.derive(
+            "firefield/spot1/field/occupancy",
+            &firefield_proto::encode(&first).unwrap(),
+        );
+        assert_eq!(full[0].message, grid(&first));
+        let d = frames.derive(key, &update_bytes);
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].topic, "/foxglove/spot1/occupancy");
+        assert_eq!(d[0].message, grid(&second));
+        // Applied once only: the same update again names a base that is gone.
+        assert!(frames.derive(key, &update_bytes).is_empty());
+        // Other keys go through `derive`.
+        assert_eq!(
+            frames.derive("firefield/spot1/field/heat_flux", b"garbage"),
+            Vec::new()
+        );
     }
 }

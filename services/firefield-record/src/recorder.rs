@@ -229,6 +229,8 @@ pub struct McapWriter {
     channels: HashMap<String, u16>,
     foxglove_channels: HashMap<String, u16>,
     foxglove_schemas: HashMap<crate::foxglove::Schema, u16>,
+    /// The grids assembled from full grids and windowed updates, for their Foxglove channels.
+    grid_frames: crate::foxglove::GridFrames,
     foxglove: bool,
     sequence: u32,
     messages: u64,
@@ -272,6 +274,7 @@ impl McapWriter {
             channels: HashMap::new(),
             foxglove_channels: HashMap::new(),
             foxglove_schemas: HashMap::new(),
+            grid_frames: crate::foxglove::GridFrames::default(),
             foxglove: true,
             sequence: 0,
             messages: 0,
@@ -375,7 +378,7 @@ impl McapWriter {
         if !self.foxglove {
             return Ok(());
         }
-        for derived in crate::foxglove::derive(key, payload) {
+        for derived in self.grid_frames.derive(key, payload) {
             let channel_id = self.foxglove_channel(&derived.topic, derived.schema)?;
             let bytes = derived.message.to_string().into_bytes();
             self.write_record(channel_id, log_time_ns, publish_time, &bytes)?;

@@ -49,7 +49,9 @@ pub fn for_topic(topic: Topic) -> Value {
 fn fields(name: &str) -> Vec<(&'static str, Value)> {
     match name {
         "Pose" | "ThermalImage" | "DepthImage" | "PointCloud" => sensor_fields(name),
-        "HotClusters" | "Grid" | "Fires" | "OperatorFire" | "FieldConfig" => field_fields(name),
+        "HotClusters" | "Grid" | "GridUpdate" | "Fires" | "OperatorFire" | "FieldConfig" => {
+            field_fields(name)
+        }
         _ => plan_fields(name),
     }
 }
@@ -116,6 +118,20 @@ fn field_fields(name: &str) -> Vec<(&'static str, Value)> {
             ("origin_x_m", number()),
             ("origin_y_m", number()),
             ("encoding", one_of(&["occupancy_u8", "f32_le"])),
+            ("data", bytes()),
+        ],
+        "GridUpdate" => vec![
+            ("width", uint()),
+            ("height", uint()),
+            ("resolution_m", number()),
+            ("origin_x_m", number()),
+            ("origin_y_m", number()),
+            ("encoding", one_of(&["occupancy_u8", "f32_le"])),
+            ("base_stamp_ns", uint()),
+            ("col", uint()),
+            ("row", uint()),
+            ("window_width", uint()),
+            ("window_height", uint()),
             ("data", bytes()),
         ],
         "Fires" => vec![
@@ -256,5 +272,15 @@ mod tests {
         let schema: Value = serde_json::from_slice(&data).unwrap();
         assert_eq!(schema["properties"]["encoding"]["enum"][1], "f32_le");
         assert!(for_key("firefield/spot1/misc/thing").is_none());
+        let (name, data) = for_key("firefield/spot1/field/occupancy_update").unwrap();
+        assert_eq!(name, "GridUpdate");
+        let schema: Value = serde_json::from_slice(&data).unwrap();
+        assert!(
+            schema["required"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|r| r == "base_stamp_ns")
+        );
     }
 }

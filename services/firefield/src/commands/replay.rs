@@ -17,6 +17,7 @@ use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
 use firefield_nodes::sequence::{Sequenced, Sequencer};
 use firefield_proto::keys::{self, Topic};
 use firefield_proto::msg::{FieldConfig, Goal, Grid, Pose, Stop};
+use firefield_proto::updates::{Encoded, GridEncoder};
 use firefield_proto::{Message, RobotId};
 use firefield_record::{McapWriter, Recorded, foxglove};
 
@@ -49,13 +50,20 @@ pub struct ReplayArgs {
 
 /// The keys replayed: what the edge services take in (the robot's sensors and pose,
 /// perception's output, the operator's goals, stops, fires and field config). The edge's own
-/// outputs (`field/occupancy`, `field/heat_flux`, `field/fires`, `plan/path`, `plan/status`)
-/// are not, so that the edge re-run on the inputs publishes its own.
+/// outputs (`field/occupancy`, `field/heat_flux` and their `_update` keys, `field/fires`,
+/// `plan/path`, `plan/status`) are not, so that the edge re-run on the inputs publishes its
+/// own.
 #[must_use]
 pub fn is_input(topic: Topic) -> bool {
     !matches!(
         topic,
-        Topic::Occupancy | Topic::HeatFlux | Topic::Fires | Topic::Path | Topic::Status
+        Topic::Occupancy
+            | Topic::HeatFlux
+            | Topic::OccupancyUpdate
+            | Topic::HeatFluxUpdate
+            | Topic::Fires
+            | Topic::Path
+            | Topic::Status
     )
 }
 
@@ -340,6 +348,9 @@ struct Edge {
     planner: PlannerNode,
     field_inputs: Sequencer<FieldInput>,
     planner_inputs: Sequencer<PlannerInput>,
+    /// The grids sent, full or as windowed updates, as the live field service sends them.
+    occupancy: GridEncoder,
+    heat_flux: GridEncoder,
     robot: RobotId,
 }
 
@@ -352,6 +363,8 @@ impl Edge {
             planner: PlannerNode::new(robot.clone()),
             field_inputs: FieldInput::sequencer(),
             planner_inputs: PlannerInput::sequencer(),
+            occupancy: GridEncoder::default(),
+            heat_flux: GridEncoder::default(),
             robot,
         }
     }
@@ -442,14 +455,24 @@ impl Edge {
             fires,
         } = field;
         if let Some(h) = heat_flux {
-            out.push(encoded(Topic::HeatFlux, &self.robot, &h)?);
+            out.push(encoded_grid(
+                &mut self.heat_flux,
+                Topic::HeatFlux,
+                &self.robot,
+                h.clone(),
+            )?);
             PlannerInput::HeatFlux(h).push_into(&mut self.planner_inputs);
         }
         if let Some(f) = fires {
             out.push(encoded(Topic::Fires, &self.robot, &f)?);
         }
         if let Some(o) = occupancy {
-            out.push(encoded(Topic::Occupancy, &self.robot, &o)?);
+            out.push(encoded_grid(
+                &mut self.occupancy,
+                Topic::Occupancy,
+                &self.robot,
+                o.clone(),
+            )?);
             PlannerInput::Occupancy(o).push_into(&mut self.planner_inputs);
         }
         Ok(())
@@ -470,6 +493,25 @@ fn decoded<T: serde::de::DeserializeOwned + firefield_proto::Validate>(
     payload: &[u8],
 ) -> Result<T> {
     Ok(firefield_proto::decode(payload)?)
+}
+
+/// A grid as the live field service sends it: in full on its key, or as the update of its
+/// changed window on the `_update` key (the planner takes the grid either way, as the live
+/// planner assembles it).
+fn encoded_grid(
+    encoder: &mut GridEncoder,
+    topic: Topic,
+    robot: &RobotId,
+    grid: Grid,
+) -> Result<(String, Vec<u8>)> {
+    match (encoder.encode(grid), encoder.last()) {
+        (Encoded::Update(update), _) => {
+            let topic = topic.update_topic().unwrap_or(topic);
+            encoded(topic, robot, &update)
+        }
+        (Encoded::Full, Some(grid)) => encoded(topic, robot, grid),
+        (Encoded::Full, None) => bail!("no grid to send on {topic}"),
+    }
 }
 
 fn encoded<T: Message + serde::Serialize>(
