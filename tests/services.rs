@@ -449,3 +449,191 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         within("the sim to stop", task).await.unwrap().unwrap();
     });
 }
+
+/// A pose and a LiDAR scan (map frame) stamped `stamp_ns`.
+fn scan_at(robot: &RobotId, stamp_ns: u64, points: &[[f32; 3]]) -> (Pose, PointCloud) {
+    let h = Header::map(stamp_ns, robot);
+    (
+        Pose::new(h.clone(), 0.0, 0.0, 0.0, 0.0),
+        PointCloud::from_xyz(h, points).unwrap(),
+    )
+}
+
+/// Issue 6, windowed grids: on a 2000 × 2000 map (200 m at 0.1 m) a LiDAR scan that changes one
+/// small region goes out as an update of its window, far smaller than the grid; a subscriber
+/// assembling full grids and updates holds exactly the field's grid, and a late joiner's `get`
+/// answers the current full grid.
+#[test]
+#[allow(clippy::too_many_lines)] // One mission, step by step: its inputs, then what each gives.
+fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
+    use firefield_nodes::field::{FieldInput, FieldNode};
+    use firefield_proto::msg::{GridUpdate, OperatorFire, OperatorFireAction};
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let robot = hub.robot_id().clone();
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let spec = GridSpec::square(200.0, 0.1, None).unwrap();
+        let options = FieldOptions {
+            spec,
+            params: FieldParams::default(),
+            state_dir: None,
+        };
+        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
+        wait_alive(&hub, Service::Field).await;
+        let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
+        let mut heat_flux = hub.subscribe_grid(Topic::HeatFlux, 4).await.unwrap();
+        let mut occupancy_updates = hub
+            .subscribe::<GridUpdate>(Topic::OccupancyUpdate, 4)
+            .await
+            .unwrap();
+        let mut flux_updates = hub
+            .subscribe::<GridUpdate>(Topic::HeatFluxUpdate, 4)
+            .await
+            .unwrap();
+        let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
+        let lidar = hub
+            .publisher::<PointCloud>(Topic::Lidar, false)
+            .await
+            .unwrap();
+        let operator = hub
+            .publisher::<OperatorFire>(Topic::OperatorFires, false)
+            .await
+            .unwrap();
+        within("field's subscriptions", poses.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("field's subscriptions", lidar.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("field's subscriptions", operator.wait_for_subscribers())
+            .await
+            .unwrap();
+        // The same inputs into the node, for the grids the field must give.
+        let mut node = FieldNode::new(robot.clone(), spec, FieldParams::default());
+
+        // Flat ground within 10 m of the robot (the local ground), and a fire.
+        let ground: Vec<[f32; 3]> = (-100..100)
+            .flat_map(|i| (-100..100).map(move |j| [i as f32 * 0.1 + 0.05, j as f32 * 0.1 + 0.05, 0.0]))
+            .collect();
+        let (pose, scan) = scan_at(&robot, T0 + 1_000_000_000, &ground);
+        poses.put(&pose).await.unwrap();
+        lidar.put(&scan).await.unwrap();
+        let h = Header::map(T0 + 2_000_000_000, &robot);
+        let fire = OperatorFire {
+            stamp_ns: h.stamp_ns,
+            frame_id: h.frame_id,
+            robot_id: h.robot_id,
+            action: OperatorFireAction::Add {
+                fire_id: None,
+                x_m: 5.0,
+                y_m: 0.0,
+                power_w: 78_500.0,
+            },
+        };
+        operator.put(&fire).await.unwrap();
+        for input in [
+            FieldInput::Pose(pose),
+            FieldInput::Lidar(scan),
+            FieldInput::OperatorFire(fire),
+        ] {
+            node.step(&input).unwrap();
+        }
+        let full = within("the grid with the fire", async {
+            loop {
+                let g = occupancy.recv().await.unwrap();
+                if g.stamp_ns == T0 + 2_000_000_000 {
+                    break g;
+                }
+            }
+        })
+        .await;
+        let full_bytes = firefield_proto::encode(&full).unwrap().len();
+
+        // A 3 m wall 30 m away: a few cells flip, in one small region.
+        let wall: Vec<[f32; 3]> = (0..300)
+            .map(|k| [30.0 + k as f32 * 0.01, -20.05, 1.5])
+            .collect();
+        let stamp = T0 + 3_000_000_000;
+        let (pose, scan) = scan_at(&robot, stamp, &wall);
+        poses.put(&pose).await.unwrap();
+        lidar.put(&scan).await.unwrap();
+        let want_occupancy = node.step(&FieldInput::Pose(pose)).unwrap();
+        assert!(want_occupancy.occupancy.is_none());
+        let want = node.step(&FieldInput::Lidar(scan)).unwrap();
+        let want_occupancy = want.occupancy.expect("the wall changes the occupancy");
+
+        // The fire's own change (its heat near it) came as an update too: the wall's follows.
+        let update = within("the wall's occupancy update", async {
+            loop {
+                let u = occupancy_updates.recv().await.unwrap();
+                if u.stamp_ns == stamp {
+                    break u;
+                }
+                println!(
+                    "2000 × 2000 occupancy, a fire added: update of a {} × {} window, {} bytes",
+                    u.window_width,
+                    u.window_height,
+                    firefield_proto::encode(&u).unwrap().len()
+                );
+            }
+        })
+        .await;
+        let update_bytes = firefield_proto::encode(&update).unwrap().len();
+        println!(
+            "2000 × 2000 occupancy: full grid {full_bytes} bytes, update of a {} × {} window {update_bytes} bytes",
+            update.window_width, update.window_height
+        );
+        assert_eq!((update.base_stamp_ns, update.stamp_ns), (full.stamp_ns, stamp));
+        assert!(
+            update_bytes * 100 < full_bytes,
+            "{update_bytes} bytes for a {full_bytes}-byte grid"
+        );
+        // The subscriber assembling full grids and updates holds the field's grid, bit for bit.
+        let assembled = within("the assembled grid", async {
+            loop {
+                let g = occupancy.recv().await.unwrap();
+                if g.stamp_ns == stamp {
+                    break g;
+                }
+            }
+        })
+        .await;
+        assert_eq!(assembled, want_occupancy);
+        // A late joiner's `get` answers the current full grid.
+        let mut late = hub.subscribe::<Grid>(Topic::Occupancy, 1).await.unwrap();
+        let current = within("the late joiner's grid", late.recv()).await.unwrap();
+        assert_eq!(current, want_occupancy);
+
+        // The heat flux: its change is the wall's shadow, out to the map's edge.
+        if let Some(want_flux) = want.heat_flux {
+            let flux = within("the assembled heat flux", async {
+                loop {
+                    let g = heat_flux.recv().await.unwrap();
+                    if g.stamp_ns == stamp {
+                        break g;
+                    }
+                }
+            })
+            .await;
+            assert_eq!(flux, want_flux);
+            let full_flux = firefield_proto::encode(&want_flux).unwrap().len();
+            // Already here if it came as an update: the grid it gives was assembled.
+            match std::iter::from_fn(|| flux_updates.try_recv()).find(|u| u.stamp_ns == stamp) {
+                Some(u) => println!(
+                    "2000 × 2000 heat flux: full grid {full_flux} bytes, update of a {} × {} window {} bytes",
+                    u.window_width,
+                    u.window_height,
+                    firefield_proto::encode(&u).unwrap().len()
+                ),
+                None => println!("2000 × 2000 heat flux: sent in full, {full_flux} bytes"),
+            }
+        }
+        assert_eq!(occupancy.refused() + heat_flux.refused(), 0);
+        handle.stop();
+        within("field to stop", task).await.unwrap().unwrap();
+    });
+}

@@ -41,6 +41,7 @@ fn operator_fire(
     }
 }
 
+#[allow(clippy::too_many_lines)] // One scenario, timed step by step.
 fn main() {
     let runs: usize = std::env::args()
         .nth(1)
@@ -85,6 +86,16 @@ fn main() {
         ids.push(node.fire_map().fires().last().unwrap().id);
     }
 
+    // The same walls into the field alone (no wire grids): what the field itself costs.
+    let fires = node.fire_map().active();
+    let mut field_alone = firefield_core::incremental::IncrementalField::new(
+        ground.clone(),
+        (0.0, 0.0),
+        &fires,
+        FieldParams::default(),
+        firefield_core::field::LineOfSight::Linear,
+    );
+    let mut walls = Vec::new();
     let mut scan_ms = Vec::new();
     for k in 0..runs {
         stamp += 1;
@@ -99,11 +110,22 @@ fn main() {
                 ]
             })
             .collect();
+        walls.push(wall.clone());
         let scan = PointCloud::from_xyz(Header::map(stamp, &robot), &wall).unwrap();
         let t = Instant::now();
         let out = node.step(&FieldInput::Lidar(scan)).unwrap();
         scan_ms.push(t.elapsed().as_secs_f64() * 1e3);
         assert!(out.occupancy.is_some(), "the wall changes the occupancy");
+    }
+    let mut alone_ms = Vec::new();
+    for wall in &walls {
+        let points: Vec<nalgebra::Point3<f64>> = wall
+            .iter()
+            .map(|p| nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+            .collect();
+        let t = Instant::now();
+        field_alone.insert_scan(&points);
+        alone_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let mut fire_ms = Vec::new();
     for k in 0..runs {
@@ -125,6 +147,10 @@ fn main() {
     println!(
         "field node, 2000×2000, one LiDAR scan: median {:.1} ms over {runs}",
         median(scan_ms)
+    );
+    println!(
+        "of which the incremental field alone: median {:.1} ms",
+        median(alone_ms)
     );
     println!(
         "field node, 2000×2000, one fire moved: median {:.1} ms over {runs}",
