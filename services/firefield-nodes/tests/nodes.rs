@@ -366,6 +366,7 @@ fn the_planner_refreshes_its_path_and_stops_planning_on_stale_grids() {
 /// `Field::compute` on everything it was given, bit for bit: scans that flip obstacles,
 /// scans that change nothing, the robot moving, fires added, moved and cleared, a new config.
 #[test]
+#[allow(clippy::too_many_lines)] // Every kind of input in turn, each checked.
 fn field_node_grids_equal_the_full_computation_bit_for_bit() {
     use firefield_core::field::{Field, HeightGrid, LineOfSight};
     use firefield_nodes::convert::wire_spec;
