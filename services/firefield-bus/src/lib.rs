@@ -30,6 +30,7 @@ mod bus;
 mod clock;
 mod config;
 mod error;
+mod grids;
 mod key_limits;
 mod limiter;
 mod process;
@@ -39,6 +40,7 @@ pub use bus::{AliveToken, Bus, CBOR, Publisher, Subscriber};
 pub use clock::{Clock, SimClock, WallClock};
 pub use config::{BusConfig, DEFAULT_HISTORY_TIMEOUT, MODES, PROTOCOLS};
 pub use error::BusError;
+pub use grids::GridSubscriber;
 pub use key_limits::KeyLimits;
 pub use process::{init_tracing, shutdown_signal};
 
