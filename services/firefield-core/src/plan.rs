@@ -248,37 +248,6 @@ pub(crate) fn neighbour(spec: &GridSpec, (r, c): Cell, dr: i8, dc: i8) -> Option
     (r < spec.height() && c < spec.width()).then_some((r, c))
 }
 
-/// An open-list entry. The list pops the smallest `f` first and, among equal `f`, the deepest
-/// (largest `g`), as `f64::total_cmp` orders them; `rank` holds that order as one unsigned
-/// integer (`!key(f)` above `key(g)`), so that a comparison is a single, branch-free integer
-/// comparison, computed once per push instead of at every comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Open {
-    /// `!order_key(f)`: larger pops first.
-    rank_f: u64,
-    /// `order_key(g)`.
-    g_key: u64,
-    index: u32,
-}
-
-impl Open {
-    fn new(f: f64, g: f64, index: u32) -> Self {
-        Self {
-            rank_f: !order_key(f),
-            g_key: order_key(g),
-            index,
-        }
-    }
-
-    fn rank(&self) -> u128 {
-        (u128::from(self.rank_f) << 64) | u128::from(self.g_key)
-    }
-
-    fn g(&self) -> f64 {
-        from_order_key(self.g_key)
-    }
-}
-
 /// The unsigned integer whose order is `f64::total_cmp`'s order of `x` (its transform, then the
 /// sign bit flipped to take signed order to unsigned).
 fn order_key(x: f64) -> u64 {
@@ -286,84 +255,79 @@ fn order_key(x: f64) -> u64 {
     ((bits ^ ((((bits >> 63) as u64) >> 1) as i64)) as u64) ^ (1 << 63)
 }
 
-/// The inverse of [`order_key`].
-fn from_order_key(key: u64) -> f64 {
-    let bits = (key ^ (1 << 63)) as i64;
-    f64::from_bits((bits ^ ((((bits >> 63) as u64) >> 1) as i64)) as u64)
+/// An open-list entry: the [`order_key`] of its `f`, and its cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Open {
+    key: u64,
+    index: u32,
 }
 
-/// The open list: a binary max-heap on [`Open::rank`] that moves its entries exactly as
-/// `std::collections::BinaryHeap` does (push: sift up; pop: the last entry to the root, sift
-/// down to the bottom, sift up). Entries of equal rank therefore come off in the very order
-/// they did with `BinaryHeap`, and the plans, which depend on it among equal-cost paths, are
-/// the same; what is faster is the comparison, one integer compare on a precomputed rank
-/// (std's ordering went through two `Ordering`s and branches).
+/// The open list: a radix heap (Ahuja, Mehlhorn, Orlin, Tarjan) on the [`order_key`] of `f`.
+///
+/// A* with a consistent heuristic takes its entries off in non-decreasing `f`, so every key
+/// pushed is at least the last one popped; bucket `i > 0` holds the keys that first differ from
+/// the last popped key at bit `i − 1`, bucket 0 the keys equal to it. A push appends to a bucket;
+/// a pop takes from bucket 0, refilling it, when empty, from the lowest non-empty bucket (its
+/// minimum becomes the last key and its entries move to lower buckets). Every operation touches
+/// a few contiguous vectors, where a binary heap of this size (hundreds of thousands of entries
+/// at 2000 × 2000) missed the cache at each of its twenty levels.
+///
+/// Rounding can make a child's `f` a few ulps smaller than its parent's (`h` drops by exactly the
+/// step's length in real numbers): such a key is raised to the last popped key, which only puts
+/// it among the entries taken next, as a binary heap would also take it next. Entries of equal
+/// key come off last in, first out: the ones pushed last are the deepest, so this breaks ties
+/// towards the goal as the deeper-first rule did.
 #[derive(Debug)]
 struct OpenList {
-    data: Vec<Open>,
+    last: u64,
+    buckets: [Vec<Open>; 65],
+    len: usize,
 }
 
 impl OpenList {
-    fn with_capacity(capacity: usize) -> Self {
+    fn new() -> Self {
         Self {
-            data: Vec::with_capacity(capacity),
+            last: 0,
+            buckets: std::array::from_fn(|_| Vec::new()),
+            len: 0,
         }
     }
 
-    fn push(&mut self, item: Open) {
-        let old_len = self.data.len();
-        self.data.push(item);
-        self.sift_up(0, old_len);
+    fn bucket(&self, key: u64) -> usize {
+        (u64::BITS - (key ^ self.last).leading_zeros()) as usize
+    }
+
+    fn push(&mut self, f: f64, index: u32) {
+        let key = order_key(f).max(self.last);
+        let b = self.bucket(key);
+        if let Some(bucket) = self.buckets.get_mut(b) {
+            bucket.push(Open { key, index });
+            self.len += 1;
+        }
     }
 
     fn pop(&mut self) -> Option<Open> {
-        let mut item = self.data.pop()?;
-        if let Some(root) = self.data.first_mut() {
-            std::mem::swap(&mut item, root);
-            self.sift_down_to_bottom(0);
+        if self.len == 0 {
+            return None;
         }
-        Some(item)
-    }
-
-    /// Moves the entry at `pos` up while it ranks above its parent, no higher than `start`.
-    fn sift_up(&mut self, start: usize, mut pos: usize) {
-        let Some(&element) = self.data.get(pos) else {
-            return;
-        };
-        let rank = element.rank();
-        while pos > start {
-            let parent = (pos - 1) / 2;
-            let above = self.data[parent];
-            if rank <= above.rank() {
-                break;
+        if self.buckets[0].is_empty() {
+            // The lowest non-empty bucket: its minimum is the new last key, and its entries all
+            // go to lower buckets (they now agree with it on every bit above their first
+            // difference).
+            let i = self.buckets.iter().position(|b| !b.is_empty())?;
+            let mut moving = std::mem::take(&mut self.buckets[i]);
+            self.last = moving.iter().map(|e| e.key).min()?;
+            for e in moving.drain(..) {
+                let b = self.bucket(e.key);
+                if let Some(bucket) = self.buckets.get_mut(b) {
+                    bucket.push(e);
+                }
             }
-            self.data[pos] = above;
-            pos = parent;
+            // Keep the emptied vector's allocation for the next time this bucket fills.
+            self.buckets[i] = moving;
         }
-        self.data[pos] = element;
-    }
-
-    /// Moves the entry at `pos` down to a leaf along the higher children, then up again.
-    fn sift_down_to_bottom(&mut self, mut pos: usize) {
-        let end = self.data.len();
-        let start = pos;
-        let Some(&element) = self.data.get(pos) else {
-            return;
-        };
-        let mut child = 2 * pos + 1;
-        while child <= end.saturating_sub(2) {
-            // The right child on a tie, as std takes it.
-            child += usize::from(self.data[child].rank() <= self.data[child + 1].rank());
-            self.data[pos] = self.data[child];
-            pos = child;
-            child = 2 * pos + 1;
-        }
-        if child == end - 1 {
-            self.data[pos] = self.data[child];
-            pos = child;
-        }
-        self.data[pos] = element;
-        self.sift_up(start, pos);
+        self.len -= 1;
+        self.buckets[0].pop()
     }
 }
 
@@ -423,62 +387,61 @@ fn search<T: Copy>(
         let dc = c.abs_diff(goal.1) as f64;
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
-    let mut g = vec![f64::INFINITY; n];
-    let mut parent = vec![u32::MAX; n];
-    let mut closed = vec![false; n];
-    let mut open = OpenList::with_capacity(1024.max(n / 64));
+    // `g` per cell, stored as its bits xor those of +inf, so that the zeroed allocation (pages
+    // the search never reaches are never even touched) means "not reached"; a closed cell has its
+    // sign bit set, which makes every candidate compare as no better than it, so one load
+    // decides both. Parents are only read along the path, where they are set.
+    let mut g_store = vec![0u64; n];
+    let mut parent = vec![0u32; n];
+    let decode = |bits: u64| f64::from_bits(bits ^ INFINITY_BITS);
+    let encode = |g: f64| g.to_bits() ^ INFINITY_BITS;
+    let mut open = OpenList::new();
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
-    g[start_index] = 0.0;
-    open.push(Open::new(
-        heuristic(start.0, start.1),
-        0.0,
-        start_index as u32,
-    ));
+    g_store[start_index] = encode(0.0);
+    open.push(heuristic(start.0, start.1), start_index as u32);
     let at = |j: usize| cost_of(cells[j]);
     let mut expanded = 0usize;
+    let mut reached = false;
     while let Some(entry) = open.pop() {
         let index = entry.index as usize;
-        if closed[index] {
+        let g_here = decode(g_store[index]);
+        if g_here.is_sign_negative() {
+            // Closed already (from an entry of lower f).
             continue;
         }
-        closed[index] = true;
+        g_store[index] = encode(-g_here);
         expanded += 1;
         if index == goal_index {
+            reached = true;
             break;
         }
-        // The entry's own g: usually the cell's, but an older entry whose f ties a newer one's
-        // after rounding is taken first (it is deeper), and then its g is the one relaxed from.
-        let g_here = entry.g();
         let (moves, n_moves) = moves_from(index, (w, h), &at, (res, diagonal));
         for &(j, cost_j, nr, nc, step) in &moves[..n_moves] {
-            if closed[j] {
-                continue;
-            }
             let candidate = g_here + step * cost_j;
-            if candidate < g[j] {
-                g[j] = candidate;
+            // Closed cells hold a negative g (or -0.0): never improved on.
+            if candidate < decode(g_store[j]) {
+                g_store[j] = encode(candidate);
                 parent[j] = index as u32;
-                open.push(Open::new(
-                    candidate + heuristic(nr, nc),
-                    candidate,
-                    j as u32,
-                ));
+                open.push(candidate + heuristic(nr, nc), j as u32);
             }
         }
     }
-    if !closed[goal_index] {
+    if !reached {
         return Err(PlanError::NoPath { start, goal });
     }
     let (cells, length_m) = trace_back(spec, |i| parent[i] as usize, start_index, goal_index);
     Ok(Plan {
         cells,
-        cost: g[goal_index],
+        cost: -decode(g_store[goal_index]),
         length_m,
         expanded,
         escape,
     })
 }
+
+/// The bits of `f64::INFINITY`, the `g` of a cell not reached.
+const INFINITY_BITS: u64 = 0x7ff0_0000_0000_0000;
 
 /// A candidate move of [`search`]: target index, its cost per metre, its cell, the step length.
 type Move = (usize, f64, usize, usize, f64);
@@ -605,8 +568,8 @@ mod tests {
         }
     }
 
-    // The A* as it was before it was made faster, kept to prove that the faster one returns the
-    // very same plans (cells, cost to the bit, expansions).
+    // The A* as it was first written (std's binary heap, deeper entries first among equal f),
+    // kept to prove that the faster one finds plans as good.
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct RefOpen {
         f: f64,
@@ -794,8 +757,56 @@ mod tests {
         (spec, map.costs().to_vec())
     }
 
+    /// `got` is as good as the reference's plan `want`: the same outcome, the same optimal cost
+    /// (to 1e-9, relative), and a path from start to goal of 8-connected moves through passable
+    /// cells, no diagonal cutting past an impassable cell, that costs what the plan says.
+    fn assert_equally_good(
+        spec: &GridSpec,
+        cost: &[f64],
+        got: &Result<Plan, PlanError>,
+        want: &Result<Plan, PlanError>,
+        what: &str,
+    ) {
+        let (got, want) = match (got, want) {
+            (Ok(got), Ok(want)) => (got, want),
+            (Err(a), Err(b)) => {
+                assert_eq!(a, b, "{what}");
+                return;
+            }
+            _ => panic!("{what}: {got:?} vs the reference {want:?}"),
+        };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300);
+        assert!(close(got.cost, want.cost), "{what}: cost {} vs {}", got.cost, want.cost);
+        assert_eq!(got.cells.first(), want.cells.first(), "{what}");
+        assert_eq!(got.cells.last(), want.cells.last(), "{what}");
+        assert_eq!(got.escape, want.escape, "{what}");
+        let passable = |r: usize, c: usize| cost[spec.index((r, c))].is_finite();
+        let (mut total, mut length) = (0.0, 0.0);
+        for pair in got.cells.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            assert!(
+                a.0.abs_diff(b.0) <= 1 && a.1.abs_diff(b.1) <= 1 && a != b,
+                "{what}: {a:?} -> {b:?} is not a move"
+            );
+            assert!(passable(b.0, b.1), "{what}: {b:?} is lethal");
+            let step = if a.0 != b.0 && a.1 != b.1 {
+                assert!(
+                    passable(a.0, b.1) && passable(b.0, a.1),
+                    "{what}: {a:?} -> {b:?} cuts a corner"
+                );
+                spec.resolution_m() * std::f64::consts::SQRT_2
+            } else {
+                spec.resolution_m()
+            };
+            total += step * cost[spec.index(b)];
+            length += step;
+        }
+        assert!(close(total, got.cost), "{what}: path costs {total}, plan says {}", got.cost);
+        assert!(close(length, got.length_m) || got.cells.len() == 1, "{what}");
+    }
+
     #[test]
-    fn the_faster_astar_returns_exactly_the_plans_of_the_reference() {
+    fn the_faster_astar_returns_plans_as_good_as_the_reference_and_always_the_same() {
         for (seed, w, h) in [(1, 200, 200), (2, 120, 80), (3, 57, 91), (4, 300, 40)] {
             let (spec, mut cost) = walled_costs(seed, w, h);
             let corners = [
@@ -811,25 +822,25 @@ mod tests {
                     cost[spec.index(t)] = 1.0;
                     let got = astar(&spec, &cost, s, t, false);
                     let want = reference_astar(&spec, &cost, s, t, false);
-                    assert_eq!(got, want, "seed {seed}, {s:?} -> {t:?}");
-                    if let Ok(plan) = got {
-                        assert_eq!(plan.cost.to_bits(), want.unwrap().cost.to_bits());
-                    }
+                    let what = format!("seed {seed}, {s:?} -> {t:?}");
+                    assert_equally_good(&spec, &cost, &got, &want, &what);
+                    // Deterministic: the very same plan again.
+                    assert_eq!(got, astar(&spec, &cost, s, t, false), "{what}");
                 }
             }
         }
         // Uniform cost: a plateau of ties everywhere.
         let spec = GridSpec::new(64, 48, 0.1, 0.0, 0.0).unwrap();
         let cost = vec![1.0; spec.len()];
-        assert_eq!(
-            astar(&spec, &cost, (0, 0), (47, 63), false),
-            reference_astar(&spec, &cost, (0, 0), (47, 63), false)
-        );
+        let got = astar(&spec, &cost, (0, 0), (47, 63), false);
+        let want = reference_astar(&spec, &cost, (0, 0), (47, 63), false);
+        assert_equally_good(&spec, &cost, &got, &want, "uniform");
+        // Deeper entries first among ties: the plateau is crossed without flooding it.
+        assert!(got.unwrap().expanded <= want.unwrap().expanded * 2);
     }
 
     #[test]
-    fn plans_from_the_occupancy_equal_the_reference_on_the_costs() {
-        // `plan_cells` reads the occupancy, not the cost array: the same plans, to the bit.
+    fn plans_from_the_occupancy_are_as_good_as_the_reference_on_the_costs() {
         let mut rng = crate::rng::SplitMix64::new(99);
         for (w, h, beta) in [(150, 110, 10.0), (64, 64, 0.0), (91, 37, 3.7)] {
             let spec = GridSpec::new(w, h, 0.1, 0.0, 0.0).unwrap();
@@ -855,7 +866,8 @@ mod tests {
                     }
                     let got = map.plan_cells(s, t);
                     let want = reference_astar(&spec, map.costs(), s, t, false);
-                    assert_eq!(got, want, "{w}x{h}, {s:?} -> {t:?}");
+                    let what = format!("{w}x{h}, {s:?} -> {t:?}");
+                    assert_equally_good(&spec, map.costs(), &got, &want, &what);
                 }
             }
         }
