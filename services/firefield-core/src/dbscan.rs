@@ -253,29 +253,43 @@ fn connected_components(points: &[Point3<f64>], eps: f64, min_samples: usize) ->
         let iz = ((p.z - lo[2]) / side) as usize + 2;
         ix * sx + iy * sy + iz
     };
-    // Counting sort of the points by cell: the points of cell c are order[first[c]..first[c+1]].
+    // Counting sort of the points by cell. The occupied cells are numbered in the order of their
+    // index ("slots", a few per cent of the cells): `slot_of[c]` is cell c's slot plus one (0:
+    // empty), and the points of slot k are `sorted[start[k]..start[k + 1]]`. The union-find and
+    // the flags work on the slots, compact enough to stay in the cache.
     let cell: Vec<u32> = points.iter().map(|p| cell_of(p) as u32).collect();
-    let mut first = vec![0u32; n_cells + 1];
+    let mut count = vec![0u32; n_cells];
     for &c in &cell {
-        first[c as usize + 1] += 1;
+        count[c as usize] += 1;
     }
-    let mut occupied = Vec::new();
-    for c in 0..n_cells {
-        if first[c + 1] > 0 {
+    let mut slot_of = vec![0u32; n_cells];
+    let mut occupied: Vec<u32> = Vec::new();
+    let mut start: Vec<u32> = Vec::new();
+    let mut total = 0u32;
+    for (c, (&k, slot)) in count.iter().zip(slot_of.iter_mut()).enumerate() {
+        if k > 0 {
             occupied.push(c as u32);
+            start.push(total);
+            *slot = occupied.len() as u32;
+            total += k;
         }
-        first[c + 1] += first[c];
     }
-    let mut fill = first.clone();
+    start.push(total);
+    let n_slots = occupied.len();
+    // Where the next point of each slot goes; then each point's slot.
+    let mut fill: Vec<u32> = start[..n_slots].to_vec();
     let mut sorted = vec![[0.0f64; 3]; n];
+    let mut point_slot = Vec::with_capacity(n);
     for (p, &c) in points.iter().zip(&cell) {
-        let slot = &mut fill[c as usize];
-        sorted[*slot as usize] = [p.x, p.y, p.z];
-        *slot += 1;
+        let k = slot_of[c as usize] as usize - 1;
+        point_slot.push(k as u32);
+        let at = &mut fill[k];
+        sorted[*at as usize] = [p.x, p.y, p.z];
+        *at += 1;
     }
-    // Cells joined so far; `linked`: the cell's point has a neighbour in another cell.
-    let mut sets = DisjointSets::new(n_cells);
-    let mut linked = vec![false; n_cells];
+    // Slots joined so far; `linked`: the slot's points have a neighbour in another cell.
+    let mut sets = DisjointSets::new(n_slots);
+    let mut linked = vec![false; n_slots];
     let (adjacent, farther) = forward_offsets(sx as i64, sy as i64);
     let eps2 = eps * eps;
     let near = |a: &[[f64; 3]], b: &[[f64; 3]]| {
@@ -286,41 +300,41 @@ fn connected_components(points: &[Point3<f64>], eps: f64, min_samples: usize) ->
             })
         })
     };
-    let range = |c: usize| first[c] as usize..first[c + 1] as usize;
-    for (&a, forward) in occupied
-        .iter()
-        .map(|a| (a, &adjacent))
-        .chain(occupied.iter().map(|a| (a, &farther)))
-    {
-        let a = a as usize;
-        let mut root_a = sets.find(a as u32);
-        for &offset in forward {
-            let b = (a as i64 + offset) as usize;
-            if first[b] == first[b + 1] {
-                continue;
-            }
-            if sets.find(b as u32) == root_a {
-                continue;
-            }
-            if near(&sorted[range(a)], &sorted[range(b)]) {
-                sets.union(a as u32, b as u32);
-                root_a = sets.find(a as u32);
-                linked[a] = true;
-                linked[b] = true;
+    let range = |k: usize| start[k] as usize..start[k + 1] as usize;
+    for forward in [&adjacent, &farther] {
+        for (a, &cell_a) in occupied.iter().enumerate() {
+            let mut root_a = sets.find(a as u32);
+            for &offset in forward {
+                // In the grid: two cells of padding on every side.
+                let b_cell = (i64::from(cell_a) + offset) as usize;
+                let b = slot_of[b_cell];
+                if b == 0 {
+                    continue;
+                }
+                let b = b - 1;
+                if sets.find(b) == root_a {
+                    continue;
+                }
+                if near(&sorted[range(a)], &sorted[range(b as usize)]) {
+                    sets.union(a as u32, b);
+                    root_a = sets.find(a as u32);
+                    linked[a] = true;
+                    linked[b as usize] = true;
+                }
             }
         }
     }
     // Number the components in the order of their lowest core index, as scikit-learn does.
-    let mut root_label = vec![NOISE; n_cells];
+    let mut root_label = vec![NOISE; n_slots];
     let mut next = 0;
     let mut labels = vec![NOISE; n];
-    for (label, &c) in labels.iter_mut().zip(&cell) {
-        let c = c as usize;
-        let core = min_samples <= 1 || linked[c] || first[c + 1] - first[c] >= 2;
+    for (label, &k) in labels.iter_mut().zip(&point_slot) {
+        let k = k as usize;
+        let core = min_samples <= 1 || linked[k] || start[k + 1] - start[k] >= 2;
         if !core {
             continue;
         }
-        let root = sets.find(c as u32) as usize;
+        let root = sets.find(k as u32) as usize;
         if root_label[root] == NOISE {
             root_label[root] = next;
             next += 1;
