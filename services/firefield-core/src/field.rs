@@ -244,15 +244,27 @@ impl HeightGrid {
     /// Cells whose height exceeds the ground by more than `h_robot_m`.
     #[must_use]
     pub fn obstacles(&self, ground_m: Option<f64>, h_robot_m: f64) -> Vec<bool> {
+        const BLOCK: usize = 1 << 14;
         let Some(g) = ground_m else {
             return vec![false; self.spec.len()];
         };
-        let is_obstacle = |h: &f32| f64::from(*h) - g > h_robot_m;
+        // In blocks of plain loops that vectorise (a parallel iterator per cell cost four times
+        // as much on one thread), the blocks on several threads.
+        let mark = |(out, heights): (&mut [bool], &[f32])| {
+            for (o, &h) in out.iter_mut().zip(heights) {
+                *o = f64::from(h) - g > h_robot_m;
+            }
+        };
+        let mut obstacle = vec![false; self.spec.len()];
         if self.spec.len() >= los::PARALLEL_MIN_CELLS {
-            self.height_m.par_iter().map(is_obstacle).collect()
+            obstacle
+                .par_chunks_mut(BLOCK)
+                .zip(self.height_m.par_chunks(BLOCK))
+                .for_each(mark);
         } else {
-            self.height_m.iter().map(is_obstacle).collect()
+            mark((&mut obstacle, &self.height_m));
         }
+        obstacle
     }
 }
 
@@ -532,11 +544,10 @@ pub(crate) fn flux_and_occupancy(
             .zip(inside.iter())
         {
             *q = s as f32;
-            *o = if b || i {
-                1.0
-            } else {
-                (f64::from(*q) / q_danger_w_m2).min(1.0) as f32
-            };
+            // Computed for every cell, then selected: branch-free, so that the divisions
+            // vectorise (the same value where it is taken).
+            let heat = (f64::from(*q) / q_danger_w_m2).min(1.0) as f32;
+            *o = if b | i { 1.0 } else { heat };
         }
     };
     if spec.len() >= los::PARALLEL_MIN_CELLS {

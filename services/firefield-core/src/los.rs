@@ -114,14 +114,31 @@ impl Occluders {
     /// The runs of `obstacle` (row-major; cells beyond its end count as free).
     #[must_use]
     pub fn new(spec: &GridSpec, obstacle: &[bool]) -> Self {
+        // Cells are looked at one by one only in the stretches of 64 columns where this row or
+        // the one before it has an obstacle (most of a map has none).
+        const STRETCH: usize = 64;
         let (w, h) = (spec.width(), spec.height());
         let mut row_runs = vec![Vec::new(); h];
         let mut col_runs = vec![Vec::new(); w];
         let mut open_col: Vec<Option<i64>> = vec![None; w];
+        let mut previous: &[bool] = &[];
         for (r, runs) in row_runs.iter_mut().enumerate() {
             let row = obstacle.get(r * w..(r + 1) * w).unwrap_or(&[]);
             let mut open: Option<i64> = None;
-            for c in 0..w {
+            let mut c = 0;
+            while c < w {
+                if c % STRETCH == 0 && open.is_none() {
+                    let end = (c + STRETCH).min(w);
+                    let here = row.get(c..end).unwrap_or(&[]);
+                    let before = previous.get(c..end).unwrap_or(&[]);
+                    let any = |cells: &[bool]| cells.iter().fold(0u8, |a, &o| a | u8::from(o));
+                    // Nothing here, nothing above: no run opens, and no column run is open
+                    // (one is open exactly where the row before has an obstacle).
+                    if any(here) | any(before) == 0 {
+                        c = end;
+                        continue;
+                    }
+                }
                 let o = row.get(c).copied().unwrap_or(false);
                 match (o, open) {
                     (true, None) => open = Some(c as i64),
@@ -141,10 +158,12 @@ impl Occluders {
                         _ => {}
                     }
                 }
+                c += 1;
             }
             if let Some(first) = open {
                 runs.push((first, w as i64 - 1));
             }
+            previous = row;
         }
         for (slot, col) in open_col.iter().zip(col_runs.iter_mut()) {
             if let Some(first) = *slot {
