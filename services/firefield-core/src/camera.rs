@@ -99,7 +99,7 @@ pub fn round_ties_even(x: f64) -> f64 {
     }
 }
 
-/// What [`CameraModel::pixel_indices`] gives a point with no pixel.
+/// What [`CameraModel::pixel_indices_soa`] gives a point with no pixel.
 pub(crate) const NO_PIXEL: usize = usize::MAX;
 
 /// [`round_ties_even`] for the pixel test, by bit operations only (no branch): the same value
@@ -276,7 +276,8 @@ impl CameraModel {
         }
     }
 
-    /// [`Self::pixel`] of every point (optical frame) as a row-major pixel index,
+    /// [`Self::pixel`] of every point (optical frame, given as three arrays of coordinates: the
+    /// loop loads whole vectors instead of gathering them) as a row-major pixel index,
     /// `row · width + col`, or [`NO_PIXEL`]: the same decision on the same arithmetic, written
     /// without a branch so that the loop vectorises and never mispredicts (points fall in and
     /// out of view at random). `out` takes as many values as there are points.
@@ -284,14 +285,17 @@ impl CameraModel {
     // `&` between the tests is deliberate: evaluating them all is what keeps the loop free of
     // branches.
     #[allow(clippy::needless_bitwise_bool)]
-    pub(crate) fn pixel_indices(&self, points: &[Point3<f64>], out: &mut [usize]) {
+    pub(crate) fn pixel_indices_soa(&self, xs: &[f64], ys: &[f64], zs: &[f64], out: &mut [usize]) {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
-        for (o, p) in out.iter_mut().zip(points) {
+        let n = out.len().min(xs.len()).min(ys.len()).min(zs.len());
+        let (xs, ys, zs, out) = (&xs[..n], &ys[..n], &zs[..n], &mut out[..n]);
+        for i in 0..n {
+            let (px, py, pz) = (xs[i], ys[i], zs[i]);
             // Every test is evaluated and combined with `&`; where one fails, the values
             // computed past it may be meaningless (infinite, NaN) but are not used.
-            let in_front = (p.z > 0.0) & p.x.is_finite() & p.y.is_finite() & p.z.is_finite();
-            let x = p.x / p.z;
-            let y = p.y / p.z;
+            let in_front = (pz > 0.0) & px.is_finite() & py.is_finite() & pz.is_finite();
+            let x = px / pz;
+            let y = py / pz;
             let in_model = !(x * x + y * y > self.max_r2);
             let (xd, yd) = self.distortion.distort(x, y);
             let u = self.fx * xd + self.skew * yd + self.cx;
@@ -302,7 +306,7 @@ impl CameraModel {
             let in_image = (col >= 0.0) & (row >= 0.0) & (col < w) & (row < h);
             // Exact in the image (row, col < 2^32); a saturating cast elsewhere, not used.
             let index = (row * w + col) as usize;
-            *o = if in_front & in_model & in_image {
+            out[i] = if in_front & in_model & in_image {
                 index
             } else {
                 NO_PIXEL
@@ -424,7 +428,10 @@ mod tests {
                 ));
             }
             let mut got = vec![0; points.len()];
-            cam.pixel_indices(&points, &mut got);
+            let xs: Vec<f64> = points.iter().map(|p| p.x).collect();
+            let ys: Vec<f64> = points.iter().map(|p| p.y).collect();
+            let zs: Vec<f64> = points.iter().map(|p| p.z).collect();
+            cam.pixel_indices_soa(&xs, &ys, &zs, &mut got);
             for (p, &index) in points.iter().zip(&got) {
                 let want = cam.pixel(p).map_or(NO_PIXEL, |(col, row)| {
                     row as usize * cam.width() as usize + col as usize

@@ -223,13 +223,32 @@ fn register_block(
     pixels: &mut [usize; BLOCK_POINTS],
     out: &mut Registered,
 ) {
-    // Pass 1: the pixel (row-major index) of every point, or why it has none.
-    let mut in_thermal = [Point3::origin(); BLOCK_POINTS];
-    for (q, p) in in_thermal.iter_mut().zip(points) {
-        *q = thermal_from_depth * p;
-    }
+    // Pass 1: the pixel (row-major index) of every point, or why it has none. The extrinsic
+    // first, into three arrays of coordinates, by nalgebra's arithmetic for `isometry * point`
+    // (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the translation), written out
+    // so that it vectorises.
     let n = points.len().min(BLOCK_POINTS);
-    camera.pixel_indices(&in_thermal[..n], &mut pixels[..n]);
+    let points = &points[..n];
+    let q = thermal_from_depth.rotation.quaternion();
+    let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
+    let t = thermal_from_depth.translation.vector;
+    let (tx, ty, tz) = (t.x, t.y, t.z);
+    let mut xs = [0.0f64; BLOCK_POINTS];
+    let mut ys = [0.0f64; BLOCK_POINTS];
+    let mut zs = [0.0f64; BLOCK_POINTS];
+    for (((p, x), y), z) in points.iter().zip(&mut xs).zip(&mut ys).zip(&mut zs) {
+        let (px, py, pz) = (p.x, p.y, p.z);
+        let ux = (qy * pz - qz * py) * 2.0;
+        let uy = (qz * px - qx * pz) * 2.0;
+        let uz = (qx * py - qy * px) * 2.0;
+        let cx = qy * uz - qz * uy;
+        let cy = qz * ux - qx * uz;
+        let cz = qx * uy - qy * ux;
+        *x = ux * qw + cx + px + tx;
+        *y = uy * qw + cy + py + ty;
+        *z = uz * qw + cz + pz + tz;
+    }
+    camera.pixel_indices_soa(&xs[..n], &ys[..n], &zs[..n], &mut pixels[..n]);
     for (code, p) in pixels.iter_mut().zip(points) {
         if !is_valid_depth_point(p) {
             *code = INVALID;
