@@ -286,6 +286,26 @@ impl CameraModel {
     // branches.
     #[allow(clippy::needless_bitwise_bool)]
     pub(crate) fn pixel_indices_soa(&self, xs: &[f64], ys: &[f64], zs: &[f64], out: &mut [usize]) {
+        // Through i32, which SSE2 converts two at a time (there is no vector conversion to
+        // 64-bit integers), when every index of the image fits.
+        if u64::from(self.width) * u64::from(self.height) <= i32::MAX as u64 {
+            self.pixel_indices_with(xs, ys, zs, out, |index| index as i32 as usize);
+        } else {
+            self.pixel_indices_with(xs, ys, zs, out, |index| index as usize);
+        }
+    }
+
+    /// [`Self::pixel_indices_soa`] with the conversion of an exact, in-image index given.
+    #[inline]
+    #[allow(clippy::needless_bitwise_bool)]
+    fn pixel_indices_with(
+        &self,
+        xs: &[f64],
+        ys: &[f64],
+        zs: &[f64],
+        out: &mut [usize],
+        to_index: impl Fn(f64) -> usize,
+    ) {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         let n = out.len().min(xs.len()).min(ys.len()).min(zs.len());
         let (xs, ys, zs, out) = (&xs[..n], &ys[..n], &zs[..n], &mut out[..n]);
@@ -304,8 +324,8 @@ impl CameraModel {
             let row = round_to_integer(v);
             // NaN fails every comparison.
             let in_image = (col >= 0.0) & (row >= 0.0) & (col < w) & (row < h);
-            // Exact in the image (row, col < 2^32); a saturating cast elsewhere, not used.
-            let index = (row * w + col) as usize;
+            // Exact in the image; a saturating cast elsewhere, not used.
+            let index = to_index(row * w + col);
             out[i] = if in_front & in_model & in_image {
                 index
             } else {
