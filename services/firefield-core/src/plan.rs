@@ -281,7 +281,8 @@ struct Open {
 struct OpenList {
     last: u64,
     buckets: [Vec<Open>; 65],
-    len: usize,
+    /// Bit `i` set: bucket `i` holds entries.
+    filled: u128,
 }
 
 impl OpenList {
@@ -289,7 +290,7 @@ impl OpenList {
         Self {
             last: 0,
             buckets: std::array::from_fn(|_| Vec::new()),
-            len: 0,
+            filled: 0,
         }
     }
 
@@ -299,35 +300,43 @@ impl OpenList {
 
     fn push(&mut self, f: f64, index: u32) {
         let key = order_key(f).max(self.last);
-        let b = self.bucket(key);
+        self.put(Open { key, index });
+    }
+
+    fn put(&mut self, entry: Open) {
+        let b = self.bucket(entry.key);
         if let Some(bucket) = self.buckets.get_mut(b) {
-            bucket.push(Open { key, index });
-            self.len += 1;
+            bucket.push(entry);
+            self.filled |= 1 << b;
         }
     }
 
     fn pop(&mut self) -> Option<Open> {
-        if self.len == 0 {
-            return None;
-        }
-        if self.buckets[0].is_empty() {
+        if self.filled & 1 == 0 {
             // The lowest non-empty bucket: its minimum is the new last key, and its entries all
             // go to lower buckets (they now agree with it on every bit above their first
             // difference).
-            let i = self.buckets.iter().position(|b| !b.is_empty())?;
-            let mut moving = std::mem::take(&mut self.buckets[i]);
+            if self.filled == 0 {
+                return None;
+            }
+            let i = self.filled.trailing_zeros() as usize;
+            let mut moving = std::mem::take(self.buckets.get_mut(i)?);
+            self.filled &= !(1 << i);
             self.last = moving.iter().map(|e| e.key).min()?;
             for e in moving.drain(..) {
-                let b = self.bucket(e.key);
-                if let Some(bucket) = self.buckets.get_mut(b) {
-                    bucket.push(e);
-                }
+                self.put(e);
             }
             // Keep the emptied vector's allocation for the next time this bucket fills.
-            self.buckets[i] = moving;
+            if let Some(bucket) = self.buckets.get_mut(i) {
+                *bucket = moving;
+            }
         }
-        self.len -= 1;
-        self.buckets[0].pop()
+        let first = &mut self.buckets[0];
+        let entry = first.pop();
+        if first.is_empty() {
+            self.filled &= !1;
+        }
+        entry
     }
 }
 
@@ -776,7 +785,12 @@ mod tests {
             _ => panic!("{what}: {got:?} vs the reference {want:?}"),
         };
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300);
-        assert!(close(got.cost, want.cost), "{what}: cost {} vs {}", got.cost, want.cost);
+        assert!(
+            close(got.cost, want.cost),
+            "{what}: cost {} vs {}",
+            got.cost,
+            want.cost
+        );
         assert_eq!(got.cells.first(), want.cells.first(), "{what}");
         assert_eq!(got.cells.last(), want.cells.last(), "{what}");
         assert_eq!(got.escape, want.escape, "{what}");
@@ -801,8 +815,15 @@ mod tests {
             total += step * cost[spec.index(b)];
             length += step;
         }
-        assert!(close(total, got.cost), "{what}: path costs {total}, plan says {}", got.cost);
-        assert!(close(length, got.length_m) || got.cells.len() == 1, "{what}");
+        assert!(
+            close(total, got.cost),
+            "{what}: path costs {total}, plan says {}",
+            got.cost
+        );
+        assert!(
+            close(length, got.length_m) || got.cells.len() == 1,
+            "{what}"
+        );
     }
 
     #[test]
