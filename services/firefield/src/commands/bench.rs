@@ -135,7 +135,7 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
         })
         .collect();
     let params = DbscanParams::default();
-    let ms = median_ms(runs.min(3), || dbscan(&hot, params));
+    let ms = median_ms(runs, || dbscan(&hot, params));
     results.push(row(
         "clustering",
         "DBSCAN on 200k hot points, eps 0.5, min_samples 2",
@@ -148,7 +148,7 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     let grid = walled_ground(big, 200.0, &mut rng);
     let fires = three_fires()?;
     let field_params = FieldParams::default();
-    let ms = median_ms(runs.min(3), || {
+    let ms = median_ms(runs, || {
         Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear)
     });
     results.push(row(
@@ -161,7 +161,7 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
     let field = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
-    let ms = median_ms(runs.min(3), || map.plan((-99.95, -99.95), (99.95, 99.95)));
+    let ms = median_ms(runs, || map.plan((-99.95, -99.95), (99.95, 99.95)));
     results.push(row(
         "planning",
         "A* on 2000×2000, opposite corners, heat field",
@@ -208,7 +208,7 @@ fn incremental(
         })
         .collect();
     let ms = median_ms_from(
-        runs.min(3),
+        runs,
         || state.clone(),
         |mut s| {
             s.insert_scan(&scan);
@@ -223,7 +223,7 @@ fn incremental(
     ));
     let moved = Fire::from_power(12.0, 6.0, 78_500.0)?;
     let ms = median_ms_from(
-        runs.min(3),
+        runs,
         || state.clone(),
         |mut s| {
             s.move_fire(0, moved);
