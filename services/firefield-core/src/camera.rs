@@ -288,7 +288,7 @@ impl CameraModel {
     pub(crate) fn pixel_indices_soa(&self, xs: &[f64], ys: &[f64], zs: &[f64], out: &mut [usize]) {
         // Through i32, which SSE2 converts two at a time (there is no vector conversion to
         // 64-bit integers), when every index of the image fits.
-        if u64::from(self.width) * u64::from(self.height) <= i32::MAX as u64 {
+        if i32::try_from(u64::from(self.width) * u64::from(self.height)).is_ok() {
             self.pixel_indices_with(xs, ys, zs, out, |index| index as i32 as usize);
         } else {
             self.pixel_indices_with(xs, ys, zs, out, |index| index as usize);

@@ -324,24 +324,33 @@ fn connected_components(points: &[Point3<f64>], eps: f64, min_samples: usize) ->
             }
         }
     }
-    // Number the components in the order of their lowest core index, as scikit-learn does.
-    let mut root_label = vec![NOISE; n_slots];
+    let core = |k: usize| min_samples <= 1 || linked[k] || start[k + 1] - start[k] >= 2;
+    Some(label_slots(&point_slot, core, &mut sets))
+}
+
+/// The label of every point from its slot (`point_slot`): [`NOISE`] unless its slot is `core`,
+/// else its component's, the components numbered in the order of their lowest core index, as
+/// scikit-learn does.
+fn label_slots(
+    point_slot: &[u32],
+    core: impl Fn(usize) -> bool,
+    sets: &mut DisjointSets,
+) -> Vec<i32> {
+    let mut root_label = vec![NOISE; sets.parent.len()];
     let mut next = 0;
-    let mut labels = vec![NOISE; n];
-    for (label, &k) in labels.iter_mut().zip(&point_slot) {
-        let k = k as usize;
-        let core = min_samples <= 1 || linked[k] || start[k + 1] - start[k] >= 2;
-        if !core {
+    let mut labels = vec![NOISE; point_slot.len()];
+    for (label, &k) in labels.iter_mut().zip(point_slot) {
+        if !core(k as usize) {
             continue;
         }
-        let root = sets.find(k as u32) as usize;
+        let root = sets.find(k) as usize;
         if root_label[root] == NOISE {
             root_label[root] = next;
             next += 1;
         }
         *label = root_label[root];
     }
-    Some(labels)
+    labels
 }
 
 /// The 62 "forward" offsets of the 5 × 5 × 5 neighbourhood of a fine cell (strides `sx`, `sy`,
