@@ -391,6 +391,10 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         // A planner that stays alive but falls silent after one path.
         let _planner = hub.alive(Service::Planner).await.unwrap();
         let mut statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let mut own = hub
+            .subscribe::<Status>(Topic::RobotStatus, 16)
+            .await
+            .unwrap();
         let mut poses = hub.subscribe::<Pose>(Topic::Pose, 64).await.unwrap();
         let paths = hub.publisher::<Path>(Topic::Path, false).await.unwrap();
         within("the sim's subscription", paths.wait_for_subscribers())
@@ -400,6 +404,9 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         let lost = status_in(&mut statuses, PlanState::LinkLost).await;
         assert_eq!(lost.goal_id, "g1");
         assert!(lost.message.contains("no fresh plan"), "{}", lost.message);
+        // The same report on the robot's own key, which the edge's access control lets it
+        // publish.
+        assert_eq!(status_in(&mut own, PlanState::LinkLost).await, lost);
         let moved = moved_over(&mut poses, 6).await;
         assert!(moved < 0.01, "it walks {moved} m without a plan");
 
@@ -407,6 +414,7 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
         let resumed = status_in(&mut statuses, PlanState::Following).await;
         assert_eq!(resumed.goal_id, "g1");
+        assert_eq!(status_in(&mut own, PlanState::Following).await, resumed);
         assert!(
             resumed.message.contains("fresh plan"),
             "{}",

@@ -15,6 +15,8 @@ pub(crate) struct Inputs {
     goal: Subscriber<Goal>,
     path: Subscriber<Path>,
     status: Subscriber<Status>,
+    /// The robot's own reports (`state/status`).
+    robot_status: Subscriber<Status>,
     fires: Subscriber<Fires>,
     config: Subscriber<FieldConfig>,
     /// Full grids and their windowed updates, assembled per robot.
@@ -44,6 +46,7 @@ impl Inputs {
             goal: bus.subscribe_fleet(Topic::Goal, 16).await?,
             path: bus.subscribe_fleet(Topic::Path, 16).await?,
             status: bus.subscribe_fleet(Topic::Status, 64).await?,
+            robot_status: bus.subscribe_fleet(Topic::RobotStatus, 16).await?,
             fires: bus.subscribe_fleet(Topic::Fires, 16).await?,
             config: bus.subscribe_fleet(Topic::FieldConfig, 16).await?,
             occupancy: bus.subscribe_grid_fleet(Topic::Occupancy, 2).await?,
@@ -71,6 +74,10 @@ impl Inputs {
                 Some(m) = self.status.recv() => {
                     let id = m.robot_id.clone();
                     fleet.update(&id, Kind::Status, |r| r.status = Some(Timed::now(m)));
+                }
+                Some(m) = self.robot_status.recv() => {
+                    let id = m.robot_id.clone();
+                    fleet.update(&id, Kind::RobotStatus, |r| r.own_status = Some(Timed::now(m)));
                 }
                 Some(m) = self.fires.recv() => {
                     let id = m.robot_id.clone();

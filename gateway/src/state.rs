@@ -43,6 +43,8 @@ pub(crate) struct Robot {
     pub goal: Option<Timed<Goal>>,
     pub path: Option<Timed<Path>>,
     pub status: Option<Timed<Status>>,
+    /// The robot's own last report (`state/status`: `link_lost`, `following` again).
+    pub own_status: Option<Timed<Status>>,
     pub fires: Option<Timed<Fires>>,
     pub config: Option<Timed<FieldConfig>>,
     pub occupancy: Option<Timed<Arc<Grid>>>,
@@ -57,6 +59,8 @@ pub(crate) enum Kind {
     Goal,
     Path,
     Status,
+    /// The robot's own report (`state/status`).
+    RobotStatus,
     Fires,
     Config,
     Grid,
@@ -169,8 +173,17 @@ pub(crate) fn path_view(robot: &Robot) -> Value {
 }
 
 pub(crate) fn status_view(robot: &Robot) -> Value {
+    status_of(robot.status.as_ref())
+}
+
+/// The robot's own last report, as [`status_view`].
+pub(crate) fn robot_status_view(robot: &Robot) -> Value {
+    status_of(robot.own_status.as_ref())
+}
+
+fn status_of(status: Option<&Timed<Status>>) -> Value {
     with_age(
-        robot.status.as_ref(),
+        status,
         |s| json!({"goal_id": s.goal_id, "state": s.state.as_str(), "message": s.message, "stamp_ns": s.stamp_ns}),
     )
 }
@@ -226,6 +239,7 @@ pub(crate) fn state_view(robot_id: &str, robot: &Robot) -> Value {
         "goal": goal_view(robot),
         "path": path_view(robot),
         "status": status_view(robot),
+        "robot_status": robot_status_view(robot),
         "fires": fires_view(robot),
         "config": config_view(robot),
         "grid": grid_info(robot),

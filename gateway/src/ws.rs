@@ -115,6 +115,7 @@ impl Stream {
             Kind::Goal => ("goal", state::goal_view),
             Kind::Path => ("path", state::path_view),
             Kind::Status => ("status", state::status_view),
+            Kind::RobotStatus => ("robot_status", state::robot_status_view),
             Kind::Fires => ("fires", state::fires_view),
             Kind::Config => ("config", state::config_view),
             Kind::Services => ("services", state::services_view),

@@ -18,6 +18,7 @@ use common::{
     Harness, OPERATOR, STAMP_NS, VIEWER, fires_message, observed_fire, recv, status_message,
 };
 use firefield_gateway::{GatewayOptions, ROUTES};
+use firefield_proto::keys::Topic;
 use firefield_proto::msg::{Fire, FireSource, OperatorFireAction, PlanState};
 use serde_json::Value;
 
@@ -750,4 +751,33 @@ async fn a_path_that_does_not_decode_is_a_json_error() {
         assert_eq!(status, StatusCode::BAD_REQUEST, "{uri}: {v}");
         assert!(v["error"].as_str().unwrap().contains("UTF-8"), "{uri}: {v}");
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_robots_own_reports_show_beside_the_planners_status() {
+    let h = Harness::start(GatewayOptions::default()).await;
+    let (_, s) = h.get("/api/v1/robots/spot1/state", None).await;
+    assert_eq!(s["robot_status"], Value::Null, "{s}");
+    let own = h
+        .robot
+        .bus
+        .publisher(Topic::RobotStatus, true)
+        .await
+        .unwrap();
+    h.robot
+        .status
+        .put(&status_message(STAMP_NS, "g1", PlanState::Following))
+        .await
+        .unwrap();
+    own.put(&status_message(STAMP_NS + 7, "g1", PlanState::LinkLost))
+        .await
+        .unwrap();
+    let s = common::eventually("both statuses", || async {
+        let (_, s) = h.get("/api/v1/robots/spot1/state", None).await;
+        (s["robot_status"]["state"] == "link_lost" && s["status"]["state"] == "following")
+            .then_some(s)
+    })
+    .await;
+    assert_eq!(s["robot_status"]["goal_id"], "g1");
+    assert_eq!(s["robot_status"]["stamp_ns"], STAMP_NS + 7);
 }

@@ -32,6 +32,10 @@ pub const ALIVE_GROUP: &str = "alive";
 pub enum Topic {
     /// `state/pose`: [`crate::msg::Pose`].
     Pose,
+    /// `state/status`: [`crate::msg::Status`], the robot's own reports (`link_lost` when its
+    /// plans stop coming, `following` when they come back), which it may publish where the
+    /// edge's access control keeps `plan/status` for the planner.
+    RobotStatus,
     /// `sensors/thermal`: [`crate::msg::ThermalImage`].
     Thermal,
     /// `sensors/depth`: [`crate::msg::DepthImage`].
@@ -68,8 +72,9 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in SPEC order.
-    pub const ALL: [Self; 17] = [
+    pub const ALL: [Self; 18] = [
         Self::Pose,
+        Self::RobotStatus,
         Self::Thermal,
         Self::Depth,
         Self::Lidar,
@@ -93,6 +98,7 @@ impl Topic {
     pub const fn parts(self) -> (&'static str, &'static str) {
         match self {
             Self::Pose => ("state", "pose"),
+            Self::RobotStatus => ("state", "status"),
             Self::Thermal => ("sensors", "thermal"),
             Self::Depth => ("sensors", "depth"),
             Self::Lidar => ("sensors", "lidar"),
@@ -153,7 +159,7 @@ impl Topic {
             Self::OperatorFires => "OperatorFire",
             Self::Goal => "Goal",
             Self::Path => "Path",
-            Self::Status => "Status",
+            Self::Status | Self::RobotStatus => "Status",
             Self::Stop => "Stop",
             Self::FieldConfig => "FieldConfig",
         }
@@ -262,6 +268,13 @@ impl FromStr for Service {
 #[must_use]
 pub fn pose(robot: &RobotId) -> String {
     Topic::Pose.key(robot)
+}
+
+/// `firefield/{robot}/state/status`. Payload: [`crate::msg::Status`], the robot's own
+/// reports (`link_lost`, `following` again), beside the planner's on `plan/status`.
+#[must_use]
+pub fn robot_status(robot: &RobotId) -> String {
+    Topic::RobotStatus.key(robot)
 }
 
 /// `firefield/{robot}/sensors/thermal`. Payload: [`crate::msg::ThermalImage`].

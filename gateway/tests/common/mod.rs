@@ -212,36 +212,54 @@ impl Harness {
     }
 
     /// Publishes a pose, the grids, fires and the config, and waits until the gateway has them.
+    ///
+    /// Puts them again every second until then, as the field service republishes its state:
+    /// Zenoh drops a put whose link queue is full (congestion control `Drop`, its default for
+    /// data), which a loaded machine can cause with grids of 40 and 160 KB put back to back.
     pub async fn publish_state(&self) {
         let (occupancy, flux) = grids(STAMP_NS);
         let header = Header::map(STAMP_NS, &spot());
-        self.robot
-            .pose
-            .put(&Pose::new(header, -5.0, 1.0, 0.0, 0.5))
-            .await
-            .unwrap();
-        self.robot.heat_flux.put(&flux).await.unwrap();
-        self.robot.occupancy.put(&occupancy).await.unwrap();
-        self.robot
-            .fires
-            .put(&fires_message(STAMP_NS, vec![observed_fire(3)]))
-            .await
-            .unwrap();
-        self.robot
-            .config
-            .put(&config_message(STAMP_NS))
-            .await
-            .unwrap();
-        eventually("the state at the gateway", || async {
-            let (_, s) = self.get("/api/v1/robots/spot1/state", Some(OPERATOR)).await;
-            let complete = !s["pose"].is_null()
-                && !s["grid"].is_null()
-                && !s["grid"]["heat_flux_age_s"].is_null()
-                && !s["fires"].is_null()
-                && !s["config"].is_null();
-            complete.then_some(())
-        })
-        .await;
+        let deadline = tokio::time::Instant::now() + WAIT;
+        loop {
+            self.robot
+                .pose
+                .put(&Pose::new(header.clone(), -5.0, 1.0, 0.0, 0.5))
+                .await
+                .unwrap();
+            self.robot.heat_flux.put(&flux).await.unwrap();
+            self.robot.occupancy.put(&occupancy).await.unwrap();
+            self.robot
+                .fires
+                .put(&fires_message(STAMP_NS, vec![observed_fire(3)]))
+                .await
+                .unwrap();
+            self.robot
+                .config
+                .put(&config_message(STAMP_NS))
+                .await
+                .unwrap();
+            let round = tokio::time::Instant::now() + Duration::from_secs(1);
+            loop {
+                let (_, s) = self.get("/api/v1/robots/spot1/state", Some(OPERATOR)).await;
+                let complete = !s["pose"].is_null()
+                    && !s["grid"].is_null()
+                    && !s["grid"]["heat_flux_age_s"].is_null()
+                    && !s["fires"].is_null()
+                    && !s["config"].is_null();
+                if complete {
+                    return;
+                }
+                let now = tokio::time::Instant::now();
+                assert!(
+                    now < deadline,
+                    "timed out waiting for the state at the gateway: {s}"
+                );
+                if now >= round {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+        }
     }
 
     pub async fn request(

@@ -11,6 +11,7 @@ fn every_key_has_the_spec_layout() {
     let r = spot();
     let expected = [
         (keys::pose(&r), "firefield/spot1/state/pose"),
+        (keys::robot_status(&r), "firefield/spot1/state/status"),
         (keys::thermal(&r), "firefield/spot1/sensors/thermal"),
         (keys::depth(&r), "firefield/spot1/sensors/depth"),
         (keys::lidar(&r), "firefield/spot1/sensors/lidar"),
@@ -86,6 +87,8 @@ fn topics_are_distinct_and_match_the_functions() {
     assert_eq!(Topic::FieldConfig.to_string(), "config/field");
     assert_eq!(Topic::HeatFlux.suffix(), "field/heat_flux");
     assert_eq!(Topic::HeatFlux.payload(), "Grid");
+    assert_eq!(Topic::RobotStatus.payload(), "Status");
+    assert_eq!(Topic::RobotStatus.suffix(), "state/status");
     assert_eq!(Topic::HeatFluxUpdate.payload(), "GridUpdate");
     assert_eq!(Topic::OccupancyUpdate.payload(), "GridUpdate");
     for topic in Topic::ALL {

@@ -124,7 +124,7 @@ pub async fn run_sim(
     let mut statuses = bus.subscribe::<Status>(Topic::Status, 8).await?;
     let mut stops = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
     let planner_alive = liveliness(&bus, Service::Planner).await?;
-    let report = bus.publisher::<Status>(Topic::Status, false).await?;
+    let report = Reports::declare(&bus).await?;
     let mut watchdog = Watchdog::new(options.stale_plan);
     let pose = bus.publisher::<Pose>(Topic::Pose, true).await?;
     let thermal = bus.publisher::<ThermalImage>(Topic::Thermal, false).await?;
@@ -232,6 +232,30 @@ async fn liveliness(
         .history(true)
         .await
         .map_err(|e| ServiceError::Setup(format!("liveliness of {key}: {e}")))
+}
+
+/// Where the robot's own status reports go.
+struct Reports {
+    plan: firefield_bus::Publisher<Status>,
+    state: firefield_bus::Publisher<Status>,
+}
+
+impl Reports {
+    /// On plan/status, where operators follow the goal, and on state/status, which the edge's
+    /// access control lets a robot publish (plan/status is the planner's there), kept for late
+    /// joiners.
+    async fn declare(bus: &Bus) -> Result<Self, ServiceError> {
+        Ok(Self {
+            plan: bus.publisher::<Status>(Topic::Status, false).await?,
+            state: bus.publisher::<Status>(Topic::RobotStatus, true).await?,
+        })
+    }
+
+    async fn put(&self, status: &Status) -> Result<(), ServiceError> {
+        self.state.put(status).await?;
+        self.plan.put(status).await?;
+        Ok(())
+    }
 }
 
 fn robot_status(
