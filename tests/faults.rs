@@ -610,3 +610,144 @@ fn each_edge_service_killed_alone_comes_back_where_it_was() {
         bus.close().await;
     });
 }
+
+/// The robot's state as the gateway at `url` reports it, once it has all of `pieces`.
+async fn gateway_state(
+    url: &str,
+    pieces: &'static [&'static str],
+    limit: Duration,
+) -> serde_json::Value {
+    let url = url.to_owned();
+    tokio::task::spawn_blocking(move || {
+        let deadline = Instant::now() + limit;
+        loop {
+            let (status, body) =
+                common::http("GET", &url, "/api/v1/robots/spot1/state", None, None);
+            if status == 200 {
+                let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+                if pieces.iter().all(|p| !v[p].is_null()) {
+                    return v;
+                }
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the gateway at {url} has not all of {pieces:?} within {limit:?}: {status} {body}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    })
+    .await
+    .unwrap()
+}
+
+#[test]
+fn a_gateway_killed_with_sigkill_restarts_with_the_robots_state() {
+    use firefield_proto::msg::{Fire, FireSource, Goal, Grid, GridSpec};
+    const PIECES: &[&str] = &["pose", "status", "fires", "grid"];
+    runtime().block_on(async {
+        // The edge's and the robot's state, kept for late joiners as the services keep it.
+        let (bus, hub) = router().await;
+        let robot = bus.robot_id().clone();
+        let h = Header::map(1_765_000_000_000_000_000, &robot);
+        let spec = GridSpec {
+            width: 200,
+            height: 200,
+            resolution_m: 0.1,
+            origin_x_m: -10.0,
+            origin_y_m: -10.0,
+        };
+        let occupancy = bus.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
+        let heat = bus.publisher::<Grid>(Topic::HeatFlux, true).await.unwrap();
+        let fires = bus.publisher::<Fires>(Topic::Fires, true).await.unwrap();
+        let pose = bus.publisher::<Pose>(Topic::Pose, true).await.unwrap();
+        let status = bus.publisher::<Status>(Topic::Status, true).await.unwrap();
+        let _field = bus
+            .alive(firefield_proto::keys::Service::Field)
+            .await
+            .unwrap();
+        let _planner = bus
+            .alive(firefield_proto::keys::Service::Planner)
+            .await
+            .unwrap();
+        occupancy
+            .put(&Grid::occupancy_from_u8(h.clone(), spec, vec![0; 200 * 200]).unwrap())
+            .await
+            .unwrap();
+        heat.put(&Grid::heat_flux_from_f32(h.clone(), spec, &vec![0.0_f32; 200 * 200]).unwrap())
+            .await
+            .unwrap();
+        fires
+            .put(&Fires {
+                stamp_ns: h.stamp_ns,
+                frame_id: h.frame_id.clone(),
+                robot_id: h.robot_id.clone(),
+                fires: vec![Fire {
+                    id: 4,
+                    x_m: 3.0,
+                    y_m: 2.0,
+                    radius_m: 0.34,
+                    power_w: 78_500.0,
+                    source: FireSource::Operator,
+                    last_seen_ns: h.stamp_ns,
+                }],
+                caution: 1.0,
+                q_danger_w_m2: 2500.0,
+            })
+            .await
+            .unwrap();
+        pose.put(&Pose::new(h.clone(), -5.0, 0.0, 0.0, 0.0))
+            .await
+            .unwrap();
+        status
+            .put(&Status {
+                stamp_ns: h.stamp_ns,
+                frame_id: h.frame_id.clone(),
+                robot_id: h.robot_id.clone(),
+                goal_id: "g1".into(),
+                state: PlanState::Following,
+                message: String::new(),
+            })
+            .await
+            .unwrap();
+        let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await.unwrap();
+
+        let (mut gateway, url) = common::start_gateway(&["--connect", &hub]);
+        let before = gateway_state(&url, PIECES, Duration::from_secs(30)).await;
+        gateway.0.kill().unwrap();
+        gateway.0.wait().unwrap();
+
+        // kill -9, then a new process: within 2 s it has the whole state again, from the
+        // late-joiner answers of the keys, and takes commands.
+        let restarted = Instant::now();
+        let (_gateway, url) = common::start_gateway(&["--connect", &hub]);
+        let after = gateway_state(&url, PIECES, Duration::from_secs(10)).await;
+        let back_after = restarted.elapsed();
+        eprintln!("the restarted gateway had the robot's state {back_after:?} after the restart");
+        assert!(back_after < Duration::from_secs(2), "{back_after:?}");
+        for piece in ["pose", "status", "fires"] {
+            let strip = |v: &serde_json::Value| {
+                let mut v = v[piece].clone();
+                v.as_object_mut().unwrap().remove("age_s");
+                v
+            };
+            assert_eq!(strip(&after), strip(&before), "{piece}");
+        }
+        assert_eq!(after["grid"]["width"], 200);
+        let goal_url = url.clone();
+        let (code, body) = tokio::task::spawn_blocking(move || {
+            common::http(
+                "POST",
+                &goal_url,
+                "/api/v1/robots/spot1/goal",
+                None,
+                Some(r#"{"x_m": 5.0, "y_m": 0.0}"#),
+            )
+        })
+        .await
+        .unwrap();
+        assert_eq!(code, 202, "{body}");
+        let goal = first(&mut goals, Duration::from_secs(10), "the goal", |_| true).await;
+        assert_eq!((goal.x_m, goal.y_m), (5.0, 0.0));
+        bus.close().await;
+    });
+}

@@ -5,50 +5,12 @@
 
 mod common;
 
-use std::io::{BufRead as _, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use common::*;
 
 const WAIT: Duration = Duration::from_secs(60);
-
-/// Starts `firefield run gateway` with `extra` arguments; returns it and the announced URL.
-fn start_gateway(extra: &[&str]) -> (Reaped, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_firefield"))
-        .args([
-            "run",
-            "gateway",
-            "--listen",
-            "tcp/127.0.0.1:0",
-            "--listen-http",
-            "127.0.0.1:0",
-        ])
-        .args(extra)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let stdout = child.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines() {
-            let Ok(line) = line else { break };
-            let _ = tx.send(line);
-        }
-    });
-    let line = rx
-        .recv_timeout(WAIT)
-        .expect("the gateway did not announce its URL");
-    let url = line
-        .split_whitespace()
-        .find(|w| w.starts_with("http://"))
-        .unwrap_or_else(|| panic!("no URL in {line:?}"))
-        .trim_end_matches(';')
-        .to_owned();
-    (Reaped(child), url)
-}
 
 /// One HTTP/1.1 GET on a fresh connection; returns the status code and the body.
 fn get(url: &str, path: &str, token: Option<&str>) -> (u16, String) {

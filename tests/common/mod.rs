@@ -205,3 +205,42 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// Starts `firefield run gateway` on loopback (Zenoh on `tcp/127.0.0.1:0`, HTTP on
+/// `127.0.0.1:0`) with `extra` arguments; returns it and the URL it announces.
+pub fn start_gateway(extra: &[&str]) -> (Reaped, String) {
+    use std::io::{BufRead as _, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_firefield"))
+        .args([
+            "run",
+            "gateway",
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--listen-http",
+            "127.0.0.1:0",
+        ])
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            let _ = tx.send(line);
+        }
+    });
+    let line = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the gateway did not announce its URL");
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .trim_end_matches(';')
+        .to_owned();
+    (Reaped(child), url)
+}

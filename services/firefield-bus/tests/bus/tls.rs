@@ -6,7 +6,7 @@ use std::path::Path;
 use firefield_bus::tls::{Role, Tls, make_certs};
 use firefield_bus::{Bus, BusConfig};
 use firefield_proto::keys::Topic;
-use firefield_proto::msg::{FieldConfig, Goal, Grid, GridSpec, Header};
+use firefield_proto::msg::{FieldConfig, Goal, Grid, GridSpec, Header, PlanState, Status};
 
 use crate::common::{STAMP_NS, pose, spot, within};
 
@@ -72,15 +72,25 @@ fn field_config() -> FieldConfig {
 }
 
 /// Everything the client's link carried before this has been through the router: a
-/// subscription's history query (on the same link, after them) has been answered.
+/// subscription's history query (on the same link, after them) has been answered. A query
+/// that goes unanswered (seen about once in three runs on a loaded machine, right after the
+/// TLS session opens) is asked again by a new subscription, up to 10 s in all.
 async fn barrier(client: &Bus) {
-    let mut config = within(
-        "the barrier's subscription",
-        client.subscribe::<FieldConfig>(Topic::FieldConfig, 1),
-    )
-    .await
-    .unwrap();
-    within("the barrier's answer", config.recv()).await.unwrap();
+    within("the barrier's answer", async {
+        loop {
+            let mut config = client
+                .subscribe::<FieldConfig>(Topic::FieldConfig, 1)
+                .await
+                .unwrap();
+            if tokio::time::timeout(std::time::Duration::from_secs(3), config.recv())
+                .await
+                .is_ok_and(|c| c.is_some())
+            {
+                return;
+            }
+        }
+    })
+    .await;
 }
 
 // One story, told in order: the certificates, then each role at the router.
@@ -120,6 +130,11 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
     let mut goals = router.subscribe::<Goal>(Topic::Goal, 8).await.unwrap();
     let mut grids = router.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
     let mut poses = router.subscribe(Topic::Pose, 8).await.unwrap();
+    let mut plan_statuses = router.subscribe::<Status>(Topic::Status, 8).await.unwrap();
+    let mut own_statuses = router
+        .subscribe::<Status>(Topic::RobotStatus, 8)
+        .await
+        .unwrap();
     // The router's latest config answers the barrier queries.
     let config = router
         .publisher::<FieldConfig>(Topic::FieldConfig, true)
@@ -197,12 +212,39 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
         .put(&pose(1.5))
         .await
         .unwrap();
+    // Its own link_lost report passes on state/status; plan/status is the planner's.
+    let lost = Status {
+        stamp_ns: STAMP_NS,
+        frame_id: "map".to_owned(),
+        robot_id: "spot1".to_owned(),
+        goal_id: "g1".to_owned(),
+        state: PlanState::LinkLost,
+        message: "no fresh plan for 1.0 s".to_owned(),
+    };
+    for topic in [Topic::Status, Topic::RobotStatus] {
+        robot
+            .publisher::<Status>(topic, false)
+            .await
+            .unwrap()
+            .put(&lost)
+            .await
+            .unwrap();
+    }
     barrier(&robot).await;
     assert_eq!(
         within("the robot's pose", poses.recv()).await,
         Some(pose(1.5))
     );
     assert_eq!(goals.try_recv(), None, "the robot published a goal");
+    assert_eq!(
+        within("the robot's own status", own_statuses.recv()).await,
+        Some(lost)
+    );
+    assert_eq!(
+        plan_statuses.try_recv(),
+        None,
+        "the robot published plan/status"
+    );
 
     // Without a certificate, or with one from another CA, no session.
     let no_cert = tmp.path().join("no-cert.json5");
