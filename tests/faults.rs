@@ -111,6 +111,43 @@ async fn assert_holds(poses: &mut Subscriber<Pose>, span: Duration) {
     assert!(seen > 3, "only {seen} poses in {span:?}");
 }
 
+/// An operator marks a 20 kW fire at (0, 8), off the route; returns it once the field service
+/// has it and has saved it to `saved` (its fire map is written off the service's loop).
+async fn mark_fire(
+    bus: &Bus,
+    operator: &firefield_bus::Publisher<OperatorFire>,
+    fires: &mut Subscriber<Fires>,
+    saved: &std::path::Path,
+) -> firefield_proto::msg::Fire {
+    let header = Header::map(1, bus.robot_id());
+    operator
+        .put(&OperatorFire {
+            stamp_ns: header.stamp_ns,
+            frame_id: header.frame_id,
+            robot_id: header.robot_id,
+            action: OperatorFireAction::Add {
+                fire_id: None,
+                x_m: 0.0,
+                y_m: 8.0,
+                power_w: 20_000.0,
+            },
+        })
+        .await
+        .unwrap();
+    let marked = first(fires, Duration::from_secs(10), "the operator fire", |f| {
+        f.fires.iter().any(|f| f.y_m == 8.0)
+    })
+    .await;
+    tokio::time::timeout(Duration::from_secs(10), async {
+        while !std::fs::read_to_string(saved).is_ok_and(|s| s.contains("20000")) {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await
+    .expect("the fire map is saved");
+    marked.fires.iter().find(|f| f.y_m == 8.0).unwrap().clone()
+}
+
 #[test]
 fn an_edge_killed_with_sigkill_restarts_with_its_fire_map_and_goal() {
     let state = tempfile::tempdir().unwrap();
@@ -159,38 +196,13 @@ fn an_edge_killed_with_sigkill_restarts_with_its_fire_map_and_goal() {
         })
         .await;
         let goal_id = following.goal_id.clone();
-        let header = Header::map(1, bus.robot_id());
-        operator
-            .put(&OperatorFire {
-                stamp_ns: header.stamp_ns,
-                frame_id: header.frame_id,
-                robot_id: header.robot_id,
-                action: OperatorFireAction::Add {
-                    fire_id: None,
-                    x_m: 0.0,
-                    y_m: 8.0,
-                    power_w: 20_000.0,
-                },
-            })
-            .await
-            .unwrap();
-        let marked = first(
+        let fire = mark_fire(
+            &bus,
+            &operator,
             &mut fires,
-            Duration::from_secs(10),
-            "the operator fire",
-            |f| f.fires.iter().any(|f| f.y_m == 8.0),
+            &state.path().join("fire_map.json"),
         )
         .await;
-        let fire = marked.fires.iter().find(|f| f.y_m == 8.0).unwrap().clone();
-        // Let the fire map reach the disk (it is saved off the service's loop).
-        let saved = state.path().join("fire_map.json");
-        tokio::time::timeout(Duration::from_secs(10), async {
-            while !std::fs::read_to_string(&saved).is_ok_and(|s| s.contains("20000")) {
-                tokio::time::sleep(Duration::from_millis(20)).await;
-            }
-        })
-        .await
-        .expect("the fire map is saved");
         let moving = first(&mut poses, Duration::from_secs(10), "a pose", |p| {
             p.x_m > -4.0
         })
@@ -488,37 +500,13 @@ fn each_edge_service_killed_alone_comes_back_where_it_was() {
         })
         .await;
         let goal_id = following.goal_id.clone();
-        let header = Header::map(1, bus.robot_id());
-        operator
-            .put(&OperatorFire {
-                stamp_ns: header.stamp_ns,
-                frame_id: header.frame_id,
-                robot_id: header.robot_id,
-                action: OperatorFireAction::Add {
-                    fire_id: None,
-                    x_m: 0.0,
-                    y_m: 8.0,
-                    power_w: 20_000.0,
-                },
-            })
-            .await
-            .unwrap();
-        let marked = first(
+        let fire = mark_fire(
+            &bus,
+            &operator,
             &mut fires,
-            Duration::from_secs(10),
-            "the operator fire",
-            |f| f.fires.iter().any(|f| f.y_m == 8.0),
+            &field_state.path().join("fire_map.json"),
         )
         .await;
-        let fire = marked.fires.iter().find(|f| f.y_m == 8.0).unwrap().clone();
-        let saved = field_state.path().join("fire_map.json");
-        tokio::time::timeout(Duration::from_secs(10), async {
-            while !std::fs::read_to_string(&saved).is_ok_and(|s| s.contains("20000")) {
-                tokio::time::sleep(Duration::from_millis(20)).await;
-            }
-        })
-        .await
-        .expect("the fire map is saved");
 
         // The planner alone, kill -9: the robot holds; restarted, it plans the goal it had.
         planner.0.kill().unwrap();

@@ -66,6 +66,31 @@ async fn wait_alive(hub: &Bus, service: Service) {
     .await;
 }
 
+/// The field service on `spec`, on the simulated clock at T0, as a client of the router `hub`;
+/// returns once its liveliness token is there.
+async fn start_field(
+    hub: &Bus,
+    client: &BusConfig,
+    spec: GridSpec,
+) -> (
+    ShutdownHandle,
+    tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
+) {
+    let handle = ShutdownHandle::new();
+    let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+    let bus = within("the service session", Bus::open(client))
+        .await
+        .unwrap();
+    let options = FieldOptions {
+        spec,
+        params: FieldParams::default(),
+        state_dir: None,
+    };
+    let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
+    wait_alive(hub, Service::Field).await;
+    (handle, task)
+}
+
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -140,18 +165,8 @@ fn perception_turns_a_thermal_and_depth_frame_into_hot_clusters() {
 fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
-        let bus = within("the service session", Bus::open(&client))
-            .await
-            .unwrap();
-        let options = FieldOptions {
-            spec: GridSpec::square(20.0, 0.1, None).unwrap(),
-            params: FieldParams::default(),
-            state_dir: None,
-        };
-        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
-        wait_alive(&hub, Service::Field).await;
+        let (handle, task) =
+            start_field(&hub, &client, GridSpec::square(20.0, 0.1, None).unwrap()).await;
         let mut occupancy = hub.subscribe::<Grid>(Topic::Occupancy, 4).await.unwrap();
         let mut fires = hub.subscribe::<Fires>(Topic::Fires, 4).await.unwrap();
         let lidar = hub
@@ -479,19 +494,8 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
     runtime().block_on(async {
         let (hub, client) = network().await;
         let robot = hub.robot_id().clone();
-        let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
-        let bus = within("the service session", Bus::open(&client))
-            .await
-            .unwrap();
         let spec = GridSpec::square(200.0, 0.1, None).unwrap();
-        let options = FieldOptions {
-            spec,
-            params: FieldParams::default(),
-            state_dir: None,
-        };
-        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
-        wait_alive(&hub, Service::Field).await;
+        let (handle, task) = start_field(&hub, &client, spec).await;
         let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
         let mut heat_flux = hub.subscribe_grid(Topic::HeatFlux, 4).await.unwrap();
         let mut occupancy_updates = hub
@@ -656,18 +660,8 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
 fn field_publishes_what_it_still_holds_when_it_stops() {
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
-        let bus = within("the service session", Bus::open(&client))
-            .await
-            .unwrap();
-        let options = FieldOptions {
-            spec: GridSpec::square(20.0, 0.1, None).unwrap(),
-            params: FieldParams::default(),
-            state_dir: None,
-        };
-        let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
-        wait_alive(&hub, Service::Field).await;
+        let (handle, task) =
+            start_field(&hub, &client, GridSpec::square(20.0, 0.1, None).unwrap()).await;
         let mut fires = hub.subscribe::<Fires>(Topic::Fires, 8).await.unwrap();
         let hot = hub
             .publisher::<HotClusters>(Topic::HotClusters, false)
