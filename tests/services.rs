@@ -91,6 +91,27 @@ async fn start_field(
     (handle, task)
 }
 
+/// Hot clusters at T0 of one flame, 0.5 m × 0.4 m × 0.5 m standing on the floor at `(x, y)`.
+fn flame(robot: &RobotId, [x, y]: [f64; 2]) -> HotClusters {
+    let h = Header::map(T0, robot);
+    HotClusters {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        clusters: vec![firefield_proto::msg::HotCluster {
+            id: 0,
+            n_points: 300,
+            centroid: [x, y, 0.3],
+            min: [x - 0.25, y - 0.2, 0.0],
+            max: [x + 0.25, y + 0.2, 0.5],
+            max_temperature_k: 465.65,
+        }],
+        fire: Some(0),
+        n_hot: 300,
+        view: None,
+    }
+}
+
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -204,26 +225,7 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         within("field's subscriptions", hot.wait_for_subscribers())
             .await
             .unwrap();
-        let cluster = firefield_proto::msg::HotCluster {
-            id: 0,
-            n_points: 300,
-            centroid: [0.0, 0.0, 0.3],
-            min: [-0.25, -0.2, 0.0],
-            max: [0.25, 0.2, 0.5],
-            max_temperature_k: 465.65,
-        };
-        let h = Header::map(T0, hub.robot_id());
-        hot.put(&HotClusters {
-            stamp_ns: h.stamp_ns,
-            frame_id: h.frame_id,
-            robot_id: h.robot_id,
-            clusters: vec![cluster],
-            fire: Some(0),
-            n_hot: 300,
-            view: None,
-        })
-        .await
-        .unwrap();
+        hot.put(&flame(hub.robot_id(), [0.0, 0.0])).await.unwrap();
         // The clusters wait in the field's sequencer for the pose, which never comes, until
         // they have been held 2 s; meanwhile the field republishes its last outputs.
         let one = within("the fire", async {
@@ -670,25 +672,7 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         within("field's subscriptions", hot.wait_for_subscribers())
             .await
             .unwrap();
-        let h = Header::map(T0, hub.robot_id());
-        hot.put(&HotClusters {
-            stamp_ns: h.stamp_ns,
-            frame_id: h.frame_id,
-            robot_id: h.robot_id,
-            clusters: vec![firefield_proto::msg::HotCluster {
-                id: 0,
-                n_points: 300,
-                centroid: [1.0, 2.0, 0.3],
-                min: [0.75, 1.8, 0.0],
-                max: [1.25, 2.2, 0.5],
-                max_temperature_k: 465.65,
-            }],
-            fire: Some(0),
-            n_hot: 300,
-            view: None,
-        })
-        .await
-        .unwrap();
+        hot.put(&flame(hub.robot_id(), [1.0, 2.0])).await.unwrap();
         // A query to the field's session travels behind the put on the same link: once it is
         // answered, the clusters are in the field's queue, where they wait for a pose (none
         // comes) for up to 2 s.
