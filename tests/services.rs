@@ -707,3 +707,44 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         );
     });
 }
+
+#[test]
+fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_frame() {
+    use firefield_services::latency::{EndToEndOptions, end_to_end};
+    runtime().block_on(async {
+        let options = EndToEndOptions {
+            cycles: 3,
+            // Debug builds: time for every frame's outputs before the next frame.
+            frame_period: Duration::from_millis(400),
+            start_timeout: Duration::from_secs(60),
+        };
+        let measured = within("the end-to-end run", end_to_end(options))
+            .await
+            .unwrap();
+        assert_eq!(measured.frames.len(), 9);
+        for (i, frame) in measured.frames.iter().enumerate() {
+            // Every frame: perception's clusters (with the view, lit or not) and a time for them.
+            let hot = frame
+                .hot_clusters_ms
+                .unwrap_or_else(|| panic!("frame {i}: no clusters"));
+            assert!(hot > 0.0, "frame {i}: clusters {hot} ms after the frame");
+            match i % 3 {
+                // Dark, once: the fire is kept (one cold frame), the plan stays.
+                0 => assert_eq!(frame.path_detours, None, "frame {i}: {frame:?}"),
+                // Dark, twice: the fire is cleared and the path goes straight.
+                1 => assert_eq!(frame.path_detours, Some(false), "frame {i}: {frame:?}"),
+                // Lit: the fire is found and the path goes around it.
+                _ => assert_eq!(frame.path_detours, Some(true), "frame {i}: {frame:?}"),
+            }
+            if let (Some(path), Some(grid)) = (frame.path_ms, frame.occupancy_ms) {
+                assert!(
+                    hot <= grid && grid <= path,
+                    "frame {i}: out of order: {frame:?}"
+                );
+            }
+        }
+        assert_eq!(measured.paths(), 6);
+        let p50 = measured.path_p50_ms().unwrap();
+        eprintln!("end to end (debug build): path p50 {p50:.1} ms, {measured:?}");
+    });
+}

@@ -6,6 +6,7 @@
 
 mod demo;
 mod edge;
+pub mod latency;
 pub mod persist;
 mod robot;
 mod shutdown;

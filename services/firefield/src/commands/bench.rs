@@ -14,6 +14,7 @@ use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{three_fires, walled_ground};
+use firefield_services::latency::{self, EndToEndOptions};
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
@@ -31,6 +32,9 @@ pub struct Args {
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
+    /// Leave out the end-to-end run (perception, field and planner on in-process Zenoh).
+    #[arg(long)]
+    no_end_to_end: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -85,7 +89,10 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads as usize)
         .build()?;
-    let results = pool.install(|| workloads(a.runs))?;
+    let mut results = pool.install(|| workloads(a.runs))?;
+    if !a.no_end_to_end {
+        results.extend(end_to_end(a.runs)?);
+    }
     Outcome::new(
         &Summary {
             runs: a.runs,
@@ -237,4 +244,53 @@ fn incremental(
         30.0,
     ));
     Ok(results)
+}
+
+/// The pipeline end to end, 200 × 200, on in-process Zenoh (see
+/// [`firefield_services::latency`]): `runs` cycles of a fire lit and going out, two new paths
+/// each (at least 5 cycles). Its services run on a tokio runtime of two workers and use the
+/// global rayon pool, not `--threads`.
+fn end_to_end(runs: u32) -> Result<Vec<Row>> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let options = EndToEndOptions {
+        cycles: runs.max(5),
+        ..EndToEndOptions::default()
+    };
+    let measured = runtime.block_on(latency::end_to_end(options))?;
+    let frames = measured.frames.len();
+    let paths = measured.paths();
+    // A fire lit or gone out must change the plan: fewer paths than that means the run measured
+    // something else.
+    if paths < frames * 2 / 3 {
+        anyhow::bail!(
+            "the end-to-end run gave {paths} new paths for {frames} frames (expected {})",
+            frames * 2 / 3
+        );
+    }
+    let p50 = |stage: fn(&latency::FrameLatency) -> Option<f64>| {
+        measured.median_ms(stage).unwrap_or(f64::NAN)
+    };
+    Ok(vec![
+        row(
+            "end to end",
+            "200×200: sensor frame in → hot clusters out (perception)",
+            p50(|f| f.hot_clusters_ms),
+            10.0,
+        ),
+        row(
+            "end to end",
+            "200×200: sensor frame in → occupancy grid out (field)",
+            p50(|f| f.occupancy_ms),
+            10.0,
+        ),
+        row(
+            "end to end",
+            "200×200: sensor frame in → new path out (planner), p50",
+            p50(|f| f.path_ms),
+            10.0,
+        ),
+    ])
 }
