@@ -3,6 +3,7 @@
 //! camera's view (so the edge can clear fires it saw cold), plus a downsampled thermal cloud.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use firefield_core::dbscan::DbscanParams;
 use firefield_core::detect::{self, DEFAULT_HOT_K};
@@ -51,6 +52,17 @@ pub struct PerceptionOutput {
     pub thermal_cloud: PointCloud,
 }
 
+/// One registered frame's hot clusters, and what its thermal cloud is made of: the clusters are
+/// what the edge waits for, so the perception service sends them before it builds the cloud
+/// ([`Perception::thermal_cloud`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detected {
+    pub hot_clusters: HotClusters,
+    /// The registered points, map frame, and their temperatures (NaN: no reading).
+    points: Vec<Point3<f64>>,
+    temperature_k: Vec<f64>,
+}
+
 /// The perception node.
 #[derive(Debug)]
 pub struct Perception {
@@ -72,21 +84,18 @@ impl Perception {
     }
 
     /// A thermal frame: processed with the waiting depth frame if their stamps pair.
-    pub fn on_thermal(
-        &mut self,
-        thermal: ThermalImage,
-    ) -> Result<Option<PerceptionOutput>, NodeError> {
+    pub fn on_thermal(&mut self, thermal: ThermalImage) -> Result<Option<Detected>, NodeError> {
         self.thermal = Some(thermal);
         self.try_pair()
     }
 
     /// A depth frame: processed with the waiting thermal frame if their stamps pair.
-    pub fn on_depth(&mut self, depth: DepthImage) -> Result<Option<PerceptionOutput>, NodeError> {
+    pub fn on_depth(&mut self, depth: DepthImage) -> Result<Option<Detected>, NodeError> {
         self.depth = Some(depth);
         self.try_pair()
     }
 
-    fn try_pair(&mut self) -> Result<Option<PerceptionOutput>, NodeError> {
+    fn try_pair(&mut self) -> Result<Option<Detected>, NodeError> {
         let (Some(t), Some(d)) = (&self.thermal, &self.depth) else {
             return Ok(None);
         };
@@ -102,7 +111,7 @@ impl Perception {
         let (Some(t), Some(d)) = (self.thermal.take(), self.depth.take()) else {
             return Ok(None);
         };
-        self.process(&t, &d).map(Some)
+        self.detect(&t, &d).map(Some)
     }
 
     /// Registration, map transform, detection and the thermal cloud of one pair of frames.
@@ -111,6 +120,20 @@ impl Perception {
         thermal: &ThermalImage,
         depth: &DepthImage,
     ) -> Result<PerceptionOutput, NodeError> {
+        let detected = self.detect(thermal, depth)?;
+        let thermal_cloud = self.thermal_cloud(&detected)?;
+        Ok(PerceptionOutput {
+            hot_clusters: detected.hot_clusters,
+            thermal_cloud,
+        })
+    }
+
+    /// Registration, map transform and detection of one pair of frames: the hot clusters.
+    pub fn detect(
+        &self,
+        thermal: &ThermalImage,
+        depth: &DepthImage,
+    ) -> Result<Detected, NodeError> {
         let thermal_camera = camera(&thermal.intrinsics, thermal.width, thermal.height)?;
         let image = CoreThermal::from_kelvin(thermal.width, thermal.height, thermal.kelvin()?)?;
         let depth_camera = camera(&depth.intrinsics, depth.width, depth.height)?;
@@ -168,18 +191,26 @@ impl Perception {
                 max_range_m: self.params.max_range_m,
             }),
         };
-        let cloud = self.downsample(&in_map, &registered.temperature_k);
-        let thermal_cloud = PointCloud::from_xyzt(Header::map(stamp, &self.robot), &cloud)?;
-        Ok(PerceptionOutput {
+        Ok(Detected {
             hot_clusters,
-            thermal_cloud,
+            points: in_map,
+            temperature_k: registered.temperature_k,
         })
+    }
+
+    /// The thermal cloud of a detected frame: the hottest point of every voxel, at the frame's
+    /// stamp.
+    pub fn thermal_cloud(&self, detected: &Detected) -> Result<PointCloud, NodeError> {
+        let cloud = self.downsample(&detected.points, &detected.temperature_k);
+        let header = Header::map(detected.hot_clusters.stamp_ns, &self.robot);
+        Ok(PointCloud::from_xyzt(header, &cloud)?)
     }
 
     /// The hottest point of every voxel, points without a reading left out, capped in number.
     fn downsample(&self, points: &[Point3<f64>], temperature_k: &[f64]) -> Vec<[f32; 4]> {
         let voxel = self.params.cloud_voxel_m.max(1e-3);
-        let mut best: HashMap<[i64; 3], [f32; 4]> = HashMap::new();
+        let mut best: HashMap<[i64; 3], [f32; 4], BuildHasherDefault<VoxelHasher>> =
+            HashMap::with_capacity_and_hasher(points.len() / 4, BuildHasherDefault::default());
         for (p, &t) in points.iter().zip(temperature_k) {
             if !t.is_finite() {
                 continue;
@@ -208,5 +239,42 @@ impl Perception {
         });
         out.truncate(self.params.max_cloud_points);
         out
+    }
+}
+
+/// The hasher of the cloud's voxel keys: a multiply and a rotation per integer. The keys come
+/// from the robot's own sensors, not from anyone who could pick colliding ones, and the default
+/// SipHash took most of the cloud's time (about 1 ms of a 1.8 ms frame of 25 000 points).
+#[derive(Debug, Default)]
+struct VoxelHasher(u64);
+
+impl VoxelHasher {
+    const K: u64 = 0x9e37_79b9_7f4a_7c15;
+
+    fn mix(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(23) ^ v).wrapping_mul(Self::K);
+    }
+}
+
+impl Hasher for VoxelHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.mix(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.mix(v as u64);
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.mix(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        // The high bits are the best mixed; hashbrown takes its control bits from the top.
+        self.0 ^ (self.0 >> 29)
     }
 }

@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
 
-use firefield_bus::{Bus, BusConfig, Clock, WallClock};
+use firefield_bus::{Bus, BusConfig, Clock, SimClock};
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::keys::Topic;
 use firefield_proto::msg::{
@@ -33,6 +33,9 @@ use crate::{
     FieldOptions, PlannerOptions, ServiceError, ShutdownHandle, run_field, run_perception,
     run_planner,
 };
+
+/// The stamp the run starts at (2025-12-06, ns since the Unix epoch).
+const START_NS: u64 = 1_765_000_000_000_000_000;
 
 /// How the end-to-end run goes.
 #[derive(Debug, Clone, Copy)]
@@ -63,6 +66,8 @@ pub struct FrameLatency {
     pub lit: bool,
     /// Perception's hot clusters of the frame.
     pub hot_clusters_ms: Option<f64>,
+    /// Whether they held a fire.
+    pub fire_seen: Option<bool>,
     /// The last changed occupancy grid at the frame's stamp.
     pub occupancy_ms: Option<f64>,
     /// The last path at the frame's stamp (none when the frame did not change the plan).
@@ -102,7 +107,7 @@ impl EndToEnd {
 /// What the observer saw at one stamp.
 #[derive(Debug, Default)]
 struct Seen {
-    hot: Option<Instant>,
+    hot: Option<(Instant, bool)>,
     occupancy: Option<Instant>,
     path: Option<(Instant, bool)>,
 }
@@ -152,13 +157,14 @@ impl Sensors {
         })
     }
 
-    /// Puts the frame; returns when its first message went.
+    /// Puts the frame, the camera's images first (they start the longest chain: perception,
+    /// then the field, then the planner); returns when its first message went.
     async fn put(&self, frame: &Frame) -> Result<Instant, ServiceError> {
         let start = Instant::now();
+        self.thermal.put(&frame.thermal).await?;
+        self.depth.put(&frame.depth).await?;
         self.pose.put(&frame.pose).await?;
         self.lidar.put(&frame.lidar).await?;
-        self.depth.put(&frame.depth).await?;
-        self.thermal.put(&frame.thermal).await?;
         Ok(start)
     }
 
@@ -193,7 +199,10 @@ pub async fn end_to_end(options: EndToEndOptions) -> Result<EndToEnd, ServiceErr
         mode: Some("client".to_owned()),
         ..BusConfig::new(robot)
     };
-    let clock: Arc<dyn Clock> = Arc::new(WallClock);
+    // Frames are stamped on a schedule, not by the wall clock: the simulator's noise follows the
+    // stamps, so every run sees the same images.
+    let clock = SimClock::new(START_NS);
+    let shared: Arc<dyn Clock> = Arc::new(clock.clone());
     let stop = ShutdownHandle::new();
     let mut tasks = tokio::task::JoinSet::new();
     let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
@@ -204,7 +213,7 @@ pub async fn end_to_end(options: EndToEndOptions) -> Result<EndToEnd, ServiceErr
     ));
     tasks.spawn(run_field(
         Bus::open(&service_config).await?,
-        clock.clone(),
+        shared.clone(),
         FieldOptions {
             spec: lit_sim_scenario.map.spec().map_err(setup)?,
             params: lit_sim_scenario.field.params().map_err(setup)?,
@@ -214,11 +223,11 @@ pub async fn end_to_end(options: EndToEndOptions) -> Result<EndToEnd, ServiceErr
     ));
     tasks.spawn(run_planner(
         Bus::open(&service_config).await?,
-        clock.clone(),
+        shared,
         PlannerOptions::default(),
         stop.subscribe(),
     ));
-    let measured = drive(&hub, clock.as_ref(), &lit_sim_scenario, options).await;
+    let measured = drive(&hub, &clock, &lit_sim_scenario, options).await;
     stop.stop();
     while let Some(joined) = tasks.join_next().await {
         match joined {
@@ -234,12 +243,21 @@ pub async fn end_to_end(options: EndToEndOptions) -> Result<EndToEnd, ServiceErr
 /// Sends the frames from `hub` and times what comes back.
 async fn drive(
     hub: &Bus,
-    clock: &dyn Clock,
+    clock: &SimClock,
     lit_scenario: &Scenario,
     options: EndToEndOptions,
 ) -> Result<EndToEnd, ServiceError> {
     let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
     let start_ns = clock.now_ns();
+    let period_ns = u64::try_from(options.frame_period.as_nanos()).unwrap_or(u64::MAX);
+    let mut frame_ns = start_ns;
+    // The stamp of the next frame; the services' clock stands just past it, so that the
+    // planner's periodic resend of its path never carries a frame's stamp.
+    let mut next_stamp = || {
+        frame_ns = frame_ns.saturating_add(period_ns);
+        clock.set(frame_ns + 1);
+        frame_ns
+    };
     let lit = Sim::new(lit_scenario, start_ns).map_err(setup)?;
     let dark = Sim::new(&scenario(false)?, start_ns).map_err(setup)?;
     let mut hot = hub.subscribe::<HotClusters>(Topic::HotClusters, 64).await?;
@@ -266,7 +284,7 @@ async fn drive(
                 "no path from the pipeline in time".into(),
             ));
         }
-        sensors.put(&frame(&lit, clock.now_ns())).await?;
+        sensors.put(&frame(&lit, next_stamp())).await?;
         if let Ok(Some(_)) = tokio::time::timeout(options.frame_period, paths.recv()).await {
             break;
         }
@@ -292,14 +310,14 @@ async fn drive(
                     continue;
                 }
                 let is_lit = pattern[next % 3];
-                let now_ns = clock.now_ns();
+                let now_ns = next_stamp();
                 let sim = if is_lit { &lit } else { &dark };
                 let messages = frame(sim, now_ns);
                 put_at.push((now_ns, is_lit, sensors.put(&messages).await?));
                 next += 1;
             }
             Some(m) = hot.recv() => {
-                seen.entry(m.stamp_ns).or_default().hot = Some(Instant::now());
+                seen.entry(m.stamp_ns).or_default().hot = Some((Instant::now(), m.fire.is_some()));
             }
             Some(g) = occupancy.recv() => {
                 // The field's periodic republish (the same cells again) is no output of a frame.
@@ -323,7 +341,8 @@ async fn drive(
             let s = seen.remove(&stamp).unwrap_or_default();
             FrameLatency {
                 lit,
-                hot_clusters_ms: ms(from, s.hot),
+                hot_clusters_ms: ms(from, s.hot.map(|(at, _)| at)),
+                fire_seen: s.hot.map(|(_, fire)| fire),
                 occupancy_ms: ms(from, s.occupancy),
                 path_ms: ms(from, s.path.map(|(at, _)| at)),
                 path_detours: s.path.map(|(_, d)| d),

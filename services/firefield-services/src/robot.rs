@@ -37,9 +37,13 @@ pub async fn run_perception(
             Some(d) = depth.recv() => node.on_depth(d),
         };
         match result {
-            Ok(Some(out)) => {
-                hot.put(&out.hot_clusters).await?;
-                cloud.put(&out.thermal_cloud).await?;
+            Ok(Some(detected)) => {
+                // The clusters first: the field waits for them, nobody waits for the cloud.
+                hot.put(&detected.hot_clusters).await?;
+                match node.thermal_cloud(&detected) {
+                    Ok(points) => cloud.put(&points).await?,
+                    Err(e) => tracing::warn!(error = %e, "thermal cloud dropped"),
+                }
             }
             Ok(None) => {}
             Err(e) => tracing::warn!(error = %e, "frame dropped"),
