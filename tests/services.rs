@@ -650,8 +650,9 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         // a loaded machine) is refused and counted; the subscriber resynchronises on the next
         // full grid, as above. Said, not asserted: it is the machine's, not the code's.
         let refused = occupancy.refused() + heat_flux.refused();
-        if refused > 0 {
-            println!("{refused} update(s) refused for a lost base, then resynchronised");
+        let stale = occupancy.stale() + heat_flux.stale();
+        if refused + stale > 0 {
+            println!("{refused} update(s) refused for a lost base, {stale} overtaken by a full grid");
         }
         handle.stop();
         within("field to stop", task).await.unwrap().unwrap();

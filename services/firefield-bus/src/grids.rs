@@ -32,6 +32,7 @@ pub struct GridSubscriber {
     /// An update to try again after the full grid returned before it.
     retry: Option<GridUpdate>,
     refused: u64,
+    stale: u64,
     warnings: WarnLimiter,
 }
 
@@ -89,6 +90,7 @@ impl Bus {
             assemblers: BTreeMap::new(),
             retry: None,
             refused: 0,
+            stale: 0,
             warnings: WarnLimiter::default(),
         })
     }
@@ -107,10 +109,18 @@ impl GridSubscriber {
         self.topic
     }
 
-    /// Updates dropped because they did not apply.
+    /// Updates dropped because they did not apply to the grid held, which is then older than
+    /// the field's until the next full grid (at most the field service's republish period).
     #[must_use]
     pub fn refused(&self) -> u64 {
         self.refused
+    }
+
+    /// Updates dropped because the grid held is already as new as theirs (a full grid, such as
+    /// the periodic republish, overtook them): nothing was lost.
+    #[must_use]
+    pub fn stale(&self) -> u64 {
+        self.stale
     }
 
     /// Invalid payloads dropped on either key.
@@ -187,6 +197,15 @@ impl GridSubscriber {
             Ok(grid) => return Some(grid.clone()),
             Err(e) => e,
         };
+        if let AssembleError::WrongBase {
+            current_stamp_ns, ..
+        } = error
+        {
+            if update.stamp_ns <= current_stamp_ns {
+                self.stale += 1;
+                return None;
+            }
+        }
         if matches!(
             error,
             AssembleError::NoBase | AssembleError::WrongBase { .. }

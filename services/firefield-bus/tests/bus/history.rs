@@ -183,10 +183,25 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
         panic!("one cell changed");
     };
     within("put", updates.put(&u4)).await.unwrap();
+    within("u4 refused", async {
+        while grids.refused() == 0 {
+            assert_eq!(grids.try_recv(), None);
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
+    assert_eq!(grids.grid("spot1"), Some(&g2));
     within("put", full.put(&g4)).await.unwrap();
     assert_eq!(within("g4", grids.recv()).await, Some(g4.clone()));
-    // The update (put before g4, so already here) does not apply on g4 either.
-    assert_eq!(grids.try_recv(), None);
+    // The same update again (a full grid overtook it): stale, nothing lost, not refused.
+    within("put", updates.put(&u4)).await.unwrap();
+    within("u4 stale", async {
+        while grids.stale() == 0 {
+            assert_eq!(grids.try_recv(), None);
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
     assert_eq!(grids.refused(), 1);
     assert_eq!(grids.grid("spot1"), Some(&g4));
 }
