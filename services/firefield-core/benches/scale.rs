@@ -14,7 +14,9 @@ use std::time::Duration;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, dbscan};
-use firefield_core::field::{Field, FieldParams, LineOfSight, blend_occupancy, heat_flux, inflate};
+use firefield_core::field::{
+    Field, FieldParams, FieldWorkspace, LineOfSight, blend_occupancy, heat_flux, inflate,
+};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::{FieldUpdate, IncrementalField};
@@ -43,6 +45,25 @@ fn bench_field(c: &mut Criterion) {
             )
         });
     });
+    // The same, as a service repeats it: into the buffers of the last update.
+    let mut steady = Field::compute(&grid, (0.0, 0.0), &fires, params, LineOfSight::Linear);
+    let mut workspace = FieldWorkspace::default();
+    g.bench_function(
+        "full update into reused buffers, 3 fires, linear LoS",
+        |b| {
+            b.iter(|| {
+                steady.compute_into(
+                    &mut workspace,
+                    black_box(&grid),
+                    (0.0, 0.0),
+                    &fires,
+                    params,
+                    LineOfSight::Linear,
+                );
+            });
+        },
+    );
+    drop((steady, workspace));
     // The stages of a full update.
     let ground = grid.local_ground_m(0.0, 0.0);
     let obstacle = grid.obstacles(ground, params.h_robot_m());

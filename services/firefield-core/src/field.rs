@@ -244,27 +244,77 @@ impl HeightGrid {
     /// Cells whose height exceeds the ground by more than `h_robot_m`.
     #[must_use]
     pub fn obstacles(&self, ground_m: Option<f64>, h_robot_m: f64) -> Vec<bool> {
+        let mut obstacle = Vec::new();
+        self.obstacles_into(ground_m, h_robot_m, &mut obstacle);
+        obstacle
+    }
+
+    /// [`Self::obstacles`] into `obstacle`, whose allocation is reused.
+    pub fn obstacles_into(&self, ground_m: Option<f64>, h_robot_m: f64, obstacle: &mut Vec<bool>) {
         const BLOCK: usize = 1 << 14;
-        let Some(g) = ground_m else {
-            return vec![false; self.spec.len()];
+        fit(obstacle, self.spec.len(), false);
+        let Some(least) = ground_m.and_then(|g| least_obstacle_m(g, h_robot_m)) else {
+            obstacle.fill(false);
+            return;
         };
         // In blocks of plain loops that vectorise (a parallel iterator per cell cost four times
-        // as much on one thread), the blocks on several threads.
+        // as much on one thread), the blocks on several threads. `h >= least` is
+        // `f64::from(h) - g > h_robot_m` for every height (see `least_obstacle_m`), compared in
+        // f32: twice the cells per instruction.
         let mark = |(out, heights): (&mut [bool], &[f32])| {
             for (o, &h) in out.iter_mut().zip(heights) {
-                *o = f64::from(h) - g > h_robot_m;
+                *o = h >= least;
             }
         };
-        let mut obstacle = vec![false; self.spec.len()];
         if self.spec.len() >= los::PARALLEL_MIN_CELLS {
             obstacle
                 .par_chunks_mut(BLOCK)
                 .zip(self.height_m.par_chunks(BLOCK))
                 .for_each(mark);
         } else {
-            mark((&mut obstacle, &self.height_m));
+            mark((obstacle, &self.height_m));
         }
-        obstacle
+    }
+}
+
+/// The least f32 height `h` with `f64::from(h) - ground_m > h_robot_m`, `None` when there is
+/// none. The test is monotonic in `h` (rounding is), so for every height that is not NaN it is
+/// `h >= least`; a NaN height passes neither (and -0.0 and +0.0 pass alike).
+fn least_obstacle_m(ground_m: f64, h_robot_m: f64) -> Option<f32> {
+    let passes = |h: f32| f64::from(h) - ground_m > h_robot_m;
+    // The f32 values other than NaN in order, as integers: -(bits of |x|) below zero.
+    let value = |key: i64| {
+        let magnitude = key.unsigned_abs() as u32;
+        f32::from_bits(if key < 0 {
+            magnitude | 0x8000_0000
+        } else {
+            magnitude
+        })
+    };
+    let infinity = i64::from(f32::INFINITY.to_bits());
+    let (mut lo, mut hi) = (-infinity, infinity);
+    if !passes(value(hi)) {
+        return None;
+    }
+    // The least key that passes lies in [lo, hi].
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if passes(value(mid)) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    Some(value(hi))
+}
+
+/// Makes `buffer` hold `len` values, keeping its allocation: a buffer of another length is
+/// refilled with `value`, one of the right length is left as it is (for callers that overwrite
+/// every value).
+fn fit<T: Clone>(buffer: &mut Vec<T>, len: usize, value: T) {
+    if buffer.len() != len {
+        buffer.clear();
+        buffer.resize(len, value);
     }
 }
 
@@ -298,20 +348,36 @@ pub fn percentile_linear(values: &mut [f64], q: f64) -> Option<f64> {
 /// Euclidean distance transform, linear in the number of cells).
 #[must_use]
 pub fn inflate(spec: &GridSpec, obstacle: &[bool], radius_m: f64) -> Vec<bool> {
+    let mut inflated = Vec::new();
+    inflate_into(spec, obstacle, radius_m, &mut inflated);
+    inflated
+}
+
+/// [`inflate`] into `inflated`, whose allocation is reused.
+pub fn inflate_into(spec: &GridSpec, obstacle: &[bool], radius_m: f64, inflated: &mut Vec<bool>) {
+    inflated.clear();
     if !(radius_m > 0.0) {
-        return obstacle.to_vec();
+        inflated.extend_from_slice(obstacle);
+        return;
     }
     let r_cells2 = (radius_m / spec.resolution_m()).powi(2) * (1.0 + 1e-9);
-    squared_distance_cells(spec, obstacle)
-        .into_iter()
-        .map(|d2| d2 <= r_cells2)
-        .collect()
+    inflated.reserve(spec.len());
+    squared_distance_rows(spec, obstacle, |d2| {
+        inflated.extend(d2.iter().map(|&d2| d2 <= r_cells2));
+    });
 }
 
 /// Squared Euclidean distance, in cells², from every cell to the nearest `true` cell
 /// (Felzenszwalb & Huttenlocher's separable transform); `f64::INFINITY` when there is none.
 #[must_use]
 pub fn squared_distance_cells(spec: &GridSpec, mask: &[bool]) -> Vec<f64> {
+    let mut result = Vec::with_capacity(spec.len());
+    squared_distance_rows(spec, mask, |d2| result.extend_from_slice(d2));
+    result
+}
+
+/// [`squared_distance_cells`] handed to `each_row` one row at a time, in order.
+fn squared_distance_rows(spec: &GridSpec, mask: &[bool], mut each_row: impl FnMut(&[f64])) {
     let (w, h) = (spec.width(), spec.height());
     // Pass 1, along each column: distance to the nearest marked cell in that column.
     let mut column = vec![f64::INFINITY; w * h];
@@ -332,12 +398,10 @@ pub fn squared_distance_cells(spec: &GridSpec, mask: &[bool]) -> Vec<f64> {
         }
     }
     // Pass 2, along each row.
-    let mut result = vec![0.0; w * h];
     for row in 0..h {
         scratch.transform(&column[row * w..(row + 1) * w], &mut out[..w]);
-        result[row * w..(row + 1) * w].copy_from_slice(&out[..w]);
+        each_row(&out[..w]);
     }
-    result
 }
 
 /// Buffers of the 1D lower-envelope transform.
@@ -518,36 +582,56 @@ pub fn heat_flux(
 }
 
 /// The heat flux, the inside of the fires and the blended occupancy of every cell in one
-/// row-parallel pass, from each fire's visibility mask (`None`: seen from everywhere): equal,
+/// row-parallel pass into `field` (its buffers reused), from its spec, fires, parameters and
+/// inflated obstacles and each fire's visibility mask (`None`: seen from everywhere): equal,
 /// bit for bit, to [`heat_flux`] with those masks followed by [`blend_occupancy`] on `inflated`.
-pub(crate) fn flux_and_occupancy(
-    spec: &GridSpec,
-    fires: &[Fire],
-    masks: &[Option<&[bool]>],
-    inflated: &[bool],
-    q_danger_w_m2: f64,
-) -> (Vec<f32>, Vec<bool>, Vec<f32>) {
+pub(crate) fn flux_and_occupancy_into(field: &mut Field, masks: &[Option<&[bool]>]) {
+    let Field {
+        spec,
+        params,
+        inflated,
+        heat_flux_w_m2: flux,
+        inside_fire: inside,
+        occupancy,
+        fires,
+        ..
+    } = field;
+    let (spec, fires, inflated) = (&*spec, fires.as_slice(), inflated.as_slice());
+    let q_danger_w_m2 = params.q_danger_w_m2();
     let w = spec.width();
     let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
-    let mut flux = vec![0.0f32; spec.len()];
-    let mut inside = vec![false; spec.len()];
-    let mut occupancy = vec![0.0f32; spec.len()];
+    // Every value is written below.
+    fit(flux, spec.len(), 0.0);
+    fit(inside, spec.len(), false);
+    fit(occupancy, spec.len(), 0.0);
+    let q_danger_f32 = blend_in_f32(spec, fires, q_danger_w_m2);
     let row_pass = |row: usize, out: (&mut [f32], &mut [bool], &mut [f32]), sum: &mut Vec<f64>| {
         let (flux, inside, occupancy) = out;
         flux_row(spec, &xs, fires, masks, row, sum, inside);
         let blocked = inflated.get(row * w..(row + 1) * w).unwrap_or(&[]);
-        for ((((q, o), &s), &b), &i) in flux
+        let cells = flux
             .iter_mut()
             .zip(occupancy.iter_mut())
             .zip(sum.iter())
             .zip(blocked)
-            .zip(inside.iter())
-        {
-            *q = s as f32;
-            // Computed for every cell, then selected: branch-free, so that the divisions
-            // vectorise (the same value where it is taken).
-            let heat = (f64::from(*q) / q_danger_w_m2).min(1.0) as f32;
-            *o = if b | i { 1.0 } else { heat };
+            .zip(inside.iter());
+        // Computed for every cell, then selected: branch-free, so that the divisions
+        // vectorise (the same value where it is taken).
+        match q_danger_f32 {
+            Some(q_danger) => {
+                for ((((q, o), &s), &b), &i) in cells {
+                    *q = s as f32;
+                    let heat = (*q / q_danger).min(1.0);
+                    *o = if b | i { 1.0 } else { heat };
+                }
+            }
+            None => {
+                for ((((q, o), &s), &b), &i) in cells {
+                    *q = s as f32;
+                    let heat = (f64::from(*q) / q_danger_w_m2).min(1.0) as f32;
+                    *o = if b | i { 1.0 } else { heat };
+                }
+            }
         }
     };
     if spec.len() >= los::PARALLEL_MIN_CELLS {
@@ -569,7 +653,41 @@ pub(crate) fn flux_and_occupancy(
             row_pass(row, (f, i, o), &mut sum);
         }
     }
-    (flux, inside, occupancy)
+}
+
+/// `q_danger_w_m2` as an f32 when the blend `(f64::from(q) / q_danger).min(1.0) as f32` may be
+/// computed as `(q / q_danger).min(1.0)` in f32 with the same bits for every flux `q` of this
+/// map: `q_danger` is an f32 value and no quotient is subnormal (each flux is 0 or at least the
+/// faintest fire's at the farthest cell). Then the f64 quotient rounded to f32 is the f32
+/// quotient (double rounding is innocuous for a division when the wider format has at least
+/// twice the bits of the narrower, 53 ≥ 2 · 24: Figueroa, "When is double rounding
+/// innocuous?", 1995), and rounding commutes with `min(1.0)`. Half the divisions' time.
+fn blend_in_f32(spec: &GridSpec, fires: &[Fire], q_danger_w_m2: f64) -> Option<f32> {
+    let q_danger = q_danger_w_m2 as f32;
+    // The same value, exactly (not within a tolerance).
+    let exact = f64::from(q_danger).to_bits() == q_danger_w_m2.to_bits();
+    if !(exact && q_danger_w_m2 >= 1e-30 && q_danger.is_finite()) {
+        return None;
+    }
+    // The map's extent, one cell beyond every centre.
+    let res = spec.resolution_m();
+    let (x0, y0) = (spec.origin_x_m() - res, spec.origin_y_m() - res);
+    let x1 = spec.origin_x_m() + (spec.width() as f64 + 1.0) * res;
+    let y1 = spec.origin_y_m() + (spec.height() as f64 + 1.0) * res;
+    let faintest = fires
+        .iter()
+        .map(|fire| {
+            let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+            let dx = (fire.x_m - x0).abs().max((fire.x_m - x1).abs());
+            let dy = (fire.y_m - y0).abs().max((fire.y_m - y1).abs());
+            // Twice the largest d², against rounding, and never below the hemisphere's r².
+            let d2 = 2.0 * (dx * dx + dy * dy).max(fire.radius_m * fire.radius_m);
+            kq / d2
+        })
+        .fold(f64::INFINITY, f64::min);
+    // Quotients of 2^-100 and more are normal f32 values with room to spare.
+    (faintest.is_finite() && faintest / q_danger_w_m2 >= 2f64.powi(-100) || fires.is_empty())
+        .then_some(q_danger)
 }
 
 /// The f64 heat-flux sums of one row into `sum` (fires in order, as [`heat_flux`] adds them) and
@@ -605,11 +723,22 @@ fn flux_row(
                 }
             }
             Some(mask) => {
+                const CHUNK: usize = 32;
                 let row_mask = mask.get(row * w..(row + 1) * w).unwrap_or(&[]);
-                // Branch-free: adding +0.0 leaves a sum (never -0.0) unchanged.
-                for ((s, &x), &visible) in sum.iter_mut().zip(xs).zip(row_mask) {
-                    let q = q(x);
-                    *s += if visible { q } else { 0.0 };
+                let chunks = sum
+                    .chunks_mut(CHUNK)
+                    .zip(xs.chunks(CHUNK))
+                    .zip(row_mask.chunks(CHUNK));
+                for ((sum, xs), row_mask) in chunks {
+                    // Adding +0.0 leaves a sum (never -0.0) unchanged: a stretch that does not
+                    // see the fire is skipped, the others are summed branch-free.
+                    if !row_mask.iter().fold(false, |any, &visible| any | visible) {
+                        continue;
+                    }
+                    for ((s, &x), &visible) in sum.iter_mut().zip(xs).zip(row_mask) {
+                        let q = q(x);
+                        *s += if visible { q } else { 0.0 };
+                    }
                 }
             }
         }
@@ -666,23 +795,37 @@ pub fn blend_occupancy(
 
 /// The occluders of `obstacle` and every fire's visibility mask for `mode` (`Linear` and
 /// `Bresenham` decide the same; `None` gives no masks), fires on two threads on large grids.
-pub(crate) fn visibility_masks(
+///
+/// The masks go into `masks`, one per fire, reusing the allocations already there.
+pub(crate) fn visibility_masks_into(
     spec: &GridSpec,
     obstacle: &[bool],
     fires: &[Fire],
     mode: LineOfSight,
-) -> (Option<los::Occluders>, Vec<Option<Vec<bool>>>) {
+    masks: &mut Vec<Option<Vec<bool>>>,
+) -> Option<los::Occluders> {
+    masks.resize_with(fires.len(), || None);
     if mode == LineOfSight::None {
-        return (None, vec![None; fires.len()]);
+        masks.fill(None);
+        return None;
     }
     let occluders = los::Occluders::new(spec, obstacle);
-    let sight = |fire: &Fire| Some(occluders.visibility((fire.x_m, fire.y_m)));
-    let masks = if spec.len() >= los::PARALLEL_MIN_CELLS && fires.len() > 1 {
-        fires.par_iter().map(sight).collect()
-    } else {
-        fires.iter().map(sight).collect()
+    let sight = |(fire, mask): (&Fire, &mut Option<Vec<bool>>)| {
+        occluders.visibility_into((fire.x_m, fire.y_m), mask.get_or_insert_with(Vec::new));
     };
-    (Some(occluders), masks)
+    if spec.len() >= los::PARALLEL_MIN_CELLS && fires.len() > 1 {
+        fires.par_iter().zip(masks.par_iter_mut()).for_each(sight);
+    } else {
+        fires.iter().zip(masks.iter_mut()).for_each(sight);
+    }
+    Some(occluders)
+}
+
+/// What a repeated full update ([`Field::compute_into`]) keeps between updates besides the
+/// field itself: each fire's visibility mask.
+#[derive(Debug, Clone, Default)]
+pub struct FieldWorkspace {
+    masks: Vec<Option<Vec<bool>>>,
 }
 
 /// Everything Algorithm 1 produces, for one set of inputs.
@@ -713,30 +856,81 @@ impl Field {
         params: FieldParams,
         mode: LineOfSight,
     ) -> Self {
-        let spec = *heights.spec();
-        let ground_m = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
-        let obstacle = heights.obstacles(ground_m, params.h_robot_m());
-        let inflated = inflate(&spec, &obstacle, params.robot_radius_m());
-        let (heat_flux_w_m2, inside_fire, occupancy) = if mode == LineOfSight::Bresenham {
-            let (flux, inside) = heat_flux(&spec, &obstacle, fires, mode);
-            let occupancy = blend_occupancy(&inflated, &flux, &inside, params.q_danger_w_m2());
-            (flux, inside, occupancy)
-        } else {
-            let masks = visibility_masks(&spec, &obstacle, fires, mode).1;
-            let masks: Vec<Option<&[bool]>> = masks.iter().map(|m| m.as_deref()).collect();
-            flux_and_occupancy(&spec, fires, &masks, &inflated, params.q_danger_w_m2())
-        };
+        let mut field = Self::empty(*heights.spec(), params, fires);
+        field.compute_into(
+            &mut FieldWorkspace::default(),
+            heights,
+            robot_xy_m,
+            fires,
+            params,
+            mode,
+        );
+        field
+    }
+
+    /// A field of nothing yet (no cells), to be computed into.
+    pub(crate) fn empty(spec: GridSpec, params: FieldParams, fires: &[Fire]) -> Self {
         Self {
             spec,
             params,
-            ground_m,
-            obstacle,
-            inflated,
-            heat_flux_w_m2,
-            inside_fire,
-            occupancy,
+            ground_m: None,
+            obstacle: Vec::new(),
+            inflated: Vec::new(),
+            heat_flux_w_m2: Vec::new(),
+            inside_fire: Vec::new(),
+            occupancy: Vec::new(),
             fires: fires.to_vec(),
         }
+    }
+
+    /// [`Self::compute`] into `self`, reusing its buffers and `workspace`'s (the update a
+    /// service repeats: no fresh pages for its outputs). The result is `compute`'s, bit for
+    /// bit, whatever `self` held before (another grid, other parameters, other fires).
+    pub fn compute_into(
+        &mut self,
+        workspace: &mut FieldWorkspace,
+        heights: &HeightGrid,
+        robot_xy_m: (f64, f64),
+        fires: &[Fire],
+        params: FieldParams,
+        mode: LineOfSight,
+    ) {
+        self.spec = *heights.spec();
+        self.params = params;
+        self.fires.clear();
+        self.fires.extend_from_slice(fires);
+        self.geometry_into(heights, robot_xy_m);
+        if mode == LineOfSight::Bresenham {
+            let (flux, inside) = heat_flux(&self.spec, &self.obstacle, fires, mode);
+            self.occupancy =
+                blend_occupancy(&self.inflated, &flux, &inside, params.q_danger_w_m2());
+            self.heat_flux_w_m2 = flux;
+            self.inside_fire = inside;
+        } else {
+            visibility_masks_into(
+                &self.spec,
+                &self.obstacle,
+                fires,
+                mode,
+                &mut workspace.masks,
+            );
+            let masks: Vec<Option<&[bool]>> =
+                workspace.masks.iter().map(|m| m.as_deref()).collect();
+            flux_and_occupancy_into(self, &masks);
+        }
+    }
+
+    /// The local ground, the obstacles and their inflation of `heights` into `self` (for its
+    /// spec and parameters), buffers reused.
+    pub(crate) fn geometry_into(&mut self, heights: &HeightGrid, robot_xy_m: (f64, f64)) {
+        self.ground_m = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
+        heights.obstacles_into(self.ground_m, self.params.h_robot_m(), &mut self.obstacle);
+        inflate_into(
+            &self.spec,
+            &self.obstacle,
+            self.params.robot_radius_m(),
+            &mut self.inflated,
+        );
     }
 
     /// Number of geometric obstacle cells.
@@ -1030,6 +1224,127 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_field_computed_into_reused_buffers_equals_a_fresh_one_bit_for_bit() {
+        // One field and one workspace through scenes of other sizes, parameters, fires and
+        // modes, in an order where each grows, shrinks or keeps the buffers of the last.
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut field: Option<Field> = None;
+        let mut workspace = FieldWorkspace::default();
+        let cases = [
+            (330, 250, 0.0, LineOfSight::Linear, 3),
+            (330, 250, 0.25, LineOfSight::Linear, 2),
+            (90, 70, 0.0, LineOfSight::None, 3),
+            (330, 250, 0.0, LineOfSight::Linear, 4),
+            (90, 70, 0.25, LineOfSight::Bresenham, 1),
+            (330, 250, 0.25, LineOfSight::Linear, 0),
+            (330, 250, 0.0, LineOfSight::Linear, 3),
+        ];
+        for (case, (w, h, radius_m, mode, n_fires)) in cases.into_iter().enumerate() {
+            let (spec, obstacle, mut fires) = walled_scene(w, h, 11 + case as u64);
+            fires.push(Fire::from_power(0.0, 0.3, 2_000_000.0).unwrap());
+            fires.truncate(n_fires);
+            let mut heights = HeightGrid::new(spec);
+            let points: Vec<Point3<f64>> = (0..spec.len())
+                .map(|i| {
+                    let (x, y) = spec.centre(spec.cell(i));
+                    Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
+                })
+                .collect();
+            heights.insert(&points);
+            let caution = Caution::new(0.5 + case as f64 * 0.3).unwrap();
+            let params = FieldParams::new(caution, 0.5, radius_m).unwrap();
+            let want = Field::compute(&heights, (0.0, 0.0), &fires, params, mode);
+            let got = field.get_or_insert_with(|| want.clone());
+            got.compute_into(&mut workspace, &heights, (0.0, 0.0), &fires, params, mode);
+            let what = format!("case {case}: {w}x{h} {mode:?}");
+            assert_eq!(
+                bits(&got.heat_flux_w_m2),
+                bits(&want.heat_flux_w_m2),
+                "{what}"
+            );
+            assert_eq!(bits(&got.occupancy), bits(&want.occupancy), "{what}");
+            assert_eq!(*got, want, "{what}");
+            assert!(
+                want.n_obstacle_cells() > 0 && want.n_lethal_cells() > 0,
+                "{what}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_f32_obstacle_threshold_decides_as_the_f64_test() {
+        let mut rng = crate::rng::SplitMix64::new(17);
+        let mut grounds = vec![0.0, -0.0, 1e-30, -3.7, 0.1, 1e7, -1e30];
+        grounds.extend((0..200).map(|_| rng.range(-50.0, 50.0)));
+        for &g in &grounds {
+            for h_robot_m in [0.0, 0.5, 0.3, 1e-9, rng.range(0.0, 3.0)] {
+                let least = least_obstacle_m(g, h_robot_m);
+                let passes = |h: f32| f64::from(h) - g > h_robot_m;
+                let mut heights = vec![
+                    0.0,
+                    -0.0,
+                    f32::INFINITY,
+                    f32::NEG_INFINITY,
+                    f32::NAN,
+                    f32::MAX,
+                    f32::MIN_POSITIVE,
+                ];
+                if let Some(t) = least {
+                    // The threshold and its neighbours, and values around it.
+                    let bits = t.to_bits();
+                    heights.extend([t, f32::from_bits(bits + 1), f32::from_bits(bits - 1)]);
+                    heights.extend((0..50).map(|_| t + rng.range(-1e-3, 1e-3) as f32));
+                }
+                heights.extend((0..200).map(|_| (g + h_robot_m + rng.range(-1.0, 1.0)) as f32));
+                for h in heights {
+                    let got = least.is_some_and(|t| h >= t);
+                    assert_eq!(
+                        got,
+                        passes(h),
+                        "g {g} h_robot {h_robot_m} h {h} least {least:?}"
+                    );
+                }
+            }
+        }
+        assert_eq!(least_obstacle_m(f64::NAN, 0.5), None);
+        assert_eq!(least_obstacle_m(0.0, f64::INFINITY), None);
+    }
+
+    #[test]
+    fn the_blend_in_f32_has_the_bits_of_the_blend_in_f64() {
+        let mut rng = crate::rng::SplitMix64::new(23);
+        for q_danger_w_m2 in [2500.0, 25_000.0, 1250.0, 2500.0 / 0.8, 2500.0 / 3.0] {
+            let Some(q_danger) = blend_in_f32(
+                &GridSpec::square(200.0, 0.1, None).unwrap(),
+                &[Fire::from_power(10.0, 5.0, 78_500.0).unwrap()],
+                q_danger_w_m2,
+            ) else {
+                // Not an f32 value: the f64 path.
+                assert_ne!(f64::from(q_danger_w_m2 as f32), q_danger_w_m2);
+                continue;
+            };
+            for k in 0..200_000 {
+                let q = match k % 3 {
+                    0 => rng.range(0.0, 3.0 * q_danger_w_m2) as f32,
+                    1 => 10f64.powf(rng.range(-20.0, 20.0)) as f32,
+                    _ => f32::from_bits((rng.unit() * f64::from(f32::MAX.to_bits())) as u32),
+                };
+                let want = (f64::from(q) / q_danger_w_m2).min(1.0) as f32;
+                let got = (q / q_danger).min(1.0);
+                assert_eq!(got.to_bits(), want.to_bits(), "q {q} q_danger {q_danger}");
+            }
+        }
+        // A fire too faint for normal quotients keeps the f64 blend.
+        let faint = Fire {
+            power_w: 1e-300,
+            ..Fire::from_power(0.0, 0.0, 1.0).unwrap()
+        };
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        assert_eq!(blend_in_f32(&spec, &[faint], 2500.0), None);
+        assert_eq!(blend_in_f32(&spec, &[], 2500.0), Some(2500.0));
     }
 
     #[test]

@@ -20,8 +20,8 @@
 use nalgebra::Point3;
 
 use crate::field::{
-    Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy, inflate,
-    visibility_masks,
+    Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy_into,
+    visibility_masks_into,
 };
 use crate::fire::{CHI, Fire};
 use crate::grid::GridSpec;
@@ -65,18 +65,7 @@ impl IncrementalField {
         params: FieldParams,
         mode: LineOfSight,
     ) -> Self {
-        let spec = *heights.spec();
-        let empty = Field {
-            spec,
-            params,
-            ground_m: None,
-            obstacle: Vec::new(),
-            inflated: Vec::new(),
-            heat_flux_w_m2: Vec::new(),
-            inside_fire: Vec::new(),
-            occupancy: Vec::new(),
-            fires: fires.to_vec(),
-        };
+        let empty = Field::empty(*heights.spec(), params, fires);
         let mut state = Self {
             heights,
             robot_xy_m,
@@ -101,37 +90,35 @@ impl IncrementalField {
         &self.heights
     }
 
-    /// Everything again, from the heights, the robot and the fires.
+    /// Everything again, from the heights, the robot and the fires, into the buffers of the
+    /// last update (a full update that repeats faults in no fresh pages).
     fn recompute(&mut self) {
-        let spec = *self.heights.spec();
-        let params = self.field.params;
-        let ground_m = self
-            .heights
-            .local_ground_m(self.robot_xy_m.0, self.robot_xy_m.1);
-        let obstacle = self.heights.obstacles(ground_m, params.h_robot_m());
-        let inflated = inflate(&spec, &obstacle, params.robot_radius_m());
-        let (occluders, visible) = visibility_masks(&spec, &obstacle, &self.field.fires, self.mode);
-        self.field.ground_m = ground_m;
-        self.field.obstacle = obstacle;
-        self.field.inflated = inflated;
-        self.occluders = occluders;
-        self.visible = visible;
+        self.field.geometry_into(&self.heights, self.robot_xy_m);
+        self.occluders = visibility_masks_into(
+            &self.field.spec,
+            &self.field.obstacle,
+            &self.field.fires,
+            self.mode,
+            &mut self.visible,
+        );
         self.reflux();
+    }
+
+    /// New parameters: everything again, on the same heights, robot and fires (buffers
+    /// reused). Unchanged parameters change nothing.
+    pub fn set_params(&mut self, params: FieldParams) -> FieldUpdate {
+        if params == self.field.params {
+            return FieldUpdate::Unchanged;
+        }
+        self.field.params = params;
+        self.recompute();
+        FieldUpdate::Full
     }
 
     /// Flux, inside and occupancy over the whole map from the current masks.
     fn reflux(&mut self) {
         let masks: Vec<Option<&[bool]>> = self.visible.iter().map(|m| m.as_deref()).collect();
-        let (flux, inside, occupancy) = flux_and_occupancy(
-            &self.field.spec,
-            &self.field.fires,
-            &masks,
-            &self.field.inflated,
-            self.field.params.q_danger_w_m2(),
-        );
-        self.field.heat_flux_w_m2 = flux;
-        self.field.inside_fire = inside;
-        self.field.occupancy = occupancy;
+        flux_and_occupancy_into(&mut self.field, &masks);
     }
 
     /// Moves the robot: only the local ground depends on it.
@@ -302,26 +289,47 @@ impl IncrementalField {
         if fires == self.field.fires.as_slice() {
             return FieldUpdate::Unchanged;
         }
-        let mut swept = 0;
-        let mut visible = Vec::with_capacity(fires.len());
-        for fire in fires {
-            // An unchanged fire's mask is reused (the first one of the same position).
-            let same = self
-                .field
-                .fires
-                .iter()
-                .position(|old| (old.x_m, old.y_m) == (fire.x_m, fire.y_m));
-            let mask = match (same, &self.occluders) {
-                (_, None) => None,
-                (Some(k), Some(_)) => self.visible.get(k).cloned().flatten(),
-                (None, Some(occluders)) => {
-                    swept += 1;
-                    Some(occluders.visibility((fire.x_m, fire.y_m)))
+        // An unchanged fire's mask is reused (the first one of the same position): moved out
+        // to its last user, copied for any before it; the other old masks are buffers for the
+        // fires swept again.
+        let same: Vec<Option<usize>> = fires
+            .iter()
+            .map(|fire| {
+                self.field
+                    .fires
+                    .iter()
+                    .position(|old| (old.x_m, old.y_m) == (fire.x_m, fire.y_m))
+            })
+            .collect();
+        let mut old = std::mem::take(&mut self.visible);
+        let mut visible: Vec<Option<Vec<bool>>> = Vec::with_capacity(fires.len());
+        for (n, &k) in same.iter().enumerate() {
+            let mask = match k {
+                Some(k)
+                    if same
+                        .get(n + 1..)
+                        .is_some_and(|rest| rest.contains(&Some(k))) =>
+                {
+                    old.get(k).cloned().flatten()
                 }
+                Some(k) => old.get_mut(k).and_then(Option::take),
+                None => None,
             };
             visible.push(mask);
         }
-        self.field.fires = fires.to_vec();
+        let mut spare = old.into_iter().flatten();
+        let mut swept = 0;
+        if let Some(occluders) = &self.occluders {
+            for ((fire, k), mask) in fires.iter().zip(&same).zip(visible.iter_mut()) {
+                if k.is_none() {
+                    swept += 1;
+                    let buffer = mask.insert(spare.next().unwrap_or_default());
+                    occluders.visibility_into((fire.x_m, fire.y_m), buffer);
+                }
+            }
+        }
+        self.field.fires.clear();
+        self.field.fires.extend_from_slice(fires);
         self.visible = visible;
         self.reflux();
         FieldUpdate::Fires { swept }
@@ -511,6 +519,35 @@ mod tests {
                     assert!(windows > 5, "{w}x{h} {mode:?}: {windows} window updates");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn new_parameters_recompute_into_the_same_buffers_as_a_full_field() {
+        let mut rng = SplitMix64::new(12);
+        let heights = ground(&mut rng, 400, 340);
+        let spec = *heights.spec();
+        let fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
+        let mode = LineOfSight::Linear;
+        let mut state =
+            IncrementalField::new(heights, (0.0, 0.0), &fires, FieldParams::default(), mode);
+        for (caution, h_robot_m, radius_m) in [(2.0, 0.5, 0.0), (1.0, 0.3, 0.3), (0.5, 0.3, 0.0)] {
+            let params = FieldParams::new(Caution::new(caution).unwrap(), h_robot_m, radius_m);
+            let params = params.unwrap();
+            assert_eq!(state.set_params(params), FieldUpdate::Full);
+            assert_eq!(state.set_params(params), FieldUpdate::Unchanged);
+            assert_same(&state, (0.0, 0.0), mode, &format!("{params:?}"));
+            // And the incremental paths on top of the recomputed buffers.
+            let fire = random_fire(&mut rng, &spec);
+            state.move_fire(1, fire);
+            let points = scan(&mut rng, &spec);
+            state.insert_scan(&points);
+            assert_same(
+                &state,
+                (0.0, 0.0),
+                mode,
+                &format!("{params:?}, then a fire, a scan"),
+            );
         }
     }
 

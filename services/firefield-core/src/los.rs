@@ -184,15 +184,25 @@ impl Occluders {
     /// the result does not depend on it.
     #[must_use]
     pub fn visibility(&self, source_xy_m: (f64, f64)) -> Vec<bool> {
-        self.visibility_from_cell(source_cell(&self.spec, source_xy_m))
+        let mut visible = Vec::new();
+        self.visibility_into(source_xy_m, &mut visible);
+        visible
     }
 
-    fn visibility_from_cell(&self, source: Option<(i64, i64)>) -> Vec<bool> {
+    /// [`Self::visibility`] into `visible`, whose allocation is reused (a full field update
+    /// that repeats does not fault in fresh pages for its masks).
+    pub fn visibility_into(&self, source_xy_m: (f64, f64), visible: &mut Vec<bool>) {
+        self.visibility_from_cell(source_cell(&self.spec, source_xy_m), visible);
+    }
+
+    fn visibility_from_cell(&self, source: Option<(i64, i64)>, visible: &mut Vec<bool>) {
         let (w, h) = (self.width as usize, self.height as usize);
+        visible.clear();
         let Some((sr, sc)) = source else {
-            return vec![true; w * h];
+            visible.resize(w * h, true);
+            return;
         };
-        let mut visible = vec![false; w * h];
+        visible.resize(w * h, false);
         // Rows up to the source's (lower) and beyond it (upper): disjoint, so swept apart.
         let split = (sr + 1).clamp(0, self.height) as usize;
         let (lower, upper) = visible.split_at_mut(split * w);
@@ -235,7 +245,6 @@ impl Occluders {
             lower_half(lower);
             upper_half(upper);
         }
-        visible
     }
 
     /// Marks the visible cells of octant `o` around `source` in `out`, the rows from `row0` on
