@@ -578,7 +578,10 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         let want_occupancy = node.step(&FieldInput::Pose(pose)).unwrap();
         assert!(want_occupancy.occupancy.is_none());
         let want = node.step(&FieldInput::Lidar(scan)).unwrap();
-        let want_occupancy = want.occupancy.expect("the wall changes the occupancy");
+        let want_occupancy = want
+            .occupancy
+            .expect("the wall changes the occupancy")
+            .snapshot();
 
         // The fire's own change (its heat near it) came as an update too: the wall's follows.
         let update = within("the wall's occupancy update", async {
@@ -623,7 +626,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         assert_eq!(current, want_occupancy);
 
         // The heat flux: its change is the wall's shadow, out to the map's edge.
-        if let Some(want_flux) = want.heat_flux {
+        if let Some(want_flux) = want.heat_flux.map(|h| h.snapshot()) {
             let flux = within("the assembled heat flux", async {
                 loop {
                     let g = heat_flux.recv().await.unwrap();

@@ -87,6 +87,17 @@ pub fn window_update(prev: &Grid, next: &Grid) -> Option<GridUpdate> {
         return None;
     }
     let window = changed_window(prev, next)?;
+    update_of_window(prev.stamp_ns, next, window)
+}
+
+/// The update of `window` of `next` on the grid stamped `base_stamp_ns`, when it is worth
+/// sending (as [`window_update`] decides); `None` when the full grid should go, or the window
+/// does not fit `next`. The caller vouches that every cell outside `window` is the base's.
+#[must_use]
+pub fn update_of_window(base_stamp_ns: u64, next: &Grid, window: Window) -> Option<GridUpdate> {
+    if next.data.len() < WINDOW_MIN_BYTES || !window.fits(next.width, next.height) {
+        return None;
+    }
     let cell_bytes = next.encoding.cell_bytes() as usize;
     let window_bytes = window.cells() as usize * cell_bytes;
     if window_bytes.saturating_mul(2) >= next.data.len() {
@@ -111,7 +122,7 @@ pub fn window_update(prev: &Grid, next: &Grid) -> Option<GridUpdate> {
         origin_x_m: next.origin_x_m,
         origin_y_m: next.origin_y_m,
         encoding: next.encoding,
-        base_stamp_ns: prev.stamp_ns,
+        base_stamp_ns,
         col: window.col,
         row: window.row,
         window_width: window.width,
@@ -140,25 +151,38 @@ pub enum Encoded {
 #[derive(Debug, Clone, Default)]
 pub struct GridEncoder {
     last: Option<Grid>,
+    stamps: Stamps,
+}
+
+/// The stamps sent, to tell whether a grid may be the base of an update.
+#[derive(Debug, Clone, Copy, Default)]
+struct Stamps {
     /// The last grid's stamp is later than every stamp sent before it.
     last_unique: bool,
     /// The latest stamp sent.
     max_stamp_ns: Option<u64>,
 }
 
+impl Stamps {
+    /// Takes `stamp_ns` as sent; whether an update on the last grid may carry it (both it and
+    /// the last stamp are later than every stamp sent before them).
+    fn take(&mut self, stamp_ns: u64) -> bool {
+        let unique = self.max_stamp_ns.is_none_or(|max| stamp_ns > max);
+        let on_unique_base = unique && self.last_unique;
+        self.max_stamp_ns = Some(self.max_stamp_ns.map_or(stamp_ns, |m| m.max(stamp_ns)));
+        self.last_unique = unique;
+        on_unique_base
+    }
+}
+
 impl GridEncoder {
     /// Takes `next` as the grid sent and says how to send it.
     pub fn encode(&mut self, next: Grid) -> Encoded {
-        let unique = self.max_stamp_ns.is_none_or(|max| next.stamp_ns > max);
+        let may_update = self.stamps.take(next.stamp_ns);
         let update = match &self.last {
-            Some(prev) if unique && self.last_unique => window_update(prev, &next),
+            Some(prev) if may_update => window_update(prev, &next),
             _ => None,
         };
-        self.max_stamp_ns = Some(
-            self.max_stamp_ns
-                .map_or(next.stamp_ns, |m| m.max(next.stamp_ns)),
-        );
-        self.last_unique = unique;
         self.last = Some(next);
         update.map_or(Encoded::Full, Encoded::Update)
     }
@@ -167,6 +191,36 @@ impl GridEncoder {
     #[must_use]
     pub fn last(&self) -> Option<&Grid> {
         self.last.as_ref()
+    }
+}
+
+/// The publisher's side when the producer keeps the full grid itself and knows which cells
+/// changed (a grid patched in place): [`GridEncoder`]'s decisions, from the new grid and the
+/// window of the cells that differ from the last grid given, without keeping or comparing any
+/// grid. The work is the window's, not the grid's.
+#[derive(Debug, Clone, Default)]
+pub struct WindowEncoder {
+    /// The last grid's stamp, geometry and encoding.
+    last: Option<(u64, crate::msg::GridSpec, crate::msg::GridEncoding)>,
+    stamps: Stamps,
+}
+
+impl WindowEncoder {
+    /// Takes `next` as the grid sent and says how to send it. `changed` must hold every cell
+    /// of `next` that differs from the last grid given (`None`: any may); the update sent is
+    /// that window, so the exact bounding box of the changes gives [`GridEncoder`]'s updates.
+    pub fn encode(&mut self, next: &Grid, changed: Option<Window>) -> Encoded {
+        let may_update = self.stamps.take(next.stamp_ns);
+        let update = match (self.last, changed) {
+            (Some((base, spec, encoding)), Some(window))
+                if may_update && spec == next.spec() && encoding == next.encoding =>
+            {
+                update_of_window(base, next, window)
+            }
+            _ => None,
+        };
+        self.last = Some((next.stamp_ns, next.spec(), next.encoding));
+        update.map_or(Encoded::Full, Encoded::Update)
     }
 }
 
@@ -400,6 +454,63 @@ mod tests {
         let mut f = d;
         set(&mut f, 5, &[(9, 9, 254)]);
         assert_eq!(encoder.encode(f), Encoded::Full);
+    }
+
+    #[test]
+    fn the_window_encoder_decides_as_the_grid_encoder_from_the_changed_window() {
+        // The same grids through both: the same decisions and updates, the window encoder
+        // told only the changed cells' bounding box.
+        type Cells = &'static [(usize, usize, u8)];
+        let mut grids = vec![big(10)];
+        let changes: [(u64, Cells); 6] = [
+            (11, &[(5, 5, 254)]),
+            (11, &[(6, 6, 254)]),
+            (12, &[(7, 7, 254), (300, 9, 3)]),
+            (13, &[(0, 0, 1), (600, 1023, 1)]),
+            (14, &[(8, 8, 254)]),
+            (5, &[(9, 9, 254)]),
+        ];
+        for (stamp, cells) in changes {
+            let mut next = grids.last().unwrap().clone();
+            set(&mut next, stamp, cells);
+            grids.push(next);
+        }
+        let mut by_grid = GridEncoder::default();
+        let mut by_window = WindowEncoder::default();
+        let mut updates = 0;
+        for (k, grid) in grids.iter().enumerate() {
+            let changed = k
+                .checked_sub(1)
+                .and_then(|p| changed_window(&grids[p], grid));
+            let want = by_grid.encode(grid.clone());
+            updates += usize::from(matches!(want, Encoded::Update(_)));
+            assert_eq!(by_window.encode(grid, changed), want, "grid {k}");
+        }
+        assert_eq!(updates, 2);
+        // A superset of the changed cells is sent as given; no window, or another geometry,
+        // goes in full.
+        let (a, mut b) = (big(20), big(21));
+        set(&mut b, 21, &[(5, 5, 254)]);
+        let mut encoder = WindowEncoder::default();
+        assert_eq!(encoder.encode(&a, None), Encoded::Full);
+        let wider = Window {
+            col: 4,
+            row: 5,
+            width: 3,
+            height: 2,
+        };
+        let Encoded::Update(u) = encoder.encode(&b, Some(wider)) else {
+            panic!("a small window")
+        };
+        assert_eq!((u.window(), u.base_stamp_ns), (wider, 20));
+        let mut assembler = GridAssembler::default();
+        assembler.apply_full(a);
+        assert_eq!(assembler.apply_update(&u).unwrap(), &b);
+        let mut c = b.clone();
+        set(&mut c, 22, &[(6, 6, 254)]);
+        assert_eq!(encoder.encode(&c, None), Encoded::Full);
+        let other = occupancy(23, 5, 6, vec![0; 30]);
+        assert_eq!(encoder.encode(&other, Some(wider)), Encoded::Full);
     }
 
     #[test]

@@ -143,17 +143,7 @@ impl Grid {
         occupancy: &[f32],
     ) -> Result<Self, ProtoError> {
         check_values(&spec, occupancy.len(), GridEncoding::OccupancyU8)?;
-        let data = occupancy
-            .iter()
-            .map(|&o| {
-                if o.is_nan() {
-                    OCCUPANCY_UNKNOWN
-                } else {
-                    // In [0, 254] after the clamp, so the cast is exact.
-                    (o.clamp(0.0, 1.0) * 254.0).round() as u8
-                }
-            })
-            .collect();
+        let data = occupancy.iter().map(|&o| occupancy_byte(o)).collect();
         Ok(Self::new(header, spec, GridEncoding::OccupancyU8, data))
     }
 
@@ -281,6 +271,24 @@ impl Grid {
     }
 }
 
+/// The `occupancy_u8` byte of occupancy `o`: clamped to `[0, 1]`, `round(O·254)`; NaN is
+/// unknown (255). What [`Grid::occupancy_from_f32`] stores, for a grid patched in place.
+#[must_use]
+#[inline]
+pub fn occupancy_byte(o: f32) -> u8 {
+    if o.is_nan() {
+        OCCUPANCY_UNKNOWN
+    } else {
+        // `v.round() as u8`, without the call to libm's `roundf` (no SSE4.1 in the baseline
+        // target): v is in [0, 254], so the cast truncates it to an integer `t`, `v - t` is
+        // exact (a multiple of v's ulp, under 1), and round-half-away-from-zero adds one from
+        // one half on.
+        let v = o.clamp(0.0, 1.0) * 254.0;
+        let t = v as u8;
+        t + u8::from(v - f32::from(t) >= 0.5)
+    }
+}
+
 /// Geometry valid (no cell limit: the values already exist in memory) and one value per cell.
 fn check_values(spec: &GridSpec, len: usize, encoding: GridEncoding) -> Result<(), ProtoError> {
     let cells = spec.check(u64::MAX)?;
@@ -309,3 +317,42 @@ impl Validate for Grid {
 }
 
 impl_stamped!(Grid);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_occupancy_byte_rounds_as_round_does() {
+        let want = |o: f32| {
+            if o.is_nan() {
+                OCCUPANCY_UNKNOWN
+            } else {
+                (o.clamp(0.0, 1.0) * 254.0).round() as u8
+            }
+        };
+        // A spread of the f32 values in [0, 1], and every value within 256 ulps of each
+        // rounding boundary k + 1/2 (and of each integer).
+        let mut values: Vec<f32> = (0..=0x3f80_0000_u32)
+            .step_by(997)
+            .map(f32::from_bits)
+            .collect();
+        for k in 0..=508_u32 {
+            let at = (k as f32 * 0.5) / 254.0;
+            let bits = at.to_bits();
+            values.extend((bits.saturating_sub(256)..=bits + 256).map(f32::from_bits));
+        }
+        values.extend([
+            -0.0,
+            -1.0,
+            2.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.0,
+        ]);
+        for o in values {
+            assert_eq!(occupancy_byte(o), want(o), "{o:e}");
+        }
+    }
+}

@@ -21,7 +21,7 @@ pub use field::{
     FieldConfig, Fire, FireSource, Fires, HotCluster, HotClusters, OperatorFire,
     OperatorFireAction, ThermalView,
 };
-pub use grid::{Grid, GridEncoding, GridSpec, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN};
+pub use grid::{Grid, GridEncoding, GridSpec, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN, occupancy_byte};
 pub use grid_update::{GridUpdate, Window};
 pub use plan::{Goal, Path, PlanState, Status, Stop};
 pub use sensors::{

@@ -265,15 +265,53 @@ impl Bus {
     }
 }
 
+/// A publisher's late-joiner answer.
+#[derive(Clone)]
+enum Latest {
+    /// Encoded when it was kept.
+    Payload(ZBytes),
+    /// Encoded when asked for (see [`Publisher::set_latest_lazy`]); `None` when there is
+    /// nothing to answer.
+    Lazy(Arc<dyn Fn() -> Option<ZBytes> + Send + Sync>),
+}
+
+/// The late-joiner answer of a `latest` publisher.
+type LatestCache = Arc<Mutex<Option<Latest>>>;
+
 /// Replies to a history query with the cached latest value, if any.
-fn serve_latest(query: &Query, key: &KeyExpr<'static>, cache: &Mutex<Option<ZBytes>>) {
+fn serve_latest(query: &Query, key: &KeyExpr<'static>, cache: &Mutex<Option<Latest>>) {
+    // Out of the lock before a lazy answer is encoded.
     let latest = cache.lock().unwrap_or_else(PoisonError::into_inner).clone();
-    let Some(payload) = latest else {
-        return; // Nothing published yet: no reply, the query completes empty.
+    let payload = match latest {
+        Some(Latest::Payload(payload)) => payload,
+        Some(Latest::Lazy(encode)) => match encode() {
+            Some(payload) => payload,
+            None => return,
+        },
+        None => return, // Nothing published yet: no reply, the query completes empty.
     };
     if let Err(e) = query.reply(key.clone(), payload).encoding(CBOR).wait() {
         tracing::warn!(key = %key, error = %one_line(e), "cannot serve the latest value");
     }
+}
+
+/// `msg` validated against `limits` (and its `robot_id` against the key's `robot`) and encoded
+/// with the proto codec.
+fn encode_checked<T: Message>(
+    key: &str,
+    robot: Option<&RobotId>,
+    limits: &Limits,
+    msg: &T,
+) -> Result<ZBytes, BusError> {
+    let invalid = |source| BusError::Invalid {
+        key: key.to_owned(),
+        source,
+    };
+    msg.validate_with(limits).map_err(invalid)?;
+    if let Some(robot) = robot {
+        check_robot(robot, msg.robot_id()).map_err(invalid)?;
+    }
+    Ok(ZBytes::from(codec::encode(msg).map_err(invalid)?))
 }
 
 /// A typed publisher on one key. Cheap to clone; the key is undeclared when the last clone is
@@ -289,8 +327,9 @@ struct PublisherInner {
     robot: Option<RobotId>,
     limits: Limits,
     publisher: zenoh::pubsub::Publisher<'static>,
-    /// The last payload put, when the publisher keeps one for late joiners.
-    cache: Option<Arc<Mutex<Option<ZBytes>>>>,
+    /// The last payload put (or how to encode it), when the publisher keeps one for late
+    /// joiners.
+    cache: Option<LatestCache>,
     _queryable: Option<Queryable<()>>,
 }
 
@@ -342,20 +381,45 @@ impl<T: Message> Publisher<T> {
         self.keep(msg).map(drop)
     }
 
+    /// Keeps `latest` as the late-joiner answer, called (validated and encoded as
+    /// [`Publisher::put`] does) only when a late joiner asks: for a large state that changes
+    /// often and goes out as updates on another key (a grid patched in place), so that each
+    /// change does not cost the encoding of the whole state. `latest` returns the current
+    /// state, `None` for no answer; a state that does not validate is logged and not sent.
+    /// Without `latest` on the publisher it does nothing.
+    pub fn set_latest_lazy(&self, latest: impl Fn() -> Option<T> + Send + Sync + 'static)
+    where
+        T: 'static,
+    {
+        let Some(cache) = &self.inner.cache else {
+            return;
+        };
+        let (key, robot, limits) = (
+            self.inner.key.clone(),
+            self.inner.robot.clone(),
+            self.inner.limits,
+        );
+        let encode = move || {
+            let msg = latest()?;
+            match encode_checked(&key, robot.as_ref(), &limits, &msg) {
+                Ok(payload) => Some(payload),
+                Err(e) => {
+                    tracing::warn!(error = %e, "latest value not served");
+                    None
+                }
+            }
+        };
+        *cache.lock().unwrap_or_else(PoisonError::into_inner) =
+            Some(Latest::Lazy(Arc::new(encode)));
+    }
+
     /// The payload of `msg`, validated and encoded; kept for late joiners with `latest`.
     fn keep(&self, msg: &T) -> Result<ZBytes, BusError> {
         let inner = &*self.inner;
-        let invalid = |source| BusError::Invalid {
-            key: inner.key.clone(),
-            source,
-        };
-        msg.validate_with(&inner.limits).map_err(invalid)?;
-        if let Some(robot) = &inner.robot {
-            check_robot(robot, msg.robot_id()).map_err(invalid)?;
-        }
-        let payload = ZBytes::from(codec::encode(msg).map_err(invalid)?);
+        let payload = encode_checked(&inner.key, inner.robot.as_ref(), &inner.limits, msg)?;
         if let Some(cache) = &inner.cache {
-            *cache.lock().unwrap_or_else(PoisonError::into_inner) = Some(payload.clone());
+            *cache.lock().unwrap_or_else(PoisonError::into_inner) =
+                Some(Latest::Payload(payload.clone()));
         }
         Ok(payload)
     }

@@ -41,6 +41,49 @@ pub enum FieldUpdate {
     Fires { swept: usize },
 }
 
+/// The cells whose heat flux or occupancy an update may have changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Changed {
+    /// None.
+    Nothing,
+    /// Only cells of this window.
+    Window(CellWindow),
+    /// Any cell.
+    Everything,
+}
+
+/// A window of cells: rows `row_start..row_end`, columns `col_start..col_end` (never empty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellWindow {
+    pub row_start: usize,
+    pub row_end: usize,
+    pub col_start: usize,
+    pub col_end: usize,
+}
+
+impl Changed {
+    /// This and the cell `(row, col)`.
+    #[must_use]
+    pub fn with_cell(self, (row, col): (usize, usize)) -> Self {
+        let cell = CellWindow {
+            row_start: row,
+            row_end: row + 1,
+            col_start: col,
+            col_end: col + 1,
+        };
+        match self {
+            Self::Nothing => Self::Window(cell),
+            Self::Window(w) => Self::Window(CellWindow {
+                row_start: w.row_start.min(row),
+                row_end: w.row_end.max(row + 1),
+                col_start: w.col_start.min(col),
+                col_end: w.col_end.max(col + 1),
+            }),
+            Self::Everything => Self::Everything,
+        }
+    }
+}
+
 /// A [`Field`] and what it was computed from, updated incrementally.
 #[derive(Debug, Clone)]
 pub struct IncrementalField {
@@ -52,6 +95,8 @@ pub struct IncrementalField {
     occluders: Option<Occluders>,
     /// Per fire, its visibility (`None` without line of sight).
     visible: Vec<Option<Vec<bool>>>,
+    /// The cells whose flux or occupancy may have changed since [`Self::take_changed`].
+    changed: Changed,
 }
 
 impl IncrementalField {
@@ -73,9 +118,17 @@ impl IncrementalField {
             field: empty,
             occluders: None,
             visible: Vec::new(),
+            changed: Changed::Everything,
         };
         state.recompute();
         state
+    }
+
+    /// The cells whose heat flux or occupancy may have changed since the last call (since
+    /// [`Self::new`] for the first: all of them); a superset of the changed cells, never a
+    /// cell fewer. What a consumer that keeps its own copy of the grids needs to look at.
+    pub fn take_changed(&mut self) -> Changed {
+        std::mem::replace(&mut self.changed, Changed::Nothing)
     }
 
     /// The current field.
@@ -119,6 +172,7 @@ impl IncrementalField {
     fn reflux(&mut self) {
         let masks: Vec<Option<&[bool]>> = self.visible.iter().map(|m| m.as_deref()).collect();
         flux_and_occupancy_into(&mut self.field, &masks);
+        self.changed = Changed::Everything;
     }
 
     /// Moves the robot: only the local ground depends on it.
@@ -253,6 +307,7 @@ impl IncrementalField {
         let q_danger = self.field.params.q_danger_w_m2();
         for &i in cells {
             let (row, col) = spec.cell(i);
+            self.changed = self.changed.with_cell((row, col));
             let (x, _) = spec.centre((0, col));
             let (_, y) = spec.centre((row, 0));
             let mut sum = 0.0f64;
@@ -398,6 +453,34 @@ mod tests {
         assert_eq!(got, &want, "{what}");
     }
 
+    /// Every cell whose flux or occupancy differs between `before` and `after` lies in
+    /// `changed`; returns whether it was a window.
+    fn assert_covers(before: &Field, after: &Field, changed: Changed, what: &str) -> bool {
+        let w = after.spec.width();
+        let differs = (0..after.spec.len()).filter(|&i| {
+            before.heat_flux_w_m2[i].to_bits() != after.heat_flux_w_m2[i].to_bits()
+                || before.occupancy[i].to_bits() != after.occupancy[i].to_bits()
+        });
+        match changed {
+            Changed::Everything => false,
+            Changed::Nothing => {
+                assert_eq!(differs.count(), 0, "{what}: changed, said nothing");
+                false
+            }
+            Changed::Window(c) => {
+                for i in differs {
+                    let (row, col) = (i / w, i % w);
+                    assert!(
+                        (c.row_start..c.row_end).contains(&row)
+                            && (c.col_start..c.col_end).contains(&col),
+                        "{what}: cell {row},{col} changed outside {c:?}"
+                    );
+                }
+                true
+            }
+        }
+    }
+
     /// Flat ground with a few walls, over a `w × h` map at 0.1 m.
     fn ground(rng: &mut SplitMix64, w: usize, h: usize) -> HeightGrid {
         let spec = GridSpec::new(w, h, 0.1, -(w as f64) * 0.05, -(h as f64) * 0.05).unwrap();
@@ -480,9 +563,12 @@ mod tests {
                 let mut robot = (0.0, 0.0);
                 let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
                 assert_same(&state, robot, mode, "new");
+                assert_eq!(state.take_changed(), Changed::Everything);
                 let mut windows = 0;
+                let mut changed_windows = 0;
                 for step in 0..40 {
                     let what = format!("{w}x{h} {mode:?} step {step}");
+                    let before = state.field().clone();
                     match step % 8 {
                         0 => {
                             let k = (rng.unit() * fires.len() as f64) as usize;
@@ -513,6 +599,13 @@ mod tests {
                     }
                     assert_eq!(state.field().fires, fires, "{what}");
                     assert_same(&state, robot, mode, &what);
+                    let changed = state.take_changed();
+                    changed_windows +=
+                        usize::from(assert_covers(&before, state.field(), changed, &what));
+                    assert_eq!(state.take_changed(), Changed::Nothing, "{what}");
+                }
+                if case > 0 {
+                    assert!(changed_windows > 5, "{w}x{h} {mode:?}: {changed_windows}");
                 }
                 // The scans did take the incremental path, not only the full one.
                 if case > 0 {

@@ -1,8 +1,10 @@
 //! The field node's update time on a 2000 × 2000 map (200 m at 0.1 m, flat ground with walls,
 //! three operator fires): one LiDAR scan (a 3 m wall 30 m from the robot) and one fire moved,
 //! each the median of `runs` updates (`cargo run --release -p firefield-nodes --example
-//! field_node_bench [runs]`). An update is the node's whole step: the field, the wire grids and
-//! the comparison with the last ones.
+//! field_node_bench [runs]`). An update is the node's whole step: the field, and the wire grids
+//! patched where the field changed. "What goes on the wire" adds what the field service does
+//! with the step's outputs before the bus: the update of each changed window, built from the
+//! window alone (the full grid, the late joiner's answer, is encoded only when one asks).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -11,13 +13,42 @@ use std::time::Instant;
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_core::rng::SplitMix64;
+use firefield_nodes::field::FieldOutput;
 use firefield_nodes::field::{FieldInput, FieldNode};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{Header, OperatorFire, OperatorFireAction, PointCloud};
+use firefield_proto::updates::{Encoded, WindowEncoder};
 
 fn median(mut ms: Vec<f64>) -> f64 {
     ms.sort_by(f64::total_cmp);
     ms[ms.len() / 2]
+}
+
+/// The field service's encoders: what goes on the wire for a step's outputs; how many bytes of
+/// grid data.
+#[derive(Default)]
+struct Wire {
+    occupancy: WindowEncoder,
+    heat_flux: WindowEncoder,
+}
+
+impl Wire {
+    fn send(&mut self, out: &FieldOutput) -> usize {
+        let mut bytes = 0;
+        for (encoder, change) in [
+            (&mut self.occupancy, &out.occupancy),
+            (&mut self.heat_flux, &out.heat_flux),
+        ] {
+            if let Some(change) = change {
+                let grid = change.grid.read();
+                bytes += match encoder.encode(&grid, change.changed) {
+                    Encoded::Full => grid.data.len(),
+                    Encoded::Update(u) => std::hint::black_box(u).data.len(),
+                };
+            }
+        }
+        bytes
+    }
 }
 
 fn operator_fire(
@@ -66,8 +97,10 @@ fn main() {
     let mut node = FieldNode::new(robot.clone(), spec, FieldParams::default());
     let mut stamp = 1_u64;
     let scan = PointCloud::from_xyz(Header::map(stamp, &robot), &points).unwrap();
+    let mut wire = Wire::default();
     let t = Instant::now();
-    node.step(&FieldInput::Lidar(scan)).unwrap();
+    let out = node.step(&FieldInput::Lidar(scan)).unwrap();
+    wire.send(&out);
     println!(
         "first update (full map): {:.1} ms",
         t.elapsed().as_secs_f64() * 1e3
@@ -79,10 +112,12 @@ fn main() {
         (60.0, -50.0, 50_000.0),
     ] {
         stamp += 1;
-        node.step(&FieldInput::OperatorFire(operator_fire(
-            stamp, None, x, y, p,
-        )))
-        .unwrap();
+        let out = node
+            .step(&FieldInput::OperatorFire(operator_fire(
+                stamp, None, x, y, p,
+            )))
+            .unwrap();
+        wire.send(&out);
         ids.push(node.fire_map().fires().last().unwrap().id);
     }
 
@@ -97,6 +132,8 @@ fn main() {
     );
     let mut walls = Vec::new();
     let mut scan_ms = Vec::new();
+    let mut scan_wire_ms = Vec::new();
+    let mut scan_bytes = Vec::new();
     for k in 0..runs {
         stamp += 1;
         // A new 3 m wall each time (the same one twice would change nothing).
@@ -115,6 +152,8 @@ fn main() {
         let t = Instant::now();
         let out = node.step(&FieldInput::Lidar(scan)).unwrap();
         scan_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        scan_bytes.push(wire.send(&out) as f64);
+        scan_wire_ms.push(t.elapsed().as_secs_f64() * 1e3);
         assert!(out.occupancy.is_some(), "the wall changes the occupancy");
     }
     let mut alone_ms = Vec::new();
@@ -128,20 +167,24 @@ fn main() {
         alone_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let mut fire_ms = Vec::new();
+    let mut fire_wire_ms = Vec::new();
     for k in 0..runs {
         stamp += 1;
         let old = ids[0];
         let x = 12.0 + 0.7 * k as f64;
         let t = Instant::now();
-        node.step(&FieldInput::OperatorFire(operator_fire(
-            stamp,
-            Some(old),
-            x,
-            6.0,
-            78_500.0,
-        )))
-        .unwrap();
+        let out = node
+            .step(&FieldInput::OperatorFire(operator_fire(
+                stamp,
+                Some(old),
+                x,
+                6.0,
+                78_500.0,
+            )))
+            .unwrap();
         fire_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        wire.send(&out);
+        fire_wire_ms.push(t.elapsed().as_secs_f64() * 1e3);
         ids[0] = node.fire_map().fires().last().unwrap().id;
     }
     println!(
@@ -153,7 +196,16 @@ fn main() {
         median(alone_ms)
     );
     println!(
+        "and what goes on the wire (the service's encoding): median {:.1} ms, {:.0} bytes of cells",
+        median(scan_wire_ms),
+        median(scan_bytes)
+    );
+    println!(
         "field node, 2000×2000, one fire moved: median {:.1} ms over {runs}",
         median(fire_ms)
+    );
+    println!(
+        "and what goes on the wire (the service's encoding): median {:.1} ms",
+        median(fire_wire_ms)
     );
 }

@@ -3,7 +3,8 @@
 //! occupancy and heat flux (Algorithm 1) up to date when an input changed, with an
 //! [`IncrementalField`]: a LiDAR scan or a fire change costs what it changes, and the result
 //! is [`Field::compute`]'s on the same inputs, bit for bit. Outputs are produced only when they
-//! differ from the last ones.
+//! differ from the last ones; the wire grids are patched in place where the field may have
+//! changed (see [`crate::grids`]), each output with the window of its changed cells.
 
 use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
 use firefield_core::fire::{self, Caution, Fire};
@@ -11,28 +12,30 @@ use firefield_core::firemap::{
     FireMap, FireMapChange, FireMapParams, FireSource, Observation, Sees, ThermalView,
 };
 use firefield_core::grid::GridSpec;
-use firefield_core::incremental::IncrementalField;
+use firefield_core::incremental::{Changed, IncrementalField};
 use firefield_core::los;
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
-    self, FieldConfig, Fires, Grid, Header, HotClusters, OperatorFire, OperatorFireAction,
+    self, FieldConfig, Fires, GridEncoding, Header, HotClusters, OperatorFire, OperatorFireAction,
     PointCloud, Pose,
 };
 use nalgebra::{Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
+use crate::grids::{GridChange, WireGrid};
 use crate::sequence::{Cadence, Sequenced};
 
 /// A hot cluster with fewer points is not taken as a fire: stereo outliers and mismatched
 /// edges come in groups of a few points, a flame in view gives hundreds.
 pub const DEFAULT_MIN_FIRE_POINTS: u32 = 20;
 
-/// What the field node publishes after an update; `None` where nothing changed.
+/// What the field node publishes after an update; `None` where nothing changed. The grids are
+/// the node's own, patched by its next update (snapshot one to keep it).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FieldOutput {
-    pub occupancy: Option<Grid>,
-    pub heat_flux: Option<Grid>,
+    pub occupancy: Option<GridChange>,
+    pub heat_flux: Option<GridChange>,
     pub fires: Option<Fires>,
 }
 
@@ -102,8 +105,9 @@ pub struct FieldNode {
     /// Whether a config has been taken (see [`FieldNode::on_config`]).
     configured: bool,
     dirty: bool,
-    last_occupancy: Option<Vec<u8>>,
-    last_flux: Option<Vec<u8>>,
+    /// The wire grids of the last output.
+    occupancy: WireGrid,
+    heat_flux: WireGrid,
     last_fires: Option<(Vec<msg::Fire>, f64)>,
 }
 
@@ -128,8 +132,8 @@ impl FieldNode {
             // Nothing to publish before the first input that changes the map: the first map does
             // not depend on which input a late-starting service happens to see first.
             dirty: false,
-            last_occupancy: None,
-            last_flux: None,
+            occupancy: WireGrid::default(),
+            heat_flux: WireGrid::default(),
             last_fires: None,
         }
     }
@@ -329,16 +333,39 @@ impl FieldNode {
         self.dirty = false;
         let header = Header::map(now_ns, &self.robot);
         let spec = wire_spec(&self.spec);
-        let field = self.refresh_field();
-        let occupancy = Grid::occupancy_from_f32(header.clone(), spec, &field.occupancy)?;
-        let flux = Grid::heat_flux_from_f32(header.clone(), spec, &field.heat_flux_w_m2)?;
-        if self.last_occupancy.as_ref() != Some(&occupancy.data) {
-            self.last_occupancy = Some(occupancy.data.clone());
-            out.occupancy = Some(occupancy);
-        }
-        if self.last_flux.as_ref() != Some(&flux.data) {
-            self.last_flux = Some(flux.data.clone());
-            out.heat_flux = Some(flux);
+        let changed = self.refresh_field();
+        if let Some(field) = self.field.as_ref().map(IncrementalField::field) {
+            // The heat flux first: it is the one that can be refused (a value not finite), and
+            // then neither grid has taken the change.
+            let grids = self
+                .heat_flux
+                .update(
+                    &header,
+                    spec,
+                    GridEncoding::F32Le,
+                    &field.heat_flux_w_m2,
+                    changed,
+                )
+                .and_then(|flux| {
+                    let occupancy = self.occupancy.update(
+                        &header,
+                        spec,
+                        GridEncoding::OccupancyU8,
+                        &field.occupancy,
+                        changed,
+                    )?;
+                    Ok((flux, occupancy))
+                });
+            match grids {
+                Ok((flux, occupancy)) => (out.heat_flux, out.occupancy) = (flux, occupancy),
+                Err(e) => {
+                    // A grid may hold changes that were not published: the next update builds
+                    // both again in full.
+                    self.heat_flux.reset();
+                    self.occupancy.reset();
+                    return Err(e.into());
+                }
+            }
         }
         let fires_msg = self.fires_message(header);
         let key = (fires_msg.fires.clone(), fires_msg.caution);
@@ -350,29 +377,23 @@ impl FieldNode {
     }
 
     /// The field of the current inputs: the pending points, the robot and the fires folded
-    /// into the incremental field (built in full the first time and when the parameters
-    /// changed).
-    fn refresh_field(&mut self) -> &Field {
+    /// into the incremental field (built in full the first time; new parameters recompute it
+    /// in its buffers); returns the cells whose flux or occupancy may have changed.
+    fn refresh_field(&mut self) -> Changed {
         let fires = self.fire_map.active();
         let points = std::mem::take(&mut self.pending_points);
-        let state = match self.field.take() {
-            Some(mut state) if state.field().params == self.params => {
-                state.set_robot(self.robot_xy);
-                state.insert_scan(&points);
-                state.set_fires(&fires);
-                state
-            }
-            state => {
-                let mut heights = match state {
-                    // New parameters: everything again, on the heights seen so far.
-                    Some(state) => state.heights().clone(),
-                    None => HeightGrid::new(self.spec),
-                };
-                heights.insert(&points);
-                IncrementalField::new(heights, self.robot_xy, &fires, self.params, self.mode)
-            }
+        let state = if let Some(mut state) = self.field.take() {
+            state.set_params(self.params);
+            state.set_robot(self.robot_xy);
+            state.insert_scan(&points);
+            state.set_fires(&fires);
+            state
+        } else {
+            let mut heights = HeightGrid::new(self.spec);
+            heights.insert(&points);
+            IncrementalField::new(heights, self.robot_xy, &fires, self.params, self.mode)
         };
-        self.field.insert(state).field()
+        self.field.insert(state).take_changed()
     }
 
     fn fires_message(&self, header: Header) -> Fires {

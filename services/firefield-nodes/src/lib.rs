@@ -4,6 +4,7 @@
 
 pub mod convert;
 pub mod field;
+pub mod grids;
 pub mod perception;
 pub mod planner;
 pub mod sequence;

@@ -81,6 +81,8 @@ fn field_node_builds_the_grid_and_publishes_only_changes() {
     node.on_lidar(&lidar()).unwrap();
     let out = node.update(10).unwrap();
     let occupancy = out.occupancy.expect("first grid");
+    assert_eq!(occupancy.changed, None, "the first grid is new");
+    let occupancy = occupancy.snapshot();
     assert_eq!((occupancy.width, occupancy.height), (200, 200));
     assert_eq!(
         occupancy
@@ -102,7 +104,7 @@ fn field_node_builds_the_grid_and_publishes_only_changes() {
     assert_eq!(fires.fires.len(), 1);
     // Extents 0.5 × 0.4 × 0.5: the two largest circumscribe R = √(0.5² + 0.5²) / 2.
     assert!((fires.fires[0].radius_m - 0.5f64.hypot(0.5) / 2.0).abs() < 1e-9);
-    let flux = out.heat_flux.unwrap().heat_flux_w_m2().unwrap();
+    let flux = out.heat_flux.unwrap().snapshot().heat_flux_w_m2().unwrap();
     let spec = spec();
     // In front of the fire there is heat; behind the wall, none.
     assert!(flux[spec.index(spec.cell_of(0.0, -1.5).unwrap())] > 1000.0);
@@ -208,6 +210,7 @@ fn field_node_takes_operator_fires_and_live_config() {
     let lethal = out
         .occupancy
         .unwrap()
+        .snapshot()
         .occupancy_u8()
         .unwrap()
         .iter()
@@ -229,7 +232,10 @@ fn grid_with_fire() -> (Grid, Grid) {
     node.on_hot_clusters(1, &clusters(1, vec![cluster(0.0, 0.0, 400)], None))
         .unwrap();
     let out = node.update(1).unwrap();
-    (out.occupancy.unwrap(), out.heat_flux.unwrap())
+    (
+        out.occupancy.unwrap().snapshot(),
+        out.heat_flux.unwrap().snapshot(),
+    )
 }
 
 fn pose(x: f64, y: f64) -> Pose {
@@ -365,34 +371,58 @@ fn the_planner_refreshes_its_path_and_stops_planning_on_stale_grids() {
 /// The node keeps its field incrementally (issue 6); what it publishes is still
 /// `Field::compute` on everything it was given, bit for bit: scans that flip obstacles,
 /// scans that change nothing, the robot moving, fires added, moved and cleared, a new config.
+/// Its wire grids, patched in place where the field may have changed, are the full grids of
+/// that field after every update, and each output's window is exactly the bounding box of the
+/// cells that changed since the last output.
 #[test]
 #[allow(clippy::too_many_lines)] // Every kind of input in turn, each checked.
 fn field_node_grids_equal_the_full_computation_bit_for_bit() {
     use firefield_core::field::{Field, HeightGrid, LineOfSight};
     use firefield_nodes::convert::wire_spec;
+    use firefield_proto::updates::changed_window;
     let spec = spec();
     let mut node = FieldNode::new(robot(), spec, FieldParams::default());
     let mut heights = HeightGrid::new(spec);
     let mut robot_xy = (0.0, 0.0);
     let mut params = FieldParams::default();
     let mut stamp = 1;
-    let check = |node: &mut FieldNode, heights: &HeightGrid, robot_xy, params, stamp| {
+    // The grids published last, as the full computation gives them.
+    let mut last: (Option<Grid>, Option<Grid>) = (None, None);
+    let mut windows = 0;
+    let mut check = |node: &mut FieldNode, heights: &HeightGrid, robot_xy, params, stamp| {
         let out = node.update(stamp).unwrap();
         let fires = node.fire_map().active();
         let want = Field::compute(heights, robot_xy, &fires, params, LineOfSight::Linear);
         let got = node.field().unwrap();
         assert_eq!(got, &want, "at {stamp}");
         let header = Header::map(stamp, &robot());
-        if let Some(o) = out.occupancy {
-            let expected =
-                Grid::occupancy_from_f32(header.clone(), wire_spec(&spec), &want.occupancy)
-                    .unwrap();
-            assert_eq!(o, expected, "occupancy at {stamp}");
-        }
-        if let Some(h) = out.heat_flux {
-            let expected =
-                Grid::heat_flux_from_f32(header, wire_spec(&spec), &want.heat_flux_w_m2).unwrap();
-            assert_eq!(h.data, expected.data, "heat flux at {stamp}");
+        let occupancy =
+            Grid::occupancy_from_f32(header.clone(), wire_spec(&spec), &want.occupancy).unwrap();
+        let flux =
+            Grid::heat_flux_from_f32(header, wire_spec(&spec), &want.heat_flux_w_m2).unwrap();
+        let grids = [
+            ("occupancy", out.occupancy, occupancy, &mut last.0),
+            ("heat flux", out.heat_flux, flux, &mut last.1),
+        ];
+        for (what, change, expected, last) in grids {
+            let Some(change) = change else {
+                // Nothing published: the last grid is still this field's.
+                let last = last.as_ref().expect("a grid before");
+                assert_eq!(last.data, expected.data, "{what} unchanged at {stamp}");
+                continue;
+            };
+            assert_eq!(change.snapshot(), expected, "{what} at {stamp}");
+            let window = last.as_ref().map(|prev| changed_window(prev, &expected));
+            match window {
+                None => assert_eq!(change.changed, None, "{what}: the first grid"),
+                Some(window) => {
+                    assert!(window.is_some(), "{what} published unchanged at {stamp}");
+                    assert_eq!(change.changed, window, "{what} window at {stamp}");
+                    // A window of a small part of the map: the windowed path, not the full.
+                    windows += usize::from(window.is_some_and(|w| w.cells() * 4 < 200 * 200));
+                }
+            }
+            *last = Some(expected);
         }
     };
     let insert = |heights: &mut HeightGrid, scan: &PointCloud| {
@@ -500,4 +530,5 @@ fn field_node_grids_equal_the_full_computation_bit_for_bit() {
         check(&mut node, &heights, robot_xy, params, stamp);
     }
     assert!(!node.fire_map().fires().is_empty());
+    assert!(windows >= 4, "{windows} small windows");
 }

@@ -6,6 +6,7 @@ use firefield_bus::{Bus, Clock, Subscriber};
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
+use firefield_nodes::grids::{GridChange, SharedGrid};
 use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
 use firefield_nodes::sequence::{Sequenced, Sequencer};
 use firefield_proto::keys::{Service, Topic};
@@ -13,7 +14,7 @@ use firefield_proto::msg::{
     FieldConfig, Fires, Goal, Grid, GridUpdate, HotClusters, OperatorFire, Path, PointCloud, Pose,
     Status, Stop,
 };
-use firefield_proto::updates::{Encoded, GridEncoder};
+use firefield_proto::updates::{Encoded, WindowEncoder};
 
 use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
@@ -214,28 +215,39 @@ struct FieldPublishers<'a> {
 /// The field service's last outputs (the grids' with how the next one goes).
 #[derive(Default)]
 struct LastOutputs {
-    occupancy: GridEncoder,
-    heat_flux: GridEncoder,
+    occupancy: LastGrid,
+    heat_flux: LastGrid,
     fires: Option<Fires>,
 }
 
-/// Sends `grid` as `encoder` says: in full on `full`, or as the update of its changed window
-/// on `updates`, the full grid then becoming `full`'s late-joiner answer (kept before the
-/// update goes, so that whoever sees the update and asks gets the grid it gives).
+/// One grid's last output: the node's grid (patched in place by its next update) and how the
+/// next one goes.
+#[derive(Default)]
+struct LastGrid {
+    encoder: WindowEncoder,
+    grid: Option<SharedGrid>,
+}
+
+/// Sends the node's new grid as the encoder says from its changed window: in full on `full`,
+/// or as the update of that window on `updates`, the grid then becoming `full`'s late-joiner
+/// answer (set before the update goes, so that whoever sees the update and asks gets the grid
+/// it gives, or a later one). That answer is encoded only when asked for: the work of an
+/// update is its window's, not the map's. (A late joiner that asks while the node patches the
+/// next state gets that state, and then refuses its update, whose base it skipped: it holds
+/// the grid that update gives.)
 async fn send_grid(
-    encoder: &mut GridEncoder,
-    grid: Grid,
+    last: &mut LastGrid,
+    change: GridChange,
     full: &firefield_bus::Publisher<Grid>,
     updates: &firefield_bus::Publisher<GridUpdate>,
 ) -> Result<(), ServiceError> {
-    let encoded = encoder.encode(grid);
-    let Some(grid) = encoder.last() else {
-        return Ok(());
-    };
+    let encoded = last.encoder.encode(&change.grid.read(), change.changed);
+    last.grid = Some(change.grid.clone());
     match encoded {
-        Encoded::Full => full.put(grid).await?,
+        Encoded::Full => full.put(&change.snapshot()).await?,
         Encoded::Update(update) => {
-            full.set_latest(grid)?;
+            let grid = change.grid;
+            full.set_latest_lazy(move || Some(grid.snapshot()));
             updates.put(&update).await?;
         }
     }
@@ -324,14 +336,14 @@ impl LastOutputs {
     /// The last outputs again, the grids in full: this resynchronises a subscriber that
     /// missed an update.
     async fn republish(&self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
-        if let Some(h) = self.heat_flux.last() {
-            to.heat_flux.put(h).await?;
+        if let Some(h) = &self.heat_flux.grid {
+            to.heat_flux.put(&h.snapshot()).await?;
         }
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
         }
-        if let Some(o) = self.occupancy.last() {
-            to.occupancy.put(o).await?;
+        if let Some(o) = &self.occupancy.grid {
+            to.occupancy.put(&o.snapshot()).await?;
         }
         Ok(())
     }

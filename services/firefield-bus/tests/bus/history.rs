@@ -190,3 +190,52 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
     assert_eq!(grids.refused(), 1);
     assert_eq!(grids.grid("spot1"), Some(&g4));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_current_state() {
+    use std::sync::{Arc, Mutex};
+    let a = listener().await;
+    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+        .await
+        .unwrap();
+    let b = connect_to(&a).await;
+    let state = Arc::new(Mutex::new(Some(big_grid(STAMP_NS, &[(5, 254)]))));
+    let asked = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    {
+        let (state, asked) = (Arc::clone(&state), Arc::clone(&asked));
+        full.set_latest_lazy(move || {
+            asked.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            state.lock().unwrap().clone()
+        });
+    }
+    assert_eq!(
+        asked.load(std::sync::atomic::Ordering::SeqCst),
+        0,
+        "not encoded yet"
+    );
+    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    assert_eq!(late.try_recv(), state.lock().unwrap().clone());
+    assert!(asked.load(std::sync::atomic::Ordering::SeqCst) >= 1);
+    // The state changes in place: the next late joiner gets the new one.
+    let g2 = big_grid(STAMP_NS + 1, &[(5, 254), (9, 3)]);
+    *state.lock().unwrap() = Some(g2.clone());
+    let mut later = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    assert_eq!(later.try_recv(), Some(g2));
+    // No state, or one that does not validate (another robot's): no answer.
+    *state.lock().unwrap() = None;
+    let mut none = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    assert_eq!(none.try_recv(), None);
+    let mut other = big_grid(STAMP_NS + 2, &[]);
+    other.robot_id = "spot2".to_owned();
+    *state.lock().unwrap() = Some(other);
+    let mut refused = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+        .await
+        .unwrap();
+    assert_eq!(refused.try_recv(), None);
+}

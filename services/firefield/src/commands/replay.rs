@@ -454,7 +454,7 @@ impl Edge {
             heat_flux,
             fires,
         } = field;
-        if let Some(h) = heat_flux {
+        if let Some(h) = heat_flux.map(|h| h.snapshot()) {
             out.push(encoded_grid(
                 &mut self.heat_flux,
                 Topic::HeatFlux,
@@ -466,7 +466,7 @@ impl Edge {
         if let Some(f) = fires {
             out.push(encoded(Topic::Fires, &self.robot, &f)?);
         }
-        if let Some(o) = occupancy {
+        if let Some(o) = occupancy.map(|o| o.snapshot()) {
             out.push(encoded_grid(
                 &mut self.occupancy,
                 Topic::Occupancy,

@@ -1,0 +1,219 @@
+//! The field node's wire grids, kept up to date in place: an update converts and compares only
+//! the cells the field says may have changed ([`Changed`]) and reports the window of those
+//! whose bytes did, so that a change far from the fires costs what it changes, not the map.
+
+use std::fmt;
+use std::sync::{Arc, PoisonError, RwLock, RwLockReadGuard};
+
+use firefield_core::incremental::{CellWindow, Changed};
+use firefield_proto::ProtoError;
+use firefield_proto::msg::{self, Grid, GridEncoding, Header, Window};
+
+/// A wire grid the field node patches in place at each update, shared with whoever publishes
+/// it (the field service answers late joiners from it). Read it briefly: the node's next update
+/// waits for the readers; take a [`SharedGrid::snapshot`] to keep one state.
+#[derive(Clone)]
+pub struct SharedGrid(Arc<RwLock<Grid>>);
+
+impl SharedGrid {
+    fn new(grid: Grid) -> Self {
+        Self(Arc::new(RwLock::new(grid)))
+    }
+
+    /// The current grid. A panic of another holder does not leave a grid half written (the
+    /// node writes only whole cells), so a poisoned lock is read as it is.
+    pub fn read(&self) -> RwLockReadGuard<'_, Grid> {
+        self.0.read().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// A copy of the current grid.
+    #[must_use]
+    pub fn snapshot(&self) -> Grid {
+        self.read().clone()
+    }
+}
+
+impl PartialEq for SharedGrid {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0) || *self.read() == *other.read()
+    }
+}
+
+impl fmt::Debug for SharedGrid {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let grid = self.read();
+        f.debug_struct("SharedGrid")
+            .field("stamp_ns", &grid.stamp_ns)
+            .field("width", &grid.width)
+            .field("height", &grid.height)
+            .field("encoding", &grid.encoding)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A grid the field node publishes: the grid, and the window of the cells whose bytes changed
+/// since its last output (exactly their bounding box; `None`: the whole grid is new).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridChange {
+    /// Patched in place by the node's next update: snapshot it to keep this state.
+    pub grid: SharedGrid,
+    pub changed: Option<Window>,
+}
+
+impl GridChange {
+    /// A copy of the grid as it is now.
+    #[must_use]
+    pub fn snapshot(&self) -> Grid {
+        self.grid.snapshot()
+    }
+}
+
+/// One wire grid of the node: none before the first update.
+#[derive(Debug, Default)]
+pub(crate) struct WireGrid {
+    grid: Option<SharedGrid>,
+}
+
+impl WireGrid {
+    /// Forgets the grid: the next update builds it in full (after a failed update, whose
+    /// changes the grid missed).
+    pub(crate) fn reset(&mut self) {
+        self.grid = None;
+    }
+
+    /// Brings the grid to `values` (row-major, the cells of `spec`) in `encoding`, looking only
+    /// at the cells of `changed` (every other cell must hold the value it had at the last
+    /// update); the change, stamped with `header`, when some cell's bytes changed.
+    pub(crate) fn update(
+        &mut self,
+        header: &Header,
+        spec: msg::GridSpec,
+        encoding: GridEncoding,
+        values: &[f32],
+        changed: Changed,
+    ) -> Result<Option<GridChange>, ProtoError> {
+        let full = |header: &Header| match encoding {
+            GridEncoding::OccupancyU8 => Grid::occupancy_from_f32(header.clone(), spec, values),
+            GridEncoding::F32Le => Grid::heat_flux_from_f32(header.clone(), spec, values),
+        };
+        let (width, height) = (spec.width as usize, spec.height as usize);
+        let fits = |grid: &Grid| {
+            grid.spec() == spec && grid.encoding == encoding && values.len() == width * height
+        };
+        let Some(shared) = self.grid.as_ref().filter(|g| fits(&g.read())) else {
+            let grid = SharedGrid::new(full(header)?);
+            self.grid = Some(grid.clone());
+            return Ok(Some(GridChange {
+                grid,
+                changed: None,
+            }));
+        };
+        let window = match changed {
+            Changed::Nothing => return Ok(None),
+            Changed::Everything => CellWindow {
+                row_start: 0,
+                row_end: height,
+                col_start: 0,
+                col_end: width,
+            },
+            Changed::Window(w) => CellWindow {
+                row_start: w.row_start.min(height),
+                row_end: w.row_end.min(height),
+                col_start: w.col_start.min(width),
+                col_end: w.col_end.min(width),
+            },
+        };
+        if encoding == GridEncoding::F32Le {
+            check_finite(values, width, window)?;
+        }
+        let mut grid = shared.0.write().unwrap_or_else(PoisonError::into_inner);
+        let patched = match encoding {
+            GridEncoding::OccupancyU8 => patch(&mut grid.data, width, window, values, |o| {
+                [msg::occupancy_byte(o)]
+            }),
+            GridEncoding::F32Le => patch(&mut grid.data, width, window, values, f32::to_le_bytes),
+        };
+        let Some(window) = patched else {
+            return Ok(None);
+        };
+        grid.stamp_ns = header.stamp_ns;
+        grid.frame_id.clone_from(&header.frame_id);
+        grid.robot_id.clone_from(&header.robot_id);
+        drop(grid);
+        Ok(Some(GridChange {
+            grid: shared.clone(),
+            changed: Some(window),
+        }))
+    }
+}
+
+/// Every value of `window` finite, as [`Grid::heat_flux_from_f32`] requires (checked before
+/// anything is written, so that a refused update leaves the grid as it was).
+fn check_finite(values: &[f32], width: usize, window: CellWindow) -> Result<(), ProtoError> {
+    for row in window.row_start..window.row_end {
+        let start = row * width + window.col_start;
+        let cells = values
+            .get(start..row * width + window.col_end)
+            .unwrap_or(&[]);
+        // A fold that vectorises; the position only once something is wrong.
+        if cells.iter().fold(true, |all, q| all & q.is_finite()) {
+            continue;
+        }
+        if let Some(k) = cells.iter().position(|q| !q.is_finite()) {
+            let value = cells.get(k).copied().unwrap_or(f32::NAN);
+            return Err(ProtoError::NotFinite {
+                field: format!("heat_flux_w_m2[{}]", start + k),
+                value: f64::from(value),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Writes the `N` bytes of each value of `window` into `data` (row-major, `width` cells a row)
+/// where they differ; the bounding box of the cells written. Row by row: the row's bytes are
+/// built apart and compared at once (most rows of a large window are unchanged), the cells
+/// looked at one by one only in a row that differs.
+fn patch<const N: usize>(
+    data: &mut [u8],
+    width: usize,
+    window: CellWindow,
+    values: &[f32],
+    bytes: impl Fn(f32) -> [u8; N],
+) -> Option<Window> {
+    let mut found: Option<(usize, usize, usize, usize)> = None;
+    let mut row_bytes: Vec<u8> = Vec::new();
+    for row in window.row_start..window.row_end {
+        let (start, end) = (row * width + window.col_start, row * width + window.col_end);
+        let (Some(values), Some(cells)) =
+            (values.get(start..end), data.get_mut(start * N..end * N))
+        else {
+            continue;
+        };
+        // Written in place (a loop that vectorises), not pushed.
+        row_bytes.resize(values.len() * N, 0);
+        for (out, &value) in row_bytes.chunks_exact_mut(N).zip(values) {
+            out.copy_from_slice(&bytes(value));
+        }
+        if *cells == row_bytes[..] {
+            continue;
+        }
+        let differs = |(a, b): (&[u8], &[u8])| a != b;
+        let pairs = || cells.chunks_exact(N).zip(row_bytes.chunks_exact(N));
+        let first = pairs().position(differs).unwrap_or(0);
+        let last = pairs().rposition(differs).unwrap_or(first);
+        cells.copy_from_slice(&row_bytes);
+        let (c0, c1) = (window.col_start + first, window.col_start + last);
+        found = Some(match found {
+            None => (row, row, c0, c1),
+            Some((r0, _, a, b)) => (r0, row, a.min(c0), b.max(c1)),
+        });
+    }
+    let (r0, r1, c0, c1) = found?;
+    Some(Window {
+        col: c0 as u32,
+        row: r0 as u32,
+        width: (c1 - c0 + 1) as u32,
+        height: (r1 - r0 + 1) as u32,
+    })
+}
