@@ -24,10 +24,31 @@ const MAX_DEPTH: usize = 32;
 
 /// Serialises `msg` as a CBOR map (definite lengths, shortest lossless float widths, so the
 /// same message always gives the same bytes).
+///
+/// The message is serialised twice: once to count its bytes, then into a buffer of exactly
+/// that size. A grid's cells are one byte string, so counting costs next to nothing, and a
+/// 16 MB heat-flux grid no longer grows its buffer by doubling to 32 MB while it is written.
 pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, ProtoError> {
-    let mut bytes = Vec::new();
-    ciborium::into_writer(msg, &mut bytes).map_err(|e| ProtoError::Encode(e.to_string()))?;
+    let error = |e: ciborium::ser::Error<std::io::Error>| ProtoError::Encode(e.to_string());
+    let mut count = Count(0);
+    ciborium::into_writer(msg, &mut count).map_err(error)?;
+    let mut bytes = Vec::with_capacity(count.0);
+    ciborium::into_writer(msg, &mut bytes).map_err(error)?;
     Ok(bytes)
+}
+
+/// A writer that only counts what it is given.
+struct Count(usize);
+
+impl std::io::Write for Count {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0 += buf.len();
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Decodes one message and validates it, with [`Limits::DEFAULT`].
@@ -68,5 +89,25 @@ fn describe<E: std::fmt::Debug>(e: &ciborium::de::Error<E>) -> String {
         Error::Semantic(Some(offset), msg) => format!("{msg} (at byte {offset})"),
         Error::Semantic(None, msg) => msg.clone(),
         Error::RecursionLimitExceeded => format!("nested deeper than {MAX_DEPTH} levels"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_large_message_is_encoded_into_a_buffer_of_its_own_size() {
+        // A 16 MB byte string, as a 2000 × 2000 heat-flux grid's cells.
+        let cells = serde_bytes::ByteBuf::from(vec![7u8; 16_000_000]);
+        let bytes = encode(&cells).unwrap();
+        assert_eq!(bytes.len(), 16_000_005, "a 5-byte CBOR head and the cells");
+        assert_eq!(
+            bytes.capacity(),
+            bytes.len(),
+            "no room left over from growing"
+        );
+        let back: serde_bytes::ByteBuf = ciborium::from_reader(bytes.as_slice()).unwrap();
+        assert_eq!(back, cells);
     }
 }

@@ -314,6 +314,24 @@ fn encode_checked<T: Message>(
     Ok(ZBytes::from(codec::encode(msg).map_err(invalid)?))
 }
 
+/// A message validated and encoded by [`Publisher::encode`], to put with
+/// [`Publisher::put_payload`].
+#[derive(Debug, Clone)]
+pub struct Payload(ZBytes);
+
+impl Payload {
+    /// Its size on the wire, bytes.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
 /// A typed publisher on one key. Cheap to clone; the key is undeclared when the last clone is
 /// dropped.
 pub struct Publisher<T> {
@@ -367,6 +385,27 @@ impl<T: Message> Publisher<T> {
         inner
             .publisher
             .put(payload)
+            .await
+            .map_err(|e| BusError::Put {
+                key: inner.key.clone(),
+                reason: one_line(e),
+            })
+    }
+
+    /// Validates and encodes `msg` as [`Publisher::put`] does, for [`Publisher::put_payload`]:
+    /// a message behind a lock is encoded in place (no copy of it to hold across the put).
+    pub fn encode(&self, msg: &T) -> Result<Payload, BusError> {
+        let inner = &*self.inner;
+        encode_checked(&inner.key, inner.robot.as_ref(), &inner.limits, msg).map(Payload)
+    }
+
+    /// Puts a payload of [`Publisher::encode`]. It is not kept for late joiners: the publisher
+    /// answers them as it did before (with [`Publisher::set_latest_lazy`], the current state).
+    pub async fn put_payload(&self, payload: Payload) -> Result<(), BusError> {
+        let inner = &*self.inner;
+        inner
+            .publisher
+            .put(payload.0)
             .await
             .map_err(|e| BusError::Put {
                 key: inner.key.clone(),

@@ -36,7 +36,7 @@ mod limiter;
 mod process;
 pub mod tls;
 
-pub use bus::{AliveToken, Bus, CBOR, Publisher, Subscriber};
+pub use bus::{AliveToken, Bus, CBOR, Payload, Publisher, Subscriber};
 pub use clock::{Clock, SimClock, WallClock};
 pub use config::{BusConfig, DEFAULT_HISTORY_TIMEOUT, MODES, PROTOCOLS};
 pub use error::BusError;

@@ -244,13 +244,27 @@ async fn send_grid(
     let encoded = last.encoder.encode(&change.grid.read(), change.changed);
     last.grid = Some(change.grid.clone());
     match encoded {
-        Encoded::Full => full.put(&change.snapshot()).await?,
+        Encoded::Full => put_full(full, &change.grid).await?,
         Encoded::Update(update) => {
             let grid = change.grid;
             full.set_latest_lazy(move || Some(grid.snapshot()));
             updates.put(&update).await?;
         }
     }
+    Ok(())
+}
+
+/// Puts `grid` in full on `full`; its late-joiner answer is then encoded from the shared grid
+/// when asked, not kept encoded (at 2000 × 2000 the heat flux's payload alone is 16 MB).
+async fn put_full(
+    full: &firefield_bus::Publisher<Grid>,
+    grid: &SharedGrid,
+) -> Result<(), ServiceError> {
+    // Encoded under the read lock, which is let go before the put: no 16 MB copy of the grid.
+    let payload = full.encode(&grid.read())?;
+    full.put_payload(payload).await?;
+    let grid = grid.clone();
+    full.set_latest_lazy(move || Some(grid.snapshot()));
     Ok(())
 }
 
@@ -337,13 +351,13 @@ impl LastOutputs {
     /// missed an update.
     async fn republish(&self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
         if let Some(h) = &self.heat_flux.grid {
-            to.heat_flux.put(&h.snapshot()).await?;
+            put_full(to.heat_flux, h).await?;
         }
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
         }
         if let Some(o) = &self.occupancy.grid {
-            to.occupancy.put(&o.snapshot()).await?;
+            put_full(to.occupancy, o).await?;
         }
         Ok(())
     }
