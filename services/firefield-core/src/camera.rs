@@ -87,7 +87,6 @@ impl PlumbBob {
 #[must_use]
 #[inline]
 pub fn round_ties_even(x: f64) -> f64 {
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
     if x.abs() < TWO_52 {
         if x >= 0.0 {
             (x + TWO_52) - TWO_52
@@ -99,19 +98,31 @@ pub fn round_ties_even(x: f64) -> f64 {
     }
 }
 
-/// What [`CameraModel::pixel_indices_soa`] gives a point with no pixel.
-pub(crate) const NO_PIXEL: usize = usize::MAX;
+/// What [`CameraModel::pixel_code`] gives a point with no pixel. No pixel index reaches it (an
+/// image has fewer than `u32::MAX²` pixels).
+pub(crate) const NO_PIXEL: u64 = u64::MAX;
+
+/// 2^52: below it in magnitude, `(x + 2^52) − 2^52` rounds `x` to an integer.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
 
 /// [`round_ties_even`] for the pixel test, by bit operations only (no branch): the same value
 /// below 2^52 in magnitude; at or above it, a value just as far beyond any image (or infinite).
 #[must_use]
 #[inline]
 fn round_to_integer(x: f64) -> f64 {
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
     // x ≥ 0 (and +0.0): (x + 2^52) − 2^52; x < 0 (and −0.0): (x − 2^52) + 2^52, as
     // `round_ties_even` computes them. NaN stays NaN.
     let s = TWO_52.copysign(x);
     (x + s) - s
+}
+
+/// The integer `k` as an integer, for an integer-valued `k` in `[0, 2^32)` (or −0.0): `k + 2^52`
+/// is exact and holds `k` in the low 32 bits of its mantissa. Other values give other numbers
+/// below 2^32 (never used).
+#[must_use]
+#[inline]
+fn low_integer_bits(k: f64) -> u64 {
+    (k + TWO_52).to_bits() & 0xFFFF_FFFF
 }
 
 /// A pinhole camera with its image size and plumb_bob distortion.
@@ -276,61 +287,37 @@ impl CameraModel {
         }
     }
 
-    /// [`Self::pixel`] of every point (optical frame, given as three arrays of coordinates: the
-    /// loop loads whole vectors instead of gathering them) as a row-major pixel index,
+    /// [`Self::pixel`] of a point `(px, py, pz)` in the optical frame as a row-major pixel index,
     /// `row · width + col`, or [`NO_PIXEL`]: the same decision on the same arithmetic, written
-    /// without a branch so that the loop vectorises and never mispredicts (points fall in and
-    /// out of view at random). `out` takes as many values as there are points.
+    /// without a branch so that a loop over points vectorises and never mispredicts (points fall
+    /// in and out of view at random).
+    #[must_use]
     #[inline]
-    // `&` between the tests is deliberate: evaluating them all is what keeps the loop free of
+    // `&` between the tests is deliberate: evaluating them all is what keeps it free of
     // branches.
     #[allow(clippy::needless_bitwise_bool)]
-    pub(crate) fn pixel_indices_soa(&self, xs: &[f64], ys: &[f64], zs: &[f64], out: &mut [usize]) {
-        // Through i32, which SSE2 converts two at a time (there is no vector conversion to
-        // 64-bit integers), when every index of the image fits.
-        if i32::try_from(u64::from(self.width) * u64::from(self.height)).is_ok() {
-            self.pixel_indices_with(xs, ys, zs, out, |index| index as i32 as usize);
-        } else {
-            self.pixel_indices_with(xs, ys, zs, out, |index| index as usize);
-        }
-    }
-
-    /// [`Self::pixel_indices_soa`] with the conversion of an exact, in-image index given.
-    #[inline]
-    #[allow(clippy::needless_bitwise_bool)]
-    fn pixel_indices_with(
-        &self,
-        xs: &[f64],
-        ys: &[f64],
-        zs: &[f64],
-        out: &mut [usize],
-        to_index: impl Fn(f64) -> usize,
-    ) {
+    pub(crate) fn pixel_code(&self, px: f64, py: f64, pz: f64) -> u64 {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
-        let n = out.len().min(xs.len()).min(ys.len()).min(zs.len());
-        let (xs, ys, zs, out) = (&xs[..n], &ys[..n], &zs[..n], &mut out[..n]);
-        for i in 0..n {
-            let (px, py, pz) = (xs[i], ys[i], zs[i]);
-            // Every test is evaluated and combined with `&`; where one fails, the values
-            // computed past it may be meaningless (infinite, NaN) but are not used.
-            let in_front = (pz > 0.0) & px.is_finite() & py.is_finite() & pz.is_finite();
-            let x = px / pz;
-            let y = py / pz;
-            let in_model = !(x * x + y * y > self.max_r2);
-            let (xd, yd) = self.distortion.distort(x, y);
-            let u = self.fx * xd + self.skew * yd + self.cx;
-            let v = self.fy * yd + self.cy;
-            let col = round_to_integer(u);
-            let row = round_to_integer(v);
-            // NaN fails every comparison.
-            let in_image = (col >= 0.0) & (row >= 0.0) & (col < w) & (row < h);
-            // Exact in the image; a saturating cast elsewhere, not used.
-            let index = to_index(row * w + col);
-            out[i] = if in_front & in_model & in_image {
-                index
-            } else {
-                NO_PIXEL
-            };
+        // Every test is evaluated and combined with `&`; where one fails, the values computed
+        // past it may be meaningless (infinite, NaN) but are not used.
+        let in_front = (pz > 0.0) & px.is_finite() & py.is_finite() & pz.is_finite();
+        let x = px / pz;
+        let y = py / pz;
+        let in_model = !(x * x + y * y > self.max_r2);
+        let (xd, yd) = self.distortion.distort(x, y);
+        let u = self.fx * xd + self.skew * yd + self.cx;
+        let v = self.fy * yd + self.cy;
+        let col = round_to_integer(u);
+        let row = round_to_integer(v);
+        // NaN fails every comparison.
+        let in_image = (col >= 0.0) & (row >= 0.0) & (col < w) & (row < h);
+        // In the image, col < width and row < height are integers below 2^32: exact as
+        // integers, and so is the index (below u32::MAX², in u64). Elsewhere a number not used.
+        let index = low_integer_bits(row) * u64::from(self.width) + low_integer_bits(col);
+        if in_front & in_model & in_image {
+            index
+        } else {
+            NO_PIXEL
         }
     }
 
@@ -447,14 +434,13 @@ mod tests {
                     rng.range(-5.0, 10.0),
                 ));
             }
-            let mut got = vec![0; points.len()];
-            let xs: Vec<f64> = points.iter().map(|p| p.x).collect();
-            let ys: Vec<f64> = points.iter().map(|p| p.y).collect();
-            let zs: Vec<f64> = points.iter().map(|p| p.z).collect();
-            cam.pixel_indices_soa(&xs, &ys, &zs, &mut got);
+            let got: Vec<u64> = points
+                .iter()
+                .map(|p| cam.pixel_code(p.x, p.y, p.z))
+                .collect();
             for (p, &index) in points.iter().zip(&got) {
                 let want = cam.pixel(p).map_or(NO_PIXEL, |(col, row)| {
-                    row as usize * cam.width() as usize + col as usize
+                    u64::from(row) * u64::from(cam.width()) + u64::from(col)
                 });
                 assert_eq!(index, want, "{p:?}");
             }

@@ -2,6 +2,7 @@
 //! camera frame with `thermal_from_depth`, projected with the thermal intrinsics and
 //! distortion, and takes the temperature of the pixel it lands on.
 
+use multiversion::multiversion;
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
@@ -162,7 +163,9 @@ pub fn register(
             temperature_k: Vec::with_capacity(capacity),
             stats: RegistrationStats::default(),
         };
-        let mut pixels = [NO_PIXEL; BLOCK_POINTS];
+        // Scratch for every block, filled once.
+        let mut codes = [NO_PIXEL; BLOCK_POINTS];
+        let mut temperature_k = [0.0f64; BLOCK_POINTS];
         for block in points.chunks(BLOCK_POINTS) {
             register_block(
                 block,
@@ -170,7 +173,7 @@ pub fn register(
                 camera,
                 image,
                 hot_k,
-                &mut pixels,
+                (&mut codes, &mut temperature_k),
                 &mut part,
             );
         }
@@ -199,7 +202,7 @@ pub const PARALLEL_MIN_POINTS: usize = 1 << 16;
 const BLOCK_POINTS: usize = 512;
 /// The pixel code of a point that is not valid ([`is_valid_depth_point`]); a valid point outside
 /// the thermal camera's view has [`NO_PIXEL`].
-const INVALID: usize = usize::MAX - 1;
+const INVALID: u64 = NO_PIXEL - 1;
 
 impl std::ops::AddAssign for RegistrationStats {
     fn add_assign(&mut self, rhs: Self) {
@@ -212,59 +215,88 @@ impl std::ops::AddAssign for RegistrationStats {
     }
 }
 
-/// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `pixels`
-/// is scratch.
-fn register_block(
+/// The pixel code of every point (depth optical frame) of `points` into `codes`: the row-major
+/// index of its thermal pixel, [`NO_PIXEL`] for a valid point outside the thermal camera's view,
+/// [`INVALID`] for a point that is not [`is_valid_depth_point`].
+///
+/// [`pixel_codes_portable`] compiled three times, for AVX-512, for AVX2 and for the baseline
+/// (SSE2), the first the CPU has chosen at run time. The results are the same to the bit: every
+/// step is an IEEE operation, correctly rounded at any vector width, and Rust never fuses a
+/// multiply and an add of its own accord (`pixel_codes_are_the_same_on_every_instruction_set`).
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn pixel_codes(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
-    image: &ThermalImage,
-    hot_k: f64,
-    pixels: &mut [usize; BLOCK_POINTS],
-    out: &mut Registered,
+    codes: &mut [u64],
 ) {
-    // Pass 1: the pixel (row-major index) of every point, or why it has none. The extrinsic
-    // first, into three arrays of coordinates, by nalgebra's arithmetic for `isometry * point`
-    // (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the translation), written out
-    // so that it vectorises.
-    let n = points.len().min(BLOCK_POINTS);
-    let points = &points[..n];
+    pixel_codes_portable(points, thermal_from_depth, camera, codes);
+}
+
+/// [`pixel_codes`] in one loop without a branch: the extrinsic by nalgebra's arithmetic for
+/// `isometry * point` (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the
+/// translation), written out so that it vectorises, then [`CameraModel::pixel_code`].
+// `&` between the tests is deliberate: evaluating them all keeps the loop free of branches.
+#[allow(clippy::needless_bitwise_bool)]
+#[inline]
+fn pixel_codes_portable(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    codes: &mut [u64],
+) {
     let q = thermal_from_depth.rotation.quaternion();
     let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
     let t = thermal_from_depth.translation.vector;
     let (tx, ty, tz) = (t.x, t.y, t.z);
-    let mut xs = [0.0f64; BLOCK_POINTS];
-    let mut ys = [0.0f64; BLOCK_POINTS];
-    let mut zs = [0.0f64; BLOCK_POINTS];
-    for (((p, x), y), z) in points.iter().zip(&mut xs).zip(&mut ys).zip(&mut zs) {
+    for (p, code) in points.iter().zip(codes) {
         let (px, py, pz) = (p.x, p.y, p.z);
+        let valid = px.is_finite() & py.is_finite() & pz.is_finite() & (pz != 0.0);
         let ux = (qy * pz - qz * py) * 2.0;
         let uy = (qz * px - qx * pz) * 2.0;
         let uz = (qx * py - qy * px) * 2.0;
         let cx = qy * uz - qz * uy;
         let cy = qz * ux - qx * uz;
         let cz = qx * uy - qy * ux;
-        *x = ux * qw + cx + px + tx;
-        *y = uy * qw + cy + py + ty;
-        *z = uz * qw + cz + pz + tz;
+        let x = ux * qw + cx + px + tx;
+        let y = uy * qw + cy + py + ty;
+        let z = uz * qw + cz + pz + tz;
+        let pixel = camera.pixel_code(x, y, z);
+        *code = if valid { pixel } else { INVALID };
     }
-    camera.pixel_indices_soa(&xs[..n], &ys[..n], &zs[..n], &mut pixels[..n]);
-    for (code, p) in pixels.iter_mut().zip(points) {
-        if !is_valid_depth_point(p) {
-            *code = INVALID;
-        }
-    }
+}
+
+/// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `scratch`
+/// holds the block's pixel codes and temperatures.
+fn register_block(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    image: &ThermalImage,
+    hot_k: f64,
+    scratch: (&mut [u64; BLOCK_POINTS], &mut [f64; BLOCK_POINTS]),
+    out: &mut Registered,
+) {
+    let n = points.len().min(BLOCK_POINTS);
+    let points = &points[..n];
+    let (codes, temperature_k) = scratch;
+    let (codes, temperature_k) = (&mut codes[..n], &mut temperature_k[..n]);
+    // Pass 1: the pixel (row-major index) of every point, or why it has none.
+    pixel_codes(points, thermal_from_depth, camera, codes);
     // Pass 2: the temperatures, in a loop of reads alone (they overlap), with selects where a
     // point's fate is random from one point to the next; the image is never empty, so pixel 0
     // exists to be read in vain.
-    let mut temperature_k = [0.0f64; BLOCK_POINTS];
     let (mut n_invalid, mut n_outside_view, mut n_no_reading) = (0, 0, 0);
     let (mut n_with_temperature, mut n_hot) = (0, 0);
-    for (t, &code) in temperature_k.iter_mut().zip(&pixels[..n]) {
+    for (t, &code) in temperature_k.iter_mut().zip(&*codes) {
         let in_view = code < INVALID;
+        // In view, `code` is an index into the image, so it fits a usize.
         let reading = image
             .kelvin
-            .get(if in_view { code } else { 0 })
+            .get(if in_view { code as usize } else { 0 })
             .map_or(f64::NAN, |&k| f64::from(k));
         // A select on the bits, which the compiler keeps a select.
         *t = f64::from_bits(if in_view {
@@ -287,9 +319,9 @@ fn register_block(
     stats.n_hot += n_hot;
     if n_invalid == 0 {
         out.points.extend_from_slice(points);
-        out.temperature_k.extend_from_slice(&temperature_k[..n]);
+        out.temperature_k.extend_from_slice(temperature_k);
     } else {
-        for ((p, &t), &code) in points.iter().zip(&temperature_k).zip(pixels.iter()) {
+        for ((p, &t), &code) in points.iter().zip(&*temperature_k).zip(&*codes) {
             if code != INVALID {
                 out.points.push(*p);
                 out.temperature_k.push(t);
@@ -542,6 +574,58 @@ mod tests {
             if n > 1000 {
                 let s = want.stats;
                 assert!(s.n_outside_view > 0 && s.n_no_reading > 0 && s.n_hot > 0);
+            }
+        }
+    }
+
+    /// The baseline, the AVX2 and the AVX-512 builds of the projection loop give the same codes
+    /// (on a CPU without AVX-512 or AVX2, the dispatched build is one of the others).
+    #[test]
+    fn pixel_codes_are_the_same_on_every_instruction_set() {
+        #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
+        fn pixel_codes_avx2(
+            points: &[Point3<f64>],
+            thermal_from_depth: &Isometry3<f64>,
+            camera: &CameraModel,
+            codes: &mut [u64],
+        ) {
+            pixel_codes_portable(points, thermal_from_depth, camera, codes);
+        }
+        let cameras = [
+            camera(),
+            CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap(),
+        ];
+        let iso = Isometry3::from_parts(
+            Translation3::new(0.02, -0.01, 0.03),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+        );
+        let mut rng = crate::rng::SplitMix64::new(41);
+        let mut points = vec![
+            Point3::new(f64::NAN, 0.0, 1.0),
+            Point3::new(0.0, f64::INFINITY, 1.0),
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.0, 0.0, -0.0),
+            Point3::new(1e300, -1e300, 1e-300),
+        ];
+        points.extend((0..100_003).map(|_| {
+            Point3::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-3.0, 3.0),
+                rng.range(-1.0, 10.0),
+            )
+        }));
+        for cam in &cameras {
+            for extrinsic in [Isometry3::identity(), iso] {
+                let mut want = vec![0; points.len()];
+                pixel_codes_portable(&points, &extrinsic, cam, &mut want);
+                let mut got = vec![1; points.len()];
+                pixel_codes(&points, &extrinsic, cam, &mut got);
+                assert_eq!(got, want);
+                let mut got = vec![1; points.len()];
+                pixel_codes_avx2(&points, &extrinsic, cam, &mut got);
+                assert_eq!(got, want);
+                assert!(want.iter().filter(|&&c| c < INVALID).count() > 10_000);
+                assert!(want.contains(&INVALID) && want.contains(&NO_PIXEL));
             }
         }
     }
