@@ -292,10 +292,11 @@ impl CameraModel {
     /// without a branch so that a loop over points vectorises and never mispredicts (points fall
     /// in and out of view at random).
     #[must_use]
-    #[inline]
     // `&` between the tests is deliberate: evaluating them all is what keeps it free of
-    // branches.
-    #[allow(clippy::needless_bitwise_bool)]
+    // branches. Always inlined, so that a loop compiled for a CPU of its own (registration's
+    // `pixel_codes`) computes it with that CPU's instructions.
+    #[allow(clippy::needless_bitwise_bool, clippy::inline_always)]
+    #[inline(always)]
     pub(crate) fn pixel_code(&self, px: f64, py: f64, pz: f64) -> u64 {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         // Every test is evaluated and combined with `&`; where one fails, the values computed

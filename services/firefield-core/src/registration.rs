@@ -240,8 +240,10 @@ fn pixel_codes(
 /// `isometry * point` (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the
 /// translation), written out so that it vectorises, then [`CameraModel::pixel_code`].
 // `&` between the tests is deliberate: evaluating them all keeps the loop free of branches.
-#[allow(clippy::needless_bitwise_bool)]
-#[inline]
+// Always inlined: in a build for a CPU of its own (`pixel_codes`), a call would run this
+// baseline one instead.
+#[allow(clippy::needless_bitwise_bool, clippy::inline_always)]
+#[inline(always)]
 fn pixel_codes_portable(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
@@ -269,6 +271,66 @@ fn pixel_codes_portable(
     }
 }
 
+/// The temperature of every point given its pixel code (NaN for a point with no pixel) into
+/// `temperature_k`, and the counts of the points' fates (all but `n_points_in`). One loop of
+/// reads that land anywhere in the image, without a branch: the reads overlap instead of each
+/// waiting for the last, and with AVX2 or AVX-512 they are vector gathers. Compiled like [`pixel_codes`]: loads, conversions from f32 and integer
+/// counts give the same results on every instruction set.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn temperatures(
+    codes: &[u64],
+    kelvin: &[f32],
+    hot_k: f64,
+    temperature_k: &mut [f64],
+) -> RegistrationStats {
+    temperatures_portable(codes, kelvin, hot_k, temperature_k)
+}
+
+/// [`temperatures`] in one loop (always inlined, like [`pixel_codes_portable`]).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn temperatures_portable(
+    codes: &[u64],
+    kelvin: &[f32],
+    hot_k: f64,
+    temperature_k: &mut [f64],
+) -> RegistrationStats {
+    let (mut n_invalid, mut n_outside_view, mut n_no_reading) = (0, 0, 0);
+    let (mut n_with_temperature, mut n_hot) = (0, 0);
+    for (t, &code) in temperature_k.iter_mut().zip(codes) {
+        // A point out of view reads pixel 0 in vain (the image is never empty): a select, not
+        // a branch, as points fall in and out of view at random. In view, `code` is an index
+        // into the image, so it fits a usize.
+        let in_view = code < INVALID;
+        let reading = kelvin
+            .get(if in_view { code as usize } else { 0 })
+            .map_or(f64::NAN, |&k| f64::from(k));
+        // A select on the bits, which the compiler keeps a select.
+        *t = f64::from_bits(if in_view {
+            reading.to_bits()
+        } else {
+            f64::NAN.to_bits()
+        });
+        let has_reading = !t.is_nan();
+        n_invalid += usize::from(code == INVALID);
+        n_outside_view += usize::from(code == NO_PIXEL);
+        n_no_reading += usize::from(in_view && !has_reading);
+        n_with_temperature += usize::from(has_reading);
+        n_hot += usize::from(*t > hot_k);
+    }
+    RegistrationStats {
+        n_points_in: 0,
+        n_invalid,
+        n_outside_view,
+        n_no_reading,
+        n_with_temperature,
+        n_hot,
+    }
+}
+
 /// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `scratch`
 /// holds the block's pixel codes and temperatures.
 fn register_block(
@@ -286,37 +348,10 @@ fn register_block(
     let (codes, temperature_k) = (&mut codes[..n], &mut temperature_k[..n]);
     // Pass 1: the pixel (row-major index) of every point, or why it has none.
     pixel_codes(points, thermal_from_depth, camera, codes);
-    // Pass 2: the temperatures, in a loop of reads alone (they overlap), with selects where a
-    // point's fate is random from one point to the next; the image is never empty, so pixel 0
-    // exists to be read in vain.
-    let (mut n_invalid, mut n_outside_view, mut n_no_reading) = (0, 0, 0);
-    let (mut n_with_temperature, mut n_hot) = (0, 0);
-    for (t, &code) in temperature_k.iter_mut().zip(&*codes) {
-        let in_view = code < INVALID;
-        // In view, `code` is an index into the image, so it fits a usize.
-        let reading = image
-            .kelvin
-            .get(if in_view { code as usize } else { 0 })
-            .map_or(f64::NAN, |&k| f64::from(k));
-        // A select on the bits, which the compiler keeps a select.
-        *t = f64::from_bits(if in_view {
-            reading.to_bits()
-        } else {
-            f64::NAN.to_bits()
-        });
-        let has_reading = !t.is_nan();
-        n_invalid += usize::from(code == INVALID);
-        n_outside_view += usize::from(code == NO_PIXEL);
-        n_no_reading += usize::from(in_view && !has_reading);
-        n_with_temperature += usize::from(has_reading);
-        n_hot += usize::from(*t > hot_k);
-    }
-    let stats = &mut out.stats;
-    stats.n_invalid += n_invalid;
-    stats.n_outside_view += n_outside_view;
-    stats.n_no_reading += n_no_reading;
-    stats.n_with_temperature += n_with_temperature;
-    stats.n_hot += n_hot;
+    // Pass 2: the temperatures, in a loop of reads alone (they overlap).
+    let stats = temperatures(codes, &image.kelvin, hot_k, temperature_k);
+    let n_invalid = stats.n_invalid;
+    out.stats += stats;
     if n_invalid == 0 {
         out.points.extend_from_slice(points);
         out.temperature_k.extend_from_slice(temperature_k);
@@ -578,8 +613,9 @@ mod tests {
         }
     }
 
-    /// The baseline, the AVX2 and the AVX-512 builds of the projection loop give the same codes
-    /// (on a CPU without AVX-512 or AVX2, the dispatched build is one of the others).
+    /// The baseline, the AVX2 and the AVX-512 builds of the projection loop give the same codes,
+    /// and those of the temperature loop the same temperatures and counts (on a CPU without
+    /// AVX-512 or AVX2, the dispatched build is one of the others).
     #[test]
     fn pixel_codes_are_the_same_on_every_instruction_set() {
         #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
@@ -591,6 +627,16 @@ mod tests {
         ) {
             pixel_codes_portable(points, thermal_from_depth, camera, codes);
         }
+        #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
+        fn temperatures_avx2(
+            codes: &[u64],
+            kelvin: &[f32],
+            hot_k: f64,
+            temperature_k: &mut [f64],
+        ) -> RegistrationStats {
+            temperatures_portable(codes, kelvin, hot_k, temperature_k)
+        }
+        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         let cameras = [
             camera(),
             CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap(),
@@ -626,6 +672,27 @@ mod tests {
                 assert_eq!(got, want);
                 assert!(want.iter().filter(|&&c| c < INVALID).count() > 10_000);
                 assert!(want.contains(&INVALID) && want.contains(&NO_PIXEL));
+                // Pixels of every kind of reading: NaN, hot, not hot.
+                let n_pixels = cam.width() as usize * cam.height() as usize;
+                let kelvin: Vec<f32> = (0..n_pixels)
+                    .map(|i| match i % 7 {
+                        0 => f32::NAN,
+                        k => 290.0 + k as f32 * 3.3,
+                    })
+                    .collect();
+                let mut want_t = vec![0.0; points.len()];
+                let want_stats = temperatures_portable(&want, &kelvin, 301.0, &mut want_t);
+                let mut got_t = vec![1.0; points.len()];
+                assert_eq!(temperatures(&want, &kelvin, 301.0, &mut got_t), want_stats);
+                assert_eq!(bits(&got_t), bits(&want_t));
+                let mut got_t = vec![1.0; points.len()];
+                assert_eq!(
+                    temperatures_avx2(&want, &kelvin, 301.0, &mut got_t),
+                    want_stats
+                );
+                assert_eq!(bits(&got_t), bits(&want_t));
+                let s = want_stats;
+                assert!(s.n_no_reading > 0 && s.n_hot > 0 && s.n_hot < s.n_with_temperature);
             }
         }
     }
