@@ -118,15 +118,59 @@ pub struct RegistrationStats {
     pub n_hot: usize,
 }
 
-/// The temperature-annotated cloud of one frame, in the depth frame, in input order.
+/// The temperature-annotated cloud of one frame, in the depth frame, in input order: the valid
+/// points of the input cloud ([`Self::points`], borrowed, not copied) and their temperatures.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Registered {
-    /// The valid input points.
-    pub points: Vec<Point3<f64>>,
-    /// Temperature of each point, NaN where it has none.
+pub struct Registered<'a> {
+    /// The whole input cloud, valid points and others.
+    input: &'a [Point3<f64>],
+    /// Temperature of each valid point (the `i`-th of [`Self::points`]), NaN where it has none.
     pub temperature_k: Vec<f64>,
     pub stats: RegistrationStats,
 }
+
+impl<'a> Registered<'a> {
+    /// The valid input points ([`is_valid_depth_point`]) in input order, one for each of
+    /// `temperature_k`.
+    #[must_use]
+    pub fn points(&self) -> ValidPoints<'a> {
+        ValidPoints {
+            rest: self.input.iter(),
+            remaining: self.temperature_k.len(),
+            all_valid: self.stats.n_invalid == 0,
+        }
+    }
+}
+
+/// The valid points of a registered cloud ([`Registered::points`]).
+#[derive(Debug, Clone)]
+pub struct ValidPoints<'a> {
+    rest: std::slice::Iter<'a, Point3<f64>>,
+    /// How many valid points `rest` holds.
+    remaining: usize,
+    /// Every point of `rest` is valid (the common case): no test.
+    all_valid: bool,
+}
+
+impl<'a> Iterator for ValidPoints<'a> {
+    type Item = &'a Point3<f64>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let p = if self.all_valid {
+            self.rest.next()?
+        } else {
+            self.rest.find(|p| is_valid_depth_point(p))?
+        };
+        self.remaining = self.remaining.saturating_sub(1);
+        Some(p)
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.remaining, Some(self.remaining))
+    }
+}
+
+impl ExactSizeIterator for ValidPoints<'_> {}
 
 /// Whether a depth point is usable: finite, and not at zero depth.
 #[must_use]
@@ -134,21 +178,23 @@ pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.z != 0.0
 }
 
-/// Registers a depth cloud (depth optical frame) with a thermal image.
+/// Registers a depth cloud (depth optical frame) with a thermal image. The result borrows the
+/// cloud: its points are the valid ones of `points`, not a copy.
 ///
 /// Each block of [`BLOCK_POINTS`] points is done in two passes: first the pixel of every
-/// point (arithmetic on the points alone), then the pixels are read. The reads land anywhere in
-/// the image and mostly miss the cache; in a loop of their own they overlap instead of each
-/// waiting behind the projection of the next point. Clouds of at least
+/// point (arithmetic on the points alone, [`pixel_codes`]), then the pixels are read
+/// ([`temperatures`]). The reads land anywhere in the image and mostly miss the cache; in a
+/// loop of their own they overlap instead of each waiting behind the projection of the next
+/// point. Clouds of at least
 /// [`PARALLEL_MIN_POINTS`] points are split in two halves, one per thread, when rayon has more
 /// than one; the result does not depend on it.
-pub fn register(
-    points: &[Point3<f64>],
+pub fn register<'a>(
+    points: &'a [Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     image: &ThermalImage,
     hot_k: f64,
-) -> Result<Registered, RegistrationError> {
+) -> Result<Registered<'a>, RegistrationError> {
     if (image.width, image.height) != (camera.width(), camera.height()) {
         return Err(RegistrationError::CameraMismatch {
             image_width: image.width,
@@ -157,16 +203,16 @@ pub fn register(
             camera_height: camera.height(),
         });
     }
-    let run = |points: &[Point3<f64>], capacity: usize| {
+    let run = |part_points: &[Point3<f64>], capacity: usize| {
         let mut part = Registered {
-            points: Vec::with_capacity(capacity),
+            input: points,
             temperature_k: Vec::with_capacity(capacity),
             stats: RegistrationStats::default(),
         };
         // Scratch for every block, filled once.
         let mut codes = [NO_PIXEL; BLOCK_POINTS];
         let mut temperature_k = [0.0f64; BLOCK_POINTS];
-        for block in points.chunks(BLOCK_POINTS) {
+        for block in part_points.chunks(BLOCK_POINTS) {
             register_block(
                 block,
                 thermal_from_depth,
@@ -180,11 +226,10 @@ pub fn register(
         part
     };
     let mut whole = if points.len() >= PARALLEL_MIN_POINTS && rayon::current_num_threads() > 1 {
-        // Two halves, joined in order: the same points, temperatures and counts as one pass.
+        // Two halves, joined in order: the same temperatures and counts as one pass.
         let (first, second) = points.split_at(points.len() / 2);
-        // The first half's vectors have room for both, so the second is copied once.
+        // The first half's vector has room for both, so the second is copied once.
         let (mut a, b) = rayon::join(|| run(first, points.len()), || run(second, second.len()));
-        a.points.extend_from_slice(&b.points);
         a.temperature_k.extend_from_slice(&b.temperature_k);
         a.stats += b.stats;
         a
@@ -331,8 +376,8 @@ fn temperatures_portable(
     }
 }
 
-/// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `scratch`
-/// holds the block's pixel codes and temperatures.
+/// One block of [`register`] (at most [`BLOCK_POINTS`] points), its temperatures and counts
+/// added to `out`; `scratch` holds the block's pixel codes and temperatures.
 fn register_block(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
@@ -353,15 +398,22 @@ fn register_block(
     let n_invalid = stats.n_invalid;
     out.stats += stats;
     if n_invalid == 0 {
-        out.points.extend_from_slice(points);
         out.temperature_k.extend_from_slice(temperature_k);
     } else {
-        for ((p, &t), &code) in points.iter().zip(&*temperature_k).zip(&*codes) {
-            if code != INVALID {
-                out.points.push(*p);
-                out.temperature_k.push(t);
+        // The temperatures of the valid points, packed without a branch: every one is written
+        // at the end of the packed ones, which move on past a valid one only.
+        let start = out.temperature_k.len();
+        out.temperature_k.resize(start + n, 0.0);
+        let packed = &mut out.temperature_k[start..];
+        let mut n_packed = 0;
+        for (&t, &code) in temperature_k.iter().zip(&*codes) {
+            // `n_packed` ≤ the points seen so far < n: always in the slice.
+            if let Some(slot) = packed.get_mut(n_packed) {
+                *slot = t;
             }
+            n_packed += usize::from(code != INVALID);
         }
+        out.temperature_k.truncate(start + n_packed);
     }
 }
 /// Back-projects a rectified depth image (row-major units of `depth_scale_m`, 0 = no depth) into
@@ -428,6 +480,13 @@ mod tests {
         ThermalImage::from_kelvin(160, 120, kelvin).unwrap()
     }
 
+    /// What [`reference_register`] gives: the kept points copied.
+    struct Reference {
+        points: Vec<Point3<f64>>,
+        temperature_k: Vec<f64>,
+        stats: RegistrationStats,
+    }
+
     /// [`register`] as it was first written, one point at a time: the reference the faster one
     /// must equal, to the bit.
     fn reference_register(
@@ -436,7 +495,7 @@ mod tests {
         camera: &CameraModel,
         image: &ThermalImage,
         hot_k: f64,
-    ) -> Registered {
+    ) -> Reference {
         let mut stats = RegistrationStats {
             n_points_in: points.len(),
             ..RegistrationStats::default()
@@ -470,7 +529,7 @@ mod tests {
             };
             temperature_k.push(t);
         }
-        Registered {
+        Reference {
             points: kept,
             temperature_k,
             stats,
@@ -499,7 +558,11 @@ mod tests {
             Point3::new(50.0, 0.0, 1.0),
         ];
         let r = register(&pts, &Isometry3::identity(), &cam, &img, 373.15).unwrap();
-        assert_eq!(r.points.len(), 3);
+        assert_eq!(r.points().len(), 3);
+        assert_eq!(
+            r.points().copied().collect::<Vec<_>>(),
+            [pts[0], pts[3], pts[4]]
+        );
         assert_eq!(r.stats.n_points_in, 5);
         assert_eq!(r.stats.n_invalid, 2);
         assert_eq!(r.stats.n_outside_view, 2);
@@ -556,7 +619,7 @@ mod tests {
         );
         let whole = register(&points, &iso, &cam, &img, 301.0).unwrap();
         let one_pass = reference_register(&points, &iso, &cam, &img, 301.0);
-        assert_eq!(whole.points, one_pass.points);
+        assert_eq!(whole.points().copied().collect::<Vec<_>>(), one_pass.points);
         assert_eq!(whole.stats, one_pass.stats);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&whole.temperature_k), bits(&one_pass.temperature_k));
@@ -602,7 +665,9 @@ mod tests {
                 let got = pool
                     .install(|| register(&points, &iso, &cam, &img, 305.0))
                     .unwrap();
-                assert_eq!(got.points, want.points, "{n} points, {threads} threads");
+                let got_points: Vec<Point3<f64>> = got.points().copied().collect();
+                assert_eq!(got_points, want.points, "{n} points, {threads} threads");
+                assert_eq!(got.points().len(), want.points.len());
                 assert_eq!(got.stats, want.stats, "{n} points, {threads} threads");
                 assert_eq!(bits(&got.temperature_k), bits(&want.temperature_k));
             }
@@ -713,7 +778,8 @@ mod tests {
             let in_thermal = cam.unproject_rectified(f64::from(col), f64::from(row), depth);
             let in_depth = thermal_from_depth.inverse() * in_thermal;
             let img = coded_image();
-            let r = register(&[in_depth], &thermal_from_depth, &cam, &img, 373.15).unwrap();
+            let cloud = [in_depth];
+            let r = register(&cloud, &thermal_from_depth, &cam, &img, 373.15).unwrap();
             prop_assert_eq!(r.temperature_k[0], f64::from(img.at(col, row).unwrap()));
         }
     }

@@ -127,11 +127,7 @@ impl Perception {
             self.params.hot_k,
         )?;
         let map_from_depth = isometry(&depth.map_from_robot) * isometry(&depth.robot_from_depth);
-        let in_map: Vec<Point3<f64>> = registered
-            .points
-            .iter()
-            .map(|p| map_from_depth * p)
-            .collect();
+        let in_map: Vec<Point3<f64>> = registered.points().map(|p| map_from_depth * p).collect();
         let detection = detect::detect(
             &in_map,
             &registered.temperature_k,

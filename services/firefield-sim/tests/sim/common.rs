@@ -83,11 +83,7 @@ pub fn perceive(thermal: &ThermalImage, depth: &DepthImage) -> Perceived {
     )
     .unwrap();
     let map_from_depth = iso(&depth.map_from_robot) * iso(&depth.robot_from_depth);
-    let in_map: Vec<Point3<f64>> = registered
-        .points
-        .iter()
-        .map(|p| map_from_depth * p)
-        .collect();
+    let in_map: Vec<Point3<f64>> = registered.points().map(|p| map_from_depth * p).collect();
     let detection = detect(
         &in_map,
         &registered.temperature_k,

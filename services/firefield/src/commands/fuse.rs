@@ -77,8 +77,9 @@ pub fn run(a: &Args) -> Result<Outcome> {
             registration::register(&points, &thermal_from_depth, &camera, &image, a.hot_k)
         })
         .with_context(|| format!("{} and {}", a.thermal.display(), a.thermal_info.display()))?;
-    let n_points_out = registered.points.len();
-    let cloud = PlyCloud::with_temperature(registered.points, registered.temperature_k, precision)?;
+    let kept = registered.points().copied().collect();
+    let n_points_out = registered.temperature_k.len();
+    let cloud = PlyCloud::with_temperature(kept, registered.temperature_k, precision)?;
     firefield_io::write_ply(&a.out, &cloud, PlyFormat::BinaryLittleEndian)?;
     let s = registered.stats;
     let summary = Summary {
