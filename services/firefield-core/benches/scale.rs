@@ -12,7 +12,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use firefield_core::camera::CameraModel;
+use firefield_core::camera::{CameraModel, PlumbBob};
 use firefield_core::dbscan::{DbscanParams, dbscan};
 use firefield_core::field::{Field, FieldParams, LineOfSight, blend_occupancy, heat_flux, inflate};
 use firefield_core::fire::Fire;
@@ -23,7 +23,7 @@ use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{three_fires, walled_ground};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 fn bench_field(c: &mut Criterion) {
     let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
@@ -226,6 +226,45 @@ fn bench_register(c: &mut Criterion) {
             .expect("valid")
         });
     });
+    // The general case at the same size: a distorted thermal camera, a real extrinsic, and
+    // one point in ten without depth (as in a depth image), so every step does its work.
+    let distorted = CameraModel::new(
+        640,
+        512,
+        [500.0, 0.0, 319.5, 0.0, 500.0, 255.5, 0.0, 0.0, 1.0],
+        PlumbBob {
+            k1: -0.18,
+            k2: 0.04,
+            p1: 0.001,
+            p2: -0.0007,
+            k3: 0.0,
+        },
+    )
+    .expect("camera");
+    let thermal_from_depth = Isometry3::from_parts(
+        Translation3::new(0.02, -0.01, 0.03),
+        UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+    );
+    let with_holes: Vec<Point3<f64>> = cloud
+        .iter()
+        .enumerate()
+        .map(|(i, p)| if i % 10 == 0 { Point3::origin() } else { *p })
+        .collect();
+    g.bench_function(
+        "500k depth points, 640x512 thermal, distortion, extrinsic, 10% without depth",
+        |b| {
+            b.iter(|| {
+                register(
+                    black_box(&with_holes),
+                    &thermal_from_depth,
+                    &distorted,
+                    &image,
+                    373.15,
+                )
+                .expect("valid")
+            });
+        },
+    );
     g.finish();
 }
 
