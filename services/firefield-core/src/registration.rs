@@ -2,6 +2,7 @@
 //! camera frame with `thermal_from_depth`, projected with the thermal intrinsics and
 //! distortion, and takes the temperature of the pixel it lands on.
 
+use multiversion::multiversion;
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
@@ -117,15 +118,59 @@ pub struct RegistrationStats {
     pub n_hot: usize,
 }
 
-/// The temperature-annotated cloud of one frame, in the depth frame, in input order.
+/// The temperature-annotated cloud of one frame, in the depth frame, in input order: the valid
+/// points of the input cloud ([`Self::points`], borrowed, not copied) and their temperatures.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Registered {
-    /// The valid input points.
-    pub points: Vec<Point3<f64>>,
-    /// Temperature of each point, NaN where it has none.
+pub struct Registered<'a> {
+    /// The whole input cloud, valid points and others.
+    input: &'a [Point3<f64>],
+    /// Temperature of each valid point (the `i`-th of [`Self::points`]), NaN where it has none.
     pub temperature_k: Vec<f64>,
     pub stats: RegistrationStats,
 }
+
+impl<'a> Registered<'a> {
+    /// The valid input points ([`is_valid_depth_point`]) in input order, one for each of
+    /// `temperature_k`.
+    #[must_use]
+    pub fn points(&self) -> ValidPoints<'a> {
+        ValidPoints {
+            rest: self.input.iter(),
+            remaining: self.temperature_k.len(),
+            all_valid: self.stats.n_invalid == 0,
+        }
+    }
+}
+
+/// The valid points of a registered cloud ([`Registered::points`]).
+#[derive(Debug, Clone)]
+pub struct ValidPoints<'a> {
+    rest: std::slice::Iter<'a, Point3<f64>>,
+    /// How many valid points `rest` holds.
+    remaining: usize,
+    /// Every point of `rest` is valid (the common case): no test.
+    all_valid: bool,
+}
+
+impl<'a> Iterator for ValidPoints<'a> {
+    type Item = &'a Point3<f64>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let p = if self.all_valid {
+            self.rest.next()?
+        } else {
+            self.rest.find(|p| is_valid_depth_point(p))?
+        };
+        self.remaining = self.remaining.saturating_sub(1);
+        Some(p)
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.remaining, Some(self.remaining))
+    }
+}
+
+impl ExactSizeIterator for ValidPoints<'_> {}
 
 /// Whether a depth point is usable: finite, and not at zero depth.
 #[must_use]
@@ -133,21 +178,23 @@ pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.z != 0.0
 }
 
-/// Registers a depth cloud (depth optical frame) with a thermal image.
+/// Registers a depth cloud (depth optical frame) with a thermal image. The result borrows the
+/// cloud: its points are the valid ones of `points`, not a copy.
 ///
 /// Each block of [`BLOCK_POINTS`] points is done in two passes: first the pixel of every
-/// point (arithmetic on the points alone), then the pixels are read. The reads land anywhere in
-/// the image and mostly miss the cache; in a loop of their own they overlap instead of each
-/// waiting behind the projection of the next point. Clouds of at least
+/// point (arithmetic on the points alone, [`pixel_codes`]), then the pixels are read
+/// ([`temperatures`]). The reads land anywhere in the image and mostly miss the cache; in a
+/// loop of their own they overlap instead of each waiting behind the projection of the next
+/// point. Clouds of at least
 /// [`PARALLEL_MIN_POINTS`] points are split in two halves, one per thread, when rayon has more
 /// than one; the result does not depend on it.
-pub fn register(
-    points: &[Point3<f64>],
+pub fn register<'a>(
+    points: &'a [Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     image: &ThermalImage,
     hot_k: f64,
-) -> Result<Registered, RegistrationError> {
+) -> Result<Registered<'a>, RegistrationError> {
     if (image.width, image.height) != (camera.width(), camera.height()) {
         return Err(RegistrationError::CameraMismatch {
             image_width: image.width,
@@ -156,32 +203,33 @@ pub fn register(
             camera_height: camera.height(),
         });
     }
-    let run = |points: &[Point3<f64>], capacity: usize| {
+    let run = |part_points: &[Point3<f64>], capacity: usize| {
         let mut part = Registered {
-            points: Vec::with_capacity(capacity),
+            input: points,
             temperature_k: Vec::with_capacity(capacity),
             stats: RegistrationStats::default(),
         };
-        let mut pixels = [NO_PIXEL; BLOCK_POINTS];
-        for block in points.chunks(BLOCK_POINTS) {
+        // Scratch for every block, filled once.
+        let mut codes = [NO_PIXEL; BLOCK_POINTS];
+        let mut temperature_k = [0.0f64; BLOCK_POINTS];
+        for block in part_points.chunks(BLOCK_POINTS) {
             register_block(
                 block,
                 thermal_from_depth,
                 camera,
                 image,
                 hot_k,
-                &mut pixels,
+                (&mut codes, &mut temperature_k),
                 &mut part,
             );
         }
         part
     };
     let mut whole = if points.len() >= PARALLEL_MIN_POINTS && rayon::current_num_threads() > 1 {
-        // Two halves, joined in order: the same points, temperatures and counts as one pass.
+        // Two halves, joined in order: the same temperatures and counts as one pass.
         let (first, second) = points.split_at(points.len() / 2);
-        // The first half's vectors have room for both, so the second is copied once.
+        // The first half's vector has room for both, so the second is copied once.
         let (mut a, b) = rayon::join(|| run(first, points.len()), || run(second, second.len()));
-        a.points.extend_from_slice(&b.points);
         a.temperature_k.extend_from_slice(&b.temperature_k);
         a.stats += b.stats;
         a
@@ -199,7 +247,7 @@ pub const PARALLEL_MIN_POINTS: usize = 1 << 16;
 const BLOCK_POINTS: usize = 512;
 /// The pixel code of a point that is not valid ([`is_valid_depth_point`]); a valid point outside
 /// the thermal camera's view has [`NO_PIXEL`].
-const INVALID: usize = usize::MAX - 1;
+const INVALID: u64 = NO_PIXEL - 1;
 
 impl std::ops::AddAssign for RegistrationStats {
     fn add_assign(&mut self, rhs: Self) {
@@ -212,59 +260,98 @@ impl std::ops::AddAssign for RegistrationStats {
     }
 }
 
-/// One block of [`register`] (at most [`BLOCK_POINTS`] points), appended to `out`; `pixels`
-/// is scratch.
-fn register_block(
+/// The pixel code of every point (depth optical frame) of `points` into `codes`: the row-major
+/// index of its thermal pixel, [`NO_PIXEL`] for a valid point outside the thermal camera's view,
+/// [`INVALID`] for a point that is not [`is_valid_depth_point`].
+///
+/// [`pixel_codes_portable`] compiled three times, for AVX-512, for AVX2 and for the baseline
+/// (SSE2), the first the CPU has chosen at run time. The results are the same to the bit: every
+/// step is an IEEE operation, correctly rounded at any vector width, and Rust never fuses a
+/// multiply and an add of its own accord (`pixel_codes_are_the_same_on_every_instruction_set`).
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn pixel_codes(
     points: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
-    image: &ThermalImage,
-    hot_k: f64,
-    pixels: &mut [usize; BLOCK_POINTS],
-    out: &mut Registered,
+    codes: &mut [u64],
 ) {
-    // Pass 1: the pixel (row-major index) of every point, or why it has none. The extrinsic
-    // first, into three arrays of coordinates, by nalgebra's arithmetic for `isometry * point`
-    // (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the translation), written out
-    // so that it vectorises.
-    let n = points.len().min(BLOCK_POINTS);
-    let points = &points[..n];
+    pixel_codes_portable(points, thermal_from_depth, camera, codes);
+}
+
+/// [`pixel_codes`] in one loop without a branch: the extrinsic by nalgebra's arithmetic for
+/// `isometry * point` (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the
+/// translation), written out so that it vectorises, then [`CameraModel::pixel_code`].
+// `&` between the tests is deliberate: evaluating them all keeps the loop free of branches.
+// Always inlined: in a build for a CPU of its own (`pixel_codes`), a call would run this
+// baseline one instead.
+#[allow(clippy::needless_bitwise_bool, clippy::inline_always)]
+#[inline(always)]
+fn pixel_codes_portable(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    codes: &mut [u64],
+) {
     let q = thermal_from_depth.rotation.quaternion();
     let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
     let t = thermal_from_depth.translation.vector;
     let (tx, ty, tz) = (t.x, t.y, t.z);
-    let mut xs = [0.0f64; BLOCK_POINTS];
-    let mut ys = [0.0f64; BLOCK_POINTS];
-    let mut zs = [0.0f64; BLOCK_POINTS];
-    for (((p, x), y), z) in points.iter().zip(&mut xs).zip(&mut ys).zip(&mut zs) {
+    for (p, code) in points.iter().zip(codes) {
         let (px, py, pz) = (p.x, p.y, p.z);
+        let valid = px.is_finite() & py.is_finite() & pz.is_finite() & (pz != 0.0);
         let ux = (qy * pz - qz * py) * 2.0;
         let uy = (qz * px - qx * pz) * 2.0;
         let uz = (qx * py - qy * px) * 2.0;
         let cx = qy * uz - qz * uy;
         let cy = qz * ux - qx * uz;
         let cz = qx * uy - qy * ux;
-        *x = ux * qw + cx + px + tx;
-        *y = uy * qw + cy + py + ty;
-        *z = uz * qw + cz + pz + tz;
+        let x = ux * qw + cx + px + tx;
+        let y = uy * qw + cy + py + ty;
+        let z = uz * qw + cz + pz + tz;
+        let pixel = camera.pixel_code(x, y, z);
+        *code = if valid { pixel } else { INVALID };
     }
-    camera.pixel_indices_soa(&xs[..n], &ys[..n], &zs[..n], &mut pixels[..n]);
-    for (code, p) in pixels.iter_mut().zip(points) {
-        if !is_valid_depth_point(p) {
-            *code = INVALID;
-        }
-    }
-    // Pass 2: the temperatures, in a loop of reads alone (they overlap), with selects where a
-    // point's fate is random from one point to the next; the image is never empty, so pixel 0
-    // exists to be read in vain.
-    let mut temperature_k = [0.0f64; BLOCK_POINTS];
+}
+
+/// The temperature of every point given its pixel code (NaN for a point with no pixel) into
+/// `temperature_k`, and the counts of the points' fates (all but `n_points_in`). One loop of
+/// reads that land anywhere in the image, without a branch: the reads overlap instead of each
+/// waiting for the last, and with AVX2 or AVX-512 they are vector gathers. Compiled like [`pixel_codes`]: loads, conversions from f32 and integer
+/// counts give the same results on every instruction set.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn temperatures(
+    codes: &[u64],
+    kelvin: &[f32],
+    hot_k: f64,
+    temperature_k: &mut [f64],
+) -> RegistrationStats {
+    temperatures_portable(codes, kelvin, hot_k, temperature_k)
+}
+
+/// [`temperatures`] in one loop (always inlined, like [`pixel_codes_portable`]).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn temperatures_portable(
+    codes: &[u64],
+    kelvin: &[f32],
+    hot_k: f64,
+    temperature_k: &mut [f64],
+) -> RegistrationStats {
     let (mut n_invalid, mut n_outside_view, mut n_no_reading) = (0, 0, 0);
     let (mut n_with_temperature, mut n_hot) = (0, 0);
-    for (t, &code) in temperature_k.iter_mut().zip(&pixels[..n]) {
+    for (t, &code) in temperature_k.iter_mut().zip(codes) {
+        // A point out of view reads pixel 0 in vain (the image is never empty): a select, not
+        // a branch, as points fall in and out of view at random. In view, `code` is an index
+        // into the image, so it fits a usize.
         let in_view = code < INVALID;
-        let reading = image
-            .kelvin
-            .get(if in_view { code } else { 0 })
+        let reading = kelvin
+            .get(if in_view { code as usize } else { 0 })
             .map_or(f64::NAN, |&k| f64::from(k));
         // A select on the bits, which the compiler keeps a select.
         *t = f64::from_bits(if in_view {
@@ -279,22 +366,54 @@ fn register_block(
         n_with_temperature += usize::from(has_reading);
         n_hot += usize::from(*t > hot_k);
     }
-    let stats = &mut out.stats;
-    stats.n_invalid += n_invalid;
-    stats.n_outside_view += n_outside_view;
-    stats.n_no_reading += n_no_reading;
-    stats.n_with_temperature += n_with_temperature;
-    stats.n_hot += n_hot;
+    RegistrationStats {
+        n_points_in: 0,
+        n_invalid,
+        n_outside_view,
+        n_no_reading,
+        n_with_temperature,
+        n_hot,
+    }
+}
+
+/// One block of [`register`] (at most [`BLOCK_POINTS`] points), its temperatures and counts
+/// added to `out`; `scratch` holds the block's pixel codes and temperatures.
+fn register_block(
+    points: &[Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    image: &ThermalImage,
+    hot_k: f64,
+    scratch: (&mut [u64; BLOCK_POINTS], &mut [f64; BLOCK_POINTS]),
+    out: &mut Registered,
+) {
+    let n = points.len().min(BLOCK_POINTS);
+    let points = &points[..n];
+    let (codes, temperature_k) = scratch;
+    let (codes, temperature_k) = (&mut codes[..n], &mut temperature_k[..n]);
+    // Pass 1: the pixel (row-major index) of every point, or why it has none.
+    pixel_codes(points, thermal_from_depth, camera, codes);
+    // Pass 2: the temperatures, in a loop of reads alone (they overlap).
+    let stats = temperatures(codes, &image.kelvin, hot_k, temperature_k);
+    let n_invalid = stats.n_invalid;
+    out.stats += stats;
     if n_invalid == 0 {
-        out.points.extend_from_slice(points);
-        out.temperature_k.extend_from_slice(&temperature_k[..n]);
+        out.temperature_k.extend_from_slice(temperature_k);
     } else {
-        for ((p, &t), &code) in points.iter().zip(&temperature_k).zip(pixels.iter()) {
-            if code != INVALID {
-                out.points.push(*p);
-                out.temperature_k.push(t);
+        // The temperatures of the valid points, packed without a branch: every one is written
+        // at the end of the packed ones, which move on past a valid one only.
+        let start = out.temperature_k.len();
+        out.temperature_k.resize(start + n, 0.0);
+        let packed = &mut out.temperature_k[start..];
+        let mut n_packed = 0;
+        for (&t, &code) in temperature_k.iter().zip(&*codes) {
+            // `n_packed` ≤ the points seen so far < n: always in the slice.
+            if let Some(slot) = packed.get_mut(n_packed) {
+                *slot = t;
             }
+            n_packed += usize::from(code != INVALID);
         }
+        out.temperature_k.truncate(start + n_packed);
     }
 }
 /// Back-projects a rectified depth image (row-major units of `depth_scale_m`, 0 = no depth) into
@@ -361,6 +480,13 @@ mod tests {
         ThermalImage::from_kelvin(160, 120, kelvin).unwrap()
     }
 
+    /// What [`reference_register`] gives: the kept points copied.
+    struct Reference {
+        points: Vec<Point3<f64>>,
+        temperature_k: Vec<f64>,
+        stats: RegistrationStats,
+    }
+
     /// [`register`] as it was first written, one point at a time: the reference the faster one
     /// must equal, to the bit.
     fn reference_register(
@@ -369,7 +495,7 @@ mod tests {
         camera: &CameraModel,
         image: &ThermalImage,
         hot_k: f64,
-    ) -> Registered {
+    ) -> Reference {
         let mut stats = RegistrationStats {
             n_points_in: points.len(),
             ..RegistrationStats::default()
@@ -403,7 +529,7 @@ mod tests {
             };
             temperature_k.push(t);
         }
-        Registered {
+        Reference {
             points: kept,
             temperature_k,
             stats,
@@ -432,7 +558,11 @@ mod tests {
             Point3::new(50.0, 0.0, 1.0),
         ];
         let r = register(&pts, &Isometry3::identity(), &cam, &img, 373.15).unwrap();
-        assert_eq!(r.points.len(), 3);
+        assert_eq!(r.points().len(), 3);
+        assert_eq!(
+            r.points().copied().collect::<Vec<_>>(),
+            [pts[0], pts[3], pts[4]]
+        );
         assert_eq!(r.stats.n_points_in, 5);
         assert_eq!(r.stats.n_invalid, 2);
         assert_eq!(r.stats.n_outside_view, 2);
@@ -489,7 +619,7 @@ mod tests {
         );
         let whole = register(&points, &iso, &cam, &img, 301.0).unwrap();
         let one_pass = reference_register(&points, &iso, &cam, &img, 301.0);
-        assert_eq!(whole.points, one_pass.points);
+        assert_eq!(whole.points().copied().collect::<Vec<_>>(), one_pass.points);
         assert_eq!(whole.stats, one_pass.stats);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&whole.temperature_k), bits(&one_pass.temperature_k));
@@ -535,13 +665,99 @@ mod tests {
                 let got = pool
                     .install(|| register(&points, &iso, &cam, &img, 305.0))
                     .unwrap();
-                assert_eq!(got.points, want.points, "{n} points, {threads} threads");
+                let got_points: Vec<Point3<f64>> = got.points().copied().collect();
+                assert_eq!(got_points, want.points, "{n} points, {threads} threads");
+                assert_eq!(got.points().len(), want.points.len());
                 assert_eq!(got.stats, want.stats, "{n} points, {threads} threads");
                 assert_eq!(bits(&got.temperature_k), bits(&want.temperature_k));
             }
             if n > 1000 {
                 let s = want.stats;
                 assert!(s.n_outside_view > 0 && s.n_no_reading > 0 && s.n_hot > 0);
+            }
+        }
+    }
+
+    /// The baseline, the AVX2 and the AVX-512 builds of the projection loop give the same codes,
+    /// and those of the temperature loop the same temperatures and counts (on a CPU without
+    /// AVX-512 or AVX2, the dispatched build is one of the others).
+    #[test]
+    fn pixel_codes_are_the_same_on_every_instruction_set() {
+        #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
+        fn pixel_codes_avx2(
+            points: &[Point3<f64>],
+            thermal_from_depth: &Isometry3<f64>,
+            camera: &CameraModel,
+            codes: &mut [u64],
+        ) {
+            pixel_codes_portable(points, thermal_from_depth, camera, codes);
+        }
+        #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
+        fn temperatures_avx2(
+            codes: &[u64],
+            kelvin: &[f32],
+            hot_k: f64,
+            temperature_k: &mut [f64],
+        ) -> RegistrationStats {
+            temperatures_portable(codes, kelvin, hot_k, temperature_k)
+        }
+        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let cameras = [
+            camera(),
+            CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap(),
+        ];
+        let iso = Isometry3::from_parts(
+            Translation3::new(0.02, -0.01, 0.03),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+        );
+        let mut rng = crate::rng::SplitMix64::new(41);
+        let mut points = vec![
+            Point3::new(f64::NAN, 0.0, 1.0),
+            Point3::new(0.0, f64::INFINITY, 1.0),
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.0, 0.0, -0.0),
+            Point3::new(1e300, -1e300, 1e-300),
+        ];
+        points.extend((0..100_003).map(|_| {
+            Point3::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-3.0, 3.0),
+                rng.range(-1.0, 10.0),
+            )
+        }));
+        for cam in &cameras {
+            for extrinsic in [Isometry3::identity(), iso] {
+                let mut want = vec![0; points.len()];
+                pixel_codes_portable(&points, &extrinsic, cam, &mut want);
+                let mut got = vec![1; points.len()];
+                pixel_codes(&points, &extrinsic, cam, &mut got);
+                assert_eq!(got, want);
+                let mut got = vec![1; points.len()];
+                pixel_codes_avx2(&points, &extrinsic, cam, &mut got);
+                assert_eq!(got, want);
+                assert!(want.iter().filter(|&&c| c < INVALID).count() > 10_000);
+                assert!(want.contains(&INVALID) && want.contains(&NO_PIXEL));
+                // Pixels of every kind of reading: NaN, hot, not hot.
+                let n_pixels = cam.width() as usize * cam.height() as usize;
+                let kelvin: Vec<f32> = (0..n_pixels)
+                    .map(|i| match i % 7 {
+                        0 => f32::NAN,
+                        k => 290.0 + k as f32 * 3.3,
+                    })
+                    .collect();
+                let mut want_t = vec![0.0; points.len()];
+                let want_stats = temperatures_portable(&want, &kelvin, 301.0, &mut want_t);
+                let mut got_t = vec![1.0; points.len()];
+                assert_eq!(temperatures(&want, &kelvin, 301.0, &mut got_t), want_stats);
+                assert_eq!(bits(&got_t), bits(&want_t));
+                let mut got_t = vec![1.0; points.len()];
+                assert_eq!(
+                    temperatures_avx2(&want, &kelvin, 301.0, &mut got_t),
+                    want_stats
+                );
+                assert_eq!(bits(&got_t), bits(&want_t));
+                let s = want_stats;
+                assert!(s.n_no_reading > 0 && s.n_hot > 0 && s.n_hot < s.n_with_temperature);
             }
         }
     }
@@ -562,7 +778,8 @@ mod tests {
             let in_thermal = cam.unproject_rectified(f64::from(col), f64::from(row), depth);
             let in_depth = thermal_from_depth.inverse() * in_thermal;
             let img = coded_image();
-            let r = register(&[in_depth], &thermal_from_depth, &cam, &img, 373.15).unwrap();
+            let cloud = [in_depth];
+            let r = register(&cloud, &thermal_from_depth, &cam, &img, 373.15).unwrap();
             prop_assert_eq!(r.temperature_k[0], f64::from(img.at(col, row).unwrap()));
         }
     }
