@@ -33,7 +33,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::msg::{Grid, GridUpdate, Window};
+use crate::msg::{Grid, GridUpdate, Window, WindowBounds};
 
 /// A grid smaller than this (bytes of `data`) always goes out in full: the paper's 200 × 200
 /// grids (40 kB of occupancy, 160 kB of heat flux) never take the update path.
@@ -56,7 +56,7 @@ pub fn changed_window(prev: &Grid, next: &Grid) -> Option<Window> {
         .data
         .chunks_exact(row_bytes)
         .zip(next.data.chunks_exact(row_bytes));
-    let mut found: Option<(usize, usize, usize, usize)> = None;
+    let mut found = WindowBounds::default();
     for (r, (a, b)) in rows.enumerate() {
         if a == b {
             continue;
@@ -64,18 +64,9 @@ pub fn changed_window(prev: &Grid, next: &Grid) -> Option<Window> {
         let cells = || a.chunks_exact(cell_bytes).zip(b.chunks_exact(cell_bytes));
         let first = cells().position(|(x, y)| x != y).unwrap_or(0);
         let last = cells().rposition(|(x, y)| x != y).unwrap_or(first);
-        found = Some(match found {
-            None => (r, r, first, last),
-            Some((r0, _, c0, c1)) => (r0, r, c0.min(first), c1.max(last)),
-        });
+        found.add_row(r, first, last);
     }
-    let (r0, r1, c0, c1) = found?;
-    Some(Window {
-        col: c0 as u32,
-        row: r0 as u32,
-        width: (c1 - c0 + 1) as u32,
-        height: (r1 - r0 + 1) as u32,
-    })
+    found.window()
 }
 
 /// The update giving `next` from `prev` when it is worth sending: `next` is at least

@@ -39,6 +39,33 @@ impl Window {
     }
 }
 
+/// The bounding window of cells found row by row, in increasing rows: each row adds the span
+/// of its changed columns.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WindowBounds(Option<(usize, usize, usize, usize)>);
+
+impl WindowBounds {
+    /// Row `row` has changed cells in columns `first ..= last`; rows come in increasing order.
+    pub fn add_row(&mut self, row: usize, first: usize, last: usize) {
+        self.0 = Some(match self.0 {
+            None => (row, row, first, last),
+            Some((r0, _, c0, c1)) => (r0, row, c0.min(first), c1.max(last)),
+        });
+    }
+
+    /// The window, `None` when no row was added (or it would not fit in `u32`s).
+    #[must_use]
+    pub fn window(self) -> Option<Window> {
+        let (r0, r1, c0, c1) = self.0?;
+        Some(Window {
+            col: u32::try_from(c0).ok()?,
+            row: u32::try_from(r0).ok()?,
+            width: u32::try_from(c1 - c0 + 1).ok()?,
+            height: u32::try_from(r1 - r0 + 1).ok()?,
+        })
+    }
+}
+
 /// The cells of one window of a grid, to apply on top of the full grid state stamped
 /// `base_stamp_ns` (the grid published last, in full or assembled from updates). The result
 /// is the grid stamped `stamp_ns`; its other cells are the base's.

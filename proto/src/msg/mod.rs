@@ -22,7 +22,7 @@ pub use field::{
     OperatorFireAction, ThermalView,
 };
 pub use grid::{Grid, GridEncoding, GridSpec, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN, occupancy_byte};
-pub use grid_update::{GridUpdate, Window};
+pub use grid_update::{GridUpdate, Window, WindowBounds};
 pub use plan::{Goal, Path, PlanState, Status, Stop};
 pub use sensors::{
     DEFAULT_SCALE_K_PER_COUNT, DepthImage, PointCloud, ThermalEncoding, ThermalImage,

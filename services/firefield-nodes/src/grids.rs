@@ -7,7 +7,7 @@ use std::sync::{Arc, PoisonError, RwLock, RwLockReadGuard};
 
 use firefield_core::incremental::{CellWindow, Changed};
 use firefield_proto::ProtoError;
-use firefield_proto::msg::{self, Grid, GridEncoding, Header, Window};
+use firefield_proto::msg::{self, Grid, GridEncoding, Header, Window, WindowBounds};
 
 /// A wire grid the field node patches in place at each update, shared with whoever publishes
 /// it (the field service answers late joiners from it). Read it briefly: the node's next update
@@ -181,7 +181,7 @@ fn patch<const N: usize>(
     values: &[f32],
     bytes: impl Fn(f32) -> [u8; N],
 ) -> Option<Window> {
-    let mut found: Option<(usize, usize, usize, usize)> = None;
+    let mut found = WindowBounds::default();
     let mut row_bytes: Vec<u8> = Vec::new();
     for row in window.row_start..window.row_end {
         let (start, end) = (row * width + window.col_start, row * width + window.col_end);
@@ -203,17 +203,7 @@ fn patch<const N: usize>(
         let first = pairs().position(differs).unwrap_or(0);
         let last = pairs().rposition(differs).unwrap_or(first);
         cells.copy_from_slice(&row_bytes);
-        let (c0, c1) = (window.col_start + first, window.col_start + last);
-        found = Some(match found {
-            None => (row, row, c0, c1),
-            Some((r0, _, a, b)) => (r0, row, a.min(c0), b.max(c1)),
-        });
+        found.add_row(row, window.col_start + first, window.col_start + last);
     }
-    let (r0, r1, c0, c1) = found?;
-    Some(Window {
-        col: c0 as u32,
-        row: r0 as u32,
-        width: (c1 - c0 + 1) as u32,
-        height: (r1 - r0 + 1) as u32,
-    })
+    found.window()
 }
