@@ -1099,6 +1099,19 @@ mod tests {
     }
 
     /// Walls and boxes on a grid, fires inside and one off the grid.
+    /// Heights observed in every cell: 2 m on `obstacle`, the floor elsewhere.
+    fn heights_of(spec: GridSpec, obstacle: &[bool]) -> HeightGrid {
+        let mut heights = HeightGrid::new(spec);
+        let points: Vec<Point3<f64>> = (0..spec.len())
+            .map(|i| {
+                let (x, y) = spec.centre(spec.cell(i));
+                Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
+            })
+            .collect();
+        heights.insert(&points);
+        heights
+    }
+
     fn walled_scene(w: usize, h: usize, seed: u64) -> (GridSpec, Vec<bool>, Vec<Fire>) {
         let spec = GridSpec::new(w, h, 0.1, -(w as f64) * 0.05, -(h as f64) * 0.05).unwrap();
         let mut rng = crate::rng::SplitMix64::new(seed);
@@ -1199,14 +1212,7 @@ mod tests {
             let (spec, obstacle, mut fires) = walled_scene(w, h, 7 + w as u64);
             // A fire whose hemisphere covers many cells, at the map's edge.
             fires.push(Fire::from_power(-(w as f64) * 0.05, 0.3, 2_000_000.0).unwrap());
-            let mut heights = HeightGrid::new(spec);
-            let points: Vec<Point3<f64>> = (0..spec.len())
-                .map(|i| {
-                    let (x, y) = spec.centre(spec.cell(i));
-                    Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
-                })
-                .collect();
-            heights.insert(&points);
+            let heights = heights_of(spec, &obstacle);
             for radius_m in [0.0, 0.25] {
                 let params = FieldParams::new(Caution::default(), 0.5, radius_m).unwrap();
                 for mode in [LineOfSight::Linear, LineOfSight::None] {
@@ -1246,14 +1252,7 @@ mod tests {
             let (spec, obstacle, mut fires) = walled_scene(w, h, 11 + case as u64);
             fires.push(Fire::from_power(0.0, 0.3, 2_000_000.0).unwrap());
             fires.truncate(n_fires);
-            let mut heights = HeightGrid::new(spec);
-            let points: Vec<Point3<f64>> = (0..spec.len())
-                .map(|i| {
-                    let (x, y) = spec.centre(spec.cell(i));
-                    Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
-                })
-                .collect();
-            heights.insert(&points);
+            let heights = heights_of(spec, &obstacle);
             let caution = Caution::new(0.5 + case as f64 * 0.3).unwrap();
             let params = FieldParams::new(caution, 0.5, radius_m).unwrap();
             let want = Field::compute(&heights, (0.0, 0.0), &fires, params, mode);
