@@ -18,6 +18,29 @@ pub struct FireMapParams {
     pub smoothing: f64,
     /// Consecutive frames that must see a fire's location cold before it is cleared.
     pub clear_after_cold_frames: u32,
+    /// The modelled fire ([`TrackedFire::fire`], the one the field is computed from) follows its
+    /// smoothed estimate once the estimate's centre is at least this far from it, m.
+    #[serde(default = "default_follow_m")]
+    pub follow_m: f64,
+    /// ... or once the estimate's radius differs from the modelled one's by at least this
+    /// fraction of it (the power, which goes as the radius squared, by about twice as much).
+    #[serde(default = "default_follow_radius")]
+    pub follow_radius: f64,
+}
+
+/// [`FireMapParams::follow_m`] by default: half a cell of the paper's 0.1 m grid. A fire moved
+/// by `δ` moves every contour of its flux by at most `δ`.
+fn default_follow_m() -> f64 {
+    0.05
+}
+
+/// [`FireMapParams::follow_radius`] by default: 5 %. A fire's radius scaled by `1 + ε` scales
+/// the distance of each contour of its flux by `1 + ε` (its power by about `1 + 2ε`). The
+/// smoothed radius of a fire re-observed in place in the simulator scatters by ±1.5 % from frame
+/// to frame, so that a step of 2.5 % was still taken about once a second; the radius itself is
+/// the hemisphere circumscribing the hot points, no better known than that.
+fn default_follow_radius() -> f64 {
+    0.05
 }
 
 impl Default for FireMapParams {
@@ -26,6 +49,30 @@ impl Default for FireMapParams {
             gate_m: 1.0,
             smoothing: 0.3,
             clear_after_cold_frames: 2,
+            follow_m: default_follow_m(),
+            follow_radius: default_follow_radius(),
+        }
+    }
+}
+
+impl TrackedFire {
+    /// The smoothed estimate of the fire (the modelled fire where there is none of its own).
+    #[must_use]
+    pub fn estimate(&self) -> Fire {
+        self.estimate.unwrap_or(self.fire)
+    }
+
+    /// A new estimate: kept as the estimate, and taken as the modelled fire too once it is
+    /// [`FireMapParams::follow_m`] or `follow_radius` away from it.
+    fn follow(&mut self, estimate: Fire, params: &FireMapParams) {
+        let moved = (estimate.x_m - self.fire.x_m).hypot(estimate.y_m - self.fire.y_m);
+        let grown = (estimate.radius_m - self.fire.radius_m).abs();
+        // `!(a < b)`: a parameter that is NaN follows every estimate.
+        if !(moved < params.follow_m) || !(grown < params.follow_radius * self.fire.radius_m) {
+            self.fire = estimate;
+            self.estimate = None;
+        } else {
+            self.estimate = Some(estimate);
         }
     }
 }
@@ -42,7 +89,15 @@ pub enum FireSource {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackedFire {
     pub id: u32,
+    /// The fire as modelled: what the field is computed from and what is published. It follows
+    /// the smoothed estimate in steps ([`FireMapParams::follow_m`], `follow_radius`), so that a
+    /// fire re-observed in place, whose estimate wanders by a centimetre or a percent from frame
+    /// to frame, does not recompute (and resend) the heat flux of the whole map every frame.
     pub fire: Fire,
+    /// The smoothed estimate of the observations (`None`: the same as `fire`, as for an
+    /// operator's fire, which observations do not move).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<Fire>,
     /// Height of the observed hot points' centroid (where to look for the fire), m.
     pub z_m: f64,
     pub source: FireSource,
@@ -232,6 +287,7 @@ impl FireMap {
             fire,
             z_m: 0.0,
             source: FireSource::Operator,
+            estimate: None,
             first_seen_ns: now_ns,
             last_seen_ns: now_ns,
             n_observations: 0,
@@ -258,18 +314,22 @@ impl FireMap {
         let mut change = FireMapChange::default();
         let mut matched = vec![false; self.fires.len()];
         let alpha = self.params.smoothing.clamp(0.0, 1.0);
+        let params = self.params;
         for obs in observations {
+            // Association and smoothing on the estimates: the modelled fires lag them.
             let best = self
                 .fires
                 .iter()
                 .enumerate()
                 .filter(|(_, t)| {
-                    let d = (t.fire.x_m - obs.fire.x_m).hypot(t.fire.y_m - obs.fire.y_m);
-                    d <= self.params.gate_m.max(t.fire.radius_m + obs.fire.radius_m)
+                    let e = t.estimate();
+                    let d = (e.x_m - obs.fire.x_m).hypot(e.y_m - obs.fire.y_m);
+                    d <= params.gate_m.max(e.radius_m + obs.fire.radius_m)
                 })
                 .min_by(|(_, a), (_, b)| {
-                    let da = (a.fire.x_m - obs.fire.x_m).hypot(a.fire.y_m - obs.fire.y_m);
-                    let db = (b.fire.x_m - obs.fire.x_m).hypot(b.fire.y_m - obs.fire.y_m);
+                    let (a, b) = (a.estimate(), b.estimate());
+                    let da = (a.x_m - obs.fire.x_m).hypot(a.y_m - obs.fire.y_m);
+                    let db = (b.x_m - obs.fire.x_m).hypot(b.y_m - obs.fire.y_m);
                     da.total_cmp(&db)
                 })
                 .map(|(i, _)| i);
@@ -281,13 +341,13 @@ impl FireMap {
                 t.cold_frames = 0;
                 if t.source == FireSource::Observed {
                     let mix = |old: f64, new: f64| old + alpha * (new - old);
-                    let radius = mix(t.fire.radius_m, obs.fire.radius_m);
+                    let e = t.estimate();
                     if let Ok(f) = Fire::from_radius(
-                        mix(t.fire.x_m, obs.fire.x_m),
-                        mix(t.fire.y_m, obs.fire.y_m),
-                        radius,
+                        mix(e.x_m, obs.fire.x_m),
+                        mix(e.y_m, obs.fire.y_m),
+                        mix(e.radius_m, obs.fire.radius_m),
                     ) {
-                        t.fire = f;
+                        t.follow(f, &params);
                         t.z_m = mix(t.z_m, obs.z_m);
                     }
                 }
@@ -299,6 +359,7 @@ impl FireMap {
                 self.fires.push(TrackedFire {
                     id,
                     fire: obs.fire,
+                    estimate: None,
                     z_m: obs.z_m,
                     source: FireSource::Observed,
                     first_seen_ns: now_ns,
@@ -316,7 +377,8 @@ impl FireMap {
                 if seen_hot || t.source != FireSource::Observed {
                     continue;
                 }
-                let centre = Point3::new(t.fire.x_m, t.fire.y_m, t.z_m);
+                let e = t.estimate();
+                let centre = Point3::new(e.x_m, e.y_m, t.z_m);
                 if view.sees(&centre) {
                     t.cold_frames += 1;
                     if t.cold_frames >= threshold {
@@ -384,6 +446,79 @@ mod tests {
         // Far away: a second fire.
         let c = map.observe(3, &[obs(5.0, 5.0, 0.3)], None);
         assert_eq!(c.added, vec![1]);
+    }
+
+    #[test]
+    fn the_modelled_fire_follows_its_estimate_in_steps() {
+        let mut map = FireMap::new(FireMapParams::default());
+        map.observe(1, &[obs(0.0, 0.0, 0.4)], None);
+        let modelled = map.fires()[0].fire;
+        // Observations scattered by a centimetre and a percent around the fire: the estimate
+        // moves, the modelled fire (the field's) does not.
+        let scatter = [
+            (0.01, 0.0, 0.404),
+            (-0.01, 0.01, 0.397),
+            (0.0, -0.01, 0.403),
+        ];
+        for (t, &(x, y, r)) in (2..).zip(scatter.iter().cycle().take(30)) {
+            let c = map.observe(t, &[obs(x, y, r)], None);
+            assert_eq!(c.updated, vec![0], "a re-observation is reported");
+            assert_eq!(map.fires()[0].fire, modelled);
+        }
+        let wandered = map.fires()[0].estimate();
+        assert_ne!(wandered, modelled);
+        assert!(wandered.x_m.abs() < 0.01 && (wandered.radius_m - 0.4).abs() < 0.004);
+        // The fire moves 20 cm: the modelled fire follows once the estimate is 5 cm away, and
+        // the first step already takes all of the estimate.
+        let mut t = 100;
+        while map.fires()[0].fire == modelled {
+            t += 1;
+            assert!(t < 110, "the modelled fire never followed");
+            map.observe(t, &[obs(0.2, 0.0, 0.4)], None);
+        }
+        let f = &map.fires()[0];
+        assert!(f.fire.x_m >= 0.05 && f.estimate.is_none(), "{f:?}");
+        // So does a fire that grows, on its radius alone: an estimate of 0.418 m (4.5 % more)
+        // is within the step, the next one, 0.4426 m, is not.
+        let mut map = FireMap::new(FireMapParams::default());
+        map.observe(1, &[obs(0.0, 0.0, 0.4)], None);
+        map.observe(2, &[obs(0.0, 0.0, 0.46)], None);
+        assert_eq!(
+            map.fires()[0].fire.radius_m,
+            0.4,
+            "4.5 % is within the step"
+        );
+        map.observe(3, &[obs(0.0, 0.0, 0.5)], None);
+        let f = &map.fires()[0];
+        assert!((f.fire.radius_m - 0.4426).abs() < 1e-12, "{f:?}");
+        // Zero steps: the modelled fire is the estimate, always.
+        let mut map = FireMap::new(FireMapParams {
+            follow_m: 0.0,
+            follow_radius: 0.0,
+            ..FireMapParams::default()
+        });
+        map.observe(1, &[obs(0.0, 0.0, 0.4)], None);
+        map.observe(2, &[obs(0.001, 0.0, 0.4)], None);
+        assert!((map.fires()[0].fire.x_m - 0.0003).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_fire_map_saved_before_the_estimates_loads_with_the_default_steps() {
+        let mut map = FireMap::new(FireMapParams::default());
+        map.observe(1, &[obs(0.0, 0.0, 0.4)], None);
+        map.observe(2, &[obs(0.01, 0.0, 0.4)], None);
+        let mut json = serde_json::to_value(&map).unwrap();
+        // What the state file of an older service held: no steps, no estimates.
+        let params = json["params"].as_object_mut().unwrap();
+        params.remove("follow_m");
+        params.remove("follow_radius");
+        json["fires"][0].as_object_mut().unwrap().remove("estimate");
+        let old: FireMap = serde_json::from_value(json).unwrap();
+        assert_eq!(old.params, FireMapParams::default());
+        assert_eq!(old.fires()[0].estimate(), old.fires()[0].fire);
+        // And today's round-trips, estimates and all.
+        let text = serde_json::to_string(&map).unwrap();
+        assert_eq!(serde_json::from_str::<FireMap>(&text).unwrap(), map);
     }
 
     #[test]

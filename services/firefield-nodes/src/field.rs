@@ -126,7 +126,11 @@ impl FieldNode {
                 spec.origin_x_m() + 0.5 * spec.width() as f64 * spec.resolution_m(),
                 spec.origin_y_m() + 0.5 * spec.height() as f64 * spec.resolution_m(),
             ),
-            fire_map: FireMap::new(FireMapParams::default()),
+            // The modelled fires follow their estimates in steps of half a cell.
+            fire_map: FireMap::new(FireMapParams {
+                follow_m: 0.5 * spec.resolution_m(),
+                ..FireMapParams::default()
+            }),
             field: None,
             configured: false,
             // Nothing to publish before the first input that changes the map: the first map does

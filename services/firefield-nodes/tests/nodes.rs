@@ -116,6 +116,46 @@ fn field_node_builds_the_grid_and_publishes_only_changes() {
 }
 
 #[test]
+fn a_fire_re_observed_in_place_does_not_resend_the_heat_flux_until_it_moves() {
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    node.on_hot_clusters(2, &clusters(2, vec![cluster(0.0, 0.0, 400)], None))
+        .unwrap();
+    let first = node.update(2).unwrap();
+    assert!(first.heat_flux.is_some() && first.occupancy.is_some());
+    let modelled = node.fire_map().fires()[0].fire;
+    // The same fire seen again, its clusters scattered by a centimetre: the estimate wanders,
+    // the field (and what it sends) stays.
+    for (now, dx) in (3..23).zip([0.01, -0.01, 0.0, 0.005].iter().cycle()) {
+        node.on_hot_clusters(now, &clusters(now, vec![cluster(*dx, -*dx, 400)], None))
+            .unwrap();
+        let out = node.update(now).unwrap();
+        assert!(
+            out.heat_flux.is_none() && out.occupancy.is_none(),
+            "frame {now} resent a grid"
+        );
+        // The fires message tells when the fire was last seen, with the modelled fire.
+        let fires = out.fires.expect("the fire was seen again");
+        assert_eq!(fires.fires[0].last_seen_ns, now);
+        assert_eq!(fires.fires[0].x_m, modelled.x_m);
+    }
+    // Moved by 30 cm: within a few frames the field follows, and its flux is sent again.
+    let mut resent = None;
+    for now in 30..40 {
+        node.on_hot_clusters(now, &clusters(now, vec![cluster(0.3, 0.0, 400)], None))
+            .unwrap();
+        if let Some(flux) = node.update(now).unwrap().heat_flux {
+            resent = Some((now, flux));
+            break;
+        }
+    }
+    let (now, _flux) = resent.expect("the field followed the moved fire");
+    assert!(now <= 31, "followed only at frame {now}");
+    let moved = node.fire_map().fires()[0].fire;
+    assert!(moved.x_m - modelled.x_m >= 0.05, "{moved:?}");
+}
+
+#[test]
 fn field_node_clears_a_fire_seen_cold_but_not_one_behind_a_wall() {
     let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
     node.on_lidar(&lidar()).unwrap();
