@@ -19,8 +19,24 @@ use firefield_proto::updates::{Encoded, WindowEncoder};
 use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
 
-/// How often the field service publishes its unchanged outputs again.
+/// How often the field service publishes its unchanged outputs again (the heat flux of a large
+/// map less often: [`REPUBLISH_HEAT_FLUX_BYTES_PER_S`]).
 pub const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The periodic republish of an unchanged heat-flux grid sends at most this many bytes a second
+/// on average: a grid is sent again once it is `bytes / REPUBLISH_HEAT_FLUX_BYTES_PER_S` old,
+/// and never more often than [`REPUBLISH_PERIOD`]. The paper's 200 × 200 grid (160 kB) still goes
+/// every 2 s; a 2000 × 2000 one (16 MB), which every 2 s would be 8 MB/s of repetition on the
+/// edge's links, every 16 s. (The occupancy, the grid planned on and a quarter of the size, goes
+/// every period: the planner takes a grid older than its `max_grid_age` as a field gone silent.)
+pub const REPUBLISH_HEAT_FLUX_BYTES_PER_S: f64 = 1_000_000.0;
+
+/// How long an unchanged heat-flux grid of `bytes` waits to be republished.
+fn heat_flux_republish_interval(bytes: usize) -> std::time::Duration {
+    REPUBLISH_PERIOD.max(std::time::Duration::from_secs_f64(
+        bytes as f64 / REPUBLISH_HEAT_FLUX_BYTES_PER_S,
+    ))
+}
 
 /// The field service's start-up settings (its parameters then change live on `config/field`).
 #[derive(Debug, Clone)]
@@ -226,6 +242,8 @@ struct LastOutputs {
 struct LastGrid {
     encoder: WindowEncoder,
     grid: Option<SharedGrid>,
+    /// When the grid last went in full (a change or a republish).
+    sent_full_at: Option<tokio::time::Instant>,
 }
 
 /// Sends the node's new grid as the encoder says from its changed window: in full on `full`,
@@ -244,7 +262,10 @@ async fn send_grid(
     let encoded = last.encoder.encode(&change.grid.read(), change.changed);
     last.grid = Some(change.grid.clone());
     match encoded {
-        Encoded::Full => put_full(full, &change.grid).await?,
+        Encoded::Full => {
+            put_full(full, &change.grid).await?;
+            last.sent_full_at = Some(tokio::time::Instant::now());
+        }
         Encoded::Update(update) => {
             let grid = change.grid;
             full.set_latest_lazy(move || Some(grid.snapshot()));
@@ -348,10 +369,21 @@ impl LastOutputs {
     }
 
     /// The last outputs again, the grids in full: this resynchronises a subscriber that
-    /// missed an update.
-    async fn republish(&self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
+    /// missed an update. The heat flux only once it has not gone in full for its
+    /// [`heat_flux_republish_interval`].
+    async fn republish(&mut self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
         if let Some(h) = &self.heat_flux.grid {
-            put_full(to.heat_flux, h).await?;
+            let interval = heat_flux_republish_interval(h.read().data.len());
+            // A tick early by a scheduling hiccup does not wait a whole period more.
+            let slack = std::time::Duration::from_millis(100);
+            let due = self
+                .heat_flux
+                .sent_full_at
+                .is_none_or(|at| at.elapsed() + slack >= interval);
+            if due {
+                put_full(to.heat_flux, h).await?;
+                self.heat_flux.sent_full_at = Some(tokio::time::Instant::now());
+            }
         }
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
@@ -573,4 +605,28 @@ pub async fn run_planner(
     }
     tracing::info!("planner service stopped");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_large_heat_flux_grid_is_republished_within_the_byte_budget() {
+        // The paper's 200 × 200 f32 grid: every period, as the occupancy.
+        assert_eq!(heat_flux_republish_interval(160_000), REPUBLISH_PERIOD);
+        assert_eq!(heat_flux_republish_interval(0), REPUBLISH_PERIOD);
+        // 2000 × 2000: 16 MB at 1 MB/s.
+        assert_eq!(
+            heat_flux_republish_interval(16_000_000),
+            Duration::from_secs(16)
+        );
+        // The average rate of repetition never exceeds the budget (nor one grid a period).
+        for bytes in [1_000, 2_000_000, 2_000_001, 7_777_777, 100_000_000] {
+            let interval = heat_flux_republish_interval(bytes).as_secs_f64();
+            assert!(bytes as f64 / interval <= REPUBLISH_HEAT_FLUX_BYTES_PER_S * (1.0 + 1e-12));
+            assert!(interval >= REPUBLISH_PERIOD.as_secs_f64());
+        }
+    }
 }
