@@ -59,8 +59,26 @@ fn median_ms<T>(runs: u32, mut f: impl FnMut() -> T) -> f64 {
     median_ms_from(runs, || (), |()| f())
 }
 
-/// Median wall time of `runs` calls of `f` on a fresh `setup()` each (not timed), ms.
+/// Untimed calls before the timed ones: at least [`WARM_UP_CALLS`], and more until
+/// [`WARM_UP_SECONDS`] have passed (capped at [`WARM_UP_MAX_CALLS`]). The first calls of a
+/// workload in a fresh process pay for what its steady state does not: the allocator's first
+/// mappings of multi-megabyte buffers (a thousand page faults each), caches and branch
+/// predictors still cold. Criterion warms up the same way; the targets are steady-state figures.
+const WARM_UP_CALLS: u32 = 2;
+const WARM_UP_SECONDS: f64 = 0.3;
+const WARM_UP_MAX_CALLS: u32 = 100;
+
+/// Median wall time of `runs` calls of `f` on a fresh `setup()` each (not timed), ms, after the
+/// warm-up calls.
 fn median_ms_from<S, T>(runs: u32, mut setup: impl FnMut() -> S, mut f: impl FnMut(S) -> T) -> f64 {
+    let warm_up = Instant::now();
+    for call in 0..WARM_UP_MAX_CALLS {
+        if call >= WARM_UP_CALLS && warm_up.elapsed().as_secs_f64() >= WARM_UP_SECONDS {
+            break;
+        }
+        let input = setup();
+        drop(std::hint::black_box(f(input)));
+    }
     let mut times: Vec<f64> = (0..runs.max(1))
         .map(|_| {
             let input = setup();
