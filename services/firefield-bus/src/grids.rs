@@ -14,7 +14,7 @@ use crate::error::BusError;
 use crate::limiter::WarnLimiter;
 
 /// Updates held at most: a burst beyond this drops the oldest, and the grid waits for the next
-/// full one (at most the field service's republish period).
+/// full one (at most one republish of the field service later: see its `edge` module).
 const UPDATE_CAPACITY: usize = 16;
 
 /// Full grids of one grid topic and their windowed updates, assembled per robot.
@@ -110,7 +110,7 @@ impl GridSubscriber {
     }
 
     /// Updates dropped because they did not apply to the grid held, which is then older than
-    /// the field's until the next full grid (at most the field service's republish period).
+    /// the field's until the next full grid (at most one republish of the field service later).
     #[must_use]
     pub fn refused(&self) -> u64 {
         self.refused
