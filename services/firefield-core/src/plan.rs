@@ -255,11 +255,13 @@ fn order_key(x: f64) -> u64 {
     ((bits ^ ((((bits >> 63) as u64) >> 1) as i64)) as u64) ^ (1 << 63)
 }
 
-/// An open-list entry: the [`order_key`] of its `f`, and its cell.
+/// An open-list entry: the [`order_key`] of its `f`, and its cell (its index, and its row, which
+/// saves a division by the width per expansion).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Open {
     key: u64,
     index: u32,
+    row: u32,
 }
 
 /// The open list: a radix heap (Ahuja, Mehlhorn, Orlin, Tarjan) on the [`order_key`] of `f`.
@@ -298,9 +300,9 @@ impl OpenList {
         (u64::BITS - (key ^ self.last).leading_zeros()) as usize
     }
 
-    fn push(&mut self, f: f64, index: u32) {
+    fn push(&mut self, f: f64, index: u32, row: u32) {
         let key = order_key(f).max(self.last);
-        self.put(Open { key, index });
+        self.put(Open { key, index, row });
     }
 
     fn put(&mut self, entry: Open) {
@@ -340,48 +342,50 @@ impl OpenList {
     }
 }
 
-/// The cells from start to goal by the parent links, and the path's length.
-fn trace_back(
-    spec: &GridSpec,
-    parent: impl Fn(usize) -> usize,
-    start: usize,
-    goal: usize,
-) -> (Vec<Cell>, f64) {
+/// The cells from start to goal by the move into each cell (an index into [`NEIGHBOURS`]), and
+/// the path's length.
+fn trace_back(spec: &GridSpec, came_by: &[u8], start: Cell, goal: Cell) -> (Vec<Cell>, f64) {
     let res = spec.resolution_m();
-    let mut cells = vec![spec.cell(goal)];
+    let mut cells = vec![goal];
     let mut at = goal;
     let mut length_m = 0.0;
     while at != start {
-        let p = parent(at);
-        let (a, b) = (spec.cell(at), spec.cell(p));
-        length_m += if a.0 != b.0 && a.1 != b.1 {
+        let (dr, dc) = NEIGHBOURS[usize::from(came_by[spec.index(at)])];
+        // The move came from a cell of the grid: these steps back never leave it.
+        let from = (
+            at.0.wrapping_add_signed(-isize::from(dr)),
+            at.1.wrapping_add_signed(-isize::from(dc)),
+        );
+        length_m += if dr != 0 && dc != 0 {
             res * std::f64::consts::SQRT_2
         } else {
             res
         };
-        cells.push(b);
-        at = p;
+        cells.push(from);
+        at = from;
     }
     cells.reverse();
     (cells, length_m)
 }
 
-/// A* with the octile heuristic on per-cell costs (per metre).
+// The moves N (row + 1), S, E (column + 1), W and the diagonals as indices into [`NEIGHBOURS`].
+const MOVE_N: u8 = 6;
+const MOVE_S: u8 = 1;
+const MOVE_E: u8 = 4;
+const MOVE_W: u8 = 3;
+const MOVE_NE: u8 = 7;
+const MOVE_NW: u8 = 5;
+const MOVE_SE: u8 = 2;
+const MOVE_SW: u8 = 0;
+
+/// A* with the octile heuristic on per-cell costs (per metre, infinite where lethal).
+///
+/// The moves out of a cell are relaxed in the order N, S, E, W, then the diagonals (the order
+/// entries enter the open list, on which ties depend); a diagonal also needs both cells it cuts
+/// past to be passable, which keeps it on the grid.
 fn astar(
     spec: &GridSpec,
     cost: &[f64],
-    start: Cell,
-    goal: Cell,
-    escape: bool,
-) -> Result<Plan, PlanError> {
-    search(spec, cost, |c: f64| c, start, goal, escape)
-}
-
-/// [`astar`] on the cost `cost_of(cells[i])` of every cell (per metre, infinite where lethal).
-fn search<T: Copy>(
-    spec: &GridSpec,
-    cells: &[T],
-    cost_of: impl Fn(T) -> f64,
     start: Cell,
     goal: Cell,
     escape: bool,
@@ -390,7 +394,6 @@ fn search<T: Copy>(
     let diagonal = res * std::f64::consts::SQRT_2;
     let n = spec.len();
     let (w, h) = (spec.width(), spec.height());
-    // Grids hold at most MAX_CELLS (25 million) cells: indices fit in u32.
     let heuristic = |r: usize, c: usize| {
         let dr = r.abs_diff(goal.0) as f64;
         let dc = c.abs_diff(goal.1) as f64;
@@ -399,17 +402,17 @@ fn search<T: Copy>(
     // `g` per cell, stored as its bits xor those of +inf, so that the zeroed allocation (pages
     // the search never reaches are never even touched) means "not reached"; a closed cell has its
     // sign bit set, which makes every candidate compare as no better than it, so one load
-    // decides both. Parents are only read along the path, where they are set.
+    // decides both. The move into each cell is only read along the path, where it is set.
     let mut g_store = vec![0u64; n];
-    let mut parent = vec![0u32; n];
+    let mut came_by = vec![0u8; n];
     let decode = |bits: u64| f64::from_bits(bits ^ INFINITY_BITS);
     let encode = |g: f64| g.to_bits() ^ INFINITY_BITS;
     let mut open = OpenList::new();
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
     g_store[start_index] = encode(0.0);
-    open.push(heuristic(start.0, start.1), start_index as u32);
-    let at = |j: usize| cost_of(cells[j]);
+    // Grids hold at most MAX_CELLS (25 million) cells: indices and rows fit in u32.
+    open.push(heuristic(start.0, start.1), start_index as u32, start.0 as u32);
     let mut expanded = 0usize;
     let mut reached = false;
     while let Some(entry) = open.pop() {
@@ -425,21 +428,59 @@ fn search<T: Copy>(
             reached = true;
             break;
         }
-        let (moves, n_moves) = moves_from(index, (w, h), &at, (res, diagonal));
-        for &(j, cost_j, nr, nc, step) in &moves[..n_moves] {
-            let candidate = g_here + step * cost_j;
-            // Closed cells hold a negative g (or -0.0): never improved on.
-            if candidate < decode(g_store[j]) {
-                g_store[j] = encode(candidate);
-                parent[j] = index as u32;
-                open.push(candidate + heuristic(nr, nc), j as u32);
+        let r = entry.row as usize;
+        let c = index - r * w;
+        // A lethal or off-grid target has infinite cost and is never relaxed (nor its wrapped
+        // index used).
+        let mut relax = |j: usize, cost_j: f64, (nr, nc): Cell, step: f64, by: u8| {
+            if cost_j.is_finite() {
+                let candidate = g_here + step * cost_j;
+                // Closed cells hold a negative g (or -0.0): never improved on.
+                if candidate < decode(g_store[j]) {
+                    g_store[j] = encode(candidate);
+                    came_by[j] = by;
+                    open.push(candidate + heuristic(nr, nc), j as u32, nr as u32);
+                }
             }
+        };
+        let cost_n = if r + 1 < h {
+            cost[index + w]
+        } else {
+            f64::INFINITY
+        };
+        let cost_s = if r > 0 { cost[index - w] } else { f64::INFINITY };
+        let cost_e = if c + 1 < w {
+            cost[index + 1]
+        } else {
+            f64::INFINITY
+        };
+        let cost_w = if c > 0 { cost[index - 1] } else { f64::INFINITY };
+        let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
+        let (r_up, r_down) = (r + 1, r.wrapping_sub(1));
+        let (c_east, c_west) = (c + 1, c.wrapping_sub(1));
+        relax(up, cost_n, (r_up, c), res, MOVE_N);
+        relax(down, cost_s, (r_down, c), res, MOVE_S);
+        relax(index + 1, cost_e, (r, c_east), res, MOVE_E);
+        relax(index.wrapping_sub(1), cost_w, (r, c_west), res, MOVE_W);
+        let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
+        let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
+        if north && east {
+            relax(up + 1, cost[up + 1], (r_up, c_east), diagonal, MOVE_NE);
+        }
+        if north && west {
+            relax(up - 1, cost[up - 1], (r_up, c_west), diagonal, MOVE_NW);
+        }
+        if south && east {
+            relax(down + 1, cost[down + 1], (r_down, c_east), diagonal, MOVE_SE);
+        }
+        if south && west {
+            relax(down - 1, cost[down - 1], (r_down, c_west), diagonal, MOVE_SW);
         }
     }
     if !reached {
         return Err(PlanError::NoPath { start, goal });
     }
-    let (cells, length_m) = trace_back(spec, |i| parent[i] as usize, start_index, goal_index);
+    let (cells, length_m) = trace_back(spec, &came_by, start, goal);
     Ok(Plan {
         cells,
         cost: -decode(g_store[goal_index]),
@@ -451,65 +492,6 @@ fn search<T: Copy>(
 
 /// The bits of `f64::INFINITY`, the `g` of a cell not reached.
 const INFINITY_BITS: u64 = 0x7ff0_0000_0000_0000;
-
-/// A candidate move of [`search`]: target index, its cost per metre, its cell, the step length.
-type Move = (usize, f64, usize, usize, f64);
-
-/// The passable moves out of cell `index` of a `w × h` grid, in the order they are relaxed (the
-/// order entries enter the open list, on which ties depend): N, S, E, W, then the diagonals,
-/// each of which also needs both cells it cuts past to be passable (which keeps it on the grid).
-// Measured: without it the call is not inlined into the loop of every expansion, a tenth slower.
-#[allow(clippy::inline_always)]
-#[inline(always)]
-fn moves_from(
-    index: usize,
-    (w, h): (usize, usize),
-    at: &impl Fn(usize) -> f64,
-    (res, diagonal): (f64, f64),
-) -> ([Move; 8], usize) {
-    let (r, c) = (index / w, index % w);
-    let cost_n = if r + 1 < h {
-        at(index + w)
-    } else {
-        f64::INFINITY
-    };
-    let cost_s = if r > 0 { at(index - w) } else { f64::INFINITY };
-    let cost_e = if c + 1 < w {
-        at(index + 1)
-    } else {
-        f64::INFINITY
-    };
-    let cost_w = if c > 0 { at(index - 1) } else { f64::INFINITY };
-    let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
-    let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
-    let mut moves = [(0, 0.0, 0, 0, 0.0); 8];
-    let mut n_moves = 0;
-    let mut add = |j: usize, cost_j: f64, nr: usize, nc: usize, step: f64| {
-        if cost_j.is_finite() {
-            moves[n_moves] = (j, cost_j, nr, nc, step);
-            n_moves += 1;
-        }
-    };
-    // Wrapping: an index off the grid is never used (its move has infinite cost).
-    let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
-    add(up, cost_n, r + 1, c, res);
-    add(down, cost_s, r.wrapping_sub(1), c, res);
-    add(index + 1, cost_e, r, c + 1, res);
-    add(index.wrapping_sub(1), cost_w, r, c.wrapping_sub(1), res);
-    if north && east {
-        add(up + 1, at(up + 1), r + 1, c + 1, diagonal);
-    }
-    if north && west {
-        add(up - 1, at(up - 1), r + 1, c - 1, diagonal);
-    }
-    if south && east {
-        add(down + 1, at(down + 1), r - 1, c + 1, diagonal);
-    }
-    if south && west {
-        add(down - 1, at(down - 1), r - 1, c - 1, diagonal);
-    }
-    (moves, n_moves)
-}
 
 #[cfg(test)]
 mod tests {
