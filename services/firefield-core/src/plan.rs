@@ -432,17 +432,22 @@ fn astar(
         let c = index - r * w;
         // A lethal or off-grid target has infinite cost and is never relaxed (nor its wrapped
         // index used).
-        let mut relax = |j: usize, cost_j: f64, (nr, nc): Cell, step: f64, by: u8| {
-            if cost_j.is_finite() {
-                let candidate = g_here + step * cost_j;
-                // Closed cells hold a negative g (or -0.0): never improved on.
-                if candidate < decode(g_store[j]) {
-                    g_store[j] = encode(candidate);
-                    came_by[j] = by;
-                    open.push(candidate + heuristic(nr, nc), j as u32, nr as u32);
+        // A macro rather than a closure: the closure was not inlined into its eight calls.
+        macro_rules! relax {
+            ($j:expr, $cost_j:expr, $nr:expr, $nc:expr, $step:expr, $by:expr) => {
+                let (j, cost_j) = ($j, $cost_j);
+                if cost_j.is_finite() {
+                    let candidate = g_here + $step * cost_j;
+                    // Closed cells hold a negative g (or -0.0): never improved on.
+                    if candidate < decode(g_store[j]) {
+                        let nr = $nr;
+                        g_store[j] = encode(candidate);
+                        came_by[j] = $by;
+                        open.push(candidate + heuristic(nr, $nc), j as u32, nr as u32);
+                    }
                 }
-            }
-        };
+            };
+        }
         let cost_n = if r + 1 < h {
             cost[index + w]
         } else {
@@ -458,23 +463,23 @@ fn astar(
         let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
         let (r_up, r_down) = (r + 1, r.wrapping_sub(1));
         let (c_east, c_west) = (c + 1, c.wrapping_sub(1));
-        relax(up, cost_n, (r_up, c), res, MOVE_N);
-        relax(down, cost_s, (r_down, c), res, MOVE_S);
-        relax(index + 1, cost_e, (r, c_east), res, MOVE_E);
-        relax(index.wrapping_sub(1), cost_w, (r, c_west), res, MOVE_W);
+        relax!(up, cost_n, r_up, c, res, MOVE_N);
+        relax!(down, cost_s, r_down, c, res, MOVE_S);
+        relax!(index + 1, cost_e, r, c_east, res, MOVE_E);
+        relax!(index.wrapping_sub(1), cost_w, r, c_west, res, MOVE_W);
         let (north, south) = (cost_n.is_finite(), cost_s.is_finite());
         let (east, west) = (cost_e.is_finite(), cost_w.is_finite());
         if north && east {
-            relax(up + 1, cost[up + 1], (r_up, c_east), diagonal, MOVE_NE);
+            relax!(up + 1, cost[up + 1], r_up, c_east, diagonal, MOVE_NE);
         }
         if north && west {
-            relax(up - 1, cost[up - 1], (r_up, c_west), diagonal, MOVE_NW);
+            relax!(up - 1, cost[up - 1], r_up, c_west, diagonal, MOVE_NW);
         }
         if south && east {
-            relax(down + 1, cost[down + 1], (r_down, c_east), diagonal, MOVE_SE);
+            relax!(down + 1, cost[down + 1], r_down, c_east, diagonal, MOVE_SE);
         }
         if south && west {
-            relax(down - 1, cost[down - 1], (r_down, c_west), diagonal, MOVE_SW);
+            relax!(down - 1, cost[down - 1], r_down, c_west, diagonal, MOVE_SW);
         }
     }
     if !reached {
