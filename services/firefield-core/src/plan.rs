@@ -283,8 +283,8 @@ struct Open {
 struct OpenList {
     last: u64,
     buckets: [Vec<Open>; 65],
-    /// Bit `i` set: bucket `i` holds entries.
-    filled: u128,
+    /// Bit `i − 1` set: bucket `i > 0` holds entries (bucket 0 is looked at directly).
+    filled: u64,
 }
 
 impl OpenList {
@@ -309,36 +309,41 @@ impl OpenList {
         let b = self.bucket(entry.key);
         if let Some(bucket) = self.buckets.get_mut(b) {
             bucket.push(entry);
-            self.filled |= 1 << b;
+            if b > 0 {
+                self.filled |= 1 << (b - 1);
+            }
         }
     }
 
     fn pop(&mut self) -> Option<Open> {
-        if self.filled & 1 == 0 {
-            // The lowest non-empty bucket: its minimum is the new last key, and its entries all
-            // go to lower buckets (they now agree with it on every bit above their first
-            // difference).
-            if self.filled == 0 {
-                return None;
-            }
-            let i = self.filled.trailing_zeros() as usize;
-            let mut moving = std::mem::take(self.buckets.get_mut(i)?);
-            self.filled &= !(1 << i);
-            self.last = moving.iter().map(|e| e.key).min()?;
-            for e in moving.drain(..) {
-                self.put(e);
-            }
-            // Keep the emptied vector's allocation for the next time this bucket fills.
-            if let Some(bucket) = self.buckets.get_mut(i) {
-                *bucket = moving;
-            }
+        if let Some(entry) = self.buckets[0].pop() {
+            return Some(entry);
         }
-        let first = &mut self.buckets[0];
-        let entry = first.pop();
-        if first.is_empty() {
-            self.filled &= !1;
+        // The lowest non-empty bucket: its minimum is the new last key, and its entries all go
+        // to lower buckets (they now agree with it on every bit above their first difference).
+        if self.filled == 0 {
+            return None;
         }
-        entry
+        let i = self.filled.trailing_zeros() as usize + 1;
+        let refill = self.buckets.get_mut(i)?;
+        if refill.len() == 1 {
+            // Its one entry would go to bucket 0 and straight off again.
+            self.filled &= !(1 << (i - 1));
+            let entry = refill.pop()?;
+            self.last = entry.key;
+            return Some(entry);
+        }
+        let mut moving = std::mem::take(refill);
+        self.filled &= !(1 << (i - 1));
+        self.last = moving.iter().map(|e| e.key).min()?;
+        for e in moving.drain(..) {
+            self.put(e);
+        }
+        // Keep the emptied vector's allocation for the next time this bucket fills.
+        if let Some(bucket) = self.buckets.get_mut(i) {
+            *bucket = moving;
+        }
+        self.buckets[0].pop()
     }
 }
 
