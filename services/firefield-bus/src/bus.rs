@@ -74,6 +74,11 @@ impl Bus {
         })
     }
 
+    /// How long a query for the latest values waits ([`BusConfig::history_timeout`]).
+    pub(crate) fn history_timeout(&self) -> Duration {
+        self.history_timeout
+    }
+
     /// The same session, bound to another robot's keys (a fleet tool, a multi-robot demo).
     #[must_use]
     pub fn with_robot(&self, robot_id: RobotId) -> Self {
@@ -608,55 +613,88 @@ impl<T: Message> Subscriber<T> {
     /// Asks the `latest` publishers for their current value; keeps, per key, the newest by
     /// `stamp_ns` (several publishers may answer for one key).
     async fn fetch_history(&mut self, session: &zenoh::Session, timeout: Duration) {
-        let replies = match session
-            .get(self.key.clone())
-            .consolidation(ConsolidationMode::None)
-            .timeout(timeout)
-            .await
-        {
-            Ok(replies) => replies,
-            Err(e) => {
-                tracing::warn!(key = %self.key, error = %one_line(e), "cannot ask for the latest value");
-                return;
-            }
-        };
-        // Zenoh ends the reply stream at its own timeout; this deadline only guards against a
-        // stream that would never end.
-        let deadline = tokio::time::Instant::now() + timeout + Duration::from_secs(1);
+        let values = self.fetch_latest(session, &self.key.clone(), timeout).await;
+        let skip = values.len().saturating_sub(self.capacity);
+        self.history.extend(values.into_iter().skip(skip));
+    }
+
+    /// The current values the `latest` publishers of `key` (this subscriber's key or one it
+    /// covers) answer with: per key, the newest by `stamp_ns`, in the order of their stamps.
+    /// Payloads are checked as live samples are.
+    pub(crate) async fn fetch_latest(
+        &mut self,
+        session: &zenoh::Session,
+        key: &str,
+        timeout: Duration,
+    ) -> Vec<T> {
+        let samples = query_latest(session.clone(), key.to_owned(), timeout).await;
+        self.accept_latest(&samples)
+    }
+
+    /// The valid messages of `samples` (the answers of [`query_latest`]): per key, the newest by
+    /// `stamp_ns`, in the order of their stamps.
+    pub(crate) fn accept_latest(&mut self, samples: &[Sample]) -> Vec<T> {
         let mut newest: BTreeMap<String, T> = BTreeMap::new();
-        loop {
-            let reply = match tokio::time::timeout_at(deadline, replies.recv_async()).await {
-                Ok(Ok(reply)) => reply,
-                Ok(Err(_)) => break, // every replier has answered
-                Err(_) => {
-                    tracing::debug!(key = %self.key, "history query outlived its timeout");
-                    break;
+        for sample in samples {
+            if let Some(msg) = self.accept(sample) {
+                let key = sample.key_expr().as_str().to_owned();
+                let newer = newest
+                    .get(&key)
+                    .is_none_or(|kept| kept.stamp_ns() <= msg.stamp_ns());
+                if newer {
+                    newest.insert(key, msg);
                 }
-            };
-            match reply.result() {
-                Ok(sample) => {
-                    if let Some(msg) = self.accept(sample) {
-                        let key = sample.key_expr().as_str().to_owned();
-                        let newer = newest
-                            .get(&key)
-                            .is_none_or(|kept| kept.stamp_ns() <= msg.stamp_ns());
-                        if newer {
-                            newest.insert(key, msg);
-                        }
-                    }
-                }
-                Err(e) => tracing::debug!(
-                    key = %self.key,
-                    reason = %one_line(String::from_utf8_lossy(&e.payload().to_bytes())),
-                    "history query got an error reply"
-                ),
             }
         }
         let mut values: Vec<T> = newest.into_values().collect();
         values.sort_by_key(Stamped::stamp_ns);
-        let skip = values.len().saturating_sub(self.capacity);
-        self.history.extend(values.into_iter().skip(skip));
+        values
     }
+}
+
+/// Asks the `latest` publishers of `key` for their current value (a Zenoh `get`, bounded by
+/// `timeout`); the samples they answer with, not yet decoded. Owns what it needs, so that it can
+/// run as a task of its own.
+pub(crate) async fn query_latest(
+    session: zenoh::Session,
+    key: String,
+    timeout: Duration,
+) -> Vec<Sample> {
+    let replies = match session
+        .get(key.clone())
+        .consolidation(ConsolidationMode::None)
+        .timeout(timeout)
+        .await
+    {
+        Ok(replies) => replies,
+        Err(e) => {
+            tracing::warn!(key, error = %one_line(e), "cannot ask for the latest value");
+            return Vec::new();
+        }
+    };
+    // Zenoh ends the reply stream at its own timeout; this deadline only guards against a
+    // stream that would never end.
+    let deadline = tokio::time::Instant::now() + timeout + Duration::from_secs(1);
+    let mut samples = Vec::new();
+    loop {
+        let reply = match tokio::time::timeout_at(deadline, replies.recv_async()).await {
+            Ok(Ok(reply)) => reply,
+            Ok(Err(_)) => break, // every replier has answered
+            Err(_) => {
+                tracing::debug!(key, "history query outlived its timeout");
+                break;
+            }
+        };
+        match reply.into_result() {
+            Ok(sample) => samples.push(sample),
+            Err(e) => tracing::debug!(
+                key,
+                reason = %one_line(String::from_utf8_lossy(&e.payload().to_bytes())),
+                "history query got an error reply"
+            ),
+        }
+    }
+    samples
 }
 
 /// Decodes and validates one payload received on `key`.

@@ -3,30 +3,54 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use firefield_proto::keys::{self, Topic};
 use firefield_proto::msg::{Grid, GridUpdate};
 use firefield_proto::updates::{AssembleError, GridAssembler};
 
+use futures_util::FutureExt;
+use zenoh::sample::Sample;
+
 use crate::bus::{Bus, Subscriber};
 use crate::error::BusError;
 use crate::limiter::WarnLimiter;
 
-/// Updates held at most: a burst beyond this drops the oldest, and the grid waits for the next
-/// full one (at most one republish of the field service later: see its `edge` module).
+/// Updates held at most: a burst beyond this drops the oldest, and the grid is behind until it
+/// is resynchronised (see [`GridSubscriber`]).
 const UPDATE_CAPACITY: usize = 16;
+
+/// A grid behind is resynchronised at most this often (per subscriber): the updates that keep
+/// arriving on the old base do not each send a query.
+pub const RESYNC_MIN_INTERVAL: Duration = Duration::from_millis(500);
 
 /// Full grids of one grid topic and their windowed updates, assembled per robot.
 ///
 /// [`GridSubscriber::recv`] returns the current full grid each time it changes: a full grid
 /// as it came, or the grid an update gave. An update that does not apply (its base is not the
 /// grid held: an update was missed, or none is held yet) is dropped and counted
-/// ([`GridSubscriber::refused`]); the robot's grid stays as it was until the next full grid.
+/// ([`GridSubscriber::refused`]), and the robot's grid is resynchronised: the next
+/// [`GridSubscriber::recv`] asks the grid's key for its current full grid (the late joiner's
+/// answer, a Zenoh `get`), at most every [`RESYNC_MIN_INTERVAL`], and returns it if it is newer
+/// than the grid held ([`GridSubscriber::resyncs`]). Until then, or if nobody answers, the grid
+/// stays as it was until the next full grid (the field service's periodic republish). A full
+/// grid a resync returned is not returned again when its own put arrives.
 pub struct GridSubscriber {
     topic: Topic,
     full: Subscriber<Grid>,
     updates: Subscriber<GridUpdate>,
+    /// For the resynchronising queries.
+    bus: Bus,
+    /// The robot whose grid is behind, to resynchronise.
+    behind: Option<String>,
+    last_resync: Option<Instant>,
+    /// The resynchronising query under way (a task of its own, so that a `recv` dropped in a
+    /// `select!` does not abandon it), and the robot it asks for.
+    resync: Option<(String, tokio::task::JoinHandle<Vec<Sample>>)>,
+    /// The (robot, stamp) of the grids resyncs returned, so that their own puts, arriving
+    /// after, are not returned again (one per robot, the latest).
+    resynced: BTreeMap<String, u64>,
+    resyncs: u64,
     /// Per robot (a fleet subscription sees several).
     assemblers: BTreeMap<String, GridAssembler>,
     /// An update to try again after the full grid returned before it.
@@ -87,6 +111,12 @@ impl Bus {
             topic,
             full,
             updates,
+            bus: self.clone(),
+            behind: None,
+            last_resync: None,
+            resync: None,
+            resynced: BTreeMap::new(),
+            resyncs: 0,
             assemblers: BTreeMap::new(),
             retry: None,
             refused: 0,
@@ -96,10 +126,46 @@ impl Bus {
     }
 }
 
+/// Sleeps until `at`, forever when `None`.
+async fn sleep_until(at: Option<Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(tokio::time::Instant::from_std(at)).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// The answers of the resync under way, when it has them (pending forever when none is under
+/// way). Cancel-safe: the task runs on, and is polled again by the next call.
+async fn resync_answers(
+    resync: &mut Option<(String, tokio::task::JoinHandle<Vec<Sample>>)>,
+) -> (String, Vec<Sample>) {
+    let Some((_, task)) = resync.as_mut() else {
+        return std::future::pending().await;
+    };
+    // A query task that panicked or was cancelled answered nothing.
+    let samples = task.await.unwrap_or_default();
+    let robot = resync.take().map(|(robot, _)| robot).unwrap_or_default();
+    (robot, samples)
+}
+
+/// The answers of the resync under way if its task has finished.
+fn finished_resync(
+    resync: &mut Option<(String, tokio::task::JoinHandle<Vec<Sample>>)>,
+) -> Option<(String, Vec<Sample>)> {
+    if !resync.as_ref()?.1.is_finished() {
+        return None;
+    }
+    let (robot, task) = resync.take()?;
+    // Finished: the join completes at once.
+    let samples = task.now_or_never().and_then(Result::ok).unwrap_or_default();
+    Some((robot, samples))
+}
+
 /// What arrived first.
 enum Next {
     Full(Grid),
     Update(GridUpdate),
+    Resync((String, Vec<Sample>)),
 }
 
 impl GridSubscriber {
@@ -121,6 +187,13 @@ impl GridSubscriber {
     #[must_use]
     pub fn stale(&self) -> u64 {
         self.stale
+    }
+
+    /// Full grids that resyncs got and returned (grids newer than the one held, asked for after
+    /// an update did not apply).
+    #[must_use]
+    pub fn resyncs(&self) -> u64 {
+        self.resyncs
     }
 
     /// Invalid payloads dropped on either key.
@@ -145,21 +218,78 @@ impl GridSubscriber {
                     return Some(grid);
                 }
             }
+            let resync_at = self.start_resync();
             // Full grids first: of a grid and the update on top of it, both waiting, the grid
             // goes first.
             let next = tokio::select! {
                 biased;
                 grid = self.full.recv() => Next::Full(grid?),
                 update = self.updates.recv() => Next::Update(update?),
+                answers = resync_answers(&mut self.resync) => Next::Resync(answers),
+                () = sleep_until(resync_at) => continue,
             };
             let grid = match next {
-                Next::Full(grid) => Some(self.on_full(grid)),
+                Next::Full(grid) => self.on_full_received(grid),
                 Next::Update(update) => self.on_update(update),
+                Next::Resync(answers) => self.on_resync(answers),
             };
             if grid.is_some() {
                 return grid;
             }
         }
+    }
+
+    /// Starts the query of a robot whose grid is behind, if none is under way and the last one
+    /// is [`RESYNC_MIN_INTERVAL`] old; when one is wanted but must wait, the instant it may go.
+    fn start_resync(&mut self) -> Option<Instant> {
+        if self.resync.is_some() {
+            return None;
+        }
+        let robot = self.behind.as_ref()?;
+        if let Some(at) = self.last_resync.map(|at| at + RESYNC_MIN_INTERVAL) {
+            if at > Instant::now() {
+                return Some(at);
+            }
+        }
+        // Outside a runtime (a `try_recv` from plain code) nothing is asked until a `recv`.
+        let Ok(runtime) = tokio::runtime::Handle::try_current() else {
+            return None;
+        };
+        let key = format!("{}/{}/{}", keys::ROOT, robot, self.topic);
+        let query =
+            crate::bus::query_latest(self.bus.session().clone(), key, self.bus.history_timeout());
+        self.resync = Some((robot.clone(), runtime.spawn(query)));
+        self.behind = None;
+        self.last_resync = Some(Instant::now());
+        None
+    }
+
+    /// The answers of a resync query of `robot`: its newest full grid, if newer than the one
+    /// held.
+    fn on_resync(&mut self, (robot, samples): (String, Vec<Sample>)) -> Option<Grid> {
+        let answers = self.full.accept_latest(&samples);
+        let newest = answers
+            .into_iter()
+            .filter(|g| g.robot_id == robot)
+            .max_by_key(|g| g.stamp_ns)?;
+        let held = self.assemblers.get(&robot).and_then(GridAssembler::grid);
+        if held.is_some_and(|h| h.stamp_ns >= newest.stamp_ns) {
+            return None;
+        }
+        self.resyncs += 1;
+        self.resynced.insert(robot, newest.stamp_ns);
+        Some(self.on_full(newest))
+    }
+
+    /// A full grid as received: `None` for the put of a grid a resync already returned.
+    fn on_full_received(&mut self, grid: Grid) -> Option<Grid> {
+        if self.resynced.get(&grid.robot_id) == Some(&grid.stamp_ns) {
+            self.resynced.remove(&grid.robot_id);
+            if self.grid(&grid.robot_id).is_some_and(|h| *h == grid) {
+                return None;
+            }
+        }
+        Some(self.on_full(grid))
     }
 
     /// The next full grid if one is already there (received or assembled).
@@ -169,8 +299,16 @@ impl GridSubscriber {
                 return Some(grid);
             }
         }
-        if let Some(grid) = self.full.try_recv() {
-            return Some(self.on_full(grid));
+        self.start_resync();
+        if let Some(answers) = finished_resync(&mut self.resync) {
+            if let Some(grid) = self.on_resync(answers) {
+                return Some(grid);
+            }
+        }
+        while let Some(grid) = self.full.try_recv() {
+            if let Some(grid) = self.on_full_received(grid) {
+                return Some(grid);
+            }
         }
         while let Some(update) = self.updates.try_recv() {
             if let Some(grid) = self.on_update(update) {
@@ -216,6 +354,7 @@ impl GridSubscriber {
             }
         }
         self.refused += 1;
+        self.behind = Some(update.robot_id.clone());
         let key = format!(
             "{}/{}/{}",
             keys::ROOT,
@@ -227,7 +366,7 @@ impl GridSubscriber {
                 key,
                 refused = self.refused,
                 suppressed,
-                "grid update not applied, waiting for the next full grid: {error}"
+                "grid update not applied, asking for the full grid: {error}"
             );
         }
         None

@@ -417,7 +417,11 @@ fn astar(
     let goal_index = spec.index(goal);
     g_store[start_index] = encode(0.0);
     // Grids hold at most MAX_CELLS (25 million) cells: indices and rows fit in u32.
-    open.push(heuristic(start.0, start.1), start_index as u32, start.0 as u32);
+    open.push(
+        heuristic(start.0, start.1),
+        start_index as u32,
+        start.0 as u32,
+    );
     let mut expanded = 0usize;
     let mut reached = false;
     while let Some(entry) = open.pop() {
@@ -458,13 +462,21 @@ fn astar(
         } else {
             f64::INFINITY
         };
-        let cost_s = if r > 0 { cost[index - w] } else { f64::INFINITY };
+        let cost_s = if r > 0 {
+            cost[index - w]
+        } else {
+            f64::INFINITY
+        };
         let cost_e = if c + 1 < w {
             cost[index + 1]
         } else {
             f64::INFINITY
         };
-        let cost_w = if c > 0 { cost[index - 1] } else { f64::INFINITY };
+        let cost_w = if c > 0 {
+            cost[index - 1]
+        } else {
+            f64::INFINITY
+        };
         let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
         let (r_up, r_down) = (r + 1, r.wrapping_sub(1));
         let (c_east, c_west) = (c + 1, c.wrapping_sub(1));

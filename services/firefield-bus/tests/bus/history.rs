@@ -207,6 +207,90 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_grid_subscriber_that_missed_an_update_asks_for_the_full_grid_at_once() {
+    use firefield_proto::msg::GridUpdate;
+    use firefield_proto::updates::{Encoded, GridEncoder};
+    let a = listener().await;
+    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+        .await
+        .unwrap();
+    let updates = within(
+        "publisher",
+        a.publisher::<GridUpdate>(Topic::OccupancyUpdate, false),
+    )
+    .await
+    .unwrap();
+    let b = connect_to(&a).await;
+    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+        .await
+        .unwrap();
+    within("matching", updates.wait_for_subscribers())
+        .await
+        .unwrap();
+    within("matching", full.wait_for_subscribers())
+        .await
+        .unwrap();
+    let mut encoder = GridEncoder::default();
+    let g1 = big_grid(STAMP_NS, &[]);
+    encoder.encode(g1.clone());
+    within("put", full.put(&g1)).await.unwrap();
+    assert_eq!(within("g1", grids.recv()).await, Some(g1.clone()));
+
+    // g2's update is lost on the way; g3's arrives on a base the subscriber never had. With no
+    // full grid put, the subscriber's next grid is g3 all the same: it asks for it.
+    let g2 = big_grid(STAMP_NS + 1, &[(7000, 254)]);
+    let Encoded::Update(_lost) = encoder.encode(g2.clone()) else {
+        panic!("one cell changed");
+    };
+    full.set_latest(&g2).unwrap();
+    let g3 = big_grid(STAMP_NS + 2, &[(7000, 254), (9000, 100)]);
+    let Encoded::Update(u3) = encoder.encode(g3.clone()) else {
+        panic!("one cell changed");
+    };
+    full.set_latest(&g3).unwrap();
+    within("put", updates.put(&u3)).await.unwrap();
+    assert_eq!(within("g3 by resync", grids.recv()).await, Some(g3.clone()));
+    assert_eq!((grids.refused(), grids.resyncs()), (1, 1));
+
+    // The republish of g3 is not returned a second time; the next update applies on it.
+    within("put", full.put(&g3)).await.unwrap();
+    let g4 = big_grid(STAMP_NS + 3, &[(7000, 254), (9000, 100), (1, 3)]);
+    let Encoded::Update(u4) = encoder.encode(g4.clone()) else {
+        panic!("one cell changed");
+    };
+    full.set_latest(&g4).unwrap();
+    within("put", updates.put(&u4)).await.unwrap();
+    assert_eq!(within("g4", grids.recv()).await, Some(g4.clone()));
+    assert_eq!((grids.refused(), grids.resyncs()), (1, 1));
+
+    // A resync with nothing newer to get (the latest answer is the grid held) returns nothing,
+    // and the grid waits for the next full one.
+    let g5 = big_grid(STAMP_NS + 4, &[(1, 3)]);
+    let Encoded::Update(_lost) = encoder.encode(g5.clone()) else {
+        panic!("two cells changed");
+    };
+    let g6 = big_grid(STAMP_NS + 5, &[(1, 4)]);
+    let Encoded::Update(u6) = encoder.encode(g6.clone()) else {
+        panic!("one cell changed");
+    };
+    within("put", updates.put(&u6)).await.unwrap();
+    let started = std::time::Instant::now();
+    within("the put after a fruitless resync", async {
+        // Put the full grid only once the resync has had time to be asked and answered.
+        let put_later = async {
+            tokio::time::sleep(firefield_bus::RESYNC_MIN_INTERVAL).await;
+            full.put(&g6).await.unwrap();
+        };
+        let (got, ()) = tokio::join!(grids.recv(), put_later);
+        assert_eq!(got, Some(g6.clone()));
+    })
+    .await;
+    assert!(started.elapsed() >= firefield_bus::RESYNC_MIN_INTERVAL);
+    assert_eq!((grids.refused(), grids.resyncs()), (2, 1));
+    assert_eq!(grids.grid("spot1"), Some(&g6));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_current_state() {
     use std::sync::{Arc, Mutex};
     let a = listener().await;
