@@ -457,26 +457,7 @@ fn astar(
                 }
             };
         }
-        let cost_n = if r + 1 < h {
-            cost[index + w]
-        } else {
-            f64::INFINITY
-        };
-        let cost_s = if r > 0 {
-            cost[index - w]
-        } else {
-            f64::INFINITY
-        };
-        let cost_e = if c + 1 < w {
-            cost[index + 1]
-        } else {
-            f64::INFINITY
-        };
-        let cost_w = if c > 0 {
-            cost[index - 1]
-        } else {
-            f64::INFINITY
-        };
+        let [cost_n, cost_s, cost_e, cost_w] = side_costs(cost, index, (r, c), (w, h));
         let (up, down) = (index.wrapping_add(w), index.wrapping_sub(w));
         let (r_up, r_down) = (r + 1, r.wrapping_sub(1));
         let (c_east, c_west) = (c + 1, c.wrapping_sub(1));
@@ -510,6 +491,26 @@ fn astar(
         expanded,
         escape,
     })
+}
+
+/// The costs of the four cells beside cell `index` (row `r`, column `c` of a `w × h` grid), N
+/// (row + 1), S, E (column + 1), W: infinite off the grid.
+// Inlined into the loop of every expansion, as the moves are.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn side_costs(
+    cost: &[f64],
+    index: usize,
+    (r, c): (usize, usize),
+    (w, h): (usize, usize),
+) -> [f64; 4] {
+    let at = |inside: bool, j: usize| if inside { cost[j] } else { f64::INFINITY };
+    [
+        at(r + 1 < h, index + w),
+        at(r > 0, index.wrapping_sub(w)),
+        at(c + 1 < w, index + 1),
+        at(c > 0, index.wrapping_sub(1)),
+    ]
 }
 
 /// The bits of `f64::INFINITY`, the `g` of a cell not reached.
