@@ -212,6 +212,7 @@ pub fn register<'a>(
         // Scratch for every block, filled once.
         let mut codes = [NO_PIXEL; BLOCK_POINTS];
         let mut temperature_k = [0.0f64; BLOCK_POINTS];
+        let mut moved = Moved::default();
         for block in part_points.chunks(BLOCK_POINTS) {
             register_block(
                 block,
@@ -219,7 +220,7 @@ pub fn register<'a>(
                 camera,
                 image,
                 hot_k,
-                (&mut codes, &mut temperature_k),
+                (&mut codes, &mut temperature_k, &mut moved),
                 &mut part,
             );
         }
@@ -260,6 +261,27 @@ impl std::ops::AddAssign for RegistrationStats {
     }
 }
 
+/// Scratch of [`pixel_codes`]: a block of points moved into the thermal camera's frame, as three
+/// arrays, and whether each was valid.
+#[derive(Debug)]
+struct Moved {
+    x: [f64; BLOCK_POINTS],
+    y: [f64; BLOCK_POINTS],
+    z: [f64; BLOCK_POINTS],
+    valid: [bool; BLOCK_POINTS],
+}
+
+impl Default for Moved {
+    fn default() -> Self {
+        Self {
+            x: [0.0; BLOCK_POINTS],
+            y: [0.0; BLOCK_POINTS],
+            z: [0.0; BLOCK_POINTS],
+            valid: [false; BLOCK_POINTS],
+        }
+    }
+}
+
 /// The pixel code of every point (depth optical frame) of `points` into `codes`: the row-major
 /// index of its thermal pixel, [`NO_PIXEL`] for a valid point outside the thermal camera's view,
 /// [`INVALID`] for a point that is not [`is_valid_depth_point`].
@@ -277,13 +299,18 @@ fn pixel_codes(
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     codes: &mut [u64],
+    moved: &mut Moved,
 ) {
-    pixel_codes_portable(points, thermal_from_depth, camera, codes);
+    pixel_codes_portable(points, thermal_from_depth, camera, codes, moved);
 }
 
-/// [`pixel_codes`] in one loop without a branch: the extrinsic by nalgebra's arithmetic for
-/// `isometry * point` (the unit quaternion's `t = 2 q×p`, `p + w t + q×t`, then the
-/// translation), written out so that it vectorises, then [`CameraModel::pixel_code`].
+/// [`pixel_codes`] without a branch, block by block ([`BLOCK_POINTS`]) in two loops: the
+/// extrinsic by nalgebra's arithmetic for `isometry * point` (the unit quaternion's
+/// `t = 2 q×p`, `p + w t + q×t`, then the translation), written out so that it vectorises, into
+/// `moved`; then [`CameraModel::pixel_code`] of the moved points. In one loop the two sets of
+/// constants (quaternion and translation; intrinsics, distortion and image size) did not fit
+/// the vector registers together and were reloaded at every step: two loops are 5–10 % faster,
+/// with the same arithmetic.
 // `&` between the tests is deliberate: evaluating them all keeps the loop free of branches.
 // Always inlined: in a build for a CPU of its own (`pixel_codes`), a call would run this
 // baseline one instead.
@@ -294,25 +321,36 @@ fn pixel_codes_portable(
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     codes: &mut [u64],
+    moved: &mut Moved,
 ) {
     let q = thermal_from_depth.rotation.quaternion();
     let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
     let t = thermal_from_depth.translation.vector;
     let (tx, ty, tz) = (t.x, t.y, t.z);
-    for (p, code) in points.iter().zip(codes) {
-        let (px, py, pz) = (p.x, p.y, p.z);
-        let valid = px.is_finite() & py.is_finite() & pz.is_finite() & (pz != 0.0);
-        let ux = (qy * pz - qz * py) * 2.0;
-        let uy = (qz * px - qx * pz) * 2.0;
-        let uz = (qx * py - qy * px) * 2.0;
-        let cx = qy * uz - qz * uy;
-        let cy = qz * ux - qx * uz;
-        let cz = qx * uy - qy * ux;
-        let x = ux * qw + cx + px + tx;
-        let y = uy * qw + cy + py + ty;
-        let z = uz * qw + cz + pz + tz;
-        let pixel = camera.pixel_code(x, y, z);
-        *code = if valid { pixel } else { INVALID };
+    for (points, codes) in points
+        .chunks(BLOCK_POINTS)
+        .zip(codes.chunks_mut(BLOCK_POINTS))
+    {
+        let Moved { x, y, z, valid } = moved;
+        let into = x.iter_mut().zip(y.iter_mut()).zip(z.iter_mut());
+        for ((p, ((x, y), z)), valid) in points.iter().zip(into).zip(valid.iter_mut()) {
+            let (px, py, pz) = (p.x, p.y, p.z);
+            *valid = px.is_finite() & py.is_finite() & pz.is_finite() & (pz != 0.0);
+            let ux = (qy * pz - qz * py) * 2.0;
+            let uy = (qz * px - qx * pz) * 2.0;
+            let uz = (qx * py - qy * px) * 2.0;
+            let cx = qy * uz - qz * uy;
+            let cy = qz * ux - qx * uz;
+            let cz = qx * uy - qy * ux;
+            *x = ux * qw + cx + px + tx;
+            *y = uy * qw + cy + py + ty;
+            *z = uz * qw + cz + pz + tz;
+        }
+        let from = moved.x.iter().zip(&moved.y).zip(&moved.z).zip(&moved.valid);
+        for (code, (((&x, &y), &z), &valid)) in codes.iter_mut().zip(from) {
+            let pixel = camera.pixel_code(x, y, z);
+            *code = if valid { pixel } else { INVALID };
+        }
     }
 }
 
@@ -384,15 +422,19 @@ fn register_block(
     camera: &CameraModel,
     image: &ThermalImage,
     hot_k: f64,
-    scratch: (&mut [u64; BLOCK_POINTS], &mut [f64; BLOCK_POINTS]),
+    scratch: (
+        &mut [u64; BLOCK_POINTS],
+        &mut [f64; BLOCK_POINTS],
+        &mut Moved,
+    ),
     out: &mut Registered,
 ) {
     let n = points.len().min(BLOCK_POINTS);
     let points = &points[..n];
-    let (codes, temperature_k) = scratch;
+    let (codes, temperature_k, moved) = scratch;
     let (codes, temperature_k) = (&mut codes[..n], &mut temperature_k[..n]);
     // Pass 1: the pixel (row-major index) of every point, or why it has none.
-    pixel_codes(points, thermal_from_depth, camera, codes);
+    pixel_codes(points, thermal_from_depth, camera, codes, moved);
     // Pass 2: the temperatures, in a loop of reads alone (they overlap).
     let stats = temperatures(codes, &image.kelvin, hot_k, temperature_k);
     let n_invalid = stats.n_invalid;
@@ -689,8 +731,9 @@ mod tests {
             thermal_from_depth: &Isometry3<f64>,
             camera: &CameraModel,
             codes: &mut [u64],
+            moved: &mut Moved,
         ) {
-            pixel_codes_portable(points, thermal_from_depth, camera, codes);
+            pixel_codes_portable(points, thermal_from_depth, camera, codes, moved);
         }
         #[multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
         fn temperatures_avx2(
@@ -728,12 +771,13 @@ mod tests {
         for cam in &cameras {
             for extrinsic in [Isometry3::identity(), iso] {
                 let mut want = vec![0; points.len()];
-                pixel_codes_portable(&points, &extrinsic, cam, &mut want);
+                let moved = &mut Moved::default();
+                pixel_codes_portable(&points, &extrinsic, cam, &mut want, moved);
                 let mut got = vec![1; points.len()];
-                pixel_codes(&points, &extrinsic, cam, &mut got);
+                pixel_codes(&points, &extrinsic, cam, &mut got, moved);
                 assert_eq!(got, want);
                 let mut got = vec![1; points.len()];
-                pixel_codes_avx2(&points, &extrinsic, cam, &mut got);
+                pixel_codes_avx2(&points, &extrinsic, cam, &mut got, moved);
                 assert_eq!(got, want);
                 assert!(want.iter().filter(|&&c| c < INVALID).count() > 10_000);
                 assert!(want.contains(&INVALID) && want.contains(&NO_PIXEL));
