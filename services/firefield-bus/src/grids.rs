@@ -176,7 +176,8 @@ impl GridSubscriber {
     }
 
     /// Updates dropped because they did not apply to the grid held, which is then older than
-    /// the field's until the next full grid (at most one republish of the field service later).
+    /// the field's until a resync or the next full grid brings it up to date. (With several
+    /// robots behind at once, each is resynchronised in turn, as its next update is refused.)
     #[must_use]
     pub fn refused(&self) -> u64 {
         self.refused

@@ -3,7 +3,7 @@
 use firefield_bus::CBOR;
 use firefield_proto::codec;
 use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{Goal, Grid, GridSpec, Header};
+use firefield_proto::msg::{Goal, Grid, GridSpec, GridUpdate, Header};
 
 use crate::common::{STAMP_NS, connect_to, listener, spot, within};
 
@@ -122,20 +122,40 @@ fn big_grid(stamp_ns: u64, cells: &[(usize, u8)]) -> Grid {
     Grid::occupancy_from_u8(Header::map(stamp_ns, &spot()), spec, data).unwrap()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates() {
-    use firefield_proto::msg::GridUpdate;
-    use firefield_proto::updates::{Encoded, GridEncoder};
-    let a = listener().await;
+/// The publishers of a grid topic, `field/occupancy` (a `latest` one) and its update key.
+async fn grid_publishers(
+    a: &firefield_bus::Bus,
+) -> (
+    firefield_bus::Publisher<Grid>,
+    firefield_bus::Publisher<GridUpdate>,
+) {
     let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
         .await
         .unwrap();
-    let updates = within(
-        "publisher",
-        a.publisher::<GridUpdate>(Topic::OccupancyUpdate, false),
-    )
-    .await
-    .unwrap();
+    let updates = within("publisher", a.publisher(Topic::OccupancyUpdate, false))
+        .await
+        .unwrap();
+    (full, updates)
+}
+
+/// Until both publishers see a subscriber.
+async fn matched(
+    full: &firefield_bus::Publisher<Grid>,
+    updates: &firefield_bus::Publisher<GridUpdate>,
+) {
+    within("matching", updates.wait_for_subscribers())
+        .await
+        .unwrap();
+    within("matching", full.wait_for_subscribers())
+        .await
+        .unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates() {
+    use firefield_proto::updates::{Encoded, GridEncoder};
+    let a = listener().await;
+    let (full, updates) = grid_publishers(&a).await;
     let b = connect_to(&a).await;
     let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
         .await
@@ -143,12 +163,7 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
     let mut plain = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
         .await
         .unwrap();
-    within("matching", updates.wait_for_subscribers())
-        .await
-        .unwrap();
-    within("matching", full.wait_for_subscribers())
-        .await
-        .unwrap();
+    matched(&full, &updates).await;
 
     let mut encoder = GridEncoder::default();
     let g1 = big_grid(STAMP_NS, &[]);
@@ -208,28 +223,14 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_grid_subscriber_that_missed_an_update_asks_for_the_full_grid_at_once() {
-    use firefield_proto::msg::GridUpdate;
     use firefield_proto::updates::{Encoded, GridEncoder};
     let a = listener().await;
-    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
-        .await
-        .unwrap();
-    let updates = within(
-        "publisher",
-        a.publisher::<GridUpdate>(Topic::OccupancyUpdate, false),
-    )
-    .await
-    .unwrap();
+    let (full, updates) = grid_publishers(&a).await;
     let b = connect_to(&a).await;
     let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
         .await
         .unwrap();
-    within("matching", updates.wait_for_subscribers())
-        .await
-        .unwrap();
-    within("matching", full.wait_for_subscribers())
-        .await
-        .unwrap();
+    matched(&full, &updates).await;
     let mut encoder = GridEncoder::default();
     let g1 = big_grid(STAMP_NS, &[]);
     encoder.encode(g1.clone());
