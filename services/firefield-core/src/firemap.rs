@@ -34,13 +34,16 @@ fn default_follow_m() -> f64 {
     0.05
 }
 
-/// [`FireMapParams::follow_radius`] by default: 5 %. A fire's radius scaled by `1 + ε` scales
-/// the distance of each contour of its flux by `1 + ε` (its power by about `1 + 2ε`). The
-/// smoothed radius of a fire re-observed in place in the simulator scatters by ±1.5 % from frame
-/// to frame, so that a step of 2.5 % was still taken about once a second; the radius itself is
-/// the hemisphere circumscribing the hot points, no better known than that.
+/// [`FireMapParams::follow_radius`] by default: 2.5 %. A fire's radius scaled by `1 + ε` scales
+/// the distance of each contour of its flux by `1 + ε` (its power by about `1 + 2ε`): 2.5 % moves
+/// a danger contour 2 m from the fire by 5 cm, the position's step. The smoothed radius of a
+/// fire re-observed in place in the simulator scatters by about ±1.5 % from frame to frame, so
+/// this step is still taken now and then (a few times in ten seconds at 5 Hz). A step of 5 %
+/// was taken less often, but then the modelled fire could stay 5 % larger than the estimate,
+/// enough for the `wall-approach` scenario to keep the robot off the wall it should hug (once
+/// in 16 runs).
 fn default_follow_radius() -> f64 {
-    0.05
+    0.025
 }
 
 impl Default for FireMapParams {
@@ -478,19 +481,19 @@ mod tests {
         }
         let f = &map.fires()[0];
         assert!(f.fire.x_m >= 0.05 && f.estimate.is_none(), "{f:?}");
-        // So does a fire that grows, on its radius alone: an estimate of 0.418 m (4.5 % more)
-        // is within the step, the next one, 0.4426 m, is not.
+        // So does a fire that grows, on its radius alone: an estimate of 0.409 m (2.25 % more)
+        // is within the step, the next one, 0.4213 m, is not.
         let mut map = FireMap::new(FireMapParams::default());
         map.observe(1, &[obs(0.0, 0.0, 0.4)], None);
-        map.observe(2, &[obs(0.0, 0.0, 0.46)], None);
+        map.observe(2, &[obs(0.0, 0.0, 0.43)], None);
         assert_eq!(
             map.fires()[0].fire.radius_m,
             0.4,
-            "4.5 % is within the step"
+            "2.25 % is within the step"
         );
-        map.observe(3, &[obs(0.0, 0.0, 0.5)], None);
+        map.observe(3, &[obs(0.0, 0.0, 0.45)], None);
         let f = &map.fires()[0];
-        assert!((f.fire.radius_m - 0.4426).abs() < 1e-12, "{f:?}");
+        assert!((f.fire.radius_m - 0.4213).abs() < 1e-12, "{f:?}");
         // Zero steps: the modelled fire is the estimate, always.
         let mut map = FireMap::new(FireMapParams {
             follow_m: 0.0,
