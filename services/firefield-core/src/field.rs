@@ -32,6 +32,9 @@ pub struct FieldParams {
     caution: Caution,
     h_robot_m: f64,
     robot_radius_m: f64,
+    /// The local ground rounded to a multiple of this, m (0: the exact percentile, the paper's).
+    #[serde(default)]
+    ground_step_m: f64,
 }
 
 impl FieldParams {
@@ -50,6 +53,50 @@ impl FieldParams {
             caution,
             h_robot_m,
             robot_radius_m,
+            ground_step_m: 0.0,
+        })
+    }
+
+    /// The same parameters with the local ground rounded to the nearest multiple of
+    /// `ground_step_m` (0: the exact percentile). A service on a real floor sees its 20th
+    /// percentile move by micrometres with nearly every LiDAR scan, and any change of the ground
+    /// recomputes the whole map; a step of a centimetre, below a LiDAR's noise, changes it only
+    /// when the floor really does.
+    pub fn with_ground_step_m(self, ground_step_m: f64) -> Result<Self, FieldError> {
+        let name = "ground_step_m";
+        if !ground_step_m.is_finite() {
+            return Err(FieldError::NotFinite {
+                name,
+                value: ground_step_m,
+            });
+        }
+        if ground_step_m < 0.0 {
+            return Err(FieldError::Negative {
+                name,
+                value: ground_step_m,
+            });
+        }
+        Ok(Self {
+            ground_step_m,
+            ..self
+        })
+    }
+
+    #[must_use]
+    pub fn ground_step_m(&self) -> f64 {
+        self.ground_step_m
+    }
+
+    /// The local ground of `heights` around the robot ([`HeightGrid::local_ground_m`]), rounded
+    /// to the ground step.
+    #[must_use]
+    pub fn local_ground_m(&self, heights: &HeightGrid, robot_xy_m: (f64, f64)) -> Option<f64> {
+        let ground = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1)?;
+        let step = self.ground_step_m;
+        Some(if step > 0.0 {
+            (ground / step).round() * step
+        } else {
+            ground
         })
     }
 
@@ -81,6 +128,7 @@ impl Default for FieldParams {
             caution: Caution::default(),
             h_robot_m: 0.5,
             robot_radius_m: 0.0,
+            ground_step_m: 0.0,
         }
     }
 }
@@ -923,7 +971,7 @@ impl Field {
     /// The local ground, the obstacles and their inflation of `heights` into `self` (for its
     /// spec and parameters), buffers reused.
     pub(crate) fn geometry_into(&mut self, heights: &HeightGrid, robot_xy_m: (f64, f64)) {
-        self.ground_m = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
+        self.ground_m = self.params.local_ground_m(heights, robot_xy_m);
         heights.obstacles_into(self.ground_m, self.params.h_robot_m(), &mut self.obstacle);
         inflate_into(
             &self.spec,
@@ -1404,5 +1452,15 @@ mod tests {
         assert!(FieldParams::new(c, -0.1, 0.0).is_err());
         assert!(FieldParams::new(c, 0.5, f64::NAN).is_err());
         assert!(FieldParams::new(c, 0.5, 0.3).is_ok());
+        let p = FieldParams::new(c, 0.5, 0.3).unwrap();
+        assert!(p.with_ground_step_m(-0.01).is_err());
+        assert!(p.with_ground_step_m(f64::NAN).is_err());
+        assert!(p.with_ground_step_m(f64::INFINITY).is_err());
+        assert_eq!(p.with_ground_step_m(0.01).unwrap().ground_step_m(), 0.01);
+        assert_eq!(
+            p.ground_step_m(),
+            0.0,
+            "the paper's exact ground by default"
+        );
     }
 }

@@ -178,7 +178,7 @@ impl IncrementalField {
     /// Moves the robot: only the local ground depends on it.
     pub fn set_robot(&mut self, robot_xy_m: (f64, f64)) -> FieldUpdate {
         self.robot_xy_m = robot_xy_m;
-        let ground_m = self.heights.local_ground_m(robot_xy_m.0, robot_xy_m.1);
+        let ground_m = self.field.params.local_ground_m(&self.heights, robot_xy_m);
         if ground_m == self.field.ground_m {
             FieldUpdate::Unchanged
         } else {
@@ -197,8 +197,9 @@ impl IncrementalField {
             return (stats, FieldUpdate::Unchanged);
         }
         let ground_m = self
-            .heights
-            .local_ground_m(self.robot_xy_m.0, self.robot_xy_m.1);
+            .field
+            .params
+            .local_ground_m(&self.heights, self.robot_xy_m);
         if ground_m != self.field.ground_m {
             self.recompute();
             return (stats, FieldUpdate::Full);
@@ -624,9 +625,13 @@ mod tests {
         let mode = LineOfSight::Linear;
         let mut state =
             IncrementalField::new(heights, (0.0, 0.0), &fires, FieldParams::default(), mode);
-        for (caution, h_robot_m, radius_m) in [(2.0, 0.5, 0.0), (1.0, 0.3, 0.3), (0.5, 0.3, 0.0)] {
+        for (caution, h_robot_m, radius_m, step) in [
+            (2.0, 0.5, 0.0, 0.0),
+            (1.0, 0.3, 0.3, 0.0),
+            (0.5, 0.3, 0.0, 0.01),
+        ] {
             let params = FieldParams::new(Caution::new(caution).unwrap(), h_robot_m, radius_m);
-            let params = params.unwrap();
+            let params = params.unwrap().with_ground_step_m(step).unwrap();
             assert_eq!(state.set_params(params), FieldUpdate::Full);
             assert_eq!(state.set_params(params), FieldUpdate::Unchanged);
             assert_same(&state, (0.0, 0.0), mode, &format!("{params:?}"));
@@ -642,6 +647,40 @@ mod tests {
                 &format!("{params:?}, then a fire, a scan"),
             );
         }
+    }
+
+    #[test]
+    fn with_a_ground_step_a_floor_scan_that_moves_the_percentile_recomputes_nothing() {
+        let mut rng = SplitMix64::new(8);
+        let heights = ground(&mut rng, 120, 120);
+        let spec = *heights.spec();
+        let fires = [random_fire(&mut rng, &spec)];
+        // Floor returns a few millimetres above the floor around the robot: they raise cells
+        // (heights are the maximum seen) and so move the 20th percentile, by millimetres.
+        let floor: Vec<Point3<f64>> = (0..400)
+            .map(|_| Point3::new(rng.range(-4.0, 4.0), rng.range(-4.0, 4.0), 0.019))
+            .collect();
+        let mode = LineOfSight::Linear;
+        let exact = FieldParams::default();
+        let stepped = exact.with_ground_step_m(0.01).unwrap();
+        let before = exact.local_ground_m(&heights, (0.0, 0.0));
+        let mut after = heights.clone();
+        after.insert(&floor);
+        let moved = exact.local_ground_m(&after, (0.0, 0.0));
+        assert_ne!(before, moved, "the scan must move the exact ground");
+        assert_eq!(
+            stepped.local_ground_m(&heights, (0.0, 0.0)),
+            stepped.local_ground_m(&after, (0.0, 0.0)),
+            "... and not the stepped one"
+        );
+        let mut state = IncrementalField::new(heights.clone(), (0.0, 0.0), &fires, exact, mode);
+        assert_eq!(state.insert_scan(&floor).1, FieldUpdate::Full);
+        let mut state = IncrementalField::new(heights, (0.0, 0.0), &fires, stepped, mode);
+        assert_ne!(state.insert_scan(&floor).1, FieldUpdate::Full);
+        assert_same(&state, (0.0, 0.0), mode, "stepped ground, a floor scan");
+        // The robot moving a little: the same.
+        assert_ne!(state.set_robot((0.3, -0.2)), FieldUpdate::Full);
+        assert_same(&state, (0.3, -0.2), mode, "stepped ground, the robot moved");
     }
 
     #[test]

@@ -85,6 +85,16 @@ impl Sequenced for FieldInput {
     }
 }
 
+/// The field node's ground step ([`FieldParams::with_ground_step_m`]): its local ground is rounded
+/// to the centimetre, so that the micrometres by which the floor's 20th percentile moves with
+/// nearly every LiDAR scan do not recompute the whole map each time.
+pub const GROUND_STEP_M: f64 = 0.01;
+
+/// `params` with the node's [`GROUND_STEP_M`] (a valid step: finite and positive).
+fn with_node_ground_step(params: FieldParams) -> FieldParams {
+    params.with_ground_step_m(GROUND_STEP_M).unwrap_or(params)
+}
+
 /// The field node.
 #[derive(Debug)]
 pub struct FieldNode {
@@ -117,7 +127,7 @@ impl FieldNode {
         Self {
             robot,
             spec,
-            params,
+            params: with_node_ground_step(params),
             // The paper's Bresenham cells, found in time linear in the map.
             mode: LineOfSight::Linear,
             min_fire_points: DEFAULT_MIN_FIRE_POINTS,
@@ -199,11 +209,11 @@ impl FieldNode {
 
     /// Live parameters from `config/field`.
     pub fn on_config(&mut self, config: &FieldConfig) -> Result<(), NodeError> {
-        let params = FieldParams::new(
+        let params = with_node_ground_step(FieldParams::new(
             Caution::new(config.caution)?,
             config.h_robot_m,
             config.robot_radius_m,
-        )?;
+        )?);
         // The first config, before any map, sets the parameters without computing a map: the
         // first map comes with the first input that changes it, whatever the parameters
         // started as (the live service's start-up ones, or a re-run's defaults).

@@ -424,7 +424,12 @@ fn field_node_grids_equal_the_full_computation_bit_for_bit() {
     let mut node = FieldNode::new(robot(), spec, FieldParams::default());
     let mut heights = HeightGrid::new(spec);
     let mut robot_xy = (0.0, 0.0);
-    let mut params = FieldParams::default();
+    // The node's parameters: its ground step included.
+    let mut params = node.params();
+    assert_eq!(
+        params.ground_step_m(),
+        firefield_nodes::field::GROUND_STEP_M
+    );
     let mut stamp = 1;
     // The grids published last, as the full computation gives them.
     let mut last: (Option<Grid>, Option<Grid>) = (None, None);
