@@ -187,6 +187,26 @@ impl Topic {
         }
     }
 
+    /// Whether this topic carries bulk: large messages, each superseded by the next (the sensor
+    /// streams, the thermal cloud, the full grids; a full grid lost is restored by the field's
+    /// periodic republish or a subscriber's resync). Bulk goes at a lower Zenoh priority than
+    /// every other message, which is small and holds state a later message does not restore, or
+    /// restores only at a cost (a grid update lost costs every subscriber a resync of the whole
+    /// grid, megabytes at 2000 × 2000; a stop, a goal or a path lost is a command lost). A link
+    /// that bulk fills still carries those first, and drops bulk instead of them.
+    #[must_use]
+    pub const fn bulk(self) -> bool {
+        matches!(
+            self,
+            Self::Thermal
+                | Self::Depth
+                | Self::Lidar
+                | Self::ThermalCloud
+                | Self::Occupancy
+                | Self::HeatFlux
+        )
+    }
+
     /// The topic with this group and name, if any.
     #[must_use]
     pub fn from_parts(group: &str, name: &str) -> Option<Self> {

@@ -14,6 +14,7 @@ use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::key_expr::KeyExpr;
 use zenoh::liveliness::LivelinessToken;
+use zenoh::qos::Priority;
 use zenoh::query::{ConsolidationMode, Query, Queryable};
 use zenoh::sample::{Sample, SampleKind};
 
@@ -125,6 +126,9 @@ impl Bus {
     /// that a subscriber joining later (or any Zenoh client doing a `get` on the key) gets the
     /// current state at once. Use it for state (grids, fires, path, status, pose, config), not
     /// for events (goals, stops, operator fires), which must not be replayed.
+    ///
+    /// Sensor data and full grids go at a lower priority than the other messages: on a link
+    /// they fill, they are the ones dropped ([`Topic::bulk`]).
     pub async fn publisher<T: Message>(
         &self,
         topic: Topic,
@@ -149,10 +153,12 @@ impl Bus {
                 reason: one_line(e),
             }
         };
+        let priority = priority_of(&key);
         let publisher = self
             .session
             .declare_publisher(key.clone())
             .encoding(CBOR)
+            .priority(priority)
             .await
             .map_err(declare_error("publisher"))?;
         let (cache, queryable) = if latest {
@@ -662,6 +668,8 @@ pub(crate) async fn query_latest(
 ) -> Vec<Sample> {
     let replies = match session
         .get(key.clone())
+        // The replies go at the query's priority: a full grid's below the small messages.
+        .priority(priority_of(&key))
         .consolidation(ConsolidationMode::None)
         .timeout(timeout)
         .await
@@ -695,6 +703,22 @@ pub(crate) async fn query_latest(
         }
     }
     samples
+}
+
+/// The Zenoh priority of the messages on `key` (concrete or a fleet's `firefield/*/...`): bulk
+/// (large, superseded: [`Topic::bulk`]) below everything else, so that a link it fills still
+/// carries the small messages that hold state. A key of no known topic (a tool's) goes at the
+/// default priority.
+fn priority_of(key: &str) -> Priority {
+    let mut segments = key.rsplit('/');
+    let (Some(name), Some(group)) = (segments.next(), segments.next()) else {
+        return Priority::DEFAULT;
+    };
+    if key.starts_with(keys::ROOT) && Topic::from_parts(group, name).is_some_and(Topic::bulk) {
+        Priority::DataLow
+    } else {
+        Priority::DEFAULT
+    }
 }
 
 /// Decodes and validates one payload received on `key`.

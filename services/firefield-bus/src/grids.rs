@@ -1,7 +1,7 @@
 //! A subscriber of a grid topic that assembles the full grid from the full grids on its key
 //! and the windowed updates on its `_update` key (see [`firefield_proto::updates`]).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
 use std::time::{Duration, Instant};
 
@@ -24,12 +24,31 @@ const UPDATE_CAPACITY: usize = 16;
 /// arriving on the old base do not each send a query.
 pub const RESYNC_MIN_INTERVAL: Duration = Duration::from_millis(500);
 
+/// How long an update that came before its base waits for it before the grid is
+/// resynchronised. Full grids are bulk, sent at a lower priority than updates
+/// ([`Topic::bulk`]): an update sent right after a full grid may overtake it on the way.
+pub const RESYNC_GRACE: Duration = Duration::from_millis(250);
+
+/// Updates that came before their base held at most per robot, the oldest dropped first.
+const PENDING_CAPACITY: usize = 8;
+
+/// A robot whose grid is behind an update that came.
+#[derive(Debug)]
+struct Behind {
+    robot: String,
+    /// The newest update refused: the grid is behind until it holds this stamp.
+    stamp_ns: u64,
+    /// When the first update was refused.
+    since: Instant,
+}
+
 /// Full grids of one grid topic and their windowed updates, assembled per robot.
 ///
 /// [`GridSubscriber::recv`] returns the current full grid each time it changes: a full grid
 /// as it came, or the grid an update gave. An update that does not apply (its base is not the
-/// grid held: an update was missed, or none is held yet) is dropped and counted
-/// ([`GridSubscriber::refused`]), and the robot's grid is resynchronised: the next
+/// grid held: its base is still on the way, an update was missed, or none is held yet) is
+/// counted ([`GridSubscriber::refused`]) and held, to apply as soon as its base comes. If the
+/// grid has not caught up with it after [`RESYNC_GRACE`], the robot's grid is resynchronised:
 /// [`GridSubscriber::recv`] asks the grid's key for its current full grid (the late joiner's
 /// answer, a Zenoh `get`), at most every [`RESYNC_MIN_INTERVAL`], and returns it if it is newer
 /// than the grid held ([`GridSubscriber::resyncs`]). Until then, or if nobody answers, the grid
@@ -42,7 +61,7 @@ pub struct GridSubscriber {
     /// For the resynchronising queries.
     bus: Bus,
     /// The robot whose grid is behind, to resynchronise.
-    behind: Option<String>,
+    behind: Option<Behind>,
     last_resync: Option<Instant>,
     /// The resynchronising query under way (a task of its own, so that a `recv` dropped in a
     /// `select!` does not abandon it), and the robot it asks for.
@@ -53,8 +72,8 @@ pub struct GridSubscriber {
     resyncs: u64,
     /// Per robot (a fleet subscription sees several).
     assemblers: BTreeMap<String, GridAssembler>,
-    /// An update to try again after the full grid returned before it.
-    retry: Option<GridUpdate>,
+    /// Per robot, the updates that came before their base, oldest first.
+    pending: BTreeMap<String, VecDeque<GridUpdate>>,
     refused: u64,
     stale: u64,
     warnings: WarnLimiter,
@@ -118,7 +137,7 @@ impl Bus {
             resynced: BTreeMap::new(),
             resyncs: 0,
             assemblers: BTreeMap::new(),
-            retry: None,
+            pending: BTreeMap::new(),
             refused: 0,
             stale: 0,
             warnings: WarnLimiter::default(),
@@ -175,9 +194,10 @@ impl GridSubscriber {
         self.topic
     }
 
-    /// Updates dropped because they did not apply to the grid held, which is then older than
-    /// the field's until a resync or the next full grid brings it up to date. (With several
-    /// robots behind at once, each is resynchronised in turn, as its next update is refused.)
+    /// Updates that did not apply to the grid held when they came: each is held for its base
+    /// (applied when it comes), and the grid is older than the field's until that base, a
+    /// resync or the next full grid brings it up to date. (With several robots behind at
+    /// once, each is resynchronised in turn, as its next update is refused.)
     #[must_use]
     pub fn refused(&self) -> u64 {
         self.refused
@@ -214,10 +234,8 @@ impl GridSubscriber {
     /// Cancel-safe: a `recv` abandoned in a `select!` loses nothing.
     pub async fn recv(&mut self) -> Option<Grid> {
         loop {
-            if let Some(update) = self.retry.take() {
-                if let Some(grid) = self.on_update(update) {
-                    return Some(grid);
-                }
+            if let Some(grid) = self.apply_pending() {
+                return Some(grid);
             }
             let resync_at = self.start_resync();
             // Full grids first: of a grid and the update on top of it, both waiting, the grid
@@ -246,12 +264,24 @@ impl GridSubscriber {
         if self.resync.is_some() {
             return None;
         }
-        let robot = self.behind.as_ref()?;
-        if let Some(at) = self.last_resync.map(|at| at + RESYNC_MIN_INTERVAL) {
-            if at > Instant::now() {
-                return Some(at);
-            }
+        let behind = self.behind.as_ref()?;
+        let caught_up = self
+            .grid(&behind.robot)
+            .is_some_and(|g| g.stamp_ns >= behind.stamp_ns);
+        if caught_up {
+            self.behind = None;
+            return None;
         }
+        let at = self
+            .last_resync
+            .map(|at| at + RESYNC_MIN_INTERVAL)
+            .map_or(behind.since + RESYNC_GRACE, |at| {
+                at.max(behind.since + RESYNC_GRACE)
+            });
+        if at > Instant::now() {
+            return Some(at);
+        }
+        let robot = &behind.robot;
         // Outside a runtime (a `try_recv` from plain code) nothing is asked until a `recv`.
         let Ok(runtime) = tokio::runtime::Handle::try_current() else {
             return None;
@@ -295,10 +325,8 @@ impl GridSubscriber {
 
     /// The next full grid if one is already there (received or assembled).
     pub fn try_recv(&mut self) -> Option<Grid> {
-        if let Some(update) = self.retry.take() {
-            if let Some(grid) = self.on_update(update) {
-                return Some(grid);
-            }
+        if let Some(grid) = self.apply_pending() {
+            return Some(grid);
         }
         self.start_resync();
         if let Some(answers) = finished_resync(&mut self.resync) {
@@ -345,31 +373,73 @@ impl GridSubscriber {
                 return None;
             }
         }
-        if matches!(
+        let robot = update.robot_id.clone();
+        let (stamp_ns, now) = (update.stamp_ns, Instant::now());
+        let awaits_base = matches!(
             error,
             AssembleError::NoBase | AssembleError::WrongBase { .. }
-        ) {
+        );
+        if awaits_base {
+            // Held for its base, which may be on the way (or already waiting: then it goes
+            // first, and the update applies on it next).
+            let pending = self.pending.entry(robot.clone()).or_default();
+            if pending.len() == PENDING_CAPACITY {
+                pending.pop_front();
+            }
+            pending.push_back(update);
             if let Some(grid) = self.full.try_recv() {
-                self.retry = Some(update);
                 return Some(self.on_full(grid));
             }
         }
         self.refused += 1;
-        self.behind = Some(update.robot_id.clone());
+        match &mut self.behind {
+            Some(b) if b.robot == robot => b.stamp_ns = b.stamp_ns.max(stamp_ns),
+            _ => {
+                self.behind = Some(Behind {
+                    robot: robot.clone(),
+                    stamp_ns,
+                    since: now,
+                });
+            }
+        }
         let key = format!(
             "{}/{}/{}",
             keys::ROOT,
-            update.robot_id,
+            robot,
             self.topic.update_topic().unwrap_or(self.topic)
         );
-        if let Some(suppressed) = self.warnings.admit(&key, Instant::now()) {
+        if let Some(suppressed) = self.warnings.admit(&key, now) {
             tracing::info!(
                 key,
                 refused = self.refused,
                 suppressed,
-                "grid update not applied, asking for the full grid: {error}"
+                "grid update not applied (held for its base, or the full grid is asked for): {error}"
             );
         }
         None
+    }
+
+    /// The grid the first held update that now applies gives (its base came); held updates
+    /// the grid is already as new as are dropped (counted as [`Self::stale`]).
+    fn apply_pending(&mut self) -> Option<Grid> {
+        let mut found = None;
+        for (robot, pending) in &mut self.pending {
+            let held = self.assemblers.get(robot).and_then(GridAssembler::grid);
+            let Some(held) = held.map(|g| g.stamp_ns) else {
+                continue;
+            };
+            while pending.front().is_some_and(|u| u.stamp_ns <= held) {
+                pending.pop_front();
+                self.stale += 1;
+            }
+            if let Some(i) = pending.iter().position(|u| u.base_stamp_ns == held) {
+                found = pending.remove(i);
+                break;
+            }
+        }
+        self.pending.retain(|_, pending| !pending.is_empty());
+        let update = found?;
+        let assembler = self.assemblers.entry(update.robot_id.clone()).or_default();
+        assembler.apply_update(&update).ok().cloned()
     }
 }

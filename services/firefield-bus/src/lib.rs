@@ -40,7 +40,7 @@ pub use bus::{AliveToken, Bus, CBOR, Payload, Publisher, Subscriber};
 pub use clock::{Clock, SimClock, WallClock};
 pub use config::{BusConfig, DEFAULT_HISTORY_TIMEOUT, MODES, PROTOCOLS};
 pub use error::BusError;
-pub use grids::{GridSubscriber, RESYNC_MIN_INTERVAL};
+pub use grids::{GridSubscriber, RESYNC_GRACE, RESYNC_MIN_INTERVAL};
 pub use key_limits::KeyLimits;
 pub use process::{init_tracing, shutdown_signal};
 

@@ -85,3 +85,44 @@ pub async fn pair() -> (Bus, Bus) {
     let b = connect_to(&a).await;
     (a, b)
 }
+
+/// A session connected to `to` through a TCP relay on loopback that carries `to`'s bytes to it
+/// at `bytes_per_s` at most (a slow radio link), and its own bytes to `to` unthrottled; once
+/// `to` is its peer.
+pub async fn connect_slowly(to: &Bus, bytes_per_s: f64) -> Bus {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let target = within("locators", to.locators()).await[0]
+        .trim_start_matches("tcp/")
+        .to_owned();
+    let relay = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let port = relay.local_addr().unwrap().port();
+    tokio::spawn(async move {
+        let (near, _) = relay.accept().await.unwrap();
+        let far = tokio::net::TcpStream::connect(target).await.unwrap();
+        let (mut near_rx, mut near_tx) = near.into_split();
+        let (mut far_rx, mut far_tx) = far.into_split();
+        tokio::spawn(async move {
+            let _ = tokio::io::copy(&mut near_rx, &mut far_tx).await;
+        });
+        // `to`'s bytes, 16 kB at a time, each chunk held until the rate allows it.
+        let mut chunk = vec![0_u8; 16 * 1024];
+        let mut due = tokio::time::Instant::now();
+        while let Ok(n) = far_rx.read(&mut chunk).await {
+            if n == 0 || near_tx.write_all(&chunk[..n]).await.is_err() {
+                break;
+            }
+            due += Duration::from_secs_f64(n as f64 / bytes_per_s);
+            tokio::time::sleep_until(due).await;
+        }
+    });
+    let mut cfg = BusConfig::loopback_test(spot());
+    cfg.connect = vec![format!("tcp/127.0.0.1:{port}")];
+    let bus = within("open connector", Bus::open(&cfg)).await.unwrap();
+    let target = to.session().zid();
+    eventually("the sessions see each other", || async {
+        let peers: Vec<_> = bus.session().info().peers_zid().await.collect();
+        peers.contains(&target).then_some(())
+    })
+    .await;
+    bus
+}

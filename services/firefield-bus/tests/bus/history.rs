@@ -5,7 +5,7 @@ use firefield_proto::codec;
 use firefield_proto::keys::{self, Topic};
 use firefield_proto::msg::{Goal, Grid, GridSpec, GridUpdate, Header};
 
-use crate::common::{STAMP_NS, connect_to, listener, spot, within};
+use crate::common::{STAMP_NS, connect_slowly, connect_to, listener, spot, within};
 
 fn grid(stamp_ns: u64, first_cell: u8) -> Grid {
     let spec = GridSpec {
@@ -338,4 +338,122 @@ async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_curren
         .await
         .unwrap();
     assert_eq!(refused.try_recv(), None);
+}
+
+/// A 2000 × 2000 occupancy grid (4 MB), every cell `value`.
+fn map_grid(stamp_ns: u64, value: u8) -> Grid {
+    let spec = GridSpec {
+        width: 2000,
+        height: 2000,
+        resolution_m: 0.1,
+        origin_x_m: -100.0,
+        origin_y_m: -100.0,
+    };
+    Grid::occupancy_from_u8(
+        Header::map(stamp_ns, &spot()),
+        spec,
+        vec![value; 2000 * 2000],
+    )
+    .unwrap()
+}
+
+/// On a slow link (20 MB/s), full grids at 2000 × 2000 (4 MB) come faster than it drains; each
+/// is followed at once by a small update on top of it, as the field service sends a change
+/// after a republish. The full grids may be dropped (the next one supersedes them); the updates
+/// are not, going at a higher priority (`Topic::bulk`): a lost update costs every subscriber a
+/// resync of the whole grid. (At the full grids' priority, 1 of the 12 updates arrived.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn updates_put_right_behind_large_grids_on_a_congested_link_all_arrive() {
+    use firefield_proto::updates::{Encoded, GridEncoder};
+    let a = listener().await;
+    let (full, updates) = grid_publishers(&a).await;
+    let b = connect_slowly(&a, 20e6).await;
+    let mut got_updates = within(
+        "subscribe",
+        b.subscribe::<GridUpdate>(Topic::OccupancyUpdate, 64),
+    )
+    .await
+    .unwrap();
+    let mut got_full = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 64))
+        .await
+        .unwrap();
+    matched(&full, &updates).await;
+    let n: u8 = 12;
+    let mut sent = Vec::new();
+    let mut encoder = GridEncoder::default();
+    for i in 0..n {
+        let stamp = STAMP_NS + 2 * u64::from(i);
+        let g = map_grid(stamp, i);
+        assert_eq!(encoder.encode(g.clone()), Encoded::Full);
+        let mut changed = g.clone();
+        changed.stamp_ns = stamp + 1;
+        changed.data[4321] = 254;
+        let Encoded::Update(u) = encoder.encode(changed) else {
+            panic!("one cell changed");
+        };
+        within("put", full.put(&g)).await.unwrap();
+        within("put", updates.put(&u)).await.unwrap();
+        sent.push(u);
+    }
+    for (i, want) in sent.iter().enumerate() {
+        let got = tokio::time::timeout(crate::common::STEP, got_updates.recv())
+            .await
+            .unwrap_or_else(|_| panic!("{i} of the {n} updates arrived"));
+        assert_eq!(got.as_ref(), Some(want), "update {i}");
+    }
+    let mut grids = 0;
+    while got_full.try_recv().is_some() {
+        grids += 1;
+    }
+    eprintln!("{grids} of {n} full grids and every update arrived");
+}
+
+/// Full grids go at a lower priority than updates, so an update sent right after the full
+/// grid it is on may overtake it: it waits for its base, and applies as soon as that comes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_update_that_overtook_its_base_applies_when_the_base_comes() {
+    use firefield_proto::updates::{Encoded, GridEncoder};
+    let a = listener().await;
+    // No late-joiner answer: a resync gets nothing, only the base itself can bring the grid up
+    // to date.
+    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, false))
+        .await
+        .unwrap();
+    let updates = within("publisher", a.publisher(Topic::OccupancyUpdate, false))
+        .await
+        .unwrap();
+    let b = connect_to(&a).await;
+    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+        .await
+        .unwrap();
+    matched(&full, &updates).await;
+    let mut encoder = GridEncoder::default();
+    let g1 = big_grid(STAMP_NS, &[]);
+    encoder.encode(g1.clone());
+    within("put", full.put(&g1)).await.unwrap();
+    assert_eq!(within("g1", grids.recv()).await, Some(g1.clone()));
+
+    // g2 goes in full (say, most of it changed), g3 as an update on g2; the update comes first.
+    let g2 = big_grid(STAMP_NS + 1, &[(5, 9)]);
+    encoder.encode(g2.clone());
+    let g3 = big_grid(STAMP_NS + 2, &[(5, 9), (9000, 100)]);
+    let Encoded::Update(u3) = encoder.encode(g3.clone()) else {
+        panic!("one cell changed");
+    };
+    within("put", updates.put(&u3)).await.unwrap();
+    within("u3 held", async {
+        while grids.refused() == 0 {
+            assert_eq!(grids.try_recv(), None);
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
+    within("put", full.put(&g2)).await.unwrap();
+    assert_eq!(within("g2", grids.recv()).await, Some(g2.clone()));
+    assert_eq!(
+        within("g3, from the held update", grids.recv()).await,
+        Some(g3.clone())
+    );
+    assert_eq!(grids.grid("spot1"), Some(&g3));
+    assert_eq!((grids.refused(), grids.stale(), grids.resyncs()), (1, 0, 0));
 }
