@@ -67,7 +67,8 @@ async fn wait_alive(hub: &Bus, service: Service) {
 }
 
 /// The field service on `spec`, on the simulated clock at T0, as a client of the router `hub`;
-/// returns once its liveliness token is there.
+/// returns once it is up: its liveliness token is there and its start-up config answers (the
+/// token comes first, its subscriptions and publishers after; the config is published last).
 async fn start_field(
     hub: &Bus,
     client: &BusConfig,
@@ -88,6 +89,17 @@ async fn start_field(
     };
     let task = tokio::spawn(run_field(bus, clock, options, handle.subscribe()));
     wait_alive(hub, Service::Field).await;
+    let config = firefield_proto::keys::field_config(hub.robot_id());
+    within("the field's start-up config", async {
+        loop {
+            let replies = hub.session().get(&config).await.unwrap();
+            if replies.recv_async().await.is_ok() {
+                return;
+            }
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
     (handle, task)
 }
 
@@ -112,7 +124,11 @@ fn flame(robot: &RobotId, [x, y]: [f64; 2]) -> HotClusters {
     }
 }
 
+/// The runtime of one test; with `RUST_LOG` set, the services' logs go to stderr.
 fn runtime() -> tokio::runtime::Runtime {
+    if std::env::var_os("RUST_LOG").is_some() {
+        firefield_bus::init_tracing();
+    }
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -677,9 +693,10 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
             .await
             .unwrap();
         hot.put(&flame(hub.robot_id(), [1.0, 2.0])).await.unwrap();
-        // A query to the field's session travels behind the put on the same link: once it is
-        // answered, the clusters are in the field's queue, where they wait for a pose (none
-        // comes) for up to 2 s.
+        // A query to the field's fires queryable (up since `start_field` returned) travels
+        // behind the put on the same link: once it is answered, the clusters are in the field's
+        // queue, where they wait for a pose (none comes) for up to 2 s. (Before the queryable
+        // is declared the router answers the query itself, at once, and it is no barrier.)
         let replies = hub
             .session()
             .get(firefield_proto::keys::fires(hub.robot_id()))
@@ -718,8 +735,10 @@ fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_fram
     runtime().block_on(async {
         let options = EndToEndOptions {
             cycles: 3,
-            // Debug builds: time for every frame's outputs before the next frame.
-            frame_period: Duration::from_millis(400),
+            // Debug builds: time for every frame's outputs before the next frame, with the
+            // other tests of this binary on the same two cores (at 400 ms, runs of the binary
+            // failed now and then: a frame's clusters or path came after the next frame).
+            frame_period: Duration::from_secs(1),
             start_timeout: Duration::from_secs(60),
         };
         let measured = within("the end-to-end run", end_to_end(options))
