@@ -157,6 +157,48 @@ async fn an_operator_clicks_a_goal_and_the_robot_reaches_it() {
     );
     assert_eq!(text(&client, "status").await.as_deref(), Some("idle"));
 
+    // A windowed update, as a large map's grids come (the demo's 200 × 200 grids always come
+    // whole): the console patches the cells of the grid it holds, and ignores an update on
+    // any other grid.
+    until("the heat flux with the map", || async {
+        let c = client
+            .execute("return window.firefield.cell(0);", vec![])
+            .await
+            .ok()?;
+        c["heat_flux_w_m2"].is_number().then_some(())
+    })
+    .await;
+    let patched = client
+        .execute(
+            r#"const f = window.firefield, g = f.grid, base = g.stamp;
+             const next = (BigInt(base) + 1n).toString();
+             const b64 = (bytes) => btoa(String.fromCharCode(...bytes));
+             const flux = new Uint8Array(new Float32Array([1234.5, 6.25]).buffer);
+             const update = (on, stamp) => `{"type":"grid_update","grid_update":{"base_stamp_ns":${on},"col":3,"heat_flux_b64":"${b64(flux)}","heat_flux_max_w_m2":5000.0,"occupancy_b64":"${b64([254, 7])}","row":2,"stamp_ns":${stamp},"window_height":1,"window_width":2}}`;
+             const i = 2 * g.width + 3;
+             f.receive(update('17', '18'));
+             const ignored = [f.grid.stamp === base, f.cell(i)];
+             f.receive(update(base, next));
+             return [ignored, f.grid.stamp === next, f.cell(i), f.cell(i + 1)];"#,
+            vec![],
+        )
+        .await
+        .unwrap();
+    assert_eq!(
+        patched[0][0], true,
+        "an update on another grid was applied: {patched}"
+    );
+    assert_ne!(patched[0][1]["heat_flux_w_m2"], 1234.5, "{patched}");
+    assert_eq!(patched[1], true, "the stamp did not move on: {patched}");
+    assert_eq!(
+        (&patched[2], &patched[3]),
+        (
+            &json!({"occupancy": 254, "heat_flux_w_m2": 1234.5}),
+            &json!({"occupancy": 7, "heat_flux_w_m2": 6.25})
+        ),
+        "{patched}"
+    );
+
     // Click the goal at (5, 0): offsets from the canvas centre, as WebDriver wants them.
     let offsets = client
         .execute(

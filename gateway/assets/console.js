@@ -152,6 +152,44 @@
     renderGridImage();
   }
 
+  // A window of changed cells of both layers, on the grid held (the one stamped base_stamp_ns;
+  // one connection sends every grid in order, so any other base is ignored: it cannot be ours).
+  function onGridUpdate(u, raw) {
+    if (!grid || !isObj(u)) return;
+    const mb = /"base_stamp_ns"\s*:\s*(\d+)\s*[,}]/.exec(raw);
+    const ms = /"stamp_ns"\s*:\s*(\d+)\s*[,}]/.exec(raw);
+    if (!mb || !ms || mb[1] !== grid.stamp) return;
+    const { width: w, height: h } = grid.meta;
+    const c0 = u.col, r0 = u.row, ww = u.window_width, wh = u.window_height;
+    const whole = (x) => Number.isInteger(x) && x >= 0;
+    if (![c0, r0, ww, wh].every(whole) || c0 + ww > w || r0 + wh > h) return;
+    const n = ww * wh;
+    if (n > 0) {
+      if (typeof u.occupancy_b64 !== 'string') return;
+      const occ = b64bytes(u.occupancy_b64);
+      if (occ.length < n) return;
+      let heat = null;
+      if (grid.heat) {
+        if (typeof u.heat_flux_b64 !== 'string') return;
+        const b = b64bytes(u.heat_flux_b64);
+        if (b.length < n * 4) return;
+        heat = new DataView(b.buffer, b.byteOffset, b.byteLength);
+      }
+      for (let r = 0; r < wh; r++) {
+        const dst = (r0 + r) * w + c0;
+        grid.occ.set(occ.subarray(r * ww, (r + 1) * ww), dst);
+        if (!heat) continue;
+        for (let c = 0; c < ww; c++) grid.heat[dst + c] = heat.getFloat32((r * ww + c) * 4, true);
+      }
+    }
+    if (fin(u.heat_flux_max_w_m2)) grid.heatMax = u.heat_flux_max_w_m2;
+    grid.stamp = ms[1];
+    grid.meta = Object.assign({}, grid.meta, { stamp_ns: u.stamp_ns });
+    state.grid = Object.assign({}, isObj(state.grid) ? state.grid : {}, grid.meta,
+      { heat_flux_max_w_m2: grid.heatMax, age_s: 0 });
+    renderGridImage();
+  }
+
   // Paint the grid at one pixel per cell into the offscreen canvas. Row 0 is the lowest y,
   // so it goes to the bottom image row (map y up = screen up).
   function renderGridImage() {
@@ -635,6 +673,9 @@
       case 'grid':
         if (isObj(m.grid)) onGrid(m.grid, raw);
         break;
+      case 'grid_update':
+        onGridUpdate(m.grid_update, raw);
+        break;
       case 'reply':
         onReply(m);
         break;
@@ -679,7 +720,7 @@
     clearTimeout(reconnectTimer);
     setText('robot-id', robotId);
     const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
-    let url = `${proto}//${location.host}/api/v1/robots/${encodeURIComponent(robotId)}/stream?grid_hz=2`;
+    let url = `${proto}//${location.host}/api/v1/robots/${encodeURIComponent(robotId)}/stream?grid_hz=2&grid_updates=true`;
     if (token) url += '&access_token=' + encodeURIComponent(token);
     let sock;
     try { sock = new WebSocket(url); } catch (e) { scheduleReconnect(); return; }
@@ -840,6 +881,10 @@
     clientToWorld: (x, y) => clientToWorld(x, y),
     get state() { return state; },
     get ws() { return ws; },
+    // For tests: a frame as if the server sent it, and the grid held.
+    receive: (text) => onFrame(text),
+    get grid() { return grid ? { width: grid.meta.width, height: grid.meta.height, stamp: grid.stamp } : null; },
+    cell: (i) => (grid ? { occupancy: grid.occ[i], heat_flux_w_m2: grid.heat ? grid.heat[i] : null } : null),
   };
 
   setConnected(false);

@@ -410,6 +410,8 @@ async fn stop(
 #[derive(Debug, Deserialize)]
 pub(crate) struct StreamQuery {
     pub grid_hz: Option<f64>,
+    /// `true`: after the first grid, changes go as `grid_update` windows.
+    pub grid_updates: Option<bool>,
     #[allow(dead_code)] // read from the raw query by the authentication
     pub access_token: Option<String>,
 }

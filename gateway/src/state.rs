@@ -248,29 +248,124 @@ pub(crate) fn state_view(robot_id: &str, robot: &Robot) -> Value {
 
 /// The grid with its cells, for the stream: occupancy bytes and heat-flux f32s in base64.
 pub(crate) fn grid_cells_view(robot: &Robot) -> Value {
-    let Some(o) = &robot.occupancy else {
-        return Value::Null;
-    };
-    let g = &o.value;
-    let b64 = base64::engine::general_purpose::STANDARD;
-    // The heat flux only when it is on the same grid (it always is, from one field service).
-    let flux = robot.heat_flux.as_ref().map(|h| &h.value).filter(|h| {
-        h.encoding == GridEncoding::F32Le
-            && h.spec() == g.spec()
-            && h.data.len() == g.data.len() * 4
-    });
-    let max_flux = flux.map_or(0.0, |h| {
+    grid_layers(robot).map_or(Value::Null, |(g, flux)| {
+        grid_cells_json(&g, flux.as_deref())
+    })
+}
+
+/// The robot's occupancy grid and its heat flux when that is on the same grid (it always is,
+/// from one field service).
+pub(crate) fn grid_layers(robot: &Robot) -> Option<(Arc<Grid>, Option<Arc<Grid>>)> {
+    let g = Arc::clone(&robot.occupancy.as_ref()?.value);
+    let flux = robot
+        .heat_flux
+        .as_ref()
+        .map(|h| Arc::clone(&h.value))
+        .filter(|h| {
+            h.encoding == GridEncoding::F32Le
+                && h.spec() == g.spec()
+                && h.data.len() == g.data.len() * 4
+        });
+    Some((g, flux))
+}
+
+/// The largest finite heat flux of a grid, 0 without one.
+fn max_flux(flux: Option<&Grid>) -> f32 {
+    flux.map_or(0.0, |h| {
         h.data
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
             .filter(|q| q.is_finite())
             .fold(0.0_f32, f32::max)
-    });
+    })
+}
+
+/// The stream's `grid` object: the geometry and every cell of both layers.
+pub(crate) fn grid_cells_json(g: &Grid, flux: Option<&Grid>) -> Value {
+    let b64 = base64::engine::general_purpose::STANDARD;
     json!({
         "width": g.width, "height": g.height, "resolution_m": g.resolution_m,
         "origin_x_m": g.origin_x_m, "origin_y_m": g.origin_y_m, "stamp_ns": g.stamp_ns,
         "occupancy_b64": b64.encode(&g.data),
         "heat_flux_b64": flux.map(|h| b64.encode(&h.data)),
-        "heat_flux_max_w_m2": max_flux,
+        "heat_flux_max_w_m2": max_flux(flux),
     })
+}
+
+/// What a stream sends for the robot's current grids, given the grids it sent last.
+#[derive(Debug, PartialEq)]
+pub(crate) enum GridMessage {
+    /// The same cells and stamp as sent (a republish): nothing to send.
+    Unchanged,
+    /// A `grid_update` object: the window of the cells that changed in either layer.
+    Update(Value),
+    /// The whole grid goes (a new geometry, a layer come or gone, or a change too large).
+    Full,
+}
+
+/// The `grid_update` from the grids `sent` (occupancy and heat flux) to the current ones, as
+/// `firefield_proto::updates` decides for the grids on Zenoh: a window of the cells changed
+/// in either layer, when the grid is at least `WINDOW_MIN_BYTES` and the window less than half
+/// of it. Only the stamp changed: an empty window.
+pub(crate) fn grid_update_json(
+    sent: (&Grid, Option<&Grid>),
+    g: &Grid,
+    flux: Option<&Grid>,
+) -> GridMessage {
+    use firefield_proto::msg::Window;
+    use firefield_proto::updates::{changed_window, update_of_window};
+    let (sent_g, sent_flux) = sent;
+    if sent_g.spec() != g.spec()
+        || sent_g.encoding != g.encoding
+        || sent_g.data.len() != g.data.len()
+        || sent_flux.is_some() != flux.is_some()
+    {
+        return GridMessage::Full;
+    }
+    let windows = [
+        changed_window(sent_g, g),
+        sent_flux.zip(flux).and_then(|(a, b)| changed_window(a, b)),
+    ];
+    let window = windows.into_iter().flatten().reduce(|a, b| {
+        let (col, row) = (a.col.min(b.col), a.row.min(b.row));
+        let end_col = (a.col + a.width).max(b.col + b.width);
+        let end_row = (a.row + a.height).max(b.row + b.height);
+        Window {
+            col,
+            row,
+            width: end_col - col,
+            height: end_row - row,
+        }
+    });
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let (occupancy, heat_flux) = match window {
+        None if sent_g.stamp_ns == g.stamp_ns => return GridMessage::Unchanged,
+        None => (Some(String::new()), flux.map(|_| String::new())),
+        Some(window) => {
+            let Some(occupancy) = update_of_window(sent_g.stamp_ns, g, window) else {
+                return GridMessage::Full;
+            };
+            let heat_flux = match flux {
+                Some(h) => match update_of_window(sent_g.stamp_ns, h, window) {
+                    Some(u) => Some(b64.encode(&u.data)),
+                    None => return GridMessage::Full,
+                },
+                None => None,
+            };
+            (Some(b64.encode(&occupancy.data)), heat_flux)
+        }
+    };
+    let window = window.unwrap_or(Window {
+        col: 0,
+        row: 0,
+        width: 0,
+        height: 0,
+    });
+    GridMessage::Update(json!({
+        "stamp_ns": g.stamp_ns, "base_stamp_ns": sent_g.stamp_ns,
+        "col": window.col, "row": window.row,
+        "window_width": window.width, "window_height": window.height,
+        "occupancy_b64": occupancy, "heat_flux_b64": heat_flux,
+        "heat_flux_max_w_m2": max_flux(flux),
+    }))
 }

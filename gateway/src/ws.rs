@@ -17,7 +17,8 @@ use crate::App;
 use crate::commands::{self, Reply};
 use crate::http::{self, ApiError, Caller, StreamQuery};
 use crate::parse::{self, ClientRequest, Command};
-use crate::state::{self, Kind};
+use crate::state::{self, GridMessage, Kind};
+use firefield_proto::msg::Grid;
 
 /// Commands of one connection running at once.
 const MAX_IN_FLIGHT: usize = 8;
@@ -77,6 +78,8 @@ pub(crate) async fn upgrade(
                 robot_id: robot.as_str().to_owned(),
                 caller,
                 grid_hz: hz,
+                grid_updates: query.grid_updates.unwrap_or(false),
+                sent: None,
                 socket,
             }
             .run()
@@ -97,6 +100,11 @@ struct Stream {
     robot_id: String,
     caller: Caller,
     grid_hz: f64,
+    /// Changes go as `grid_update` windows on the grids last sent (asked for with
+    /// `grid_updates=true`; a client that knows only `grid` gets every grid whole).
+    grid_updates: bool,
+    /// The occupancy and heat flux the client was last sent: the base of the next update.
+    sent: Option<(Arc<Grid>, Option<Arc<Grid>>)>,
     socket: WebSocket,
 }
 
@@ -125,6 +133,26 @@ impl Stream {
         Some(json!({"type": name, name: value}))
     }
 
+    /// The robot's grids as the next `grid` or `grid_update` message (`None`: no grid yet, or
+    /// nothing changed since the last sent). The grids are taken out of the fleet's lock
+    /// first: their encoding does not hold up the ingest.
+    fn grid_piece(&mut self) -> Option<Value> {
+        let (g, flux) = self.app.fleet.read(&self.robot_id, state::grid_layers)??;
+        if let (true, Some((sent_g, sent_flux))) = (self.grid_updates, &self.sent) {
+            match state::grid_update_json((sent_g, sent_flux.as_deref()), &g, flux.as_deref()) {
+                GridMessage::Unchanged => return None,
+                GridMessage::Update(v) => {
+                    self.sent = Some((g, flux));
+                    return Some(json!({"type": "grid_update", "grid_update": v}));
+                }
+                GridMessage::Full => {}
+            }
+        }
+        let v = state::grid_cells_json(&g, flux.as_deref());
+        self.sent = Some((g, flux));
+        Some(json!({"type": "grid", "grid": v}))
+    }
+
     fn snapshot(&self) -> Option<Value> {
         self.app
             .fleet
@@ -140,7 +168,7 @@ impl Stream {
         let in_flight = Arc::new(Semaphore::new(MAX_IN_FLIGHT));
         let hello = json!({
             "type": "hello", "robot_id": self.robot_id, "role": self.caller.role.as_str(),
-            "grid_hz": self.grid_hz,
+            "grid_hz": self.grid_hz, "grid_updates": self.grid_updates,
         });
         if !self.send(&hello).await {
             return;
@@ -199,7 +227,7 @@ impl Stream {
                 () = tokio::time::sleep_until(next_grid), if grids_on => {
                     grid_dirty = false;
                     next_grid = Instant::now() + Duration::from_secs_f64(1.0 / self.grid_hz);
-                    if let Some(v) = self.piece(Kind::Grid) {
+                    if let Some(v) = self.grid_piece() {
                         if !self.send(&v).await { break; }
                     }
                 }

@@ -16,7 +16,7 @@ use std::time::Duration;
 use base64::Engine as _;
 use common::{Harness, OPERATOR, STAMP_NS, VIEWER, WAIT, recv};
 use firefield_gateway::GatewayOptions;
-use firefield_proto::msg::{Header, Pose};
+use firefield_proto::msg::{Grid, GridSpec, Header, Pose};
 use futures_util::{SinkExt as _, StreamExt as _};
 use serde_json::{Value, json};
 use tokio_tungstenite::tungstenite::Message;
@@ -367,4 +367,156 @@ async fn the_stream_checks_tokens_and_origins() {
     connect(s.addr, &token, Some("https://console.example"))
         .await
         .unwrap();
+}
+
+/// A 600 × 600 map (0.36 MB of occupancy, 1.44 MB of heat flux: large enough for windows),
+/// every cell free at 500 W/m², with `changes` of (cell, occupancy, flux).
+fn map_grids(stamp_ns: u64, changes: &[(usize, u8, f32)]) -> (Grid, Grid) {
+    let spec = GridSpec {
+        width: 600,
+        height: 600,
+        resolution_m: 0.1,
+        origin_x_m: -30.0,
+        origin_y_m: -30.0,
+    };
+    let mut occupancy = vec![0_u8; 600 * 600];
+    let mut flux = vec![500.0_f32; 600 * 600];
+    for &(i, o, q) in changes {
+        occupancy[i] = o;
+        flux[i] = q;
+    }
+    let header = Header::map(stamp_ns, &common::spot());
+    (
+        Grid::occupancy_from_u8(header.clone(), spec, occupancy).unwrap(),
+        Grid::heat_flux_from_f32(header, spec, &flux).unwrap(),
+    )
+}
+
+/// What a console holds: both layers' bytes, patched by each `grid_update`.
+struct Held {
+    stamp_ns: u64,
+    width: usize,
+    occupancy: Vec<u8>,
+    flux: Vec<u8>,
+}
+
+impl Held {
+    fn from_grid(g: &Value) -> Self {
+        let b64 = base64::engine::general_purpose::STANDARD;
+        Self {
+            stamp_ns: g["stamp_ns"].as_u64().unwrap(),
+            width: usize::try_from(g["width"].as_u64().unwrap()).unwrap(),
+            occupancy: b64.decode(g["occupancy_b64"].as_str().unwrap()).unwrap(),
+            flux: b64.decode(g["heat_flux_b64"].as_str().unwrap()).unwrap(),
+        }
+    }
+
+    /// Applies an update on the grid held; its window's cells count.
+    fn apply(&mut self, u: &Value) -> usize {
+        let b64 = base64::engine::general_purpose::STANDARD;
+        assert_eq!(u["base_stamp_ns"].as_u64(), Some(self.stamp_ns), "{u}");
+        let n = |k: &str| usize::try_from(u[k].as_u64().unwrap()).unwrap();
+        let (col, row, w, h) = (n("col"), n("row"), n("window_width"), n("window_height"));
+        let occupancy = b64.decode(u["occupancy_b64"].as_str().unwrap()).unwrap();
+        let flux = b64.decode(u["heat_flux_b64"].as_str().unwrap()).unwrap();
+        assert_eq!((occupancy.len(), flux.len()), (w * h, w * h * 4), "{u}");
+        for r in 0..h {
+            let at = (row + r) * self.width + col;
+            self.occupancy[at..at + w].copy_from_slice(&occupancy[r * w..(r + 1) * w]);
+            self.flux[at * 4..(at + w) * 4].copy_from_slice(&flux[r * w * 4..(r + 1) * w * 4]);
+        }
+        self.stamp_ns = u["stamp_ns"].as_u64().unwrap();
+        w * h
+    }
+}
+
+/// The next `grid` or `grid_update` message.
+async fn next_grid_message(socket: &mut Socket) -> Value {
+    let deadline = tokio::time::Instant::now() + WAIT;
+    loop {
+        let frame = tokio::time::timeout_at(deadline, socket.next())
+            .await
+            .expect("timed out waiting for a grid")
+            .expect("the stream ended")
+            .unwrap();
+        if let Message::Text(text) = frame {
+            let v: Value = serde_json::from_str(text.as_str()).unwrap();
+            if v["type"] == "grid" || v["type"] == "grid_update" {
+                return v;
+            }
+        }
+    }
+}
+
+/// With `grid_updates=true`, a small change goes as the window of the cells that changed in
+/// either layer, on the grid the client holds; the client that patches its grid with it holds
+/// the field's grids byte for byte. A change of most cells goes whole. A client that did not
+/// ask gets every grid whole, as before.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grid_updates_send_the_changed_window_on_the_grid_the_client_holds() {
+    let s = serve(GatewayOptions::default()).await;
+    let (o1, f1) = map_grids(STAMP_NS, &[]);
+    s.h.robot.heat_flux.put(&f1).await.unwrap();
+    s.h.robot.occupancy.put(&o1).await.unwrap();
+    let mut ws = connect(s.addr, "?grid_hz=10&grid_updates=true", None)
+        .await
+        .unwrap();
+    let hello = next_of(&mut ws, "hello").await;
+    assert_eq!(hello["grid_updates"], true);
+    let mut plain = connect(s.addr, "?grid_hz=10", None).await.unwrap();
+    // The first grid whole, once the gateway has both layers.
+    let mut held = loop {
+        let m = next_grid_message(&mut ws).await;
+        assert_eq!(m["type"], "grid", "the first grid goes whole: {m}");
+        if !m["grid"]["heat_flux_b64"].is_null() {
+            break Held::from_grid(&m["grid"]);
+        }
+    };
+    assert_eq!(held.occupancy, o1.data);
+
+    // A wall of 3 cells and the heat near it: one small window.
+    let changes = [
+        (300 * 600 + 40, 254, 900.0),
+        (301 * 600 + 40, 254, 900.0),
+        (302 * 600 + 41, 254, 1200.0),
+    ];
+    let (o2, f2) = map_grids(STAMP_NS + 1, &changes);
+    s.h.robot.heat_flux.put(&f2).await.unwrap();
+    s.h.robot.occupancy.put(&o2).await.unwrap();
+    let mut window_cells = Vec::new();
+    while (held.stamp_ns, &held.occupancy, &held.flux) != (o2.stamp_ns, &o2.data, &f2.data) {
+        let m = next_grid_message(&mut ws).await;
+        assert_eq!(m["type"], "grid_update", "{m}");
+        window_cells.push(held.apply(&m["grid_update"]));
+    }
+    assert!(
+        window_cells.iter().all(|&n| n <= 2 * 3),
+        "windows of {window_cells:?} cells for a change of 2 × 3"
+    );
+    // The plain client got the same change as a whole grid.
+    loop {
+        let m = next_grid_message(&mut plain).await;
+        assert_eq!(m["type"], "grid", "{m}");
+        if m["grid"]["stamp_ns"] == STAMP_NS + 1 {
+            break;
+        }
+    }
+
+    // Most cells changed: the whole grid.
+    let everywhere: Vec<(usize, u8, f32)> = (0..600 * 600).map(|i| (i, 10, 700.0)).collect();
+    let (o3, f3) = map_grids(STAMP_NS + 2, &everywhere);
+    s.h.robot.heat_flux.put(&f3).await.unwrap();
+    s.h.robot.occupancy.put(&o3).await.unwrap();
+    loop {
+        let m = next_grid_message(&mut ws).await;
+        if m["type"] == "grid_update" {
+            held.apply(&m["grid_update"]);
+            continue;
+        }
+        held = Held::from_grid(&m["grid"]);
+        if held.stamp_ns == o3.stamp_ns && held.flux == f3.data {
+            break;
+        }
+    }
+    assert_eq!(held.occupancy, o3.data);
 }
