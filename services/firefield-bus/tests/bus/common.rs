@@ -67,6 +67,12 @@ pub async fn connect_to(to: &Bus) -> Bus {
         !locators[0].ends_with(":0"),
         "the chosen port: {locators:?}"
     );
+    connect_through(to, locators).await
+}
+
+/// A session connected to `to` through `locators` (`to`'s, or a relay's to it), once `to` is
+/// its peer.
+async fn connect_through(to: &Bus, locators: Vec<String>) -> Bus {
     let mut cfg = BusConfig::loopback_test(spot());
     cfg.connect = locators;
     let bus = within("open connector", Bus::open(&cfg)).await.unwrap();
@@ -115,14 +121,5 @@ pub async fn connect_slowly(to: &Bus, bytes_per_s: f64) -> Bus {
             tokio::time::sleep_until(due).await;
         }
     });
-    let mut cfg = BusConfig::loopback_test(spot());
-    cfg.connect = vec![format!("tcp/127.0.0.1:{port}")];
-    let bus = within("open connector", Bus::open(&cfg)).await.unwrap();
-    let target = to.session().zid();
-    eventually("the sessions see each other", || async {
-        let peers: Vec<_> = bus.session().info().peers_zid().await.collect();
-        peers.contains(&target).then_some(())
-    })
-    .await;
-    bus
+    connect_through(to, vec![format!("tcp/127.0.0.1:{port}")]).await
 }
