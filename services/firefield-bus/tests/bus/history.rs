@@ -151,6 +151,30 @@ async fn matched(
         .unwrap();
 }
 
+/// A session connected to `a` with a grid subscriber of `field/occupancy` that has received
+/// the first grid ([`big_grid`] with no cell set) from `full`; the encoder that took it.
+async fn subscribed_to_a_first_grid(
+    a: &firefield_bus::Bus,
+    full: &firefield_bus::Publisher<Grid>,
+    updates: &firefield_bus::Publisher<GridUpdate>,
+) -> (
+    firefield_bus::Bus,
+    firefield_bus::GridSubscriber,
+    firefield_proto::updates::GridEncoder,
+) {
+    let b = connect_to(a).await;
+    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+        .await
+        .unwrap();
+    matched(full, updates).await;
+    let mut encoder = firefield_proto::updates::GridEncoder::default();
+    let g1 = big_grid(STAMP_NS, &[]);
+    encoder.encode(g1.clone());
+    within("put", full.put(&g1)).await.unwrap();
+    assert_eq!(within("g1", grids.recv()).await, Some(g1));
+    (b, grids, encoder)
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates() {
     use firefield_proto::updates::{Encoded, GridEncoder};
@@ -223,19 +247,10 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_grid_subscriber_that_missed_an_update_asks_for_the_full_grid_at_once() {
-    use firefield_proto::updates::{Encoded, GridEncoder};
+    use firefield_proto::updates::Encoded;
     let a = listener().await;
     let (full, updates) = grid_publishers(&a).await;
-    let b = connect_to(&a).await;
-    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
-        .await
-        .unwrap();
-    matched(&full, &updates).await;
-    let mut encoder = GridEncoder::default();
-    let g1 = big_grid(STAMP_NS, &[]);
-    encoder.encode(g1.clone());
-    within("put", full.put(&g1)).await.unwrap();
-    assert_eq!(within("g1", grids.recv()).await, Some(g1.clone()));
+    let (_b, mut grids, mut encoder) = subscribed_to_a_first_grid(&a, &full, &updates).await;
 
     // g2's update is lost on the way; g3's arrives on a base the subscriber never had. With no
     // full grid put, the subscriber's next grid is g3 all the same: it asks for it.
@@ -412,7 +427,7 @@ async fn updates_put_right_behind_large_grids_on_a_congested_link_all_arrive() {
 /// grid it is on may overtake it: it waits for its base, and applies as soon as that comes.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_update_that_overtook_its_base_applies_when_the_base_comes() {
-    use firefield_proto::updates::{Encoded, GridEncoder};
+    use firefield_proto::updates::Encoded;
     let a = listener().await;
     // No late-joiner answer: a resync gets nothing, only the base itself can bring the grid up
     // to date.
@@ -422,16 +437,7 @@ async fn an_update_that_overtook_its_base_applies_when_the_base_comes() {
     let updates = within("publisher", a.publisher(Topic::OccupancyUpdate, false))
         .await
         .unwrap();
-    let b = connect_to(&a).await;
-    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
-        .await
-        .unwrap();
-    matched(&full, &updates).await;
-    let mut encoder = GridEncoder::default();
-    let g1 = big_grid(STAMP_NS, &[]);
-    encoder.encode(g1.clone());
-    within("put", full.put(&g1)).await.unwrap();
-    assert_eq!(within("g1", grids.recv()).await, Some(g1.clone()));
+    let (_b, mut grids, mut encoder) = subscribed_to_a_first_grid(&a, &full, &updates).await;
 
     // g2 goes in full (say, most of it changed), g3 as an update on g2; the update comes first.
     let g2 = big_grid(STAMP_NS + 1, &[(5, 9)]);
