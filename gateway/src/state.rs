@@ -246,13 +246,6 @@ pub(crate) fn state_view(robot_id: &str, robot: &Robot) -> Value {
     })
 }
 
-/// The grid with its cells, for the stream: occupancy bytes and heat-flux f32s in base64.
-pub(crate) fn grid_cells_view(robot: &Robot) -> Value {
-    grid_layers(robot).map_or(Value::Null, |(g, flux)| {
-        grid_cells_json(&g, flux.as_deref())
-    })
-}
-
 /// The robot's occupancy grid and its heat flux when that is on the same grid (it always is,
 /// from one field service).
 pub(crate) fn grid_layers(robot: &Robot) -> Option<(Arc<Grid>, Option<Arc<Grid>>)> {

@@ -116,7 +116,8 @@ impl Stream {
             .is_ok()
     }
 
-    /// The piece of state `kind` names, as its stream message.
+    /// The piece of state `kind` names, as its stream message; `None` for the grids, which go
+    /// throttled, as a window or whole ([`Self::grid_piece`]).
     fn piece(&self, kind: Kind) -> Option<Value> {
         let (name, view): (&str, fn(&state::Robot) -> Value) = match kind {
             Kind::Pose => ("pose", state::pose_view),
@@ -127,7 +128,7 @@ impl Stream {
             Kind::Fires => ("fires", state::fires_view),
             Kind::Config => ("config", state::config_view),
             Kind::Services => ("services", state::services_view),
-            Kind::Grid => ("grid", state::grid_cells_view),
+            Kind::Grid => return None,
         };
         let value = self.app.fleet.read(&self.robot_id, view)?;
         Some(json!({"type": name, name: value}))
