@@ -678,6 +678,98 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
     });
 }
 
+/// Issue 6, the republish of a large map: an unchanged 2000 × 2000 occupancy grid (4 MB) goes
+/// in full again only every 4 s (1 MB/s), and at the republish ticks in between as its
+/// heartbeat, one cell on the grid itself; a subscriber holding the grid takes the heartbeat as
+/// the grid, current.
+#[test]
+fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
+    use firefield_proto::msg::GridUpdate;
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let robot = hub.robot_id().clone();
+        let spec = GridSpec::square(200.0, 0.1, None).unwrap();
+        let (handle, task) = start_field(&hub, &client, spec).await;
+        let mut assembled = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
+        let mut full = hub.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
+        let mut updates = hub
+            .subscribe::<GridUpdate>(Topic::OccupancyUpdate, 8)
+            .await
+            .unwrap();
+        let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
+        let lidar = hub
+            .publisher::<PointCloud>(Topic::Lidar, false)
+            .await
+            .unwrap();
+        within("field's subscriptions", poses.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("field's subscriptions", lidar.wait_for_subscribers())
+            .await
+            .unwrap();
+        let ground: Vec<[f32; 3]> = (-50..50)
+            .flat_map(|i| {
+                (-50..50).map(move |j| [i as f32 * 0.1 + 0.05, j as f32 * 0.1 + 0.05, 0.0])
+            })
+            .collect();
+        let stamp = T0 + 1_000_000_000;
+        let (pose, scan) = scan_at(&robot, stamp, &ground);
+        poses.put(&pose).await.unwrap();
+        lidar.put(&scan).await.unwrap();
+        let grid = within("the scanned grid", async {
+            loop {
+                let g = full.recv().await.unwrap();
+                if g.stamp_ns == stamp {
+                    break g;
+                }
+            }
+        })
+        .await;
+        assert_eq!(grid.data.len(), 4_000_000);
+
+        // Two heartbeats of the grid, and the full grids that came meanwhile.
+        let mut beats = Vec::new();
+        let mut fulls = 0;
+        within("two heartbeats", async {
+            while beats.len() < 2 {
+                tokio::select! {
+                    Some(u) = updates.recv() => beats.push(u),
+                    Some(g) = full.recv() => {
+                        assert_eq!(g, grid, "the grid, unchanged");
+                        fulls += 1;
+                    }
+                }
+            }
+        })
+        .await;
+        for beat in &beats {
+            assert_eq!((beat.stamp_ns, beat.base_stamp_ns), (stamp, stamp));
+            assert_eq!(
+                (beat.col, beat.row, beat.window_width, beat.window_height),
+                (0, 0, 1, 1)
+            );
+            assert_eq!(beat.data, grid.data[..1]);
+        }
+        // Between the two heartbeats (two ticks, 2 s apart) at most one full republish: at
+        // every tick, as before the heartbeat, it would be two or more.
+        assert!(fulls <= 1, "{fulls} full grids within two heartbeats");
+        // The assembling subscriber holds the grid, and takes each heartbeat as it.
+        let held = within("the assembled grid", async {
+            loop {
+                let g = assembled.recv().await.unwrap();
+                if g.stamp_ns == stamp {
+                    break g;
+                }
+            }
+        })
+        .await;
+        assert_eq!(held, grid);
+        assert_eq!(assembled.refused(), 0);
+        handle.stop();
+        within("field to stop", task).await.unwrap().unwrap();
+    });
+}
+
 #[test]
 fn field_publishes_what_it_still_holds_when_it_stops() {
     runtime().block_on(async {

@@ -3,7 +3,9 @@
 //! `field/occupancy_update` / `field/heat_flux_update`, and subscribers assemble the full grid.
 //! The full-grid keys keep carrying full [`Grid`]s: the first one, every one whose change is
 //! not small, and the periodic republish (which resynchronises a subscriber that missed an
-//! update); their late-joiner answer is always the current full grid.
+//! update); their late-joiner answer is always the current full grid. Between two republishes
+//! in full, a large grid's heartbeat ([`WindowEncoder::heartbeat`]) on the update key tells a
+//! subscriber whether it holds the current grid.
 //!
 //! - [`GridEncoder`] (the publisher's side): full or update, for each new grid.
 //! - [`GridAssembler`] (a subscriber's side): the current full grid, from full grids and the
@@ -212,6 +214,30 @@ impl WindowEncoder {
         };
         self.last = Some((next.stamp_ns, next.spec(), next.encoding));
         update.map_or(Encoded::Full, Encoded::Update)
+    }
+
+    /// The heartbeat of `grid`, the last grid given, unchanged since: an update that changes
+    /// nothing, on `grid` itself (its `base_stamp_ns` is its `stamp_ns`; its one cell, the first,
+    /// holds the value it has). A publisher sends it instead of the full grid again to say
+    /// "this is still the grid": a subscriber holding `grid` applies it and so knows its grid
+    /// current, and one behind (it missed an update) refuses it and so knows it is behind,
+    /// for the price of one cell. `None` when `grid` is not the last grid given, when its
+    /// stamp may name another state too (it was not later than every stamp before it), or when
+    /// updates are not worth it for it ([`update_of_window`]): then the full grid goes.
+    #[must_use]
+    pub fn heartbeat(&self, grid: &Grid) -> Option<GridUpdate> {
+        let (stamp_ns, spec, encoding) = self.last?;
+        let last = stamp_ns == grid.stamp_ns && spec == grid.spec() && encoding == grid.encoding;
+        if !last || !self.stamps.last_unique {
+            return None;
+        }
+        let first_cell = Window {
+            col: 0,
+            row: 0,
+            width: 1,
+            height: 1,
+        };
+        update_of_window(grid.stamp_ns, grid, first_cell)
     }
 }
 
@@ -502,6 +528,58 @@ mod tests {
         assert_eq!(encoder.encode(&c, None), Encoded::Full);
         let other = occupancy(23, 5, 6, vec![0; 30]);
         assert_eq!(encoder.encode(&other, Some(wider)), Encoded::Full);
+    }
+
+    #[test]
+    fn a_heartbeat_applies_on_the_grid_it_names_and_is_refused_by_one_behind() {
+        let (a, mut b) = (big(1), big(2));
+        set(&mut b, 2, &[(0, 0, 7), (40, 40, 254)]);
+        let mut encoder = WindowEncoder::default();
+        assert_eq!(encoder.heartbeat(&a), None, "nothing given yet");
+        assert_eq!(encoder.encode(&a, None), Encoded::Full);
+        let Encoded::Update(ab) = encoder.encode(&b, changed_window(&a, &b)) else {
+            panic!("a small change")
+        };
+        assert_eq!(encoder.heartbeat(&a), None, "a is no longer the last grid");
+        let beat = encoder
+            .heartbeat(&b)
+            .expect("b is the last grid, its stamp unique");
+        beat.validate().unwrap();
+        assert_eq!((beat.stamp_ns, beat.base_stamp_ns), (2, 2));
+        assert_eq!(
+            (beat.window_width, beat.window_height, beat.data.as_slice()),
+            (1, 1, &[7][..])
+        );
+
+        let mut current = GridAssembler::default();
+        current.apply_full(a.clone());
+        current.apply_update(&ab).unwrap();
+        assert_eq!(
+            current.apply_update(&beat).unwrap(),
+            &b,
+            "the grid held, unchanged"
+        );
+        let mut behind = GridAssembler::default();
+        behind.apply_full(a.clone());
+        assert_eq!(
+            behind.apply_update(&beat),
+            Err(AssembleError::WrongBase {
+                base_stamp_ns: 2,
+                current_stamp_ns: 1
+            })
+        );
+        assert_eq!(behind.grid(), Some(&a));
+
+        // A stamp not later than one sent before may name two states: no heartbeat on it.
+        let mut c = b.clone();
+        set(&mut c, 2, &[(9, 9, 254)]);
+        assert_eq!(encoder.encode(&c, changed_window(&b, &c)), Encoded::Full);
+        assert_eq!(encoder.heartbeat(&c), None);
+        // Nor on a grid too small for updates: its full republish is cheap.
+        let small = occupancy(3, 6, 5, vec![0; 30]);
+        let mut encoder = WindowEncoder::default();
+        encoder.encode(&small, None);
+        assert_eq!(encoder.heartbeat(&small), None);
     }
 
     #[test]

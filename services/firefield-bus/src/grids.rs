@@ -52,8 +52,10 @@ struct Behind {
 /// [`GridSubscriber::recv`] asks the grid's key for its current full grid (the late joiner's
 /// answer, a Zenoh `get`), at most every [`RESYNC_MIN_INTERVAL`], and returns it if it is newer
 /// than the grid held ([`GridSubscriber::resyncs`]). Until then, or if nobody answers, the grid
-/// stays as it was until the next full grid (the field service's periodic republish). A full
-/// grid a resync returned is not returned again when its own put arrives.
+/// stays as it was until the next full grid (the field service's periodic republish). (The
+/// field's heartbeat of a large grid, an update on the grid itself, is refused the same way by a
+/// subscriber that missed an update, and so resynchronises it.) A full grid a resync returned
+/// is not returned again when its own put arrives.
 pub struct GridSubscriber {
     topic: Topic,
     full: Subscriber<Grid>,

@@ -19,22 +19,26 @@ use firefield_proto::updates::{Encoded, WindowEncoder};
 use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
 
-/// How often the field service publishes its unchanged outputs again (the heat flux of a large
-/// map less often: [`REPUBLISH_HEAT_FLUX_BYTES_PER_S`]).
+/// How often the field service publishes its unchanged outputs again: the fires, and each grid
+/// in full or, when it is not due in full ([`REPUBLISH_BYTES_PER_S`]), as its heartbeat.
 pub const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(2);
 
-/// The periodic republish of an unchanged heat-flux grid sends at most this many bytes a second
-/// on average: a grid is sent again once it is `bytes / REPUBLISH_HEAT_FLUX_BYTES_PER_S` old,
-/// and never more often than [`REPUBLISH_PERIOD`]. The paper's 200 × 200 grid (160 kB) still goes
-/// every 2 s; a 2000 × 2000 one (16 MB), which every 2 s would be 8 MB/s of repetition on the
-/// edge's links, every 16 s. (The occupancy, the grid planned on and a quarter of the size, goes
-/// every period: the planner takes a grid older than its `max_grid_age` as a field gone silent.)
-pub const REPUBLISH_HEAT_FLUX_BYTES_PER_S: f64 = 1_000_000.0;
+/// The periodic republish of an unchanged grid in full sends at most this many bytes a second
+/// on average for each grid: a grid is sent again once it is `bytes / REPUBLISH_BYTES_PER_S`
+/// old, and never more often than [`REPUBLISH_PERIOD`]. The paper's 200 × 200 grids (40 kB and
+/// 160 kB) still go every 2 s; a 2000 × 2000 map's occupancy (4 MB) every 4 s and its heat flux
+/// (16 MB) every 16 s: every 2 s, the two would be 10 MB/s of repetition on the edge's links.
+/// In between, at every [`REPUBLISH_PERIOD`], a grid large enough for windowed updates sends
+/// its heartbeat on its `_update` key ([`WindowEncoder::heartbeat`], one cell): a subscriber
+/// holding the grid knows it is current (the planner takes a grid older than its
+/// `max_grid_age` as a field gone silent), and one that missed an update knows it is behind
+/// and asks for the full grid.
+pub const REPUBLISH_BYTES_PER_S: f64 = 1_000_000.0;
 
-/// How long an unchanged heat-flux grid of `bytes` waits to be republished.
-fn heat_flux_republish_interval(bytes: usize) -> std::time::Duration {
+/// How long an unchanged grid of `bytes` waits to be republished in full.
+fn republish_interval(bytes: usize) -> std::time::Duration {
     REPUBLISH_PERIOD.max(std::time::Duration::from_secs_f64(
-        bytes as f64 / REPUBLISH_HEAT_FLUX_BYTES_PER_S,
+        bytes as f64 / REPUBLISH_BYTES_PER_S,
     ))
 }
 
@@ -368,28 +372,49 @@ impl LastOutputs {
         Ok(())
     }
 
-    /// The last outputs again, the grids in full: this resynchronises a subscriber that
-    /// missed an update. The heat flux only once it has not gone in full for its
-    /// [`heat_flux_republish_interval`].
+    /// The last outputs again: this resynchronises a subscriber that missed an update. Each
+    /// grid goes in full once it has not for its [`republish_interval`], and as its heartbeat
+    /// otherwise.
     async fn republish(&mut self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
-        if let Some(h) = &self.heat_flux.grid {
-            let interval = heat_flux_republish_interval(h.read().data.len());
-            // A tick early by a scheduling hiccup does not wait a whole period more.
-            let slack = std::time::Duration::from_millis(100);
-            let due = self
-                .heat_flux
-                .sent_full_at
-                .is_none_or(|at| at.elapsed() + slack >= interval);
-            if due {
-                put_full(to.heat_flux, h).await?;
-                self.heat_flux.sent_full_at = Some(tokio::time::Instant::now());
-            }
-        }
+        self.heat_flux
+            .republish(to.heat_flux, to.heat_flux_update)
+            .await?;
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
         }
-        if let Some(o) = &self.occupancy.grid {
-            put_full(to.occupancy, o).await?;
+        self.occupancy
+            .republish(to.occupancy, to.occupancy_update)
+            .await
+    }
+}
+
+impl LastGrid {
+    /// The grid again: in full on `full` when due, else its heartbeat on `updates` (in full
+    /// when it has none: a small grid, or a stamp that may name another state).
+    async fn republish(
+        &mut self,
+        full: &firefield_bus::Publisher<Grid>,
+        updates: &firefield_bus::Publisher<GridUpdate>,
+    ) -> Result<(), ServiceError> {
+        let Some(grid) = &self.grid else {
+            return Ok(());
+        };
+        let interval = republish_interval(grid.read().data.len());
+        // A tick early by a scheduling hiccup does not wait a whole period more.
+        let slack = std::time::Duration::from_millis(100);
+        let due = self
+            .sent_full_at
+            .is_none_or(|at| at.elapsed() + slack >= interval);
+        let heartbeat = if due {
+            None
+        } else {
+            self.encoder.heartbeat(&grid.read())
+        };
+        if let Some(beat) = heartbeat {
+            updates.put(&beat).await?;
+        } else {
+            put_full(full, grid).await?;
+            self.sent_full_at = Some(tokio::time::Instant::now());
         }
         Ok(())
     }
@@ -613,19 +638,18 @@ mod tests {
     use std::time::Duration;
 
     #[test]
-    fn a_large_heat_flux_grid_is_republished_within_the_byte_budget() {
-        // The paper's 200 × 200 f32 grid: every period, as the occupancy.
-        assert_eq!(heat_flux_republish_interval(160_000), REPUBLISH_PERIOD);
-        assert_eq!(heat_flux_republish_interval(0), REPUBLISH_PERIOD);
-        // 2000 × 2000: 16 MB at 1 MB/s.
-        assert_eq!(
-            heat_flux_republish_interval(16_000_000),
-            Duration::from_secs(16)
-        );
+    fn a_large_grid_is_republished_in_full_within_the_byte_budget() {
+        // The paper's 200 × 200 grids: every period.
+        assert_eq!(republish_interval(160_000), REPUBLISH_PERIOD);
+        assert_eq!(republish_interval(40_000), REPUBLISH_PERIOD);
+        assert_eq!(republish_interval(0), REPUBLISH_PERIOD);
+        // 2000 × 2000 at 1 MB/s: the heat flux's 16 MB, the occupancy's 4 MB.
+        assert_eq!(republish_interval(16_000_000), Duration::from_secs(16));
+        assert_eq!(republish_interval(4_000_000), Duration::from_secs(4));
         // The average rate of repetition never exceeds the budget (nor one grid a period).
         for bytes in [1_000, 2_000_000, 2_000_001, 7_777_777, 100_000_000] {
-            let interval = heat_flux_republish_interval(bytes).as_secs_f64();
-            assert!(bytes as f64 / interval <= REPUBLISH_HEAT_FLUX_BYTES_PER_S * (1.0 + 1e-12));
+            let interval = republish_interval(bytes).as_secs_f64();
+            assert!(bytes as f64 / interval <= REPUBLISH_BYTES_PER_S * (1.0 + 1e-12));
             assert!(interval >= REPUBLISH_PERIOD.as_secs_f64());
         }
     }
