@@ -10,7 +10,7 @@
 //! |---|---|---|
 //! | `field/occupancy` | `/foxglove/{robot}/occupancy` | `foxglove.Grid`, one UINT8 `occupancy` field (`round(O·254)`, 255 unknown) |
 //! | `field/heat_flux` | `/foxglove/{robot}/heat_flux` | `foxglove.Grid`, one FLOAT32 `heat_flux_w_m2` field |
-//! | `field/occupancy_update`, `field/heat_flux_update` | the grid's topic above | the full `foxglove.Grid` the update gives ([`GridFrames`]) |
+//! | `field/occupancy_update`, `field/heat_flux_update` | the grid's topic above | the full `foxglove.Grid` the update gives ([`GridFrames`]; nothing for a heartbeat, which changes nothing) |
 //! | `field/fires` | `/foxglove/{robot}/scene/fires` | `foxglove.SceneUpdate`: a sphere per fire (its hemisphere's radius), a ring at its safe distance, a label |
 //! | `plan/path` | `/foxglove/{robot}/scene/path` | `foxglove.SceneUpdate`: the path as a line strip |
 //! | `state/pose` | `/foxglove/{robot}/scene/robot` | `foxglove.SceneUpdate`: the robot's body and heading in `base_link` |
@@ -186,6 +186,9 @@ impl GridFrames {
                     return Vec::new();
                 };
                 match assembler.apply_update(&update) {
+                    // A heartbeat, an update on its own state, changes nothing shown: the grid
+                    // shown stays (a 2000 × 2000 heat flux is 21 MB of Foxglove grid).
+                    Ok(_) if update.base_stamp_ns == update.stamp_ns => Vec::new(),
                     Ok(g) => derived(grid_topic, g),
                     Err(e) => {
                         tracing::debug!(key, error = %e, "grid update not shown");
@@ -652,6 +655,28 @@ mod tests {
         assert_eq!(d[0].message, grid(&second));
         // Applied once only: the same update again names a base that is gone.
         assert!(frames.derive(key, &update_bytes).is_empty());
+        // The publisher's heartbeat of the grid shown: nothing new to show.
+        let window = firefield_proto::msg::Window {
+            col: 0,
+            row: 0,
+            width: 1,
+            height: 1,
+        };
+        let beat =
+            firefield_proto::updates::update_of_window(second.stamp_ns, &second, window).unwrap();
+        assert!(
+            frames
+                .derive(key, &firefield_proto::encode(&beat).unwrap())
+                .is_empty()
+        );
+        // The heartbeat was applied: the next change, on the same grid, shows.
+        let mut third = second.clone();
+        third.stamp_ns += 1;
+        third.data[0] = 254;
+        let change =
+            firefield_proto::updates::update_of_window(second.stamp_ns, &third, window).unwrap();
+        let d = frames.derive(key, &firefield_proto::encode(&change).unwrap());
+        assert_eq!(d[0].message, grid(&third));
         // Other keys go through `derive`.
         assert_eq!(
             frames.derive("firefield/spot1/field/heat_flux", b"garbage"),
