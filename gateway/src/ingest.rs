@@ -7,7 +7,7 @@ use firefield_proto::keys::{self, Topic};
 use firefield_proto::msg::{FieldConfig, Fires, Goal, GridEncoding, Path, Pose, Status};
 use zenoh::sample::SampleKind;
 
-use crate::state::{Fleet, Kind, Timed};
+use crate::state::{Fleet, Kind, Layer, Timed};
 
 /// The subscribers of the fleet's keys.
 pub(crate) struct Inputs {
@@ -90,7 +90,7 @@ impl Inputs {
                 Some(g) = self.occupancy.recv() => {
                     if g.encoding == GridEncoding::OccupancyU8 {
                         let id = g.robot_id.clone();
-                        fleet.update(&id, Kind::Grid, |r| r.occupancy = Some(Timed::now(Arc::new(g))));
+                        fleet.update_grid(&id, Layer::Occupancy, g);
                     } else {
                         tracing::warn!(robot = %g.robot_id, encoding = %g.encoding, "field/occupancy must be occupancy_u8: dropped");
                     }
@@ -98,7 +98,7 @@ impl Inputs {
                 Some(g) = self.heat_flux.recv() => {
                     if g.encoding == GridEncoding::F32Le {
                         let id = g.robot_id.clone();
-                        fleet.update(&id, Kind::Grid, |r| r.heat_flux = Some(Timed::now(Arc::new(g))));
+                        fleet.update_grid(&id, Layer::HeatFlux, g);
                     } else {
                         tracing::warn!(robot = %g.robot_id, encoding = %g.encoding, "field/heat_flux must be f32_le: dropped");
                     }

@@ -52,6 +52,33 @@ pub(crate) struct Robot {
     pub last_seen: Option<Instant>,
 }
 
+/// One of a robot's grids.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Layer {
+    Occupancy,
+    HeatFlux,
+}
+
+impl Layer {
+    fn slot(self, robot: &mut Robot) -> &mut Option<Timed<Arc<Grid>>> {
+        match self {
+            Self::Occupancy => &mut robot.occupancy,
+            Self::HeatFlux => &mut robot.heat_flux,
+        }
+    }
+
+    fn of(self, robot: &Robot) -> Option<&Timed<Arc<Grid>>> {
+        match self {
+            Self::Occupancy => robot.occupancy.as_ref(),
+            Self::HeatFlux => robot.heat_flux.as_ref(),
+        }
+    }
+
+    fn of_mut(self, robot: &mut Robot) -> Option<&mut Timed<Arc<Grid>>> {
+        self.slot(robot).as_mut()
+    }
+}
+
 /// Which piece of a robot's state changed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Kind {
@@ -109,6 +136,27 @@ impl Fleet {
         let _ = self.updates.send(Update {
             robot_id: robot_id.to_owned(),
             kind,
+        });
+    }
+
+    /// A robot's grid as received on `layer`. The grid it already holds, received again (the
+    /// field's republish, or its heartbeat), only refreshes its age: no stream is told, so none
+    /// sends the same cells again (a 2000 × 2000 grid is 27 MB of a `grid` message). The
+    /// comparison is made out of the fleet's lock.
+    pub fn update_grid(&self, robot_id: &str, layer: Layer, grid: Grid) {
+        let held = self.read(robot_id, |r| layer.of(r).map(|t| Arc::clone(&t.value)));
+        if held.flatten().is_some_and(|h| *h == grid) {
+            let mut robots = self.robots.write().unwrap_or_else(PoisonError::into_inner);
+            if let Some(robot) = robots.get_mut(robot_id) {
+                if let Some(t) = layer.of_mut(robot) {
+                    t.at = Instant::now();
+                }
+                robot.last_seen = Some(Instant::now());
+            }
+            return;
+        }
+        self.update(robot_id, Kind::Grid, |r| {
+            *layer.slot(r) = Some(Timed::now(Arc::new(grid)));
         });
     }
 
@@ -361,4 +409,57 @@ pub(crate) fn grid_update_json(
         "occupancy_b64": occupancy, "heat_flux_b64": heat_flux,
         "heat_flux_max_w_m2": max_flux(flux),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firefield_proto::RobotId;
+    use firefield_proto::msg::{GridSpec, Header};
+    use std::time::Duration;
+
+    fn occupancy(stamp_ns: u64, first: u8) -> Grid {
+        let spec = GridSpec {
+            width: 4,
+            height: 3,
+            resolution_m: 0.1,
+            origin_x_m: 0.0,
+            origin_y_m: 0.0,
+        };
+        let robot = RobotId::new("spot1").unwrap();
+        let mut cells = vec![0; 12];
+        cells[0] = first;
+        Grid::occupancy_from_u8(Header::map(stamp_ns, &robot), spec, cells).unwrap()
+    }
+
+    #[test]
+    fn a_grid_received_again_refreshes_its_age_and_tells_no_stream() {
+        let fleet = Fleet::new();
+        let mut updates = fleet.subscribe();
+        fleet.update_grid("spot1", Layer::Occupancy, occupancy(1, 0));
+        assert_eq!(updates.try_recv().unwrap().kind, Kind::Grid);
+        // Held for ten seconds, then received again: younger, and nobody told.
+        {
+            let mut robots = fleet.robots.write().unwrap();
+            let t = robots.get_mut("spot1").unwrap().occupancy.as_mut().unwrap();
+            t.at = Instant::now().checked_sub(Duration::from_secs(10)).unwrap();
+        }
+        fleet.update_grid("spot1", Layer::Occupancy, occupancy(1, 0));
+        assert!(updates.try_recv().is_err(), "the same grid announced again");
+        let age = fleet
+            .read("spot1", |r| r.occupancy.as_ref().unwrap().age_s())
+            .unwrap();
+        assert!(age < 5.0, "age {age} s");
+        // The same cells at another stamp, other cells, or the other layer: a change.
+        for (layer, grid) in [
+            (Layer::Occupancy, occupancy(2, 0)),
+            (Layer::Occupancy, occupancy(2, 7)),
+            (Layer::HeatFlux, occupancy(2, 7)),
+        ] {
+            fleet.update_grid("spot1", layer, grid.clone());
+            assert_eq!(updates.try_recv().unwrap().kind, Kind::Grid);
+            let held = fleet.read("spot1", |r| layer.of(r).map(|t| Arc::clone(&t.value)));
+            assert_eq!(held.flatten().as_deref(), Some(&grid));
+        }
+    }
 }
