@@ -276,6 +276,130 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
     });
 }
 
+/// The planner's `max_grid_age` counts the field's heartbeats of a large grid as the grid
+/// confirmed: while they come, the plan stands; once they stop, `link_lost`.
+#[test]
+fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_without_them() {
+    use firefield_proto::msg::{GridUpdate, Window};
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let max_grid_age = Duration::from_millis(1500);
+        let options = PlannerOptions {
+            max_grid_age,
+            ..PlannerOptions::default()
+        };
+        let task = tokio::spawn(run_planner(bus, clock, options, handle.subscribe()));
+        wait_alive(&hub, Service::Planner).await;
+        let mut paths = hub.subscribe::<Path>(Topic::Path, 64).await.unwrap();
+        let mut statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
+        let beats = hub
+            .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
+            .await
+            .unwrap();
+        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
+        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
+        within("the planner's subscriptions", goals.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("the planner's subscriptions", grids.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("the planner's subscriptions", beats.wait_for_subscribers())
+            .await
+            .unwrap();
+        let robot = hub.robot_id().clone();
+        // 1024 × 512 (512 KiB): large enough for windowed updates and heartbeats.
+        let spec = firefield_proto::msg::GridSpec {
+            width: 1024,
+            height: 512,
+            resolution_m: 0.1,
+            origin_x_m: -51.2,
+            origin_y_m: -25.6,
+        };
+        let grid = Grid::occupancy_from_f32(Header::map(T0, &robot), spec, &vec![0.0; 1024 * 512])
+            .unwrap();
+        let beat = firefield_proto::updates::update_of_window(
+            T0,
+            &grid,
+            Window {
+                col: 0,
+                row: 0,
+                width: 1,
+                height: 1,
+            },
+        )
+        .unwrap();
+        grids.put(&grid).await.unwrap();
+        poses
+            .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
+            .await
+            .unwrap();
+        let h = Header::map(T0, &robot);
+        goals
+            .put(&Goal {
+                stamp_ns: h.stamp_ns,
+                frame_id: h.frame_id,
+                robot_id: h.robot_id,
+                goal_id: "g8".into(),
+                x_m: 3.0,
+                y_m: 0.0,
+            })
+            .await
+            .unwrap();
+        assert_eq!(within("a path", paths.recv()).await.unwrap().goal_id, "g8");
+
+        // Heartbeats every 0.5 s for twice the planner's max_grid_age: the plan stands (the
+        // path keeps coming, no status but following).
+        let until = tokio::time::Instant::now() + 2 * max_grid_age;
+        let mut every = tokio::time::interval(Duration::from_millis(500));
+        let mut refreshed = 0;
+        while tokio::time::Instant::now() < until {
+            tokio::select! {
+                _ = every.tick() => beats.put(&beat).await.unwrap(),
+                Some(p) = paths.recv() => {
+                    assert_eq!(p.goal_id, "g8");
+                    refreshed += 1;
+                }
+                Some(s) = statuses.recv() => {
+                    assert!(
+                        matches!(s.state, PlanState::Planning | PlanState::Following),
+                        "{:?} while the heartbeats came: {}",
+                        s.state,
+                        s.message
+                    );
+                }
+            }
+        }
+        assert!(
+            refreshed > 0,
+            "the path refreshed while the heartbeats came"
+        );
+        // No more heartbeats, nor grids: link_lost once the grid is max_grid_age old.
+        let lost = within("link_lost", async {
+            loop {
+                let s = statuses.recv().await.unwrap();
+                if s.state == PlanState::LinkLost {
+                    return s;
+                }
+            }
+        })
+        .await;
+        assert!(
+            lost.message.contains("no occupancy grid"),
+            "{}",
+            lost.message
+        );
+        handle.stop();
+        within("planner to stop", task).await.unwrap().unwrap();
+    });
+}
+
 #[test]
 fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
     runtime().block_on(async {
@@ -680,8 +804,8 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
 
 /// Issue 6, the republish of a large map: an unchanged 2000 × 2000 occupancy grid (4 MB) goes
 /// in full again only every 4 s (1 MB/s), and at the republish ticks in between as its
-/// heartbeat, one cell on the grid itself; a subscriber holding the grid takes the heartbeat as
-/// the grid, current.
+/// heartbeat, one cell on the grid itself; a subscriber holding the grid hears the heartbeat
+/// (`GridSubscriber::heard_at`) and knows its grid current.
 #[test]
 fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
     use firefield_proto::msg::GridUpdate;
@@ -753,17 +877,24 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
         // Between the two heartbeats (two ticks, 2 s apart) at most one full republish: at
         // every tick, as before the heartbeat, it would be two or more.
         assert!(fulls <= 1, "{fulls} full grids within two heartbeats");
-        // The assembling subscriber holds the grid, and takes each heartbeat as it.
-        let held = within("the assembled grid", async {
-            loop {
-                let g = assembled.recv().await.unwrap();
-                if g.stamp_ns == stamp {
-                    break g;
+        // The assembling subscriber holds the grid, and hears the heartbeats (they return no
+        // grid: nothing changed), as the planner does to know its grid current.
+        let held = within("the assembled grid", assembled.recv())
+            .await
+            .unwrap();
+        assert_eq!(held, grid);
+        let first_heard = assembled.heard_at(robot.as_str()).unwrap();
+        within("a heartbeat heard", async {
+            while assembled.heard_at(robot.as_str()) == Some(first_heard) {
+                // Whatever comes meanwhile (a republish in full) is the same grid.
+                let next = tokio::time::timeout(Duration::from_millis(100), assembled.recv()).await;
+                if let Ok(g) = next {
+                    assert_eq!(g.as_ref(), Some(&grid));
                 }
             }
         })
         .await;
-        assert_eq!(held, grid);
+        assert_eq!(assembled.grid(robot.as_str()), Some(&grid));
         assert_eq!(assembled.refused(), 0);
         handle.stop();
         within("field to stop", task).await.unwrap().unwrap();

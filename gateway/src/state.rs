@@ -140,7 +140,7 @@ impl Fleet {
     }
 
     /// A robot's grid as received on `layer`. The grid it already holds, received again (the
-    /// field's republish, or its heartbeat), only refreshes its age: no stream is told, so none
+    /// field's periodic republish), only refreshes its age: no stream is told, so none
     /// sends the same cells again (a 2000 × 2000 grid is 27 MB of a `grid` message). The
     /// comparison is made out of the fleet's lock.
     pub fn update_grid(&self, robot_id: &str, layer: Layer, grid: Grid) {

@@ -45,17 +45,19 @@ struct Behind {
 /// Full grids of one grid topic and their windowed updates, assembled per robot.
 ///
 /// [`GridSubscriber::recv`] returns the current full grid each time it changes: a full grid
-/// as it came, or the grid an update gave. An update that does not apply (its base is not the
+/// as it came (a republish of the grid held too), or the grid an update gave. The publisher's
+/// heartbeat of the grid held is not returned: it only tells that the grid is current
+/// ([`GridSubscriber::heard_at`]). An update that does not apply (its base is not the
 /// grid held: its base is still on the way, an update was missed, or none is held yet) is
 /// counted ([`GridSubscriber::refused`]) and held, to apply as soon as its base comes. If the
 /// grid has not caught up with it after [`RESYNC_GRACE`], the robot's grid is resynchronised:
 /// [`GridSubscriber::recv`] asks the grid's key for its current full grid (the late joiner's
 /// answer, a Zenoh `get`), at most every [`RESYNC_MIN_INTERVAL`], and returns it if it is newer
 /// than the grid held ([`GridSubscriber::resyncs`]). Until then, or if nobody answers, the grid
-/// stays as it was until the next full grid (the field service's periodic republish). (The
-/// field's heartbeat of a large grid, an update on the grid itself, is refused the same way by a
-/// subscriber that missed an update, and so resynchronises it.) A full grid a resync returned
-/// is not returned again when its own put arrives.
+/// stays as it was until the next full grid (the field service's periodic republish). A
+/// heartbeat on a grid newer than the one held is refused the same way, and so resynchronises
+/// a subscriber that missed the last update. A full grid a resync returned is not returned
+/// again when its own put arrives.
 pub struct GridSubscriber {
     topic: Topic,
     full: Subscriber<Grid>,
@@ -78,6 +80,8 @@ pub struct GridSubscriber {
     pending: BTreeMap<String, VecDeque<GridUpdate>>,
     refused: u64,
     stale: u64,
+    /// Per robot, when its publisher last confirmed the grid held.
+    heard: BTreeMap<String, Instant>,
     warnings: WarnLimiter,
 }
 
@@ -142,6 +146,7 @@ impl Bus {
             pending: BTreeMap::new(),
             refused: 0,
             stale: 0,
+            heard: BTreeMap::new(),
             warnings: WarnLimiter::default(),
         })
     }
@@ -223,6 +228,16 @@ impl GridSubscriber {
     #[must_use]
     pub fn dropped(&self) -> u64 {
         self.full.dropped() + self.updates.dropped()
+    }
+
+    /// When the publisher last confirmed the grid held for `robot_id`: a full grid, an update
+    /// that applied, or the publisher's heartbeat of the grid held (an update on the grid
+    /// itself, see [`firefield_proto::updates::WindowEncoder::heartbeat`], which
+    /// [`GridSubscriber::recv`] does not return: it changes nothing). A grid behind, whose
+    /// updates and heartbeats are refused, is not heard until it is resynchronised.
+    #[must_use]
+    pub fn heard_at(&self, robot_id: &str) -> Option<Instant> {
+        self.heard.get(robot_id).copied()
     }
 
     /// The current grid of `robot_id`, if any.
@@ -350,6 +365,7 @@ impl GridSubscriber {
     }
 
     fn on_full(&mut self, grid: Grid) -> Grid {
+        self.heard.insert(grid.robot_id.clone(), Instant::now());
         self.assemblers
             .entry(grid.robot_id.clone())
             .or_default()
@@ -363,7 +379,11 @@ impl GridSubscriber {
     fn on_update(&mut self, update: GridUpdate) -> Option<Grid> {
         let assembler = self.assemblers.entry(update.robot_id.clone()).or_default();
         let error = match assembler.apply_update(&update) {
-            Ok(grid) => return Some(grid.clone()),
+            Ok(grid) => {
+                self.heard.insert(update.robot_id.clone(), Instant::now());
+                // A heartbeat (an update on its own state) confirms the grid, changing nothing.
+                return (update.base_stamp_ns != update.stamp_ns).then(|| grid.clone());
+            }
             Err(e) => e,
         };
         if let AssembleError::WrongBase {
@@ -442,6 +462,10 @@ impl GridSubscriber {
         self.pending.retain(|_, pending| !pending.is_empty());
         let update = found?;
         let assembler = self.assemblers.entry(update.robot_id.clone()).or_default();
-        assembler.apply_update(&update).ok().cloned()
+        let grid = assembler.apply_update(&update).ok().cloned();
+        if grid.is_some() {
+            self.heard.insert(update.robot_id, Instant::now());
+        }
+        grid
     }
 }

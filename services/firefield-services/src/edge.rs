@@ -62,8 +62,9 @@ pub struct PlannerOptions {
     /// How often the current path is sent again while the robot follows it: the robot's
     /// watchdog stops the robot when no path has come for its `stale_plan_s`.
     pub refresh: std::time::Duration,
-    /// The planner does not plan on an occupancy grid received longer ago than this (the field
-    /// service sends its grid at least every [`REPUBLISH_PERIOD`]); it reports `link_lost`.
+    /// The planner does not plan on an occupancy grid the field service last confirmed longer
+    /// ago than this (it sends its grid, or the grid's heartbeat, at least every
+    /// [`REPUBLISH_PERIOD`]); it reports `link_lost`.
     pub max_grid_age: std::time::Duration,
     /// Where the current goal is kept across restarts (`goal.json`), if anywhere.
     pub state_dir: Option<StateDir>,
@@ -558,7 +559,6 @@ pub async fn run_planner(
         None => None,
     };
     let mut saved_goal = node.goal().map(|g| g.goal_id.clone());
-    let mut last_grid_at: Option<tokio::time::Instant> = None;
     let mut refresh = tokio::time::interval(options.refresh);
     refresh.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut seq: Ordered<PlannerInput> = PlannerInput::sequencer();
@@ -572,14 +572,17 @@ pub async fn run_planner(
                 stopping = true;
                 (None, None)
             }
-            _ = refresh.tick() => (Some(on_tick(&mut node, clock.now_ns(), last_grid_at, &options)), None),
+            _ = refresh.tick() => {
+                // The occupancy's last full grid, update or heartbeat (the field's republish).
+                let heard = occupancy.heard_at(&robot).map(tokio::time::Instant::from_std);
+                (Some(on_tick(&mut node, clock.now_ns(), heard, &options)), None)
+            }
             () = sleep_until(overdue(&seq)) => {
                 if let Some((_, input)) = seq.flush() { due.push(input); }
                 (None, None)
             }
             Some(g) = goals.recv() => (None, Some(PlannerInput::Goal(g))),
             Some(grid) = occupancy.recv() => {
-                last_grid_at = Some(tokio::time::Instant::now());
                 // The field's periodic republish of the grid planned on: nothing new.
                 (None, (!node.is_current_grid(&grid)).then_some(PlannerInput::Occupancy(grid)))
             }
