@@ -276,11 +276,35 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
     });
 }
 
+/// The field's heartbeat of `grid`: one cell on the grid itself.
+fn heartbeat_of(grid: &Grid) -> firefield_proto::msg::GridUpdate {
+    let first_cell = firefield_proto::msg::Window {
+        col: 0,
+        row: 0,
+        width: 1,
+        height: 1,
+    };
+    firefield_proto::updates::update_of_window(grid.stamp_ns, grid, first_cell).unwrap()
+}
+
+/// A goal at T0.
+fn goal_at(robot: &RobotId, goal_id: &str, [x_m, y_m]: [f64; 2]) -> Goal {
+    let h = Header::map(T0, robot);
+    Goal {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        goal_id: goal_id.into(),
+        x_m,
+        y_m,
+    }
+}
+
 /// The planner's `max_grid_age` counts the field's heartbeats of a large grid as the grid
 /// confirmed: while they come, the plan stands; once they stop, `link_lost`.
 #[test]
 fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_without_them() {
-    use firefield_proto::msg::{GridUpdate, Window};
+    use firefield_proto::msg::GridUpdate;
     runtime().block_on(async {
         let (hub, client) = network().await;
         let handle = ShutdownHandle::new();
@@ -324,34 +348,13 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
         };
         let grid = Grid::occupancy_from_f32(Header::map(T0, &robot), spec, &vec![0.0; 1024 * 512])
             .unwrap();
-        let beat = firefield_proto::updates::update_of_window(
-            T0,
-            &grid,
-            Window {
-                col: 0,
-                row: 0,
-                width: 1,
-                height: 1,
-            },
-        )
-        .unwrap();
+        let beat = heartbeat_of(&grid);
         grids.put(&grid).await.unwrap();
         poses
             .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
             .await
             .unwrap();
-        let h = Header::map(T0, &robot);
-        goals
-            .put(&Goal {
-                stamp_ns: h.stamp_ns,
-                frame_id: h.frame_id,
-                robot_id: h.robot_id,
-                goal_id: "g8".into(),
-                x_m: 3.0,
-                y_m: 0.0,
-            })
-            .await
-            .unwrap();
+        goals.put(&goal_at(&robot, "g8", [3.0, 0.0])).await.unwrap();
         assert_eq!(within("a path", paths.recv()).await.unwrap().goal_id, "g8");
 
         // Heartbeats every 0.5 s for twice the planner's max_grid_age: the plan stands (the
@@ -448,18 +451,7 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
             .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
             .await
             .unwrap();
-        let h = Header::map(T0, &robot);
-        goals
-            .put(&Goal {
-                stamp_ns: h.stamp_ns,
-                frame_id: h.frame_id,
-                robot_id: h.robot_id,
-                goal_id: "g7".into(),
-                x_m: 3.0,
-                y_m: 0.0,
-            })
-            .await
-            .unwrap();
+        goals.put(&goal_at(&robot, "g7", [3.0, 0.0])).await.unwrap();
         let path = within("a path", paths.recv()).await.unwrap();
         assert_eq!(path.goal_id, "g7");
         assert_eq!(path.poses.first(), Some(&[-3.0, 0.0]));
