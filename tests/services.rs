@@ -276,15 +276,49 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
     });
 }
 
-/// The field's heartbeat of `grid`: one cell on the grid itself.
-fn heartbeat_of(grid: &Grid) -> firefield_proto::msg::GridUpdate {
-    let first_cell = firefield_proto::msg::Window {
-        col: 0,
-        row: 0,
-        width: 1,
-        height: 1,
-    };
-    firefield_proto::updates::update_of_window(grid.stamp_ns, grid, first_cell).unwrap()
+/// The planner service, on the simulated clock at T0, as a client of the router `hub`: its
+/// outputs subscribed, and publishers of its inputs that it has subscribed.
+struct Planner {
+    handle: ShutdownHandle,
+    task: tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
+    paths: firefield_bus::Subscriber<Path>,
+    statuses: firefield_bus::Subscriber<Status>,
+    /// The grid and the pose are state (late joiners get them); the goal is an event.
+    grids: firefield_bus::Publisher<Grid>,
+    poses: firefield_bus::Publisher<Pose>,
+    goals: firefield_bus::Publisher<Goal>,
+}
+
+impl Planner {
+    async fn start(hub: &Bus, client: &BusConfig, options: PlannerOptions) -> Self {
+        let handle = ShutdownHandle::new();
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let bus = within("the service session", Bus::open(client))
+            .await
+            .unwrap();
+        let task = tokio::spawn(run_planner(bus, clock, options, handle.subscribe()));
+        wait_alive(hub, Service::Planner).await;
+        let paths = hub.subscribe::<Path>(Topic::Path, 64).await.unwrap();
+        let statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
+        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
+        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
+        within("the planner's subscriptions", goals.wait_for_subscribers())
+            .await
+            .unwrap();
+        within("the planner's subscriptions", grids.wait_for_subscribers())
+            .await
+            .unwrap();
+        Self {
+            handle,
+            task,
+            paths,
+            statuses,
+            grids,
+            poses,
+            goals,
+        }
+    }
 }
 
 /// A goal at T0.
@@ -307,31 +341,22 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
     use firefield_proto::msg::GridUpdate;
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
-        let bus = within("the service session", Bus::open(&client))
-            .await
-            .unwrap();
         let max_grid_age = Duration::from_millis(1500);
         let options = PlannerOptions {
             max_grid_age,
             ..PlannerOptions::default()
         };
-        let task = tokio::spawn(run_planner(bus, clock, options, handle.subscribe()));
-        wait_alive(&hub, Service::Planner).await;
-        let mut paths = hub.subscribe::<Path>(Topic::Path, 64).await.unwrap();
-        let mut statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
-        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
+        let Planner {
+            handle,
+            task,
+            mut paths,
+            mut statuses,
+            grids,
+            poses,
+            goals,
+        } = Planner::start(&hub, &client, options).await;
         let beats = hub
             .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
-            .await
-            .unwrap();
-        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
-        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
-        within("the planner's subscriptions", goals.wait_for_subscribers())
-            .await
-            .unwrap();
-        within("the planner's subscriptions", grids.wait_for_subscribers())
             .await
             .unwrap();
         within("the planner's subscriptions", beats.wait_for_subscribers())
@@ -348,7 +373,7 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
         };
         let grid = Grid::occupancy_from_f32(Header::map(T0, &robot), spec, &vec![0.0; 1024 * 512])
             .unwrap();
-        let beat = heartbeat_of(&grid);
+        let beat = firefield_proto::updates::heartbeat_of(&grid).unwrap();
         grids.put(&grid).await.unwrap();
         poses
             .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
@@ -407,30 +432,15 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
 fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
-        let bus = within("the service session", Bus::open(&client))
-            .await
-            .unwrap();
-        let task = tokio::spawn(run_planner(
-            bus,
-            clock,
-            PlannerOptions::default(),
-            handle.subscribe(),
-        ));
-        wait_alive(&hub, Service::Planner).await;
-        let mut paths = hub.subscribe::<Path>(Topic::Path, 4).await.unwrap();
-        let mut statuses = hub.subscribe::<Status>(Topic::Status, 8).await.unwrap();
-        // The grid and the pose are state (late joiners get them); the goal is an event.
-        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
-        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
-        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
-        within("the planner's subscriptions", goals.wait_for_subscribers())
-            .await
-            .unwrap();
-        within("the planner's subscriptions", grids.wait_for_subscribers())
-            .await
-            .unwrap();
+        let Planner {
+            handle,
+            task,
+            mut paths,
+            mut statuses,
+            grids,
+            poses,
+            goals,
+        } = Planner::start(&hub, &client, PlannerOptions::default()).await;
         let robot = hub.robot_id().clone();
         let spec = firefield_proto::msg::GridSpec {
             width: 100,

@@ -124,6 +124,21 @@ pub fn update_of_window(base_stamp_ns: u64, next: &Grid, window: Window) -> Opti
     })
 }
 
+/// The update on `grid` itself that changes nothing: `base_stamp_ns` is its `stamp_ns`, and its
+/// one cell, the first, holds the value it has. `None` for a grid too small for updates
+/// ([`update_of_window`]). Sent only by a publisher sure that `grid`'s stamp names no other state
+/// it sent ([`WindowEncoder::heartbeat`] checks).
+#[must_use]
+pub fn heartbeat_of(grid: &Grid) -> Option<GridUpdate> {
+    let first_cell = Window {
+        col: 0,
+        row: 0,
+        width: 1,
+        height: 1,
+    };
+    update_of_window(grid.stamp_ns, grid, first_cell)
+}
+
 /// How [`GridEncoder::encode`] says to send a new grid.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Encoded {
@@ -231,13 +246,7 @@ impl WindowEncoder {
         if !last || !self.stamps.last_unique {
             return None;
         }
-        let first_cell = Window {
-            col: 0,
-            row: 0,
-            width: 1,
-            height: 1,
-        };
-        update_of_window(grid.stamp_ns, grid, first_cell)
+        heartbeat_of(grid)
     }
 }
 

@@ -662,8 +662,7 @@ mod tests {
             width: 1,
             height: 1,
         };
-        let beat =
-            firefield_proto::updates::update_of_window(second.stamp_ns, &second, window).unwrap();
+        let beat = firefield_proto::updates::heartbeat_of(&second).unwrap();
         assert!(
             frames
                 .derive(key, &firefield_proto::encode(&beat).unwrap())

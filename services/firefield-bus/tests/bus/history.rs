@@ -464,20 +464,9 @@ async fn an_update_that_overtook_its_base_applies_when_the_base_comes() {
     assert_eq!((grids.refused(), grids.stale(), grids.resyncs()), (1, 0, 0));
 }
 
-/// The publisher's heartbeat of its grid: one cell on the grid itself.
-fn heartbeat(grid: &Grid) -> GridUpdate {
-    let first_cell = firefield_proto::msg::Window {
-        col: 0,
-        row: 0,
-        width: 1,
-        height: 1,
-    };
-    firefield_proto::updates::update_of_window(grid.stamp_ns, grid, first_cell).unwrap()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_heartbeat_confirms_the_grid_held_and_resyncs_a_subscriber_behind() {
-    use firefield_proto::updates::Encoded;
+    use firefield_proto::updates::{Encoded, heartbeat_of};
     let a = listener().await;
     let (full, updates) = grid_publishers(&a).await;
     let (_b, mut grids, mut encoder) = subscribed_to_a_first_grid(&a, &full, &updates).await;
@@ -485,7 +474,9 @@ async fn a_heartbeat_confirms_the_grid_held_and_resyncs_a_subscriber_behind() {
     let first_heard = grids.heard_at("spot1").unwrap();
 
     // The heartbeat of the grid held: heard, and no grid returned (nothing changed).
-    within("put", updates.put(&heartbeat(&g1))).await.unwrap();
+    within("put", updates.put(&heartbeat_of(&g1).unwrap()))
+        .await
+        .unwrap();
     within("the heartbeat heard", async {
         while grids.heard_at("spot1") == Some(first_heard) {
             assert_eq!(grids.try_recv(), None, "a heartbeat is no new grid");
@@ -504,7 +495,9 @@ async fn a_heartbeat_confirms_the_grid_held_and_resyncs_a_subscriber_behind() {
     };
     full.set_latest(&g2).unwrap();
     let before = grids.heard_at("spot1");
-    within("put", updates.put(&heartbeat(&g2))).await.unwrap();
+    within("put", updates.put(&heartbeat_of(&g2).unwrap()))
+        .await
+        .unwrap();
     assert_eq!(
         within("g2, resynchronised", grids.recv()).await,
         Some(g2.clone())
