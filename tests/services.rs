@@ -617,6 +617,36 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
     });
 }
 
+/// Publishers of poses and LiDAR scans, once the field service has subscribed them.
+async fn scan_publishers(
+    hub: &Bus,
+) -> (
+    firefield_bus::Publisher<Pose>,
+    firefield_bus::Publisher<PointCloud>,
+) {
+    let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
+    let lidar = hub
+        .publisher::<PointCloud>(Topic::Lidar, false)
+        .await
+        .unwrap();
+    within("field's subscriptions", poses.wait_for_subscribers())
+        .await
+        .unwrap();
+    within("field's subscriptions", lidar.wait_for_subscribers())
+        .await
+        .unwrap();
+    (poses, lidar)
+}
+
+/// LiDAR points of a flat floor at z = 0, one at each 0.1 m cell's centre within `half_m` of
+/// the origin (along x and y).
+fn flat_ground(half_m: f32) -> Vec<[f32; 3]> {
+    let n = (half_m * 10.0).round() as i32;
+    (-n..n)
+        .flat_map(|i| (-n..n).map(move |j| [i as f32 * 0.1 + 0.05, j as f32 * 0.1 + 0.05, 0.0]))
+        .collect()
+}
+
 /// A pose and a LiDAR scan (map frame) stamped `stamp_ns`.
 fn scan_at(robot: &RobotId, stamp_ns: u64, points: &[[f32; 3]]) -> (Pose, PointCloud) {
     let h = Header::map(stamp_ns, robot);
@@ -650,19 +680,9 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
             .subscribe::<GridUpdate>(Topic::HeatFluxUpdate, 4)
             .await
             .unwrap();
-        let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
-        let lidar = hub
-            .publisher::<PointCloud>(Topic::Lidar, false)
-            .await
-            .unwrap();
+        let (poses, lidar) = scan_publishers(&hub).await;
         let operator = hub
             .publisher::<OperatorFire>(Topic::OperatorFires, false)
-            .await
-            .unwrap();
-        within("field's subscriptions", poses.wait_for_subscribers())
-            .await
-            .unwrap();
-        within("field's subscriptions", lidar.wait_for_subscribers())
             .await
             .unwrap();
         within("field's subscriptions", operator.wait_for_subscribers())
@@ -672,9 +692,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         let mut node = FieldNode::new(robot.clone(), spec, FieldParams::default());
 
         // Flat ground within 10 m of the robot (the local ground), and a fire.
-        let ground: Vec<[f32; 3]> = (-100..100)
-            .flat_map(|i| (-100..100).map(move |j| [i as f32 * 0.1 + 0.05, j as f32 * 0.1 + 0.05, 0.0]))
-            .collect();
+        let ground = flat_ground(10.0);
         let (pose, scan) = scan_at(&robot, T0 + 1_000_000_000, &ground);
         poses.put(&pose).await.unwrap();
         lidar.put(&scan).await.unwrap();
@@ -822,22 +840,8 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
             .subscribe::<GridUpdate>(Topic::OccupancyUpdate, 8)
             .await
             .unwrap();
-        let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
-        let lidar = hub
-            .publisher::<PointCloud>(Topic::Lidar, false)
-            .await
-            .unwrap();
-        within("field's subscriptions", poses.wait_for_subscribers())
-            .await
-            .unwrap();
-        within("field's subscriptions", lidar.wait_for_subscribers())
-            .await
-            .unwrap();
-        let ground: Vec<[f32; 3]> = (-50..50)
-            .flat_map(|i| {
-                (-50..50).map(move |j| [i as f32 * 0.1 + 0.05, j as f32 * 0.1 + 0.05, 0.0])
-            })
-            .collect();
+        let (poses, lidar) = scan_publishers(&hub).await;
+        let ground = flat_ground(5.0);
         let stamp = T0 + 1_000_000_000;
         let (pose, scan) = scan_at(&robot, stamp, &ground);
         poses.put(&pose).await.unwrap();
