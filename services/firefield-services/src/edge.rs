@@ -30,9 +30,9 @@ pub const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs
 /// (16 MB) every 16 s: every 2 s, the two would be 10 MB/s of repetition on the edge's links.
 /// In between, at every [`REPUBLISH_PERIOD`], a grid large enough for windowed updates sends
 /// its heartbeat on its `_update` key ([`WindowEncoder::heartbeat`], one cell): a subscriber
-/// holding the grid knows it is current (the planner takes a grid older than its
-/// `max_grid_age` as a field gone silent), and one that missed an update knows it is behind
-/// and asks for the full grid.
+/// holding the grid knows it is current (the planner takes a grid not heard of for its
+/// `max_grid_age` as a field gone silent: `GridSubscriber::heard_at`), and one that missed an
+/// update knows it is behind and asks for the full grid.
 pub const REPUBLISH_BYTES_PER_S: f64 = 1_000_000.0;
 
 /// How long an unchanged grid of `bytes` waits to be republished in full.
@@ -169,8 +169,9 @@ pub async fn run_field(
         saver: saver.as_ref(),
         robot: &robot,
     };
-    // The last outputs, published again every REPUBLISH_PERIOD: a subscriber that missed both
-    // the change and the late-joiner answer (a link coming up, a slow reply) still gets the map.
+    // The last outputs, published again every REPUBLISH_PERIOD (a large grid in full within
+    // its byte budget, else as its heartbeat): a subscriber that missed both the change and the
+    // late-joiner answer (a link coming up, a slow reply) still gets the map.
     let mut last = LastOutputs::default();
     let mut republish = tokio::time::interval(REPUBLISH_PERIOD);
     republish.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
