@@ -193,8 +193,7 @@ fn perception_turns_a_thermal_and_depth_frame_into_hot_clusters() {
         );
         let cloud = within("the thermal cloud", cloud.recv()).await.unwrap();
         assert!(cloud.has_temperature && cloud.n_points > 0);
-        handle.stop();
-        within("perception to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "perception to stop").await;
     });
 }
 
@@ -271,8 +270,7 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
                 .count()
                 > lethal
         );
-        handle.stop();
-        within("field to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "field to stop").await;
     });
 }
 
@@ -423,8 +421,7 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
             "{}",
             lost.message
         );
-        handle.stop();
-        within("planner to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "planner to stop").await;
     });
 }
 
@@ -488,8 +485,7 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
             .unwrap();
         let reached = within("reached", statuses.recv()).await.unwrap();
         assert_eq!(reached.state, PlanState::Reached);
-        handle.stop();
-        within("the planner to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "the planner to stop").await;
     });
 }
 
@@ -612,9 +608,18 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
             moved_over(&mut poses, 6).await > 0.05,
             "a new goal's path did not move it"
         );
-        handle.stop();
-        within("the sim to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "the sim to stop").await;
     });
+}
+
+/// Stops a service and waits for it to end, without error.
+async fn stop_service(
+    handle: &ShutdownHandle,
+    task: tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
+    what: &str,
+) {
+    handle.stop();
+    within(what, task).await.unwrap().unwrap();
 }
 
 /// Publishers of poses and LiDAR scans, once the field service has subscribed them.
@@ -817,8 +822,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         if refused + stale > 0 {
             println!("{refused} update(s) refused for a lost base, {stale} overtaken by a full grid");
         }
-        handle.stop();
-        within("field to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "field to stop").await;
     });
 }
 
@@ -902,8 +906,7 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
         .await;
         assert_eq!(assembled.grid(robot.as_str()), Some(&grid));
         assert_eq!(assembled.refused(), 0);
-        handle.stop();
-        within("field to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "field to stop").await;
     });
 }
 
@@ -936,8 +939,7 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         })
         .await;
         let stopped = std::time::Instant::now();
-        handle.stop();
-        within("field to stop", task).await.unwrap().unwrap();
+        stop_service(&handle, task, "field to stop").await;
         // Stopping does not lose them: the fire is computed and published on the way out.
         let fire = within("the fire, published as the field stops", async {
             loop {
