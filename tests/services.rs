@@ -612,6 +612,23 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
     });
 }
 
+/// The first grid stamped `stamp_ns` that `grids` returns (those before it skipped).
+async fn grid_stamped(
+    what: &str,
+    grids: &mut firefield_bus::GridSubscriber,
+    stamp_ns: u64,
+) -> Grid {
+    within(what, async {
+        loop {
+            let g = grids.recv().await.unwrap();
+            if g.stamp_ns == stamp_ns {
+                break g;
+            }
+        }
+    })
+    .await
+}
+
 /// Stops a service and waits for it to end, without error.
 async fn stop_service(
     handle: &ShutdownHandle,
@@ -721,15 +738,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         ] {
             node.step(&input).unwrap();
         }
-        let full = within("the grid with the fire", async {
-            loop {
-                let g = occupancy.recv().await.unwrap();
-                if g.stamp_ns == T0 + 2_000_000_000 {
-                    break g;
-                }
-            }
-        })
-        .await;
+        let full = grid_stamped("the grid with the fire", &mut occupancy, T0 + 2_000_000_000).await;
         let full_bytes = firefield_proto::encode(&full).unwrap().len();
 
         // A 3 m wall 30 m away: a few cells flip, in one small region.
@@ -775,15 +784,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
             "{update_bytes} bytes for a {full_bytes}-byte grid"
         );
         // The subscriber assembling full grids and updates holds the field's grid, bit for bit.
-        let assembled = within("the assembled grid", async {
-            loop {
-                let g = occupancy.recv().await.unwrap();
-                if g.stamp_ns == stamp {
-                    break g;
-                }
-            }
-        })
-        .await;
+        let assembled = grid_stamped("the assembled grid", &mut occupancy, stamp).await;
         assert_eq!(assembled, want_occupancy);
         // A late joiner's `get` answers the current full grid.
         let mut late = hub.subscribe::<Grid>(Topic::Occupancy, 1).await.unwrap();
@@ -792,15 +793,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
 
         // The heat flux: its change is the wall's shadow, out to the map's edge.
         if let Some(want_flux) = want.heat_flux.map(|h| h.snapshot()) {
-            let flux = within("the assembled heat flux", async {
-                loop {
-                    let g = heat_flux.recv().await.unwrap();
-                    if g.stamp_ns == stamp {
-                        break g;
-                    }
-                }
-            })
-            .await;
+            let flux = grid_stamped("the assembled heat flux", &mut heat_flux, stamp).await;
             assert_eq!(flux, want_flux);
             let full_flux = firefield_proto::encode(&want_flux).unwrap().len();
             // Already here if it came as an update: the grid it gives was assembled.
