@@ -335,14 +335,44 @@ fn plan_statuses_and_exit_codes() {
     assert_eq!(f(&p["cost"]), 9.0);
     assert_eq!(p["cells"].as_array().unwrap().len(), 10);
 
-    // A start inside a hazard gets an escape plan.
+    // A start inside a hazard gets an escape plan only where the walls and the heat are known
+    // (`--obstacle`, `--heat-flux`: tests/safety.rs); on the occupancy alone a wall and a fire
+    // are both lethal, and it says so.
     let blob: Vec<(usize, usize)> = (1..4).flat_map(|r| (1..4).map(move |c| (r, c))).collect();
     let blobbed = grid(dir.path(), "blob.npy", 10, 10, &blob);
-    let escape = plan(&blobbed, "2.5,2.5", "8.5,2.5");
+    let blind = plan(&blobbed, "2.5,2.5", "8.5,2.5");
+    blind.assert_error(3, "cannot tell walls from heat");
+    assert_eq!(blind.json()["status"], "no_path");
+    let flux = dir.path().join("blob_flux.npy");
+    let mut q = vec![0.0f32; 100];
+    for &(r, c) in &blob {
+        q[r * 10 + c] = if (r, c) == (2, 2) { 4000.0 } else { 3000.0 };
+    }
+    write_npy(&flux, &[10, 10], &q).unwrap();
+    let no_walls = grid(dir.path(), "no_walls.npy", 10, 10, &[]);
+    let escape = firefield(&[
+        "plan",
+        "--occupancy",
+        path_str(&blobbed),
+        "--resolution-m",
+        "1",
+        "--origin",
+        "0,0",
+        "--start",
+        "2.5,2.5",
+        "--goal",
+        "8.5,2.5",
+        "--heat-flux",
+        path_str(&flux),
+        "--obstacle",
+        path_str(&no_walls),
+        "--json",
+    ]);
     escape.assert_ok();
     let e = escape.json();
     assert_eq!(e["status"], "start_in_hazard");
     assert_eq!(e["escape"], true);
+    assert_eq!(e["escape_exit"], 2);
     assert_eq!(
         e["cells"].as_array().unwrap().last().unwrap(),
         &serde_json::json!([2, 8])

@@ -6,7 +6,9 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::body;
 use crate::fire::{CHI, Caution, Fire};
+use crate::footprint;
 use crate::grid::{Cell, GridError, GridSpec};
 use crate::los;
 
@@ -543,7 +545,8 @@ enum Sight<'a> {
 
 /// The heat-flux field of several fires: per cell, the sum of `q(r)` over the fires it sees,
 /// `r` the 2D distance from the cell centre to the fire centre. Also returns the cells inside any
-/// fire's hemisphere (lethal whatever the threshold).
+/// fire's hemisphere (lethal whatever the threshold). The obstacles of a fire's own footprint do
+/// not shade that fire ([`footprint`]).
 ///
 /// Grids of at least [`los::PARALLEL_MIN_CELLS`] cells are computed row-parallel; every cell
 /// is computed by the same arithmetic in the same order (fires summed in their order), so the
@@ -558,19 +561,30 @@ pub fn heat_flux(
     let (w, h) = (spec.width(), spec.height());
     let parallel = spec.len() >= los::PARALLEL_MIN_CELLS;
     let occluders = (mode == LineOfSight::Linear).then(|| los::Occluders::new(spec, obstacle));
-    let sight_of = |fire: &Fire| match (mode, &occluders) {
+    // Each fire's obstacles, its own footprint cleared (a burning object does not shade itself).
+    let seen: Vec<std::borrow::Cow<[bool]>> = match mode {
+        LineOfSight::Bresenham => fires
+            .iter()
+            .map(|fire| footprint::obstacles_seen_by(spec, obstacle, fire))
+            .collect(),
+        LineOfSight::Linear | LineOfSight::None => Vec::new(),
+    };
+    let sight_of = |(k, fire): (usize, &Fire)| match (mode, &occluders) {
         (LineOfSight::Bresenham, _) => {
+            let obstacle = seen.get(k).map_or(obstacle, |seen| &**seen);
             Sight::Rays(los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m)))
         }
         (LineOfSight::Linear, Some(occluders)) => {
-            Sight::Mask(occluders.visibility((fire.x_m, fire.y_m)))
+            let mut visible = Vec::new();
+            footprint::visibility_into(spec, obstacle, occluders, fire, &mut visible);
+            Sight::Mask(visible)
         }
         (LineOfSight::Linear | LineOfSight::None, _) => Sight::All,
     };
     let sights: Vec<Sight> = if parallel && fires.len() > 1 {
-        fires.par_iter().map(sight_of).collect()
+        fires.par_iter().enumerate().map(sight_of).collect()
     } else {
-        fires.iter().map(sight_of).collect()
+        fires.iter().enumerate().map(sight_of).collect()
     };
     // Cell-centre abscissae, as `spec.centre` computes them.
     let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
@@ -632,8 +646,14 @@ pub fn heat_flux(
 /// The heat flux, the inside of the fires and the blended occupancy of every cell in one
 /// row-parallel pass into `field` (its buffers reused), from its spec, fires, parameters and
 /// inflated obstacles and each fire's visibility mask (`None`: seen from everywhere): equal,
-/// bit for bit, to [`heat_flux`] with those masks followed by [`blend_occupancy`] on `inflated`.
+/// bit for bit, to [`heat_flux`] with those masks followed by [`blend_occupancy`] on `inflated`;
+/// then the heat's inflation by the robot radius ([`Field::inflate_heat`]).
 pub(crate) fn flux_and_occupancy_into(field: &mut Field, masks: &[Option<&[bool]>]) {
+    flux_and_blend_into(field, masks);
+    field.inflate_heat();
+}
+
+fn flux_and_blend_into(field: &mut Field, masks: &[Option<&[bool]>]) {
     let Field {
         spec,
         params,
@@ -859,7 +879,8 @@ pub(crate) fn visibility_masks_into(
     }
     let occluders = los::Occluders::new(spec, obstacle);
     let sight = |(fire, mask): (&Fire, &mut Option<Vec<bool>>)| {
-        occluders.visibility_into((fire.x_m, fire.y_m), mask.get_or_insert_with(Vec::new));
+        let mask = mask.get_or_insert_with(Vec::new);
+        footprint::visibility_into(spec, obstacle, &occluders, fire, mask);
     };
     if spec.len() >= los::PARALLEL_MIN_CELLS && fires.len() > 1 {
         fires.par_iter().zip(masks.par_iter_mut()).for_each(sight);
@@ -889,6 +910,10 @@ pub struct Field {
     pub inflated: Vec<bool>,
     pub heat_flux_w_m2: Vec<f32>,
     pub inside_fire: Vec<bool>,
+    /// Thermally lethal cells: inside a fire, or a heat term of 1 ([`body`]).
+    pub heat_lethal: Vec<bool>,
+    /// The thermally lethal cells inflated by the robot radius: lethal to the robot's body.
+    pub heat_inflated: Vec<bool>,
     pub occupancy: Vec<f32>,
     pub fires: Vec<Fire>,
 }
@@ -926,6 +951,8 @@ impl Field {
             inflated: Vec::new(),
             heat_flux_w_m2: Vec::new(),
             inside_fire: Vec::new(),
+            heat_lethal: Vec::new(),
+            heat_inflated: Vec::new(),
             occupancy: Vec::new(),
             fires: fires.to_vec(),
         }
@@ -954,6 +981,7 @@ impl Field {
                 blend_occupancy(&self.inflated, &flux, &inside, params.q_danger_w_m2());
             self.heat_flux_w_m2 = flux;
             self.inside_fire = inside;
+            self.inflate_heat();
         } else {
             visibility_masks_into(
                 &self.spec,
@@ -966,6 +994,20 @@ impl Field {
                 workspace.masks.iter().map(|m| m.as_deref()).collect();
             flux_and_occupancy_into(self, &masks);
         }
+    }
+
+    /// The thermally lethal cells and their inflation by the robot radius, folded into the
+    /// occupancy ([`body`]).
+    pub(crate) fn inflate_heat(&mut self) {
+        body::inflate_heat_into(
+            &self.spec,
+            &self.heat_flux_w_m2,
+            &self.inside_fire,
+            self.params.q_danger_w_m2(),
+            self.params.robot_radius_m(),
+            (&mut self.heat_lethal, &mut self.heat_inflated),
+            &mut self.occupancy,
+        );
     }
 
     /// The local ground, the obstacles and their inflation of `heights` into `self` (for its
@@ -1128,7 +1170,9 @@ mod tests {
         let mut flux = vec![0.0f64; spec.len()];
         let mut inside = vec![false; spec.len()];
         for fire in fires {
-            let rays = los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m));
+            // A burning object's own cells do not shade it.
+            let seen = footprint::obstacles_seen_by(spec, obstacle, fire);
+            let rays = los::Rays::new(spec, &seen, (fire.x_m, fire.y_m));
             let r2 = fire.radius_m * fire.radius_m;
             let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
             for i in 0..spec.len() {
@@ -1268,7 +1312,19 @@ mod tests {
                     assert_eq!(field.obstacle, obstacle);
                     let inflated = inflate(&spec, &obstacle, radius_m);
                     let (flux, inside) = heat_flux(&spec, &obstacle, &fires, mode);
-                    let occupancy = blend_occupancy(&inflated, &flux, &inside, 2500.0);
+                    let mut occupancy = blend_occupancy(&inflated, &flux, &inside, 2500.0);
+                    let (mut lethal, mut hot) = (Vec::new(), Vec::new());
+                    body::inflate_heat_into(
+                        &spec,
+                        &flux,
+                        &inside,
+                        2500.0,
+                        radius_m,
+                        (&mut lethal, &mut hot),
+                        &mut occupancy,
+                    );
+                    assert_eq!(field.heat_lethal, lethal);
+                    assert_eq!(field.heat_inflated, hot);
                     assert_eq!(field.inflated, inflated);
                     assert_eq!(field.inside_fire, inside);
                     assert!(inside.iter().filter(|&&i| i).count() > 50);

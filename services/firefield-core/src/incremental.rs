@@ -19,11 +19,13 @@
 
 use nalgebra::Point3;
 
+use crate::body;
 use crate::field::{
     Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy_into,
     visibility_masks_into,
 };
 use crate::fire::{CHI, Fire};
+use crate::footprint;
 use crate::grid::GridSpec;
 use crate::los::Occluders;
 
@@ -221,19 +223,45 @@ impl IncrementalField {
         if flipped.is_empty() {
             return (stats, FieldUpdate::Unchanged);
         }
+        let spec = self.field.spec;
+        // The fires whose own footprint held an obstacle before the change.
+        let owned_before: Vec<bool> = self
+            .field
+            .fires
+            .iter()
+            .map(|fire| {
+                !footprint::own_obstacle_cells(&spec, &self.field.obstacle, fire).is_empty()
+            })
+            .collect();
         for &i in &flipped {
             if let Some(o) = self.field.obstacle.get_mut(i) {
                 *o = !*o;
             }
         }
         let mut dirty = self.reinflate(&flipped);
+        // The flipped cells themselves, whatever their inflation did: a consumer of the obstacle
+        // grid looks at the changed window too.
+        dirty.extend_from_slice(&flipped);
         if let Some(occluders) = self.occluders.as_mut() {
             occluders.update(&self.field.obstacle, &flipped);
         }
         if let Some(occluders) = &self.occluders {
-            for (fire, mask) in self.field.fires.iter().zip(self.visible.iter_mut()) {
-                if let Some(mask) = mask.as_mut() {
+            let fires = self.field.fires.iter().zip(&owned_before);
+            for ((fire, &owned), mask) in fires.zip(self.visible.iter_mut()) {
+                let Some(mask) = mask.as_mut() else {
+                    continue;
+                };
+                let obstacle = &self.field.obstacle;
+                if !owned && footprint::own_obstacle_cells(&spec, obstacle, fire).is_empty() {
+                    // No flipped cell is in the footprint: the fire sees the obstacles as they
+                    // are, and only the flipped cells' shadow cones change.
                     dirty.extend(occluders.update_visibility((fire.x_m, fire.y_m), mask, &flipped));
+                } else {
+                    // A burning object's cells: its sweep again, on its own obstacles.
+                    let before = mask.clone();
+                    footprint::visibility_into(&spec, obstacle, occluders, fire, mask);
+                    let changed = before.iter().zip(mask.iter()).map(|(a, b)| a != b);
+                    dirty.extend(changed.enumerate().filter_map(|(i, c)| c.then_some(i)));
                 }
             }
         }
@@ -250,55 +278,14 @@ impl IncrementalField {
     /// Inflation again around the `flipped` obstacle cells; returns the cells it changed.
     fn reinflate(&mut self, flipped: &[usize]) -> Vec<usize> {
         let spec = self.field.spec;
-        let radius_m = self.field.params.robot_radius_m();
-        if !(radius_m > 0.0) {
-            for &i in flipped {
-                if let (Some(d), Some(&o)) =
-                    (self.field.inflated.get_mut(i), self.field.obstacle.get(i))
-                {
-                    *d = o;
-                }
-            }
-            return flipped.to_vec();
-        }
-        // As `inflate` decides: an obstacle whose centre is within the radius (squared cell
-        // distances are exact integers in f64).
-        let r_cells2 = (radius_m / spec.resolution_m()).powi(2) * (1.0 + 1e-9);
-        let reach = r_cells2.sqrt().floor() as i64 + 1;
-        let offsets: Vec<(i64, i64)> = (-reach..=reach)
-            .flat_map(|dr| (-reach..=reach).map(move |dc| (dr, dc)))
-            .filter(|&(dr, dc)| ((dr * dr + dc * dc) as f64) <= r_cells2)
-            .collect();
-        let (w, h) = (spec.width() as i64, spec.height() as i64);
-        let cell_at = |r: i64, c: i64| {
-            ((0..h).contains(&r) && (0..w).contains(&c)).then(|| (r * w + c) as usize)
-        };
-        let mut around: Vec<usize> = Vec::new();
-        for &i in flipped {
-            let (r, c) = ((i as i64) / w, (i as i64) % w);
-            around.extend(
-                offsets
-                    .iter()
-                    .filter_map(|&(dr, dc)| cell_at(r + dr, c + dc)),
-            );
-        }
-        around.sort_unstable();
-        around.dedup();
-        let mut changed = Vec::new();
-        for i in around {
-            let (r, c) = ((i as i64) / w, (i as i64) % w);
-            let now = offsets.iter().any(|&(dr, dc)| {
-                cell_at(r + dr, c + dc)
-                    .is_some_and(|j| self.field.obstacle.get(j).copied().unwrap_or(false))
-            });
-            if let Some(d) = self.field.inflated.get_mut(i) {
-                if *d != now {
-                    *d = now;
-                    changed.push(i);
-                }
-            }
-        }
-        changed
+        let offsets = body::disk_offsets(&spec, self.field.params.robot_radius_m());
+        body::reinflate_around(
+            &spec,
+            &offsets,
+            &self.field.obstacle,
+            &mut self.field.inflated,
+            flipped,
+        )
     }
 
     /// Flux and occupancy of the `cells` again, from the current masks, one cell at a time by
@@ -306,9 +293,9 @@ impl IncrementalField {
     fn reevaluate(&mut self, cells: &[usize]) {
         let spec = self.field.spec;
         let q_danger = self.field.params.q_danger_w_m2();
+        let mut heat_flipped = Vec::new();
         for &i in cells {
             let (row, col) = spec.cell(i);
-            self.changed = self.changed.with_cell((row, col));
             let (x, _) = spec.centre((0, col));
             let (_, y) = spec.centre((row, 0));
             let mut sum = 0.0f64;
@@ -326,12 +313,42 @@ impl IncrementalField {
                 sum += if visible { q } else { 0.0 };
             }
             let q = sum as f32;
-            let blocked = self.field.inflated.get(i).copied().unwrap_or(false);
             if let Some(f) = self.field.heat_flux_w_m2.get_mut(i) {
                 *f = q;
             }
-            if let Some(o) = self.field.occupancy.get_mut(i) {
-                *o = if blocked || inside {
+            if let Some(cell) = self.field.inside_fire.get_mut(i) {
+                *cell = inside;
+            }
+            let lethal = body::thermally_lethal(q, inside, q_danger);
+            if let Some(l) = self.field.heat_lethal.get_mut(i) {
+                if *l != lethal {
+                    *l = lethal;
+                    heat_flipped.push(i);
+                }
+            }
+        }
+        // The heat's inflation by the robot's body, around the cells whose heat turned lethal
+        // or safe.
+        let offsets = body::disk_offsets(&spec, self.field.params.robot_radius_m());
+        let mut occupancy_of: Vec<usize> = body::reinflate_around(
+            &spec,
+            &offsets,
+            &self.field.heat_lethal,
+            &mut self.field.heat_inflated,
+            &heat_flipped,
+        );
+        occupancy_of.extend_from_slice(cells);
+        occupancy_of.sort_unstable();
+        occupancy_of.dedup();
+        let field = &mut self.field;
+        for i in occupancy_of {
+            self.changed = self.changed.with_cell(spec.cell(i));
+            let lethal = [&field.inflated, &field.inside_fire, &field.heat_inflated]
+                .iter()
+                .any(|mask| mask.get(i).copied().unwrap_or(false));
+            let q = field.heat_flux_w_m2.get(i).copied().unwrap_or(0.0);
+            if let Some(o) = field.occupancy.get_mut(i) {
+                *o = if lethal {
                     1.0
                 } else {
                     (f64::from(q) / q_danger).min(1.0) as f32
@@ -348,13 +365,22 @@ impl IncrementalField {
         // An unchanged fire's mask is reused (the first one of the same position): moved out
         // to its last user, copied for any before it; the other old masks are buffers for the
         // fires swept again.
+        // The same position and the same obstacles in its own footprint: the same visibility.
+        let spec = self.field.spec;
+        let obstacle = &self.field.obstacle;
+        let own = |fire: &Fire| footprint::own_obstacle_cells(&spec, obstacle, fire);
+        let old_own: Vec<Vec<usize>> = self.field.fires.iter().map(own).collect();
         let same: Vec<Option<usize>> = fires
             .iter()
             .map(|fire| {
+                let fire_own = own(fire);
                 self.field
                     .fires
                     .iter()
-                    .position(|old| (old.x_m, old.y_m) == (fire.x_m, fire.y_m))
+                    .zip(&old_own)
+                    .position(|(old, old_own)| {
+                        (old.x_m, old.y_m) == (fire.x_m, fire.y_m) && *old_own == fire_own
+                    })
             })
             .collect();
         let mut old = std::mem::take(&mut self.visible);
@@ -380,7 +406,13 @@ impl IncrementalField {
                 if k.is_none() {
                     swept += 1;
                     let buffer = mask.insert(spare.next().unwrap_or_default());
-                    occluders.visibility_into((fire.x_m, fire.y_m), buffer);
+                    footprint::visibility_into(
+                        &self.field.spec,
+                        &self.field.obstacle,
+                        occluders,
+                        fire,
+                        buffer,
+                    );
                 }
             }
         }
@@ -613,6 +645,61 @@ mod tests {
                     assert!(windows > 5, "{w}x{h} {mode:?}: {windows} window updates");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_burning_object_built_up_by_the_scans_keeps_the_incremental_field_exact() {
+        let mut rng = SplitMix64::new(16);
+        for mode in [LineOfSight::Linear, LineOfSight::Bresenham] {
+            let params = FieldParams::new(Caution::default(), 0.5, 0.2).unwrap();
+            // Flat ground, observed in every cell (no wall to shade what is looked at).
+            let spec = GridSpec::new(200, 160, 0.1, -10.0, -8.0).unwrap();
+            let floor: Vec<Point3<f64>> = (0..spec.len())
+                .map(|i| {
+                    let (x, y) = spec.centre(spec.cell(i));
+                    Point3::new(x, y, 0.0)
+                })
+                .collect();
+            let mut heights = HeightGrid::new(spec);
+            heights.insert(&floor);
+            let robot = (0.0, 0.0);
+            // A fire on the box the scans raise, and another beside it that the box shades.
+            let burning = Fire::from_radius(3.0, 2.0, 0.8).unwrap();
+            let fires = vec![burning, Fire::from_radius(-1.0, 2.0, 0.4).unwrap()];
+            let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
+            let mut inside_footprint = 0;
+            for step in 0..30 {
+                let what = format!("{mode:?} step {step}");
+                let before = state.field().clone();
+                let n = rng.range(3.0, 40.0) as usize;
+                let points: Vec<Point3<f64>> = (0..n)
+                    .map(|_| {
+                        // Mostly the box (within the fire's fit), some clutter west of it.
+                        let (dx, dy) = if rng.unit() < 0.7 {
+                            inside_footprint += 1;
+                            (rng.range(-0.55, 0.55), rng.range(-0.55, 0.55))
+                        } else {
+                            (rng.range(-1.6, -0.7), rng.range(-1.2, 1.2))
+                        };
+                        Point3::new(3.0 + dx, 2.0 + dy, rng.range(0.6, 1.5))
+                    })
+                    .collect();
+                state.insert_scan(&points);
+                assert_same(&state, robot, mode, &what);
+                let changed = state.take_changed();
+                assert_covers(&before, state.field(), changed, &what);
+            }
+            assert!(inside_footprint > 100);
+            // What it is all for: beside the burning box, its heat.
+            let spec = *state.spec();
+            let beside = spec.index(spec.cell_of(4.45, 2.05).unwrap());
+            let q = state.field().heat_flux_w_m2[beside];
+            let obstacle = state.field().obstacle[beside];
+            assert!(
+                q > 1000.0,
+                "{mode:?}: {q} W/m² beside the box (an obstacle: {obstacle})"
+            );
         }
     }
 

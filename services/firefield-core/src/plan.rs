@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::escape::{self, Hazard, HazardError};
 use crate::grid::{Cell, GridError, GridSpec};
 
 /// Default weight β of the occupancy in the cost.
@@ -39,6 +40,21 @@ pub enum PlanError {
     },
     #[error("no path from cell ({}, {}) to cell ({}, {})", start.0, start.1, goal.0, goal.1)]
     NoPath { start: Cell, goal: Cell },
+    #[error(
+        "the start, cell ({}, {}), is in a hazard, and without the obstacles and the heat flux \
+         an escape cannot tell walls from heat",
+        start.0,
+        start.1
+    )]
+    EscapeUnknown { start: Cell },
+    #[error(
+        "the start, cell ({}, {}), is in a hazard with no way out that enters no obstacle",
+        start.0,
+        start.1
+    )]
+    NoEscape { start: Cell },
+    #[error(transparent)]
+    Hazard(#[from] HazardError),
 }
 
 impl PlanError {
@@ -49,8 +65,9 @@ impl PlanError {
             Self::StartOutsideMap { .. } => "start_outside_map",
             Self::GoalOutsideMap { .. } => "goal_outside_map",
             Self::GoalInHazard { .. } => "goal_in_hazard",
-            Self::NoPath { .. } => "no_path",
-            Self::Grid(_)
+            Self::NoPath { .. } | Self::EscapeUnknown { .. } | Self::NoEscape { .. } => "no_path",
+            Self::Hazard(_)
+            | Self::Grid(_)
             | Self::BadBeta(_)
             | Self::BadOccupancy { .. }
             | Self::NotFinite { .. } => "invalid_input",
@@ -65,6 +82,8 @@ pub struct CostMap {
     occupancy: Vec<f32>,
     cost: Vec<f64>,
     beta: f64,
+    /// The obstacles and heat flux an escape needs (none: no escape is planned).
+    hazard: Option<Hazard>,
 }
 
 impl CostMap {
@@ -97,6 +116,22 @@ impl CostMap {
             occupancy,
             cost,
             beta,
+            hazard: None,
+        })
+    }
+
+    /// The same cost map, with what an escape needs to know of its lethal cells: which are
+    /// geometric obstacles, and the heat flux ([`Hazard`]). Without it a start in a lethal cell
+    /// gets no plan ([`PlanError::EscapeUnknown`]): an occupancy of 1 is a wall or a fire alike.
+    pub fn with_hazard(
+        self,
+        obstacle: Vec<bool>,
+        heat_flux_w_m2: Vec<f32>,
+    ) -> Result<Self, PlanError> {
+        let hazard = Hazard::new(&self.spec, obstacle, heat_flux_w_m2)?;
+        Ok(Self {
+            hazard: Some(hazard),
+            ..self
         })
     }
 
@@ -159,44 +194,51 @@ impl CostMap {
         self.plan_cells(start_cell, goal_cell)
     }
 
-    /// Plans between two cells of the grid (the goal must not be lethal).
+    /// Plans between two cells of the grid (the goal must not be lethal). From a lethal start
+    /// the plan is an escape ([`crate::escape`]) and then A* from the first cell out of the
+    /// hazard; the escape's moves into the hazard cost `1 + β` per metre, the highest finite cost.
     pub fn plan_cells(&self, start: Cell, goal: Cell) -> Result<Plan, PlanError> {
-        let escape = self.is_lethal(start);
-        if !escape {
+        if !self.is_lethal(start) {
             return astar(&self.spec, &self.cost, start, goal, false);
         }
-        // Escape: the lethal region the robot stands in becomes traversable at the highest finite
-        // cost, so the plan is the cheapest way out of it and on to the goal.
-        let mut cost = self.cost.clone();
-        let escape_cost = 1.0 + self.beta;
-        for i in lethal_component(&self.spec, &self.cost, start) {
-            cost[i] = escape_cost;
-        }
-        astar(&self.spec, &cost, start, goal, true)
+        let hazard = self
+            .hazard
+            .as_ref()
+            .ok_or(PlanError::EscapeUnknown { start })?;
+        let lethal = |i: usize| self.cost.get(i).is_none_or(|c| c.is_infinite());
+        let out = escape::escape(&self.spec, lethal, hazard, start)
+            .ok_or(PlanError::NoEscape { start })?;
+        let exit = out.cells.last().copied().unwrap_or(start);
+        let on = astar(&self.spec, &self.cost, exit, goal, true)?;
+        // The escape's own cost: each move its length times the cost of the cell entered.
+        let escape_cost: f64 = out
+            .cells
+            .windows(2)
+            .map(|pair| {
+                let (a, b) = (pair[0], pair[1]);
+                let step = if a.0 != b.0 && a.1 != b.1 {
+                    self.spec.resolution_m() * std::f64::consts::SQRT_2
+                } else {
+                    self.spec.resolution_m()
+                };
+                let c = self.cost[self.spec.index(b)];
+                step * if c.is_finite() { c } else { 1.0 + self.beta }
+            })
+            .sum();
+        let exit_index = out.cells.len() - 1;
+        let mut cells = out.cells;
+        cells.extend(on.cells.into_iter().skip(1));
+        Ok(Plan {
+            cells,
+            cost: escape_cost + on.cost,
+            length_m: out.length_m + on.length_m,
+            expanded: on.expanded + out.settled,
+            escape: true,
+            escape_exit: Some(exit_index),
+            escape_peak_w_m2: Some(out.peak_w_m2),
+            escape_rises: out.rises,
+        })
     }
-}
-
-/// The 8-connected component of lethal cells containing `start` (row-major indices).
-fn lethal_component(spec: &GridSpec, cost: &[f64], start: Cell) -> Vec<usize> {
-    let mut seen = vec![false; spec.len()];
-    let mut stack = vec![spec.index(start)];
-    let mut out = Vec::new();
-    seen[spec.index(start)] = true;
-    while let Some(i) = stack.pop() {
-        out.push(i);
-        let (r, c) = spec.cell(i);
-        for (dr, dc) in NEIGHBOURS {
-            let Some(n) = neighbour(spec, (r, c), dr, dc) else {
-                continue;
-            };
-            let j = spec.index(n);
-            if !seen[j] && cost[j].is_infinite() {
-                seen[j] = true;
-                stack.push(j);
-            }
-        }
-    }
-    out
 }
 
 /// A plan on the grid.
@@ -212,6 +254,16 @@ pub struct Plan {
     pub expanded: usize,
     /// The start was in a hazard and the plan begins by leaving it.
     pub escape: bool,
+    /// With an escape, the index in `cells` of the first cell out of the hazard.
+    #[serde(default)]
+    pub escape_exit: Option<usize>,
+    /// With an escape, the highest heat flux of the cells it enters until it is out, W/m².
+    #[serde(default)]
+    pub escape_peak_w_m2: Option<f64>,
+    /// With an escape: no way out was downhill, and this one moves to a hotter cell while in the
+    /// hazard (the way out of the lowest peak flux).
+    #[serde(default)]
+    pub escape_rises: bool,
 }
 
 impl Plan {
@@ -490,6 +542,9 @@ fn astar(
         length_m,
         expanded,
         escape,
+        escape_exit: None,
+        escape_peak_w_m2: None,
+        escape_rises: false,
     })
 }
 
@@ -735,6 +790,9 @@ mod tests {
             length_m,
             expanded,
             escape,
+            escape_exit: None,
+            escape_peak_w_m2: None,
+            escape_rises: false,
         })
     }
 
@@ -968,16 +1026,26 @@ mod tests {
 
     #[test]
     fn a_lethal_start_gets_an_escape_plan() {
-        // A lethal blob around the start; the goal beyond it.
+        // A lethal blob of heat around the start, hottest at its centre; the goal beyond it.
         let (spec, mut occ) = free(20);
+        let mut flux = vec![0.0f32; spec.len()];
         for r in 5..10 {
             for c in 5..10 {
                 occ[spec.index((r, c))] = 1.0;
+                let d = r.abs_diff(7).max(c.abs_diff(7)) as f32;
+                flux[spec.index((r, c))] = 5000.0 - 1000.0 * d;
             }
         }
-        let map = CostMap::new(spec, occ.clone(), 10.0).unwrap();
+        let no_walls = vec![false; spec.len()];
+        let blind = CostMap::new(spec, occ.clone(), 10.0).unwrap();
+        assert!(matches!(
+            blind.plan_cells((7, 7), (7, 19)),
+            Err(PlanError::EscapeUnknown { start: (7, 7) })
+        ));
+        let map = blind.with_hazard(no_walls.clone(), flux.clone()).unwrap();
         let p = map.plan_cells((7, 7), (7, 19)).unwrap();
         assert!(p.escape);
+        assert!(!p.escape_rises);
         assert_eq!(p.cells.first(), Some(&(7, 7)));
         assert_eq!(p.cells.last(), Some(&(7, 19)));
         // It leaves the blob by the shortest way (two cells to the right) and never re-enters.
@@ -987,16 +1055,154 @@ mod tests {
             .filter(|&&c| occ[spec.index(c)] >= 1.0)
             .count();
         assert_eq!(lethal_steps, 3);
+        assert_eq!(p.escape_exit, Some(3));
+        // Its peak is the first cell it enters, the coolest of the start's neighbours.
+        assert_eq!(p.escape_peak_w_m2, Some(4000.0));
         // A wall of other lethal cells that is not connected to the start still blocks.
         let mut occ2 = occ;
         for r in 0..20 {
             occ2[spec.index((r, 15))] = 1.0;
         }
-        let map = CostMap::new(spec, occ2, 10.0).unwrap();
+        let map = CostMap::new(spec, occ2, 10.0)
+            .unwrap()
+            .with_hazard(no_walls, flux)
+            .unwrap();
         assert!(matches!(
             map.plan_cells((7, 7), (7, 19)),
             Err(PlanError::NoPath { .. })
         ));
+    }
+
+    /// The cost map of a fire-aware grid: `fires` on a `size_m` map at 0.1 m centred on the
+    /// origin, with obstacle cells `walls`, at caution `caution`.
+    fn fire_map(size_m: f64, walls: &[bool], fires: &[crate::fire::Fire], caution: f64) -> CostMap {
+        use crate::field::{LineOfSight, blend_occupancy, heat_flux};
+        let spec = GridSpec::square(size_m, 0.1, None).unwrap();
+        let walls = if walls.is_empty() {
+            vec![false; spec.len()]
+        } else {
+            walls.to_vec()
+        };
+        let (flux, inside) = heat_flux(&spec, &walls, fires, LineOfSight::Bresenham);
+        let q_danger = crate::fire::q_danger_w_m2(caution);
+        let occ = blend_occupancy(&walls, &flux, &inside, q_danger);
+        CostMap::new(spec, occ, 10.0)
+            .unwrap()
+            .with_hazard(walls, flux)
+            .unwrap()
+    }
+
+    /// The heat flux along a plan's escape never rises, and it enters no obstacle.
+    fn assert_downhill(map: &CostMap, p: &Plan) {
+        let hazard = map.hazard.as_ref().unwrap();
+        let exit = p.escape_exit.unwrap();
+        for pair in p.cells[..=exit].windows(2) {
+            let (a, b) = (map.spec.index(pair[0]), map.spec.index(pair[1]));
+            assert!(!hazard.is_obstacle(b), "into an obstacle at {:?}", pair[1]);
+            if map.is_lethal(pair[1]) {
+                assert!(
+                    hazard.heat_flux_w_m2(b) <= hazard.heat_flux_w_m2(a),
+                    "uphill {pair:?}"
+                );
+            }
+        }
+        for &c in &p.cells {
+            assert!(!hazard.is_obstacle(map.spec.index(c)), "obstacle at {c:?}");
+        }
+    }
+
+    #[test]
+    fn an_escape_beside_a_fire_leaves_downhill_and_goes_around() {
+        // 78.5 kW at the origin, caution 3 (q_danger 833 W/m², safe distance 1.62 m); the robot
+        // at (-1, 0) in its hazard, the goal at (1.8, 0) beyond the fire.
+        let fire = crate::fire::Fire::from_power(0.0, 0.0, 78_500.0).unwrap();
+        let map = fire_map(10.0, &[], &[fire], 3.0);
+        let p = map.plan((-1.0, 0.0), (1.8, 0.0)).unwrap();
+        assert!(p.escape && !p.escape_rises);
+        assert_downhill(&map, &p);
+        let spec = map.spec;
+        let closest = p
+            .cells
+            .iter()
+            .map(|&c| {
+                let (x, y) = spec.centre(c);
+                x.hypot(y)
+            })
+            .fold(f64::INFINITY, f64::min);
+        // Never nearer the fire than where it stood (it was 0.07 m from the centre before).
+        assert!(closest >= 0.95, "closest {closest}");
+        // And out of the hazard it keeps the safe distance.
+        let exit = p.escape_exit.unwrap();
+        for &c in &p.cells[exit..] {
+            assert!(!map.is_lethal(c));
+        }
+    }
+
+    #[test]
+    fn an_escape_never_crosses_a_wall() {
+        // The fire of the last test, and a wall along x = -1.3 from y = -2 to 2 right behind
+        // the robot at (-1.1, 0): its shadow is the nearest cool place, and it is on the far side.
+        let fire = crate::fire::Fire::from_power(0.0, 0.0, 78_500.0).unwrap();
+        let spec = GridSpec::square(10.0, 0.1, None).unwrap();
+        let mut walls = vec![false; spec.len()];
+        for (i, wall) in walls.iter_mut().enumerate() {
+            let (x, y) = spec.centre(spec.cell(i));
+            *wall = (-1.4..-1.2).contains(&x) && y.abs() < 2.0;
+        }
+        let map = fire_map(10.0, &walls, &[fire], 3.0);
+        let p = map.plan((-1.1, 0.0), (-3.0, 0.0)).unwrap();
+        assert!(p.escape);
+        assert_downhill(&map, &p);
+    }
+
+    #[test]
+    fn between_fires_with_no_way_downhill_the_escape_takes_the_lowest_peak() {
+        // Three fires around the robot: the flux has a minimum where it stands, above q_danger.
+        let fires: Vec<_> = [0.0f64, 120.0, 240.0]
+            .iter()
+            .map(|a| {
+                let (s, c) = a.to_radians().sin_cos();
+                crate::fire::Fire::from_power(1.2 * c, 1.2 * s, 150_000.0).unwrap()
+            })
+            .collect();
+        let map = fire_map(12.0, &[], &fires, 1.0);
+        let start = map.spec.cell_of(0.0, 0.0).unwrap();
+        assert!(map.is_lethal(start));
+        let p = map.plan((0.0, 0.0), (5.0, 5.0)).unwrap();
+        assert!(p.escape && p.escape_rises);
+        // Out between two fires, not through one: never inside a fire's hemisphere.
+        for &c in &p.cells {
+            let (x, y) = map.spec.centre(c);
+            assert!(
+                fires.iter().all(|f| !f.contains(x, y)),
+                "inside a fire at {c:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_robot_walled_in_by_heat_and_walls_has_no_escape() {
+        let (spec, mut occ) = free(9);
+        let mut walls = vec![false; spec.len()];
+        let mut flux = vec![0.0f32; spec.len()];
+        for r in 0..9 {
+            for c in 0..9 {
+                let i = spec.index((r, c));
+                let ring = r.abs_diff(4).max(c.abs_diff(4));
+                if ring <= 2 {
+                    occ[i] = 1.0;
+                    flux[i] = 3000.0;
+                }
+                walls[i] = ring == 2;
+            }
+        }
+        let map = CostMap::new(spec, occ, 10.0)
+            .unwrap()
+            .with_hazard(walls, flux)
+            .unwrap();
+        let e = map.plan_cells((4, 4), (0, 0)).unwrap_err();
+        assert!(matches!(e, PlanError::NoEscape { start: (4, 4) }), "{e}");
+        assert_eq!(e.status(), "no_path");
     }
 
     proptest! {

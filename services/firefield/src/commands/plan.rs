@@ -37,6 +37,11 @@ pub struct Args {
     /// Heat-flux grid (W/m², same shape): report the path's peak flux and heat dose.
     #[arg(long)]
     heat_flux: Option<PathBuf>,
+    /// Geometric obstacle grid (same shape; nonzero is an obstacle, as `firefield field` writes
+    /// `obstacle.npy`). With `--heat-flux`, a start in a hazard gets an escape that enters no
+    /// obstacle and leaves downhill; without both, such a start gets no plan.
+    #[arg(long)]
+    obstacle: Option<PathBuf>,
     /// Walking speed for the heat dose, m/s.
     #[arg(long, default_value_t = NOMINAL_SPEED_M_S, value_parser = args::positive)]
     speed_m_s: f64,
@@ -64,6 +69,15 @@ struct Summary {
     max_occupancy: Option<f32>,
     expanded: usize,
     escape: bool,
+    /// With an escape: the index in `cells` of the first cell out of the hazard.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    escape_exit: Option<usize>,
+    /// With an escape: the highest heat flux of the cells it enters until it is out, W/m².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    escape_peak_w_m2: Option<f64>,
+    /// With an escape: no way out was downhill, and this one moves to a hotter cell.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    escape_rises: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     max_heat_flux_w_m2: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -101,10 +115,37 @@ pub fn run(a: &Args) -> Result<Outcome> {
             )
         }
     };
+    let obstacle = match &a.obstacle {
+        None => None,
+        Some(path) => {
+            let (r, c, grid) = files::read_grid_npy(path)?;
+            if (r, c) != (rows, cols) {
+                bail!(
+                    "{}: obstacles are {r} × {c}, occupancy is {rows} × {cols}",
+                    path.display()
+                );
+            }
+            Some(
+                grid.to_f64()
+                    .into_iter()
+                    .map(|v| v != 0.0)
+                    .collect::<Vec<bool>>(),
+            )
+        }
+    };
     let mut timing = Timing::default();
     let map = timing
         .time("cost_map", || CostMap::new(spec, occupancy, a.beta))
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.occupancy.display()))?;
+    let map = match (obstacle, &heat_flux) {
+        (Some(obstacle), Some(flux)) => map.with_hazard(obstacle, flux.clone()).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: {e}",
+                a.obstacle.as_deref().unwrap_or(&a.occupancy).display()
+            )
+        })?,
+        _ => map,
+    };
     let mut summary = Summary {
         status: "ok",
         message: None,
@@ -120,6 +161,9 @@ pub fn run(a: &Args) -> Result<Outcome> {
         max_occupancy: None,
         expanded: 0,
         escape: false,
+        escape_exit: None,
+        escape_peak_w_m2: None,
+        escape_rises: false,
         max_heat_flux_w_m2: None,
         heat_dose_j_m2: None,
         timing_ms: Timing::default(),
@@ -134,6 +178,9 @@ pub fn run(a: &Args) -> Result<Outcome> {
             summary.max_occupancy = Some(plan.max_occupancy(&spec, map.occupancy()));
             summary.expanded = plan.expanded;
             summary.escape = plan.escape;
+            summary.escape_exit = plan.escape_exit;
+            summary.escape_peak_w_m2 = plan.escape_peak_w_m2;
+            summary.escape_rises = plan.escape_rises;
             if let Some(flux) = &heat_flux {
                 let e = timing.time("exposure", || {
                     exposure::along_poses(&spec, flux, &summary.poses, a.speed_m_s)
@@ -149,7 +196,12 @@ pub fn run(a: &Args) -> Result<Outcome> {
         Err(e) => {
             summary.status = e.status();
             summary.timing_ms = timing;
-            let message = e.to_string();
+            let mut message = e.to_string();
+            if matches!(e, PlanError::EscapeUnknown { .. }) {
+                message.push_str(
+                    " (give --heat-flux and --obstacle, as `firefield field` writes them)",
+                );
+            }
             summary.message = Some(message.clone());
             Ok(Outcome::new(&summary, a.json)?.failed(message))
         }
