@@ -688,8 +688,10 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
                     && ![
                         "field/occupancy",
                         "field/heat_flux",
+                        "field/obstacles",
                         "field/occupancy_update",
                         "field/heat_flux_update",
+                        "field/obstacles_update",
                         "field/fires",
                         "plan/path",
                         "plan/status",

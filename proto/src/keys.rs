@@ -50,10 +50,16 @@ pub enum Topic {
     Occupancy,
     /// `field/heat_flux`: [`crate::msg::Grid`], encoding `f32_le`, W/m².
     HeatFlux,
+    /// `field/obstacles`: [`crate::msg::Grid`], encoding `occupancy_u8`: 254 where a cell is a
+    /// geometric obstacle (not inflated), 0 elsewhere. What an escape from a hazard must never
+    /// enter: in the occupancy a wall and a hot cell are both lethal.
+    Obstacles,
     /// `field/occupancy_update`: [`crate::msg::GridUpdate`] of `field/occupancy`.
     OccupancyUpdate,
     /// `field/heat_flux_update`: [`crate::msg::GridUpdate`] of `field/heat_flux`.
     HeatFluxUpdate,
+    /// `field/obstacles_update`: [`crate::msg::GridUpdate`] of `field/obstacles`.
+    ObstaclesUpdate,
     /// `field/fires`: [`crate::msg::Fires`].
     Fires,
     /// `field/operator_fires`: [`crate::msg::OperatorFire`].
@@ -72,7 +78,7 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in SPEC order.
-    pub const ALL: [Self; 18] = [
+    pub const ALL: [Self; 20] = [
         Self::Pose,
         Self::RobotStatus,
         Self::Thermal,
@@ -82,8 +88,10 @@ impl Topic {
         Self::ThermalCloud,
         Self::Occupancy,
         Self::HeatFlux,
+        Self::Obstacles,
         Self::OccupancyUpdate,
         Self::HeatFluxUpdate,
+        Self::ObstaclesUpdate,
         Self::Fires,
         Self::OperatorFires,
         Self::Goal,
@@ -108,6 +116,8 @@ impl Topic {
             Self::HeatFlux => ("field", "heat_flux"),
             Self::OccupancyUpdate => ("field", "occupancy_update"),
             Self::HeatFluxUpdate => ("field", "heat_flux_update"),
+            Self::Obstacles => ("field", "obstacles"),
+            Self::ObstaclesUpdate => ("field", "obstacles_update"),
             Self::Fires => ("field", "fires"),
             Self::OperatorFires => ("field", "operator_fires"),
             Self::Goal => ("plan", "goal"),
@@ -153,8 +163,8 @@ impl Topic {
             Self::Depth => "DepthImage",
             Self::Lidar | Self::ThermalCloud => "PointCloud",
             Self::HotClusters => "HotClusters",
-            Self::Occupancy | Self::HeatFlux => "Grid",
-            Self::OccupancyUpdate | Self::HeatFluxUpdate => "GridUpdate",
+            Self::Occupancy | Self::HeatFlux | Self::Obstacles => "Grid",
+            Self::OccupancyUpdate | Self::HeatFluxUpdate | Self::ObstaclesUpdate => "GridUpdate",
             Self::Fires => "Fires",
             Self::OperatorFires => "OperatorFire",
             Self::Goal => "Goal",
@@ -172,6 +182,7 @@ impl Topic {
         match self {
             Self::Occupancy => Some(Self::OccupancyUpdate),
             Self::HeatFlux => Some(Self::HeatFluxUpdate),
+            Self::Obstacles => Some(Self::ObstaclesUpdate),
             _ => None,
         }
     }
@@ -183,6 +194,7 @@ impl Topic {
         match self {
             Self::OccupancyUpdate => Some(Self::Occupancy),
             Self::HeatFluxUpdate => Some(Self::HeatFlux),
+            Self::ObstaclesUpdate => Some(Self::Obstacles),
             _ => None,
         }
     }
@@ -204,6 +216,7 @@ impl Topic {
                 | Self::ThermalCloud
                 | Self::Occupancy
                 | Self::HeatFlux
+                | Self::Obstacles
         )
     }
 
@@ -343,6 +356,13 @@ pub fn heat_flux(robot: &RobotId) -> String {
     Topic::HeatFlux.key(robot)
 }
 
+/// `firefield/{robot}/field/obstacles`. Payload: [`crate::msg::Grid`] with encoding
+/// `occupancy_u8`, 254 on every geometric obstacle cell and 0 elsewhere.
+#[must_use]
+pub fn obstacles(robot: &RobotId) -> String {
+    Topic::Obstacles.key(robot)
+}
+
 /// `firefield/{robot}/field/occupancy_update`. Payload: [`crate::msg::GridUpdate`], the
 /// changed window of the occupancy grid when it is much smaller than the grid (see
 /// [`crate::updates`]); `field/occupancy` still carries every full grid that is not sent so.
@@ -356,6 +376,13 @@ pub fn occupancy_update(robot: &RobotId) -> String {
 #[must_use]
 pub fn heat_flux_update(robot: &RobotId) -> String {
     Topic::HeatFluxUpdate.key(robot)
+}
+
+/// `firefield/{robot}/field/obstacles_update`. Payload: [`crate::msg::GridUpdate`] of the
+/// obstacle grid, as [`occupancy_update`].
+#[must_use]
+pub fn obstacles_update(robot: &RobotId) -> String {
+    Topic::ObstaclesUpdate.key(robot)
 }
 
 /// `firefield/{robot}/field/fires`. Payload: [`crate::msg::Fires`] (the edge's fire map).

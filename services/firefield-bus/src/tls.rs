@@ -53,9 +53,11 @@ impl Role {
             Self::Edge => &[
                 "field/occupancy",
                 "field/heat_flux",
-                // Windowed updates of the two grids.
+                "field/obstacles",
+                // Windowed updates of the three grids.
                 "field/occupancy_update",
                 "field/heat_flux_update",
+                "field/obstacles_update",
                 "field/fires",
                 "plan/path",
                 "plan/status",

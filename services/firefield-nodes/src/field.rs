@@ -36,6 +36,8 @@ pub const DEFAULT_MIN_FIRE_POINTS: u32 = 20;
 pub struct FieldOutput {
     pub occupancy: Option<GridChange>,
     pub heat_flux: Option<GridChange>,
+    /// The geometric obstacles (`field/obstacles`): what an escape must never enter.
+    pub obstacles: Option<GridChange>,
     pub fires: Option<Fires>,
 }
 
@@ -117,6 +119,7 @@ pub struct FieldNode {
     dirty: bool,
     /// The wire grids of the last output.
     occupancy: WireGrid,
+    obstacles: WireGrid,
     heat_flux: WireGrid,
     last_fires: Option<(Vec<msg::Fire>, f64)>,
 }
@@ -147,6 +150,7 @@ impl FieldNode {
             // not depend on which input a late-starting service happens to see first.
             dirty: false,
             occupancy: WireGrid::default(),
+            obstacles: WireGrid::default(),
             heat_flux: WireGrid::default(),
             last_fires: None,
         }
@@ -368,15 +372,21 @@ impl FieldNode {
                         &field.occupancy,
                         changed,
                     )?;
-                    Ok((flux, occupancy))
+                    let obstacles =
+                        self.obstacles
+                            .update_mask(&header, spec, &field.obstacle, changed)?;
+                    Ok((flux, occupancy, obstacles))
                 });
             match grids {
-                Ok((flux, occupancy)) => (out.heat_flux, out.occupancy) = (flux, occupancy),
+                Ok((flux, occupancy, obstacles)) => {
+                    (out.heat_flux, out.occupancy, out.obstacles) = (flux, occupancy, obstacles);
+                }
                 Err(e) => {
                     // A grid may hold changes that were not published: the next update builds
-                    // both again in full.
+                    // them all again in full.
                     self.heat_flux.reset();
                     self.occupancy.reset();
+                    self.obstacles.reset();
                     return Err(e.into());
                 }
             }

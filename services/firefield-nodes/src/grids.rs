@@ -92,48 +92,84 @@ impl WireGrid {
         values: &[f32],
         changed: Changed,
     ) -> Result<Option<GridChange>, ProtoError> {
-        let full = |header: &Header| match encoding {
-            GridEncoding::OccupancyU8 => Grid::occupancy_from_f32(header.clone(), spec, values),
-            GridEncoding::F32Le => Grid::heat_flux_from_f32(header.clone(), spec, values),
-        };
+        match encoding {
+            GridEncoding::OccupancyU8 => self.update_with(
+                header,
+                (spec, encoding),
+                values,
+                changed,
+                || Grid::occupancy_from_f32(header.clone(), spec, values),
+                |o| [msg::occupancy_byte(o)],
+            ),
+            GridEncoding::F32Le => {
+                let (width, height) = (spec.width as usize, spec.height as usize);
+                if let Some(window) = window_of(changed, width, height) {
+                    check_finite(values, width, window)?;
+                }
+                self.update_with(
+                    header,
+                    (spec, encoding),
+                    values,
+                    changed,
+                    || Grid::heat_flux_from_f32(header.clone(), spec, values),
+                    f32::to_le_bytes,
+                )
+            }
+        }
+    }
+
+    /// [`WireGrid::update`] of a mask: an `occupancy_u8` grid, lethal (254) where `mask` is set
+    /// and free (0) elsewhere (the obstacle grid).
+    pub(crate) fn update_mask(
+        &mut self,
+        header: &Header,
+        spec: msg::GridSpec,
+        mask: &[bool],
+        changed: Changed,
+    ) -> Result<Option<GridChange>, ProtoError> {
+        let byte = |set: bool| if set { msg::OCCUPANCY_LETHAL } else { 0 };
+        self.update_with(
+            header,
+            (spec, GridEncoding::OccupancyU8),
+            mask,
+            changed,
+            || {
+                Grid::occupancy_from_u8(
+                    header.clone(),
+                    spec,
+                    mask.iter().map(|&m| byte(m)).collect(),
+                )
+            },
+            |m| [byte(m)],
+        )
+    }
+
+    fn update_with<T: Copy, const N: usize>(
+        &mut self,
+        header: &Header,
+        (spec, encoding): (msg::GridSpec, GridEncoding),
+        values: &[T],
+        changed: Changed,
+        full: impl FnOnce() -> Result<Grid, ProtoError>,
+        bytes: impl Fn(T) -> [u8; N],
+    ) -> Result<Option<GridChange>, ProtoError> {
         let (width, height) = (spec.width as usize, spec.height as usize);
         let fits = |grid: &Grid| {
             grid.spec() == spec && grid.encoding == encoding && values.len() == width * height
         };
         let Some(shared) = self.grid.as_ref().filter(|g| fits(&g.read())) else {
-            let grid = SharedGrid::new(full(header)?);
+            let grid = SharedGrid::new(full()?);
             self.grid = Some(grid.clone());
             return Ok(Some(GridChange {
                 grid,
                 changed: None,
             }));
         };
-        let window = match changed {
-            Changed::Nothing => return Ok(None),
-            Changed::Everything => CellWindow {
-                row_start: 0,
-                row_end: height,
-                col_start: 0,
-                col_end: width,
-            },
-            Changed::Window(w) => CellWindow {
-                row_start: w.row_start.min(height),
-                row_end: w.row_end.min(height),
-                col_start: w.col_start.min(width),
-                col_end: w.col_end.min(width),
-            },
+        let Some(window) = window_of(changed, width, height) else {
+            return Ok(None);
         };
-        if encoding == GridEncoding::F32Le {
-            check_finite(values, width, window)?;
-        }
         let mut grid = shared.0.write().unwrap_or_else(PoisonError::into_inner);
-        let patched = match encoding {
-            GridEncoding::OccupancyU8 => patch(&mut grid.data, width, window, values, |o| {
-                [msg::occupancy_byte(o)]
-            }),
-            GridEncoding::F32Le => patch(&mut grid.data, width, window, values, f32::to_le_bytes),
-        };
-        let Some(window) = patched else {
+        let Some(window) = patch(&mut grid.data, width, window, values, bytes) else {
             return Ok(None);
         };
         grid.stamp_ns = header.stamp_ns;
@@ -144,6 +180,25 @@ impl WireGrid {
             grid: shared.clone(),
             changed: Some(window),
         }))
+    }
+}
+
+/// The cells of `changed` on a `width × height` grid (`None`: nothing changed).
+fn window_of(changed: Changed, width: usize, height: usize) -> Option<CellWindow> {
+    match changed {
+        Changed::Nothing => None,
+        Changed::Everything => Some(CellWindow {
+            row_start: 0,
+            row_end: height,
+            col_start: 0,
+            col_end: width,
+        }),
+        Changed::Window(w) => Some(CellWindow {
+            row_start: w.row_start.min(height),
+            row_end: w.row_end.min(height),
+            col_start: w.col_start.min(width),
+            col_end: w.col_end.min(width),
+        }),
     }
 }
 
@@ -174,12 +229,12 @@ fn check_finite(values: &[f32], width: usize, window: CellWindow) -> Result<(), 
 /// where they differ; the bounding box of the cells written. Row by row: the row's bytes are
 /// built apart and compared at once (most rows of a large window are unchanged), the cells
 /// looked at one by one only in a row that differs.
-fn patch<const N: usize>(
+fn patch<T: Copy, const N: usize>(
     data: &mut [u8],
     width: usize,
     window: CellWindow,
-    values: &[f32],
-    bytes: impl Fn(f32) -> [u8; N],
+    values: &[T],
+    bytes: impl Fn(T) -> [u8; N],
 ) -> Option<Window> {
     let mut found = WindowBounds::default();
     let mut row_bytes: Vec<u8> = Vec::new();

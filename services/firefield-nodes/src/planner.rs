@@ -35,18 +35,20 @@ pub enum PlannerInput {
     Stop(Stop),
     Pose(Pose),
     HeatFlux(Grid),
+    Obstacles(Grid),
     Occupancy(Grid),
 }
 
 impl Sequenced for PlannerInput {
     /// The streams in rank order: only the robot's pose is periodic. A grid is stamped with
     /// the input it was computed on, so it waits for the pose stream to pass that stamp, and
-    /// its heat flux (published first, same stamp) comes before it.
+    /// its heat flux and obstacles (published first, same stamp) come before it.
     const CADENCE: &'static [Cadence] = &[
         Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Periodic,
+        Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Sporadic,
     ];
@@ -59,7 +61,8 @@ impl Sequenced for PlannerInput {
             Self::Stop(_) => 2,
             Self::Pose(_) => 3,
             Self::HeatFlux(_) => 4,
-            Self::Occupancy(_) => 5,
+            Self::Obstacles(_) => 5,
+            Self::Occupancy(_) => 6,
         }
     }
 
@@ -69,7 +72,7 @@ impl Sequenced for PlannerInput {
             Self::Goal(m) => m.stamp_ns,
             Self::Stop(m) => m.stamp_ns,
             Self::Pose(m) => m.stamp_ns,
-            Self::HeatFlux(m) | Self::Occupancy(m) => m.stamp_ns,
+            Self::HeatFlux(m) | Self::Obstacles(m) | Self::Occupancy(m) => m.stamp_ns,
         }
     }
 }
@@ -87,6 +90,8 @@ pub struct PlannerNode {
     /// republish of it is not planned again.
     grid_wire: Option<(u64, Vec<u8>)>,
     heat_flux: Option<(GridSpec, Vec<f32>)>,
+    /// The geometric obstacles of `field/obstacles`.
+    obstacles: Option<(GridSpec, Vec<bool>)>,
     /// The robot's recent poses by stamp (at most [`POSE_HISTORY`]): a plan starts at the
     /// robot's pose at the stamp of the input that asked for it, as a transform lookup does.
     poses: std::collections::VecDeque<(u64, (f64, f64))>,
@@ -109,6 +114,7 @@ impl PlannerNode {
             grid: None,
             grid_wire: None,
             heat_flux: None,
+            obstacles: None,
             poses: std::collections::VecDeque::new(),
             state: None,
             last_cells: Vec::new(),
@@ -188,6 +194,10 @@ impl PlannerNode {
                 self.on_heat_flux(&m)?;
                 PlannerOutput::default()
             }
+            PlannerInput::Obstacles(m) => {
+                self.on_obstacles(&m)?;
+                PlannerOutput::default()
+            }
             PlannerInput::Occupancy(m) => self.on_occupancy(now_ns, &m)?,
         })
     }
@@ -220,6 +230,19 @@ impl PlannerNode {
     /// `field/heat_flux`: used for the exposure report of the next plan.
     pub fn on_heat_flux(&mut self, grid: &Grid) -> Result<(), NodeError> {
         self.heat_flux = Some((grid_spec(grid)?, grid.heat_flux_w_m2()?));
+        Ok(())
+    }
+
+    /// `field/obstacles`: the geometric obstacles an escape from a hazard must not enter
+    /// (with the heat flux of the same grid, what lets the planner plan one).
+    pub fn on_obstacles(&mut self, grid: &Grid) -> Result<(), NodeError> {
+        let spec = grid_spec(grid)?;
+        let mask = grid
+            .occupancy_u8()?
+            .iter()
+            .map(|&b| b == firefield_proto::msg::OCCUPANCY_LETHAL)
+            .collect();
+        self.obstacles = Some((spec, mask));
         Ok(())
     }
 
@@ -329,6 +352,29 @@ impl PlannerNode {
         self.poses.get(after.saturating_sub(1)).map(|(_, xy)| *xy)
     }
 
+    /// The cost map of `occupancy`; from a start in a hazard, with the obstacles and the heat
+    /// of the same grid that an escape needs (copied only then: a plan that is no escape does
+    /// not look at them).
+    fn cost_map(
+        &self,
+        spec: &GridSpec,
+        occupancy: &[f32],
+        start: (f64, f64),
+    ) -> Result<CostMap, PlanError> {
+        let map = CostMap::new(*spec, occupancy.to_vec(), self.beta)?;
+        let escape = spec
+            .cell_of(start.0, start.1)
+            .is_some_and(|cell| map.is_lethal(cell));
+        match (&self.obstacles, &self.heat_flux) {
+            (Some((ospec, obstacle)), Some((fspec, flux)))
+                if escape && ospec == spec && fspec == spec =>
+            {
+                map.with_hazard(obstacle.clone(), flux.clone())
+            }
+            _ => Ok(map),
+        }
+    }
+
     /// Plans from the robot (its pose at `now_ns`) to the goal on the current grid.
     fn plan(&mut self, now_ns: u64) -> PlannerOutput {
         let Some(goal) = self.goal.clone() else {
@@ -343,7 +389,7 @@ impl PlannerNode {
                 None,
             );
         };
-        let map = match CostMap::new(*spec, occupancy.clone(), self.beta) {
+        let map = match self.cost_map(spec, occupancy, start) {
             Ok(map) => map,
             Err(e) => {
                 return self.report(

@@ -577,3 +577,75 @@ fn field_node_grids_equal_the_full_computation_bit_for_bit() {
     assert!(!node.fire_map().fires().is_empty());
     assert!(windows >= 4, "{windows} small windows");
 }
+
+#[test]
+fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
+    // The fire at the origin and the 4 m wall along y = 1 (x from -2 to 2); the robot stands
+    // between them, in the hazard, and its goal is behind the wall.
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&lidar()).unwrap();
+    node.on_hot_clusters(1, &clusters(1, vec![cluster(0.0, 0.0, 400)], None))
+        .unwrap();
+    let out = node.update(1).unwrap();
+    let occ = out.occupancy.unwrap().snapshot();
+    let flux = out.heat_flux.unwrap().snapshot();
+    let obstacles = out.obstacles.expect("the obstacle grid").snapshot();
+    let walls = obstacles.occupancy_u8().unwrap();
+    assert_eq!(
+        walls.iter().filter(|&&b| b == 254).count(),
+        40,
+        "the wall's cells"
+    );
+    assert!(walls.iter().all(|&b| b == 0 || b == 254));
+    let spec = spec();
+    let start = (0.05, 0.75);
+    let cell = |x: f64, y: f64| spec.index(spec.cell_of(x, y).unwrap());
+    assert_eq!(
+        occ.occupancy_u8().unwrap()[cell(start.0, start.1)],
+        254,
+        "in the hazard"
+    );
+
+    // Without the obstacles the planner cannot tell the wall from the heat: no plan.
+    let mut blind = PlannerNode::new(robot());
+    blind.on_heat_flux(&flux).unwrap();
+    blind.on_occupancy(1, &occ).unwrap();
+    blind.on_pose(1, &pose(start.0, start.1));
+    let status = blind.on_goal(2, goal(0.05, 3.0)).status.unwrap();
+    assert_eq!(status.state, PlanState::NoPath);
+    assert!(
+        status.message.contains("walls from heat"),
+        "{}",
+        status.message
+    );
+
+    let mut p = PlannerNode::new(robot());
+    p.on_heat_flux(&flux).unwrap();
+    p.on_obstacles(&obstacles).unwrap();
+    p.on_occupancy(1, &occ).unwrap();
+    p.on_pose(1, &pose(start.0, start.1));
+    let out = p.on_goal(2, goal(0.05, 3.0));
+    assert_eq!(out.status.unwrap().state, PlanState::StartInHazard);
+    let path = out.path.expect("an escape");
+    // Around the wall's end, never through it, and never nearer the fire than it stood.
+    let q = flux.heat_flux_w_m2().unwrap();
+    for w in path.poses.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        for k in 0..=10 {
+            let t = f64::from(k) / 10.0;
+            let (x, y) = (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t);
+            assert_eq!(walls[cell(x, y)], 0, "through the wall at ({x:.2}, {y:.2})");
+        }
+    }
+    assert!(
+        path.poses.iter().any(|p| p[0].abs() > 1.95),
+        "around an end of the wall"
+    );
+    let nearest = path
+        .poses
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(f64::INFINITY, f64::min);
+    assert!(nearest >= 0.74, "{nearest} m from the fire");
+    assert!(path.max_heat_flux_w_m2 <= f64::from(q[cell(start.0, start.1)]) * 1.0001);
+}

@@ -150,6 +150,10 @@ pub async fn run_field(
     let heat_flux_update = bus
         .publisher::<GridUpdate>(Topic::HeatFluxUpdate, false)
         .await?;
+    let obstacles = bus.publisher::<Grid>(Topic::Obstacles, true).await?;
+    let obstacles_update = bus
+        .publisher::<GridUpdate>(Topic::ObstaclesUpdate, false)
+        .await?;
     let fires = bus.publisher::<Fires>(Topic::Fires, true).await?;
     let mut node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
     let robot = bus.robot_id().to_string();
@@ -165,6 +169,8 @@ pub async fn run_field(
         heat_flux: &heat_flux,
         occupancy_update: &occupancy_update,
         heat_flux_update: &heat_flux_update,
+        obstacles: &obstacles,
+        obstacles_update: &obstacles_update,
         fires: &fires,
         saver: saver.as_ref(),
         robot: &robot,
@@ -229,6 +235,8 @@ struct FieldPublishers<'a> {
     heat_flux: &'a firefield_bus::Publisher<Grid>,
     occupancy_update: &'a firefield_bus::Publisher<GridUpdate>,
     heat_flux_update: &'a firefield_bus::Publisher<GridUpdate>,
+    obstacles: &'a firefield_bus::Publisher<Grid>,
+    obstacles_update: &'a firefield_bus::Publisher<GridUpdate>,
     fires: &'a firefield_bus::Publisher<Fires>,
     saver: Option<&'a Saver>,
     robot: &'a str,
@@ -239,6 +247,7 @@ struct FieldPublishers<'a> {
 struct LastOutputs {
     occupancy: LastGrid,
     heat_flux: LastGrid,
+    obstacles: LastGrid,
     fires: Option<Fires>,
 }
 
@@ -349,6 +358,7 @@ impl LastOutputs {
         let FieldOutput {
             occupancy,
             heat_flux,
+            obstacles,
             fires,
         } = match node.update(stamp_ns) {
             Ok(out) => out,
@@ -360,6 +370,10 @@ impl LastOutputs {
         // Heat flux first: the planner takes it for the exposure of the plan the grid triggers.
         if let Some(h) = heat_flux {
             send_grid(&mut self.heat_flux, h, to.heat_flux, to.heat_flux_update).await?;
+        }
+        // The obstacles before the occupancy too: an escape planned on the grid needs them.
+        if let Some(o) = obstacles {
+            send_grid(&mut self.obstacles, o, to.obstacles, to.obstacles_update).await?;
         }
         if let Some(f) = fires {
             if let Some(saver) = to.saver {
@@ -380,6 +394,9 @@ impl LastOutputs {
     async fn republish(&mut self, to: &FieldPublishers<'_>) -> Result<(), ServiceError> {
         self.heat_flux
             .republish(to.heat_flux, to.heat_flux_update)
+            .await?;
+        self.obstacles
+            .republish(to.obstacles, to.obstacles_update)
             .await?;
         if let Some(f) = &self.fires {
             to.fires.put(f).await?;
@@ -522,7 +539,7 @@ async fn publish(
     Ok(())
 }
 
-/// The planner service: goals, occupancy, heat flux, pose, stop and config in; path and status
+/// The planner service: goals, occupancy, heat flux, obstacles, pose, stop and config in; path and status
 /// out.
 pub async fn run_planner(
     bus: Bus,
@@ -536,6 +553,7 @@ pub async fn run_planner(
     // dropped (and counted), the last grid kept until the next full one.
     let mut occupancy = bus.subscribe_grid(Topic::Occupancy, 1).await?;
     let mut heat_flux = bus.subscribe_grid(Topic::HeatFlux, 1).await?;
+    let mut obstacles = bus.subscribe_grid(Topic::Obstacles, 1).await?;
     // Every pose is kept: a grid is planned from the pose at its stamp.
     let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
     let mut stop = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
@@ -588,6 +606,7 @@ pub async fn run_planner(
                 (None, (!node.is_current_grid(&grid)).then_some(PlannerInput::Occupancy(grid)))
             }
             Some(h) = heat_flux.recv() => (None, Some(PlannerInput::HeatFlux(h))),
+            Some(o) = obstacles.recv() => (None, Some(PlannerInput::Obstacles(o))),
             Some(p) = pose.recv() => (None, Some(PlannerInput::Pose(p))),
             Some(s) = stop.recv() => (None, Some(PlannerInput::Stop(s))),
             Some(c) = config.recv() => (None, Some(PlannerInput::Config(c))),
@@ -606,11 +625,7 @@ pub async fn run_planner(
             due.extend(std::iter::from_fn(|| seq.flush()).map(|(_, input)| input));
         }
         for input in due.drain(..) {
-            let what = match &input {
-                PlannerInput::Occupancy(_) => "occupancy dropped",
-                PlannerInput::HeatFlux(_) => "heat flux dropped",
-                _ => "planner input dropped",
-            };
+            let what = dropped(&input);
             match node.step(input) {
                 Ok(out) => publish(out, &paths, &statuses).await?,
                 Err(e) => tracing::warn!(error = %e, "{what}"),
@@ -634,6 +649,16 @@ pub async fn run_planner(
     }
     tracing::info!("planner service stopped");
     Ok(())
+}
+
+/// What the planner's log says of an input it refused.
+fn dropped(input: &PlannerInput) -> &'static str {
+    match input {
+        PlannerInput::Occupancy(_) => "occupancy dropped",
+        PlannerInput::HeatFlux(_) => "heat flux dropped",
+        PlannerInput::Obstacles(_) => "obstacles dropped",
+        _ => "planner input dropped",
+    }
 }
 
 #[cfg(test)]

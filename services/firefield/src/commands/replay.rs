@@ -50,7 +50,8 @@ pub struct ReplayArgs {
 
 /// The keys replayed: what the edge services take in (the robot's sensors and pose,
 /// perception's output, the operator's goals, stops, fires and field config). The edge's own
-/// outputs (`field/occupancy`, `field/heat_flux` and their `_update` keys, `field/fires`,
+/// outputs (`field/occupancy`, `field/heat_flux`, `field/obstacles` and their `_update` keys,
+/// `field/fires`,
 /// `plan/path`, `plan/status`) are not, so that the edge re-run on the inputs publishes its
 /// own.
 #[must_use]
@@ -61,6 +62,8 @@ pub fn is_input(topic: Topic) -> bool {
             | Topic::HeatFlux
             | Topic::OccupancyUpdate
             | Topic::HeatFluxUpdate
+            | Topic::Obstacles
+            | Topic::ObstaclesUpdate
             | Topic::Fires
             | Topic::Path
             | Topic::Status
@@ -351,6 +354,7 @@ struct Edge {
     /// The grids sent, full or as windowed updates, as the live field service sends them.
     occupancy: GridEncoder,
     heat_flux: GridEncoder,
+    obstacles: GridEncoder,
     robot: RobotId,
 }
 
@@ -365,6 +369,7 @@ impl Edge {
             planner_inputs: PlannerInput::sequencer(),
             occupancy: GridEncoder::default(),
             heat_flux: GridEncoder::default(),
+            obstacles: GridEncoder::default(),
             robot,
         }
     }
@@ -452,6 +457,7 @@ impl Edge {
         let FieldOutput {
             occupancy,
             heat_flux,
+            obstacles,
             fires,
         } = field;
         if let Some(h) = heat_flux.map(|h| h.snapshot()) {
@@ -462,6 +468,15 @@ impl Edge {
                 h.clone(),
             )?);
             PlannerInput::HeatFlux(h).push_into(&mut self.planner_inputs);
+        }
+        if let Some(o) = obstacles.map(|o| o.snapshot()) {
+            out.push(encoded_grid(
+                &mut self.obstacles,
+                Topic::Obstacles,
+                &self.robot,
+                o.clone(),
+            )?);
+            PlannerInput::Obstacles(o).push_into(&mut self.planner_inputs);
         }
         if let Some(f) = fires {
             out.push(encoded(Topic::Fires, &self.robot, &f)?);
