@@ -1,6 +1,7 @@
 //! Fire detection (SPEC sections 1.2 and 1.3): points hotter than `T_hot` are clustered with
 //! DBSCAN; each cluster is fitted with the fire model; the paper's rule picks the cluster with the
-//! most points as the fire.
+//! most points as the fire. [`FireRule`] is this crate's rule for which clusters are fires when
+//! there may be more than one (the services, `firefield field --all-clusters`).
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
@@ -15,6 +16,21 @@ pub const NOT_HOT: i32 = -2;
 /// Smallest fitted fire radius, m: a cluster of coincident points still has an extent.
 pub const MIN_FIRE_RADIUS_M: f64 = 0.05;
 
+/// [`FireRule::min_points`] by default. Blobs of stereo outliers (mismatched features and
+/// edges that take a hot pixel's temperature) come in groups of a few points; a flame in the
+/// thermal camera's view gives far more, out to the 8 m to which perception trusts the camera.
+/// In the simulator (160 × 120 thermal pixels, the paper's 0.5 × 0.4 m device) the flame gives
+/// at least 105 points at 8 m (70 at 9 m, hundreds within 5 m), and outlier blobs have at most
+/// 10 points with the robot 1.2 m or more from the device (from 1 m, inside the fire's safe
+/// distance, one blob in 400 frames reached 25). 20 lies between the two, nearer the noise: a
+/// fire left out is the more dangerous error, and a fire of a quarter of the device's footprint
+/// should still pass at 8 m.
+pub const DEFAULT_MIN_FIRE_POINTS: usize = 20;
+/// [`FireRule::min_radius_m`] by default, m: no floor beyond the fit's own
+/// [`MIN_FIRE_RADIUS_M`]. Size does not tell noise from fire (outlier blobs are scattered, so
+/// their boxes are large), and a small fire still burns a robot that comes close.
+pub const DEFAULT_MIN_FIRE_RADIUS_M: f64 = 0.0;
+
 /// Why detection failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DetectError {
@@ -24,6 +40,87 @@ pub enum DetectError {
     LengthMismatch { points: usize, temperatures: usize },
     #[error(transparent)]
     Dbscan(#[from] DbscanError),
+}
+
+/// Why a [`FireRule`] could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FireRuleError {
+    #[error("the minimum number of fire points must be at least 1, got 0")]
+    NoPoints,
+    #[error("the minimum fire radius must be finite and not negative, got {0} m")]
+    BadRadius(f64),
+}
+
+/// Which hot clusters are fires: every cluster with at least `min_points` points whose fitted
+/// radius is at least `min_radius_m` (and whose fit is finite).
+///
+/// The paper takes only the cluster with the most points ([`Detection::fire`]): its experiments
+/// had one fire. A real fire is rarely one blob: several objects burn, a fire spreads, two
+/// devices are lit; each must be modelled, or the planner routes the robot past the ones left
+/// out. Modelling a noise blob as a fire costs a detour; leaving a fire out can cost the robot.
+/// So the field service, and `firefield field --all-clusters`, model every cluster that passes
+/// this rule, and its defaults ([`DEFAULT_MIN_FIRE_POINTS`], [`DEFAULT_MIN_FIRE_RADIUS_M`]) reject
+/// only what is known to be noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FireRule {
+    min_points: usize,
+    min_radius_m: f64,
+}
+
+impl Default for FireRule {
+    fn default() -> Self {
+        Self {
+            min_points: DEFAULT_MIN_FIRE_POINTS,
+            min_radius_m: DEFAULT_MIN_FIRE_RADIUS_M,
+        }
+    }
+}
+
+impl FireRule {
+    /// A rule taking clusters of at least `min_points` points (≥ 1) and a fitted radius of at
+    /// least `min_radius_m` (finite, ≥ 0; every fit is at least [`MIN_FIRE_RADIUS_M`]).
+    pub fn new(min_points: usize, min_radius_m: f64) -> Result<Self, FireRuleError> {
+        if min_points == 0 {
+            return Err(FireRuleError::NoPoints);
+        }
+        if !(min_radius_m.is_finite() && min_radius_m >= 0.0) {
+            return Err(FireRuleError::BadRadius(min_radius_m));
+        }
+        Ok(Self {
+            min_points,
+            min_radius_m,
+        })
+    }
+
+    /// The fewest points a fire's cluster has.
+    #[must_use]
+    pub fn min_points(&self) -> usize {
+        self.min_points
+    }
+
+    /// The smallest fitted radius of a fire, m.
+    #[must_use]
+    pub fn min_radius_m(&self) -> f64 {
+        self.min_radius_m
+    }
+
+    /// Whether `cluster` is a fire. A fit that is not finite is never one (a NaN radius fails
+    /// the comparison).
+    #[must_use]
+    pub fn is_fire(&self, cluster: &Cluster) -> bool {
+        let f = cluster.fire();
+        cluster.n_points >= self.min_points
+            && cluster.radius_m >= self.min_radius_m
+            && f.x_m.is_finite()
+            && f.y_m.is_finite()
+            && f.radius_m.is_finite()
+    }
+
+    /// The clusters that are fires, in their order.
+    #[must_use]
+    pub fn fires<'a>(&self, clusters: &'a [Cluster]) -> Vec<&'a Cluster> {
+        clusters.iter().filter(|c| self.is_fire(c)).collect()
+    }
 }
 
 /// One hot cluster with its fitted fire.
@@ -42,6 +139,34 @@ pub struct Cluster {
 }
 
 impl Cluster {
+    /// The cluster `id` of `n_points` points with that centroid, bounding box and hottest
+    /// point, fitted with the fire model (SPEC section 1.3): the hemisphere's radius from the
+    /// box's two largest extents, at least [`MIN_FIRE_RADIUS_M`]. Detection fits its clusters
+    /// with it, and the field node the clusters it receives.
+    #[must_use]
+    pub fn from_box(
+        id: u32,
+        n_points: usize,
+        centroid: [f64; 3],
+        min: [f64; 3],
+        max: [f64; 3],
+        max_temperature_k: f64,
+    ) -> Self {
+        let extents = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
+        let radius_m = fire::radius_from_extents_m(extents).max(MIN_FIRE_RADIUS_M);
+        Self {
+            id,
+            n_points,
+            centroid,
+            min,
+            max,
+            radius_m,
+            area_m2: fire::hemisphere_area_m2(radius_m),
+            power_w: fire::power_from_radius_w(radius_m),
+            max_temperature_k,
+        }
+    }
+
     /// The fire this cluster is modelled as: a hemisphere on the box centre.
     #[must_use]
     pub fn fire(&self) -> Fire {
@@ -180,23 +305,14 @@ impl Accumulator {
 
     fn cluster(&self, id: u32) -> Cluster {
         let n = self.n as f64;
-        let extents = [
-            self.max[0] - self.min[0],
-            self.max[1] - self.min[1],
-            self.max[2] - self.min[2],
-        ];
-        let radius_m = fire::radius_from_extents_m(extents).max(MIN_FIRE_RADIUS_M);
-        Cluster {
+        Cluster::from_box(
             id,
-            n_points: self.n,
-            centroid: [self.sum[0] / n, self.sum[1] / n, self.sum[2] / n],
-            min: self.min,
-            max: self.max,
-            radius_m,
-            area_m2: fire::hemisphere_area_m2(radius_m),
-            power_w: fire::power_from_radius_w(radius_m),
-            max_temperature_k: self.max_t,
-        }
+            self.n,
+            [self.sum[0] / n, self.sum[1] / n, self.sum[2] / n],
+            self.min,
+            self.max,
+            self.max_t,
+        )
     }
 }
 
@@ -258,6 +374,93 @@ mod tests {
             .is_err()
         );
         assert!(detect(&[], &[], f64::NAN, DbscanParams::default()).is_err());
+    }
+
+    /// `n` points along x from `x0`, spaced `step_m`, at 600 K.
+    fn blob(pts: &mut Vec<Point3<f64>>, t: &mut Vec<f64>, x0: f64, y0: f64, n: usize, step_m: f64) {
+        for i in 0..n {
+            pts.push(Point3::new(x0 + step_m * i as f64, y0, 0.0));
+            t.push(600.0);
+        }
+    }
+
+    #[test]
+    fn the_fire_rule_takes_every_cluster_that_passes_not_only_the_largest() {
+        let (mut pts, mut t) = (Vec::new(), Vec::new());
+        blob(&mut pts, &mut t, 0.0, 0.0, 40, 0.02); // 40 points, 0.78 m long
+        blob(&mut pts, &mut t, 5.0, 0.0, 20, 0.01); // exactly the default minimum
+        blob(&mut pts, &mut t, 10.0, 0.0, 19, 0.01); // one point short
+        blob(&mut pts, &mut t, 15.0, 0.0, 3, 0.2); // a stereo-outlier blob
+        let d = detect(&pts, &t, DEFAULT_HOT_K, DbscanParams::default()).unwrap();
+        let sizes: Vec<usize> = d.clusters.iter().map(|c| c.n_points).collect();
+        assert_eq!(sizes, [40, 20, 19, 3]);
+        // The paper: one fire, the largest cluster.
+        assert_eq!(d.fire, Some(0));
+        // The rule: every cluster of at least 20 points.
+        let rule = FireRule::default();
+        let ids: Vec<u32> = rule.fires(&d.clusters).iter().map(|c| c.id).collect();
+        assert_eq!(ids, [0, 1]);
+        assert!(!rule.is_fire(&d.clusters[2]) && !rule.is_fire(&d.clusters[3]));
+        // Fewer points: the 19-point cluster too, and with 3 the outlier blob.
+        let ids =
+            |rule: FireRule| -> Vec<u32> { rule.fires(&d.clusters).iter().map(|c| c.id).collect() };
+        assert_eq!(ids(FireRule::new(19, 0.0).unwrap()), [0, 1, 2]);
+        assert_eq!(ids(FireRule::new(3, 0.0).unwrap()), [0, 1, 2, 3]);
+        // A radius floor: the 20-point cluster (0.19 m long → R = 0.095 m) and the 19-point one
+        // are too small for 0.1 m; the scattered outlier blob (0.4 m → 0.2 m) is not.
+        assert!(
+            (d.clusters[1].radius_m - 0.095).abs() < 1e-9,
+            "{}",
+            d.clusters[1].radius_m
+        );
+        assert_eq!(ids(FireRule::new(3, 0.1).unwrap()), [0, 3]);
+        assert_eq!(ids(FireRule::new(41, 0.0).unwrap()), Vec::<u32>::new());
+    }
+
+    #[test]
+    fn the_fire_rule_refuses_meaningless_parameters() {
+        assert_eq!(FireRule::new(0, 0.0), Err(FireRuleError::NoPoints));
+        for r in [-0.01, f64::NAN, f64::INFINITY] {
+            assert!(
+                matches!(FireRule::new(1, r), Err(FireRuleError::BadRadius(_))),
+                "{r}"
+            );
+        }
+        let rule = FireRule::new(1, 0.0).unwrap();
+        assert_eq!((rule.min_points(), rule.min_radius_m()), (1, 0.0));
+        let d = FireRule::default();
+        assert_eq!(
+            (d.min_points(), d.min_radius_m()),
+            (DEFAULT_MIN_FIRE_POINTS, DEFAULT_MIN_FIRE_RADIUS_M)
+        );
+        assert_eq!(FireRule::new(20, 0.0), Ok(d));
+    }
+
+    #[test]
+    fn a_fit_that_is_not_finite_is_never_a_fire() {
+        let lenient = FireRule::new(1, 0.0).unwrap();
+        let ok = Cluster::from_box(0, 30, [0.0; 3], [0.0; 3], [0.5, 0.5, 0.5], 600.0);
+        assert!(lenient.is_fire(&ok));
+        let nan = Cluster::from_box(0, 30, [0.0; 3], [f64::NAN, 0.0, 0.0], [0.5; 3], 600.0);
+        let inf = Cluster::from_box(0, 30, [0.0; 3], [0.0; 3], [f64::INFINITY, 0.5, 0.5], 600.0);
+        assert!(!lenient.is_fire(&nan) && !lenient.is_fire(&inf));
+    }
+
+    #[test]
+    fn from_box_is_the_fit_detection_makes() {
+        let (mut pts, mut t) = (Vec::new(), Vec::new());
+        blob(&mut pts, &mut t, 1.0, 2.0, 25, 0.03);
+        let d = detect(&pts, &t, DEFAULT_HOT_K, DbscanParams::default()).unwrap();
+        let c = &d.clusters[0];
+        let again = Cluster::from_box(
+            c.id,
+            c.n_points,
+            c.centroid,
+            c.min,
+            c.max,
+            c.max_temperature_k,
+        );
+        assert_eq!(&again, c);
     }
 
     #[test]

@@ -6,8 +6,9 @@
 //! differ from the last ones; the wire grids are patched in place where the field may have
 //! changed (see [`crate::grids`]), each output with the window of its changed cells.
 
+use firefield_core::detect::{Cluster, FireRule};
 use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
-use firefield_core::fire::{self, Caution, Fire};
+use firefield_core::fire::Caution;
 use firefield_core::firemap::{
     FireMap, FireMapChange, FireMapParams, FireSource, Observation, Sees, ThermalView,
 };
@@ -26,9 +27,9 @@ use crate::convert::{camera, isometry, wire_spec};
 use crate::grids::{GridChange, WireGrid};
 use crate::sequence::{Cadence, Sequenced};
 
-/// A hot cluster with fewer points is not taken as a fire: stereo outliers and mismatched
-/// edges come in groups of a few points, a flame in view gives hundreds.
-pub const DEFAULT_MIN_FIRE_POINTS: u32 = 20;
+/// The field node's default minimum cluster size of a fire: [`FireRule::default`]'s (see
+/// [`firefield_core::detect::DEFAULT_MIN_FIRE_POINTS`] for why).
+pub use firefield_core::detect::DEFAULT_MIN_FIRE_POINTS;
 
 /// What the field node publishes after an update; `None` where nothing changed. The grids are
 /// the node's own, patched by its next update (snapshot one to keep it).
@@ -104,7 +105,8 @@ pub struct FieldNode {
     spec: GridSpec,
     params: FieldParams,
     mode: LineOfSight,
-    min_fire_points: u32,
+    /// Which hot clusters are observed as fires: every one that passes.
+    fire_rule: FireRule,
     /// LiDAR points taken since the last update, folded into the field by the next
     /// [`FieldNode::update`] (until then, clearing judges occlusion on the last field, as the
     /// field published says).
@@ -133,7 +135,7 @@ impl FieldNode {
             params: with_node_ground_step(params),
             // The paper's Bresenham cells, found in time linear in the map.
             mode: LineOfSight::Linear,
-            min_fire_points: DEFAULT_MIN_FIRE_POINTS,
+            fire_rule: FireRule::default(),
             pending_points: Vec::new(),
             robot_xy: (
                 spec.origin_x_m() + 0.5 * spec.width() as f64 * spec.resolution_m(),
@@ -164,6 +166,20 @@ impl FieldNode {
     #[must_use]
     pub fn params(&self) -> FieldParams {
         self.params
+    }
+
+    /// The node with another rule for which hot clusters are fires (by default
+    /// [`FireRule::default`], as `firefield field --all-clusters`).
+    #[must_use]
+    pub fn with_fire_rule(mut self, rule: FireRule) -> Self {
+        self.fire_rule = rule;
+        self
+    }
+
+    /// Which hot clusters the node observes as fires.
+    #[must_use]
+    pub fn fire_rule(&self) -> FireRule {
+        self.fire_rule
     }
 
     #[must_use]
@@ -230,8 +246,9 @@ impl FieldNode {
         Ok(())
     }
 
-    /// Hot clusters of one frame (map frame): every cluster with enough points is observed as a
-    /// fire; tracked fires the camera saw cold, unoccluded, are cleared.
+    /// Hot clusters of one frame (map frame): every cluster that passes the node's
+    /// [`FireRule`] is observed as a fire, fitted as detection fits it ([`Cluster::from_box`]);
+    /// tracked fires the camera saw cold, unoccluded, are cleared.
     pub fn on_hot_clusters(
         &mut self,
         now_ns: u64,
@@ -240,25 +257,20 @@ impl FieldNode {
         let observations: Vec<Observation> = msg
             .clusters
             .iter()
-            .filter(|c| c.n_points >= self.min_fire_points)
-            .filter_map(|c| {
-                let extents = [
-                    c.max[0] - c.min[0],
-                    c.max[1] - c.min[1],
-                    c.max[2] - c.min[2],
-                ];
-                let radius = fire::radius_from_extents_m(extents)
-                    .max(firefield_core::detect::MIN_FIRE_RADIUS_M);
-                let fire = Fire::from_radius(
-                    0.5 * (c.min[0] + c.max[0]),
-                    0.5 * (c.min[1] + c.max[1]),
-                    radius,
+            .map(|c| {
+                Cluster::from_box(
+                    c.id,
+                    c.n_points as usize,
+                    c.centroid,
+                    c.min,
+                    c.max,
+                    c.max_temperature_k,
                 )
-                .ok()?;
-                Some(Observation {
-                    fire,
-                    z_m: c.centroid[2],
-                })
+            })
+            .filter(|c| self.fire_rule.is_fire(c))
+            .map(|c| Observation {
+                fire: c.fire(),
+                z_m: c.centroid[2],
             })
             .collect();
         let view = match &msg.view {
@@ -469,5 +481,75 @@ impl Sees for EdgeView<'_> {
             return false;
         };
         los::clear(&spec, obstacle, from, to)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use firefield_core::fire::Fire;
+
+    use super::*;
+
+    /// A cluster of `n` points with a 2·`half_m` square footprint centred on `(x, 0)`, 0.2 m
+    /// tall.
+    fn cluster(id: u32, x: f64, n: u32, half_m: f64) -> msg::HotCluster {
+        msg::HotCluster {
+            id,
+            n_points: n,
+            centroid: [x, 0.0, 0.3],
+            min: [x - half_m, -half_m, 0.2],
+            max: [x + half_m, half_m, 0.4],
+            max_temperature_k: 465.65,
+        }
+    }
+
+    /// The fires the node models after one frame of `clusters` under `rule` (the default
+    /// without).
+    fn observed(rule: Option<FireRule>, clusters: Vec<msg::HotCluster>) -> Vec<Fire> {
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        let mut node = FieldNode::new(RobotId::new("spot1").unwrap(), spec, FieldParams::default());
+        if let Some(rule) = rule {
+            node = node.with_fire_rule(rule);
+        }
+        let msg = HotClusters {
+            stamp_ns: 1,
+            frame_id: msg::MAP_FRAME.to_owned(),
+            robot_id: "spot1".to_owned(),
+            fire: Some(0),
+            n_hot: clusters.iter().map(|c| c.n_points).sum(),
+            clusters,
+            view: None,
+        };
+        node.on_hot_clusters(1, &msg).unwrap();
+        node.fire_map().active()
+    }
+
+    fn xs(fires: &[Fire]) -> Vec<f64> {
+        fires.iter().map(|f| f.x_m).collect()
+    }
+
+    #[test]
+    fn every_cluster_that_passes_the_rule_is_observed_as_a_fire() {
+        let frame = || {
+            vec![
+                cluster(0, -6.0, 400, 0.3),
+                cluster(1, -2.0, 20, 0.1),
+                cluster(2, 2.0, 19, 0.3),
+                cluster(3, 6.0, 3, 0.3),
+            ]
+        };
+        // The default rule: at least 20 points, whatever the size; not only the largest.
+        assert_eq!(xs(&observed(None, frame())), [-6.0, -2.0]);
+        // Another rule: fewer points, and a radius floor that leaves out the small fire
+        // (R = √(0.2² + 0.2²) / 2 ≈ 0.14 m; the others ≈ 0.42 m).
+        let rule = FireRule::new(3, 0.2).unwrap();
+        assert_eq!(xs(&observed(Some(rule), frame())), [-6.0, 2.0, 6.0]);
+    }
+
+    #[test]
+    fn an_observed_fire_is_the_cluster_as_detection_fits_it() {
+        let c = cluster(0, 1.0, 50, 0.25);
+        let fit = Cluster::from_box(0, 50, c.centroid, c.min, c.max, c.max_temperature_k);
+        assert_eq!(observed(None, vec![c]), [fit.fire()]);
     }
 }

@@ -45,6 +45,18 @@ pub fn positive(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// A count of at least one, e.g. a fire's fewest points.
+pub fn at_least_one(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number"))?;
+    if n == 0 {
+        return Err("must be at least 1, got 0".to_owned());
+    }
+    Ok(n)
+}
+
 /// `X,Y` in metres.
 pub fn xy(s: &str) -> Result<(f64, f64), String> {
     finite_tuple::<2>(s).map(|[x, y]| (x, y))
@@ -95,6 +107,18 @@ mod tests {
         assert!(xy_positive("1,2,0").is_err());
         assert!(positive("0").is_err());
         assert!(non_negative("-0.1").is_err());
+        assert_eq!(at_least_one(" 20 "), Ok(20));
+        assert!(at_least_one("0").unwrap_err().contains("at least 1"));
+        assert!(
+            at_least_one("-3")
+                .unwrap_err()
+                .contains("not a whole number")
+        );
+        assert!(
+            at_least_one("2.5")
+                .unwrap_err()
+                .contains("not a whole number")
+        );
         assert!(transform("0,0,0,0,0,0,1").is_ok());
         assert!(transform("0,0,0,0,0,0,2").unwrap_err().contains("norm"));
     }

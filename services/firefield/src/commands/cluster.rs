@@ -1,10 +1,14 @@
-//! `firefield cluster`: hot points, DBSCAN and the fire fit (SPEC sections 1.2 and 1.3).
+//! `firefield cluster`: hot points, DBSCAN and the fire fit (SPEC sections 1.2 and 1.3), and
+//! which clusters the services' [`FireRule`] takes as fires.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use firefield_core::dbscan::DbscanParams;
-use firefield_core::detect::{self, Cluster, DEFAULT_HOT_K, Detection};
+use firefield_core::detect::{
+    self, Cluster, DEFAULT_HOT_K, DEFAULT_MIN_FIRE_POINTS, DEFAULT_MIN_FIRE_RADIUS_M, Detection,
+    FireRule,
+};
 use firefield_core::fire::q_danger_w_m2;
 use serde::Serialize;
 
@@ -40,6 +44,12 @@ impl DetectArgs {
     }
 }
 
+/// The [`FireRule`] of `min_points` (≥ 1) and `min_radius_m` (finite, ≥ 0), as the command line
+/// gives them (`--min-fire-points`, `--min-fire-radius-m`).
+pub fn fire_rule(min_points: usize, min_radius_m: f64) -> Result<FireRule> {
+    Ok(FireRule::new(min_points, min_radius_m)?)
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Temperature-annotated cloud: PLY with x y z temperature (K).
@@ -47,6 +57,14 @@ pub struct Args {
     cloud: PathBuf,
     #[command(flatten)]
     detect: DetectArgs,
+    /// The fire rule: a cluster of fewer points is not a fire (reported as `is_fire`; the
+    /// services' default).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MIN_FIRE_POINTS, value_parser = args::at_least_one)]
+    min_fire_points: usize,
+    /// The fire rule: a cluster fitted with a smaller radius is not a fire, m (the services'
+    /// default: no floor beyond the fit's 5 cm).
+    #[arg(long, value_name = "R", default_value_t = DEFAULT_MIN_FIRE_RADIUS_M, value_parser = args::non_negative)]
+    min_fire_radius_m: f64,
     /// Write one int32 label per input point as .npy: -2 not hot or invalid, -1 noise, else the
     /// cluster id.
     #[arg(long)]
@@ -66,6 +84,14 @@ struct FireFit {
     safe_distance_m: f64,
 }
 
+/// A cluster as reported: the cluster and whether the fire rule takes it as a fire.
+#[derive(Debug, Serialize)]
+struct ClusterSummary<'a> {
+    #[serde(flatten)]
+    cluster: &'a Cluster,
+    is_fire: bool,
+}
+
 #[derive(Debug, Serialize)]
 struct Summary<'a> {
     n_points: usize,
@@ -74,11 +100,15 @@ struct Summary<'a> {
     n_not_hot: usize,
     n_noise: usize,
     n_clusters: usize,
-    clusters: &'a [Cluster],
+    clusters: Vec<ClusterSummary<'a>>,
     /// The id of the cluster with the most points (the paper's pick), or null.
     fire: Option<u32>,
     /// That cluster fitted as a fire, with its safe distance at caution 1.
     fire_fit: Option<FireFit>,
+    /// The rule that sets each cluster's `is_fire` (the services model every such cluster).
+    fire_rule: FireRule,
+    /// The number of clusters that are fires by that rule.
+    n_fires: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     labels: Option<&'a PathBuf>,
     /// Compute time, ms (file I/O excluded).
@@ -86,6 +116,7 @@ struct Summary<'a> {
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
+    let rule = fire_rule(a.min_fire_points, a.min_fire_radius_m)?;
     let mut timing = Timing::default();
     let detection = a.detect.detect(&a.cloud, &mut timing)?;
     if let Some(path) = &a.labels {
@@ -102,6 +133,15 @@ pub fn run(a: &Args) -> Result<Outcome> {
             power_w: f.power_w,
             safe_distance_m: f.safe_distance_m(q_danger_w_m2(1.0)),
         });
+    let clusters: Vec<ClusterSummary> = detection
+        .clusters
+        .iter()
+        .map(|cluster| ClusterSummary {
+            cluster,
+            is_fire: rule.is_fire(cluster),
+        })
+        .collect();
+    let n_fires = clusters.iter().filter(|c| c.is_fire).count();
     let summary = Summary {
         n_points: detection.n_points,
         n_hot: detection.n_hot,
@@ -109,9 +149,11 @@ pub fn run(a: &Args) -> Result<Outcome> {
         n_not_hot: detection.n_points - detection.n_hot - detection.n_invalid,
         n_noise: detection.n_noise(),
         n_clusters: detection.clusters.len(),
-        clusters: &detection.clusters,
+        clusters,
         fire: detection.fire,
         fire_fit,
+        fire_rule: rule,
+        n_fires,
         labels: a.labels.as_ref(),
         timing_ms: timing,
     };

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
+use firefield_core::detect::{DEFAULT_MIN_FIRE_POINTS, DEFAULT_MIN_FIRE_RADIUS_M, FireRule};
 use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
 use firefield_core::fire::{Caution, Fire};
 use firefield_core::grid::GridSpec;
@@ -33,9 +34,17 @@ pub struct Args {
     /// A temperature-annotated cloud (map frame): detect the fire in it and use it.
     #[arg(long)]
     hot_cloud: Option<PathBuf>,
-    /// With --hot-cloud, use every cluster as a fire, not only the largest.
+    /// With --hot-cloud, use every cluster that passes the fire rule (--min-fire-points,
+    /// --min-fire-radius-m; the services' rule) as a fire, not only the largest.
     #[arg(long, requires = "hot_cloud")]
     all_clusters: bool,
+    /// With --all-clusters, a cluster of fewer points is not a fire (the services' default).
+    #[arg(long, value_name = "N", requires = "all_clusters", default_value_t = DEFAULT_MIN_FIRE_POINTS, value_parser = args::at_least_one)]
+    min_fire_points: usize,
+    /// With --all-clusters, a cluster fitted with a smaller radius is not a fire, m (the
+    /// services' default: no floor beyond the fit's 5 cm).
+    #[arg(long, value_name = "R", requires = "all_clusters", default_value_t = DEFAULT_MIN_FIRE_RADIUS_M, value_parser = args::non_negative)]
+    min_fire_radius_m: f64,
     #[command(flatten)]
     detect: DetectArgs,
     /// Caution φ: the danger threshold is 2500 W/m² / max(0.1, φ).
@@ -127,6 +136,12 @@ struct DetectionSummary {
     n_hot: usize,
     n_clusters: usize,
     fire: Option<u32>,
+    /// The ids of the clusters used as fires: `fire` alone, or with --all-clusters every
+    /// cluster that passes `fire_rule`.
+    fire_clusters: Vec<u32>,
+    /// The rule of --all-clusters (absent without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fire_rule: Option<FireRule>,
 }
 
 /// The summary of `field`, printed and written to field.json.
@@ -174,18 +189,9 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let mut timing = Timing::default();
     let mut detection = None;
     if let Some(hot) = &a.hot_cloud {
-        let d = a.detect.detect(hot, &mut timing)?;
-        if a.all_clusters {
-            fires.extend(d.clusters.iter().map(|c| (c.fire(), "detected")));
-        } else if let Some(f) = d.fire() {
-            fires.push((f, "detected"));
-        }
-        detection = Some(DetectionSummary {
-            n_points: d.n_points,
-            n_hot: d.n_hot,
-            n_clusters: d.clusters.len(),
-            fire: d.fire,
-        });
+        let (detected, summary) = detected_fires(a, hot, &mut timing)?;
+        fires.extend(detected.into_iter().map(|f| (f, "detected")));
+        detection = Some(summary);
     }
 
     let lidar = files::read_ply(&a.lidar)?;
@@ -248,6 +254,37 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let json = serde_json::to_vec_pretty(&summary)?;
     files::write(&a.out.join(SUMMARY_FILE), &json)?;
     Outcome::new(&summary, a.json)
+}
+
+/// The fires of `--hot-cloud`: the paper's pick (the largest cluster, whatever its size: the
+/// conformance cases), or with --all-clusters every cluster that passes the services' rule.
+fn detected_fires(
+    a: &Args,
+    hot: &Path,
+    timing: &mut Timing,
+) -> Result<(Vec<Fire>, DetectionSummary)> {
+    let d = a.detect.detect(hot, timing)?;
+    let rule = if a.all_clusters {
+        Some(super::cluster::fire_rule(
+            a.min_fire_points,
+            a.min_fire_radius_m,
+        )?)
+    } else {
+        None
+    };
+    let chosen: Vec<_> = match rule {
+        Some(rule) => rule.fires(&d.clusters),
+        None => d.clusters.iter().filter(|c| Some(c.id) == d.fire).collect(),
+    };
+    let summary = DetectionSummary {
+        n_points: d.n_points,
+        n_hot: d.n_hot,
+        n_clusters: d.clusters.len(),
+        fire: d.fire,
+        fire_clusters: chosen.iter().map(|c| c.id).collect(),
+        fire_rule: rule,
+    };
+    Ok((chosen.iter().map(|c| c.fire()).collect(), summary))
 }
 
 /// Writes `height.npy`, `obstacle.npy`, `heat_flux.npy` and `occupancy.npy` into `dir`.
