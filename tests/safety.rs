@@ -2,6 +2,9 @@
 //! must not shade its own heat, and escapes from a hazard that must not go through the fire or
 //! a wall.
 
+// Tests: a panic is a failure with its message; cells are compared exactly.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)]
+
 mod common;
 
 use std::path::{Path, PathBuf};

@@ -11,7 +11,45 @@ use firefield_services::{DemoOptions, DemoSummary, run_demo};
 use firefield_sim::Scenario;
 
 fn run(name: &str) -> DemoSummary {
-    let scenario = Scenario::builtin(name).unwrap();
+    run_scenario(&Scenario::builtin(name).unwrap())
+}
+
+/// What every mission with a fire lit must show: it reached its goal, the true heat flux the
+/// robot received stayed below q_danger, and the exposure the planner's field gave along the
+/// walk is there (a demo that lost the heat-flux grids reported 0 W/m² and no dose).
+fn assert_safe_and_exposed(s: &DemoSummary) {
+    assert!(s.reached_goal, "{s:?}");
+    assert!(
+        s.max_true_heat_flux_w_m2 < s.q_danger_w_m2,
+        "{}: true flux {} ≥ {}",
+        s.scenario,
+        s.max_true_heat_flux_w_m2,
+        s.q_danger_w_m2
+    );
+    assert!(
+        s.max_true_heat_flux_w_m2 > 0.0,
+        "{}: the fire was lit",
+        s.scenario
+    );
+    assert!(
+        s.max_heat_flux_w_m2 > 0.0,
+        "{}: no modelled exposure",
+        s.scenario
+    );
+    assert!(s.heat_dose_j_m2 > 0.0, "{}: no modelled dose", s.scenario);
+    let flux = s
+        .heat_flux
+        .as_ref()
+        .map(|(_, flux)| flux.iter().fold(0.0f32, |a, &q| a.max(q)));
+    assert!(
+        flux.is_some_and(|q| q > 0.0),
+        "{}: no heat in the last grid",
+        s.scenario
+    );
+}
+
+fn run_scenario(scenario: &Scenario) -> DemoSummary {
+    let name = scenario.name.clone();
     let options = DemoOptions {
         speedup: 5.0,
         timeout: Duration::from_secs(150),
@@ -23,7 +61,7 @@ fn run(name: &str) -> DemoSummary {
         .enable_all()
         .build()
         .unwrap();
-    let summary = runtime.block_on(run_demo(&scenario, &options)).unwrap();
+    let summary = runtime.block_on(run_demo(scenario, &options)).unwrap();
     eprintln!("{name}: {}", serde_json::to_string(&summary).unwrap());
     summary
 }
@@ -50,7 +88,7 @@ fn margins_the_wide_one_keeps_farther_and_both_stay_below_the_threshold() {
     let wide = run("wide-margin");
     let narrow = run("narrow-margin");
     for s in [&wide, &narrow] {
-        assert!(s.reached_goal, "{s:?}");
+        assert_safe_and_exposed(s);
         assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
         let f = &s.fires[0];
         assert!(
@@ -78,7 +116,7 @@ fn margins_the_wide_one_keeps_farther_and_both_stay_below_the_threshold() {
 #[test]
 fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
     let s = run("wall");
-    assert!(s.reached_goal, "{s:?}");
+    assert_safe_and_exposed(&s);
     assert!(
         s.replans >= 1,
         "the plan must change when the fire ignites: {s:?}"
@@ -103,7 +141,7 @@ fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
 #[test]
 fn wall_approach_the_robot_hugs_the_wall_inside_the_open_field_safe_distance() {
     let s = run("wall-approach");
-    assert!(s.reached_goal, "{s:?}");
+    assert_safe_and_exposed(&s);
     assert!(s.replans >= 1, "{s:?}");
     assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
     let closest = s.min_fire_distance_m.unwrap();
@@ -118,7 +156,41 @@ fn wall_approach_the_robot_hugs_the_wall_inside_the_open_field_safe_distance() {
 #[test]
 fn two_fires_are_both_found_and_avoided() {
     let s = run("two-fires");
-    assert!(s.reached_goal, "{s:?}");
+    assert_safe_and_exposed(&s);
     assert_eq!(s.fires.len(), 2, "{:?}", s.fires);
     assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}
+
+#[test]
+fn with_spot_s_footprint_every_mission_keeps_its_body_out_of_the_danger() {
+    // Spot's body is 1.1 × 0.5 m: a radius of 0.6 m around its centre. Obstacles and the
+    // thermally lethal zone are both inflated by it.
+    for name in [
+        "wide-margin",
+        "narrow-margin",
+        "wall",
+        "wall-approach",
+        "two-fires",
+    ] {
+        let mut scenario = Scenario::builtin(name).unwrap();
+        scenario.field.robot_radius_m = 0.6;
+        let s = run_scenario(&scenario);
+        assert_safe_and_exposed(&s);
+        // Its centre keeps the safe distance plus its radius from every fire it found, unless
+        // a wall's shadow covers it.
+        if !name.starts_with("wall") {
+            for f in &s.fires {
+                let closest = s
+                    .trajectory
+                    .iter()
+                    .map(|&(x, y)| (x - f.x_m).hypot(y - f.y_m))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    closest > f.safe_distance_m + 0.6 - 0.3,
+                    "{name}: {closest} m from a fire of safe distance {} m",
+                    f.safe_distance_m
+                );
+            }
+        }
+    }
 }

@@ -291,13 +291,13 @@ mod tests {
             .filter(|&i| obstacle[i] != seen[i])
             .collect();
         assert_eq!(cleared, own);
-        for i in 0..spec.len() {
+        for (i, &o) in obstacle.iter().enumerate() {
             let (x, y) = spec.centre(spec.cell(i));
             let in_box = x.abs() < 0.5 && y.abs() < 0.5;
             let in_disc = meets_disc(&spec, spec.cell(i), &fire);
             let wall = (0.5..0.7).contains(&x) && y.abs() < 3.0;
             // The box, and the wall it touches as far as the disc reaches; not the crate.
-            let want = obstacle[i] && in_disc && (in_box || wall);
+            let want = o && in_disc && (in_box || wall);
             assert_eq!(own.contains(&i), want, "cell at ({x:.2}, {y:.2})");
         }
     }

@@ -178,18 +178,7 @@ impl Observer {
                         self.last_path = p.poses.iter().map(|q| (q[0], q[1])).collect();
                     }
                 }
-                Some(g) = self.fluxes.recv() => {
-                    // The field service republishes unchanged grids: keep each change once.
-                    let repeated = self.flux_history.last().is_some_and(|last| last.stamp_ns == g.stamp_ns);
-                    if !repeated {
-                        if let (Ok(s), Ok(v)) = (grid_spec(&g), g.heat_flux_w_m2()) {
-                            if self.flux_history.len() >= MAX_FLUX_HISTORY {
-                                self.flux_history.remove(0);
-                            }
-                            self.flux_history.push(Timed { stamp_ns: g.stamp_ns, value: (s, v) });
-                        }
-                    }
-                }
+                Some(g) = self.fluxes.recv() => self.on_heat_flux(&g),
                 Some(g) = self.occupancies.recv() => {
                     if let (Ok(s), Ok(v)) = (grid_spec(&g), g.occupancy_f32(0.0)) {
                         self.last_occupancy = Some((s, v));
@@ -199,6 +188,31 @@ impl Observer {
                 _ = check.tick() => {
                     if clock.now_ns() >= end_ns { break; }
                 }
+            }
+        }
+    }
+}
+
+impl Observer {
+    /// A heat-flux grid into the history. Two grids may carry one stamp: the field updates after
+    /// each input, and two inputs of one instant (a LiDAR scan and the hot clusters of a frame)
+    /// give two grids, the second the state at that stamp. It replaces the first, as the field
+    /// service's republish of a grid (the same stamp, the same cells) replaces it with itself.
+    fn on_heat_flux(&mut self, g: &firefield_proto::msg::Grid) {
+        let (Ok(spec), Ok(flux)) = (grid_spec(g), g.heat_flux_w_m2()) else {
+            return;
+        };
+        let timed = Timed {
+            stamp_ns: g.stamp_ns,
+            value: (spec, flux),
+        };
+        match self.flux_history.last_mut() {
+            Some(last) if last.stamp_ns == g.stamp_ns => *last = timed,
+            _ => {
+                if self.flux_history.len() >= MAX_FLUX_HISTORY {
+                    self.flux_history.remove(0);
+                }
+                self.flux_history.push(timed);
             }
         }
     }

@@ -86,6 +86,22 @@ struct Summary {
     timing_ms: Timing,
 }
 
+/// The grid of the `.npy` at `path` as f64, which must be `rows × cols` as the occupancy is.
+fn same_shape(
+    path: &std::path::Path,
+    what: &str,
+    (rows, cols): (usize, usize),
+) -> Result<Vec<f64>> {
+    let (r, c, grid) = files::read_grid_npy(path)?;
+    if (r, c) != (rows, cols) {
+        bail!(
+            "{}: {what} is {r} × {c}, occupancy is {rows} × {cols}",
+            path.display()
+        );
+    }
+    Ok(grid.to_f64())
+}
+
 pub fn run(a: &Args) -> Result<Outcome> {
     let (rows, cols, array) = files::read_grid_npy(&a.occupancy)?;
     let spec = GridSpec::new(cols, rows, a.resolution_m, a.origin.0, a.origin.1)?;
@@ -97,42 +113,18 @@ pub fn run(a: &Args) -> Result<Outcome> {
         NpyData::F32(v) => v.clone(),
         _ => array.to_f64().into_iter().map(|v| v as f32).collect(),
     };
-    let heat_flux = match &a.heat_flux {
-        None => None,
-        Some(path) => {
-            let (r, c, flux) = files::read_grid_npy(path)?;
-            if (r, c) != (rows, cols) {
-                bail!(
-                    "{}: heat flux is {r} × {c}, occupancy is {rows} × {cols}",
-                    path.display()
-                );
-            }
-            Some(
-                flux.to_f64()
-                    .into_iter()
-                    .map(|v| v as f32)
-                    .collect::<Vec<f32>>(),
-            )
-        }
-    };
-    let obstacle = match &a.obstacle {
-        None => None,
-        Some(path) => {
-            let (r, c, grid) = files::read_grid_npy(path)?;
-            if (r, c) != (rows, cols) {
-                bail!(
-                    "{}: obstacles are {r} × {c}, occupancy is {rows} × {cols}",
-                    path.display()
-                );
-            }
-            Some(
-                grid.to_f64()
-                    .into_iter()
-                    .map(|v| v != 0.0)
-                    .collect::<Vec<bool>>(),
-            )
-        }
-    };
+    let heat_flux = a
+        .heat_flux
+        .as_ref()
+        .map(|path| same_shape(path, "heat flux", (rows, cols)))
+        .transpose()?
+        .map(|grid| grid.into_iter().map(|v| v as f32).collect::<Vec<f32>>());
+    let obstacle = a
+        .obstacle
+        .as_ref()
+        .map(|path| same_shape(path, "obstacles", (rows, cols)))
+        .transpose()?
+        .map(|grid| grid.into_iter().map(|v| v != 0.0).collect::<Vec<bool>>());
     let mut timing = Timing::default();
     let map = timing
         .time("cost_map", || CostMap::new(spec, occupancy, a.beta))
