@@ -74,6 +74,7 @@ impl MapInputs {
                         y_m: f.y_m,
                         radius_m: f.radius_m,
                         power_w: f.power_w,
+                        extent_m: None,
                     })
                     .collect();
                 (fires, f.value.q_danger_w_m2)

@@ -7,7 +7,7 @@ use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
 use crate::dbscan::{DbscanError, DbscanParams, NOISE, dbscan};
-use crate::fire::{self, Fire};
+use crate::fire::{self, Extent, Fire};
 
 /// `T_hot = 373.15 K` (100 °C).
 pub const DEFAULT_HOT_K: f64 = 373.15;
@@ -175,6 +175,10 @@ impl Cluster {
             y_m: 0.5 * (self.min[1] + self.max[1]),
             radius_m: self.radius_m,
             power_w: self.power_w,
+            extent_m: Some(Extent {
+                min_xy_m: [self.min[0], self.min[1]],
+                max_xy_m: [self.max[0], self.max[1]],
+            }),
         }
     }
 }

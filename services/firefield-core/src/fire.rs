@@ -122,6 +122,18 @@ pub struct Fire {
     pub y_m: f64,
     pub radius_m: f64,
     pub power_w: f64,
+    /// The horizontal extent of the hot cluster the fire was fitted to (`None`: a fire given
+    /// by its radius or power, an operator's): where the burning object is, which does not
+    /// shade its own heat ([`crate::footprint`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extent_m: Option<Extent>,
+}
+
+/// An axis-aligned rectangle of the map, m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Extent {
+    pub min_xy_m: [f64; 2],
+    pub max_xy_m: [f64; 2],
 }
 
 impl Fire {
@@ -133,6 +145,7 @@ impl Fire {
             y_m: finite("fire y_m", y_m)?,
             radius_m,
             power_w: power_from_radius_w(radius_m),
+            extent_m: None,
         })
     }
 
@@ -145,6 +158,7 @@ impl Fire {
             y_m: finite("fire y_m", y_m)?,
             radius_m: radius_from_power_m(power_w),
             power_w,
+            extent_m: None,
         })
     }
 

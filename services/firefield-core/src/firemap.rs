@@ -345,11 +345,14 @@ impl FireMap {
                 if t.source == FireSource::Observed {
                     let mix = |old: f64, new: f64| old + alpha * (new - old);
                     let e = t.estimate();
-                    if let Ok(f) = Fire::from_radius(
+                    if let Ok(mut f) = Fire::from_radius(
                         mix(e.x_m, obs.fire.x_m),
                         mix(e.y_m, obs.fire.y_m),
                         mix(e.radius_m, obs.fire.radius_m),
                     ) {
+                        // The burning object where it was last seen (the modelled fire takes it
+                        // with the estimate, in the same steps).
+                        f.extent_m = obs.fire.extent_m;
                         t.follow(f, &params);
                         t.z_m = mix(t.z_m, obs.z_m);
                     }

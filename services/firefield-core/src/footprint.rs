@@ -7,15 +7,18 @@
 //!
 //! A fire's **own footprint** is the burning object: the obstacle cells that meet the fire's
 //! disc (radius `R` around its centre, every cell whose square it touches) and are 8-connected
-//! within it to the obstacle cell holding the fire's centre. The disc holds the fire fit's
-//! rectangle (`R` is the radius of the circle circumscribing the two largest extents of the hot
-//! cluster's bounding box, which are at least its two horizontal extents), so it holds every
-//! cell a point of the fire's hot cluster lies in; the connection to the centre keeps out what
-//! only stands near the fire. The footprint does not occlude its own fire; it still occludes
-//! every other fire, and every obstacle outside it (a wall beyond the object, or a wall beside
-//! a fire whose centre is in the open, as the paper's Algorithm 1 has it) occludes as before.
-//! The disc is convex and holds the fire's centre, so a ray from the fire leaves the footprint
-//! once: this is line of sight from the edge of the burning object instead of its centre.
+//! within it to a cell of the object. The object's cells are the obstacle cells that meet the
+//! fire's extent, the horizontal bounding box of the hot cluster it was fitted to, grown by one
+//! cell (a LiDAR return off a face lands in the cell beside it); for a fire without an extent
+//! (given by its radius or power), the obstacle cell holding its centre. The disc holds the
+//! extent (`R` circumscribes the two largest extents of the cluster's box, which are at least its
+//! two horizontal ones), so the whole object as far as it burns is in the footprint, and a wall
+//! it touches only as far as the disc reaches. The footprint does not occlude its own fire; it
+//! still occludes every other fire, and every obstacle outside it (a wall beyond the object, or
+//! a wall beside a flame whose hot points are not on it, as the paper's Algorithm 1 has it)
+//! occludes as before. The disc is convex and holds the fire's centre, so a ray from the fire
+//! leaves the footprint once: this is line of sight from the edge of the burning object instead
+//! of its centre.
 //!
 //! [`obstacles_seen_by`] is the obstacle grid as one fire sees it; every line-of-sight method
 //! (Bresenham rays, the linear sweep, the incremental field) decides on it, so they agree cell
@@ -73,8 +76,8 @@ pub fn disc_cells(spec: &GridSpec, fire: &Fire) -> Vec<usize> {
 }
 
 /// The obstacle cells of `fire`'s own footprint (ascending row-major indices): the cells that
-/// [`obstacles_seen_by`] clears. Empty for a fire whose centre is not on an obstacle (a fire in
-/// the open, or beside a wall). Linear in the cells of the disc's bounding box.
+/// [`obstacles_seen_by`] clears. Empty for a fire in the open, or beside a wall it does not
+/// burn on. Linear in the cells of the disc's bounding box.
 #[must_use]
 pub fn own_obstacle_cells(spec: &GridSpec, obstacle: &[bool], fire: &Fire) -> Vec<usize> {
     let is_obstacle = |(row, col): Cell| {
@@ -83,29 +86,52 @@ pub fn own_obstacle_cells(spec: &GridSpec, obstacle: &[bool], fire: &Fire) -> Ve
             .copied()
             .unwrap_or(false)
     };
-    let Some(centre) = spec.cell_of(fire.x_m, fire.y_m) else {
-        return Vec::new();
-    };
-    if !is_obstacle(centre) {
-        return Vec::new();
-    }
-    // A flood from the centre over the obstacle cells that meet the disc, in the disc's box.
     let (rows, cols) = disc_box(spec, fire);
     let (bw, bh) = (cols.len(), rows.len());
     let at = |(row, col): Cell| (row - rows.start) * bw + (col - cols.start);
-    let mut seen = vec![false; bw * bh];
-    let mut stack = vec![centre];
-    let mut own = Vec::new();
-    if let Some(s) = seen.get_mut(at(centre)) {
-        *s = true;
+    let in_box = |(row, col): Cell| rows.contains(&row) && cols.contains(&col);
+    // The object's cells: obstacles on its grown extent (or under its centre), in the disc.
+    let mut stack: Vec<Cell> = Vec::new();
+    match fire.extent_m {
+        Some(extent) => {
+            let res = spec.resolution_m();
+            for row in rows.clone() {
+                for col in cols.clone() {
+                    let x0 = spec.origin_x_m() + col as f64 * res;
+                    let y0 = spec.origin_y_m() + row as f64 * res;
+                    let meets = x0 + res >= extent.min_xy_m[0] - res
+                        && x0 <= extent.max_xy_m[0] + res
+                        && y0 + res >= extent.min_xy_m[1] - res
+                        && y0 <= extent.max_xy_m[1] + res;
+                    if meets && is_obstacle((row, col)) && meets_disc(spec, (row, col), fire) {
+                        stack.push((row, col));
+                    }
+                }
+            }
+        }
+        None => {
+            if let Some(centre) = spec.cell_of(fire.x_m, fire.y_m) {
+                if in_box(centre) && is_obstacle(centre) {
+                    stack.push(centre);
+                }
+            }
+        }
     }
+    // A flood from them over the obstacle cells that meet the disc, in the disc's box.
+    let mut seen = vec![false; bw * bh];
+    for &cell in &stack {
+        if let Some(s) = seen.get_mut(at(cell)) {
+            *s = true;
+        }
+    }
+    let mut own = Vec::new();
     while let Some((row, col)) = stack.pop() {
         own.push(row * spec.width() + col);
         for (dr, dc) in crate::plan::NEIGHBOURS {
             let Some(next) = crate::plan::neighbour(spec, (row, col), dr, dc) else {
                 continue;
             };
-            if !(rows.contains(&next.0) && cols.contains(&next.1)) {
+            if !in_box(next) {
                 continue;
             }
             let Some(s) = seen.get_mut(at(next)) else {
@@ -300,5 +326,49 @@ mod tests {
             let want = o && in_disc && (in_box || wall);
             assert_eq!(own.contains(&i), want, "cell at ({x:.2}, {y:.2})");
         }
+    }
+
+    #[test]
+    fn a_burning_box_seen_from_two_sides_is_its_fire_s_footprint() {
+        let spec = map();
+        let mut obstacle = vec![false; spec.len()];
+        // What a LiDAR sees of a 1 m box from its south-west: two faces; the inside unseen.
+        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, -0.4));
+        with_box(&spec, &mut obstacle, (-0.5, -0.5), (-0.4, 0.5));
+        let extent = crate::fire::Extent {
+            min_xy_m: [-0.5, -0.5],
+            max_xy_m: [0.5, 0.5],
+        };
+        let fire = Fire {
+            extent_m: Some(extent),
+            ..Fire::from_radius(0.0, 0.0, 2f64.sqrt() / 2.0).unwrap()
+        };
+        // Its centre is in the unseen inside, not on an obstacle: the extent finds the object.
+        assert!(!obstacle[spec.index(spec.cell_of(0.0, 0.0).unwrap())]);
+        let own = own_obstacle_cells(&spec, &obstacle, &fire);
+        let faces: Vec<usize> = (0..spec.len()).filter(|&i| obstacle[i]).collect();
+        assert_eq!(own, faces);
+        let (flux, _) = heat_flux(&spec, &obstacle, &[fire], LineOfSight::Linear);
+        let beside = spec.index(spec.cell_of(-0.85, -0.85).unwrap());
+        assert!(flux[beside] > 1000.0, "{} W/m² beside it", flux[beside]);
+    }
+
+    #[test]
+    fn a_flame_beside_a_wall_its_disc_reaches_is_shaded_by_it() {
+        let spec = map();
+        let mut obstacle = vec![false; spec.len()];
+        with_box(&spec, &mut obstacle, (0.45, -2.0), (0.6, 2.0));
+        // A flame 0.6 × 0.4 m whose circumscribed disc reaches into the wall; its hot points are
+        // not on the wall.
+        let extent = crate::fire::Extent {
+            min_xy_m: [-0.3, -0.2],
+            max_xy_m: [0.2, 0.2],
+        };
+        let fire = Fire {
+            extent_m: Some(extent),
+            ..Fire::from_radius(-0.05, 0.0, 0.5).unwrap()
+        };
+        assert!(disc_cells(&spec, &fire).iter().any(|&i| obstacle[i]));
+        assert!(own_obstacle_cells(&spec, &obstacle, &fire).is_empty());
     }
 }

@@ -396,12 +396,14 @@ fn garbage_in_the_optional_layers_is_drawn_around_not_panicked_on() {
             y_m: f64::NAN,
             radius_m: -1.0,
             power_w: f64::INFINITY,
+            extent_m: None,
         },
         Fire {
             x_m: 1e6,
             y_m: 0.0,
             radius_m: 1e5,
             power_w: 1e12,
+            extent_m: None,
         },
     ];
     let title = "µ ünïcode and a very long title ".repeat(20);

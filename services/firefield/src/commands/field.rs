@@ -126,6 +126,7 @@ impl FireSummary {
             y_m: self.y_m,
             radius_m: self.radius_m,
             power_w: self.power_w,
+            extent_m: None,
         }
     }
 }

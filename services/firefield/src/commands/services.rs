@@ -489,6 +489,7 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
                     y_m: f.y_m,
                     radius_m: f.radius_m,
                     power_w: f.power_w,
+                    extent_m: None,
                 })
                 .collect();
             let title = format!("firefield demo: {}", summary.scenario);
