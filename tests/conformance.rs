@@ -334,3 +334,60 @@ fn frame1_registration_takes_the_expected_temperatures() {
     let input = firefield_io::read_ply(&depth).unwrap();
     assert_eq!(cloud.points, input.points);
 }
+
+#[test]
+fn frame1_with_the_z_buffer_only_hides_points_never_changes_a_reading() {
+    // The services' rule on the same frame: a point hidden behind a nearer one on its pixel
+    // takes no reading; every other point takes the paper's.
+    let dir = tempfile::tempdir().unwrap();
+    let case = case("frame1_case.json");
+    let t = &case["thermal_from_depth"]["t"];
+    let q = &case["thermal_from_depth"]["q_xyzw"];
+    let extrinsic = [&t[0], &t[1], &t[2], &q[0], &q[1], &q[2], &q[3]]
+        .map(|v| f(v).to_string())
+        .join(",");
+    let out = dir.path().join("cloud.ply");
+    let (depth, thermal, info) = (
+        conformance("frame1_depth.ply"),
+        conformance("frame1_thermal_k.npy"),
+        conformance("frame1_thermal_camera_info.yaml"),
+    );
+    let s = firefield(&[
+        "fuse",
+        "--depth",
+        path_str(&depth),
+        "--thermal",
+        path_str(&thermal),
+        "--thermal-info",
+        path_str(&info),
+        "--thermal-from-depth",
+        &extrinsic,
+        "--occlusion",
+        "z-buffer",
+        "--out",
+        path_str(&out),
+        "--json",
+    ])
+    .assert_ok()
+    .json();
+    let occluded = s["n_occluded"].as_u64().unwrap();
+    assert!(
+        occluded > 0,
+        "the random cloud has points behind others on a pixel"
+    );
+    assert_eq!(
+        s["n_with_temperature"].as_u64().unwrap() + occluded,
+        case["n_with_temperature"].as_u64().unwrap()
+    );
+    let temps = firefield_io::read_ply(&out).unwrap().temperature_k.unwrap();
+    let want = npy_f64(&conformance("frame1_expected_temperature_k.npy"));
+    let hidden = temps
+        .iter()
+        .zip(&want)
+        .filter(|(got, want)| got.is_nan() && !want.is_nan())
+        .count();
+    assert_eq!(hidden as u64, occluded);
+    for (i, (got, want)) in temps.iter().zip(&want).enumerate() {
+        assert!(got.is_nan() || got == want, "point {i}: {got} vs {want}");
+    }
+}

@@ -39,6 +39,11 @@ pub struct Args {
     /// Points hotter than this are counted as hot, K.
     #[arg(long, default_value_t = DEFAULT_HOT_K, value_parser = args::finite)]
     hot_k: f64,
+    /// Which points of a pixel take its reading: `paper` (every point that lands on it, the
+    /// paper's rule and the conformance cases') or `z-buffer` (only the nearest, what the
+    /// thermal camera sees; the perception service's).
+    #[arg(long, value_enum, default_value_t = OcclusionArg::Paper)]
+    occlusion: OcclusionArg,
     /// The temperature-annotated cloud to write (binary little-endian PLY).
     #[arg(long)]
     out: PathBuf,
@@ -47,11 +52,20 @@ pub struct Args {
     json: bool,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OcclusionArg {
+    Paper,
+    ZBuffer,
+}
+
 #[derive(Debug, Serialize)]
 struct Summary {
     n_points_in: usize,
     n_invalid: usize,
     n_outside_view: usize,
+    /// Points in view but hidden from the thermal camera behind a nearer surface (no
+    /// temperature; not counted in `n_no_reading` nor `n_with_temperature`).
+    n_occluded: usize,
     n_no_reading: usize,
     n_with_temperature: usize,
     n_hot: usize,
@@ -74,7 +88,18 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let mut timing = Timing::default();
     let registered = timing
         .time("registration", || {
-            registration::register(&points, &thermal_from_depth, &camera, &image, a.hot_k)
+            let occlusion = match a.occlusion {
+                OcclusionArg::Paper => registration::Occlusion::Paper,
+                OcclusionArg::ZBuffer => registration::Occlusion::ZBuffer,
+            };
+            registration::register_with(
+                &points,
+                &thermal_from_depth,
+                &camera,
+                &image,
+                a.hot_k,
+                occlusion,
+            )
         })
         .with_context(|| format!("{} and {}", a.thermal.display(), a.thermal_info.display()))?;
     let kept = registered.points().copied().collect();
@@ -86,6 +111,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         n_points_in: s.n_points_in,
         n_invalid: s.n_invalid,
         n_outside_view: s.n_outside_view,
+        n_occluded: s.n_occluded,
         n_no_reading: s.n_no_reading,
         n_with_temperature: s.n_with_temperature,
         n_hot: s.n_hot,
