@@ -10,6 +10,7 @@ use crate::body;
 use crate::fire::{CHI, Caution, Fire};
 use crate::footprint;
 use crate::grid::{Cell, GridError, GridSpec};
+use crate::ground::{self, GroundMode, LocalGround, Returns};
 use crate::los;
 
 /// Radius around the robot whose observed cells define the local ground, m.
@@ -26,6 +27,8 @@ pub enum FieldError {
     NotFinite { name: &'static str, value: f64 },
     #[error("{name} must not be negative, got {value}")]
     Negative { name: &'static str, value: f64 },
+    #[error("{name} must be above zero, got {value}")]
+    NotPositive { name: &'static str, value: f64 },
 }
 
 /// The parameters of the field, validated on construction.
@@ -37,6 +40,9 @@ pub struct FieldParams {
     /// The local ground rounded to a multiple of this, m (0: the exact percentile, the paper's).
     #[serde(default)]
     ground_step_m: f64,
+    /// How the ground and the obstacles are found ([`ground`]); the paper's when absent.
+    #[serde(default)]
+    ground: GroundMode,
 }
 
 impl FieldParams {
@@ -56,7 +62,35 @@ impl FieldParams {
             h_robot_m,
             robot_radius_m,
             ground_step_m: 0.0,
+            ground: GroundMode::Paper,
         })
+    }
+
+    /// The same parameters with another ground mode (validated: a local mode's height finite
+    /// and above zero). [`GroundMode::Paper`] is the paper's Algorithm 1; the services use
+    /// `GroundMode::local(ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M)`.
+    pub fn with_ground(self, ground: GroundMode) -> Result<Self, FieldError> {
+        Ok(Self {
+            ground: ground.validated()?,
+            ..self
+        })
+    }
+
+    /// The same parameters in local ground mode with the default obstacle height
+    /// ([`ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M`]): what the services use.
+    #[must_use]
+    pub fn with_local_ground(self) -> Self {
+        Self {
+            ground: GroundMode::Local {
+                max_obstacle_height_m: ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M,
+            },
+            ..self
+        }
+    }
+
+    #[must_use]
+    pub fn ground_mode(&self) -> GroundMode {
+        self.ground
     }
 
     /// The same parameters with the local ground rounded to the nearest multiple of
@@ -91,8 +125,13 @@ impl FieldParams {
 
     /// The local ground of `heights` around the robot ([`HeightGrid::local_ground_m`]), rounded
     /// to the ground step.
+    /// In local mode, the ground of the robot's block ([`LocalGround::at`]), computed afresh.
     #[must_use]
     pub fn local_ground_m(&self, heights: &HeightGrid, robot_xy_m: (f64, f64)) -> Option<f64> {
+        if let GroundMode::Local { .. } = self.ground {
+            return LocalGround::compute(heights, self.ground_step_m)
+                .at(heights.spec(), robot_xy_m);
+        }
         let ground = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1)?;
         let step = self.ground_step_m;
         Some(if step > 0.0 {
@@ -131,6 +170,7 @@ impl Default for FieldParams {
             h_robot_m: 0.5,
             robot_radius_m: 0.0,
             ground_step_m: 0.0,
+            ground: GroundMode::Paper,
         }
     }
 }
@@ -154,11 +194,14 @@ impl std::ops::AddAssign for InsertStats {
     }
 }
 
-/// The maximum height seen in every cell, `-inf` where nothing was observed.
+/// The maximum height seen in every cell, `-inf` where nothing was observed; and, when it keeps
+/// them, each cell's returns ([`Returns`]) that [`GroundMode::Local`] judges.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeightGrid {
     spec: GridSpec,
     height_m: Vec<f32>,
+    /// Each cell's returns (`None`: the paper's grid, maximum heights only).
+    returns: Option<Returns>,
 }
 
 impl HeightGrid {
@@ -167,7 +210,32 @@ impl HeightGrid {
         Self {
             spec,
             height_m: vec![f32::NEG_INFINITY; spec.len()],
+            returns: None,
         }
+    }
+
+    /// A grid that keeps each cell's returns too (16 more bytes a cell), for
+    /// [`GroundMode::Local`]: its floor under a ceiling, free-space clearing.
+    #[must_use]
+    pub fn with_returns(spec: GridSpec) -> Self {
+        Self {
+            returns: Some(Returns::new(spec.len())),
+            ..Self::new(spec)
+        }
+    }
+
+    /// Starts keeping returns (a grid that keeps them already is left as it is): each observed
+    /// cell starts with one return at its maximum height, all a paper grid knows.
+    pub fn keep_returns(&mut self) {
+        if self.returns.is_none() {
+            self.returns = Some(Returns::from_heights(&self.height_m));
+        }
+    }
+
+    /// Each cell's returns, if the grid keeps them.
+    #[must_use]
+    pub fn returns(&self) -> Option<&Returns> {
+        self.returns.as_ref()
     }
 
     #[must_use]
@@ -194,14 +262,49 @@ impl HeightGrid {
                 continue;
             };
             stats.n_inside += 1;
-            let h = &mut self.height_m[self.spec.index(cell)];
+            let i = self.spec.index(cell);
+            let h = &mut self.height_m[i];
             *h = h.max(p.z as f32);
+            if let Some(returns) = self.returns.as_mut() {
+                returns.add(i, p.z);
+            }
         }
         stats
     }
 
-    /// [`Self::insert`], and the cells whose height it raised (row-major indices, sorted, each
-    /// once): what an incremental field needs to look at again.
+    /// A scan from a sensor at `origin` (map frame): free-space clearing of the kept returns
+    /// along each beam ([`ground`]: a beam between 5 cm and `max_obstacle_height_m` above a
+    /// cell's floor drops the cell's returns but its floor), then [`Self::insert_changed`] of
+    /// the points. Returns the cells whose height or returns changed (sorted, each once). The
+    /// maximum heights, the paper's, never go down; a grid that keeps no returns clears nothing.
+    pub fn insert_scan_from<'a>(
+        &mut self,
+        origin: Point3<f64>,
+        points: impl IntoIterator<Item = &'a Point3<f64>> + Clone,
+        max_obstacle_height_m: f64,
+    ) -> (InsertStats, Vec<usize>) {
+        let mut cleared = Vec::new();
+        if let Some(returns) = self.returns.as_mut() {
+            ground::clear_beams(
+                &self.spec,
+                returns,
+                origin,
+                points.clone(),
+                max_obstacle_height_m,
+                &mut cleared,
+            );
+        }
+        let (stats, mut changed) = self.insert_changed(points);
+        if !cleared.is_empty() {
+            changed.extend(cleared);
+            changed.sort_unstable();
+            changed.dedup();
+        }
+        (stats, changed)
+    }
+
+    /// [`Self::insert`], and the cells whose height it raised or whose kept returns it changed
+    /// (row-major indices, sorted, each once): what an incremental field needs to look at again.
     pub fn insert_changed<'a>(
         &mut self,
         points: impl IntoIterator<Item = &'a Point3<f64>>,
@@ -225,8 +328,12 @@ impl HeightGrid {
             let z = p.z as f32;
             // `max` as `insert` takes it: a NaN height is replaced, never kept.
             let raised = h.max(z);
-            if raised.to_bits() != h.to_bits() {
-                *h = raised;
+            let mut change = raised.to_bits() != h.to_bits();
+            *h = raised;
+            if let Some(returns) = self.returns.as_mut() {
+                change |= returns.add(i, p.z);
+            }
+            if change {
                 changed.push(i);
             }
         }
@@ -1013,8 +1120,44 @@ impl Field {
     /// The local ground, the obstacles and their inflation of `heights` into `self` (for its
     /// spec and parameters), buffers reused.
     pub(crate) fn geometry_into(&mut self, heights: &HeightGrid, robot_xy_m: (f64, f64)) {
-        self.ground_m = self.params.local_ground_m(heights, robot_xy_m);
-        heights.obstacles_into(self.ground_m, self.params.h_robot_m(), &mut self.obstacle);
+        self.geometry_with_into(heights, robot_xy_m, None);
+    }
+
+    /// [`Self::geometry_into`] with the local ground already computed (`local`; in local mode,
+    /// computed here when `None`; ignored in the paper's).
+    pub(crate) fn geometry_with_into(
+        &mut self,
+        heights: &HeightGrid,
+        robot_xy_m: (f64, f64),
+        local: Option<&LocalGround>,
+    ) {
+        let computed;
+        let local = match (self.params.ground_mode(), local) {
+            (GroundMode::Local { .. }, None) => {
+                computed = LocalGround::compute(heights, self.params.ground_step_m());
+                Some(&computed)
+            }
+            (_, local) => local,
+        };
+        if let (
+            GroundMode::Local {
+                max_obstacle_height_m,
+            },
+            Some(local),
+        ) = (self.params.ground_mode(), local)
+        {
+            self.ground_m = local.at(&self.spec, robot_xy_m);
+            ground::obstacles_into(
+                heights,
+                local,
+                self.params.h_robot_m(),
+                max_obstacle_height_m,
+                &mut self.obstacle,
+            );
+        } else {
+            self.ground_m = self.params.local_ground_m(heights, robot_xy_m);
+            heights.obstacles_into(self.ground_m, self.params.h_robot_m(), &mut self.obstacle);
+        }
         inflate_into(
             &self.spec,
             &self.obstacle,

@@ -14,6 +14,13 @@
 //!   contribution per cell to avoid it would cost 8 bytes per cell per fire). No obstacle,
 //!   ground, inflation or other fire's visibility work.
 //!
+//! In [`GroundMode::Local`] (the services' mode), the obstacle flag of a cell depends on its
+//! own returns and its block's ground ([`crate::ground`]). A scan (with free-space clearing,
+//! [`IncrementalField::insert_scan_from`]) computes every block's ground again (the floors'
+//! runs: linear in the cells, a few per cent of a full update); if any block's ground moved,
+//! a full update; otherwise only the cells whose returns changed can flip, and the window path
+//! above follows. Moving the robot only moves the ground reported for it.
+//!
 //! The result equals [`Field::compute`] on the same inputs, cell for cell and bit for bit
 //! (tested on random scans, robot moves and fire moves).
 
@@ -27,6 +34,7 @@ use crate::field::{
 use crate::fire::{CHI, Fire};
 use crate::footprint;
 use crate::grid::GridSpec;
+use crate::ground::{self, GroundMode, LocalGround};
 use crate::los::Occluders;
 
 /// What an update recomputed.
@@ -99,19 +107,25 @@ pub struct IncrementalField {
     visible: Vec<Option<Vec<bool>>>,
     /// The cells whose flux or occupancy may have changed since [`Self::take_changed`].
     changed: Changed,
+    /// In local ground mode, the ground of every block the field was computed with.
+    local: Option<LocalGround>,
 }
 
 impl IncrementalField {
     /// The field of these inputs, computed in full. `Bresenham` and `Linear` decide line of
-    /// sight alike; both are kept up to date with the linear sweep.
+    /// sight alike; both are kept up to date with the linear sweep. In local ground mode the
+    /// heights start keeping returns if they did not ([`HeightGrid::keep_returns`]).
     #[must_use]
     pub fn new(
-        heights: HeightGrid,
+        mut heights: HeightGrid,
         robot_xy_m: (f64, f64),
         fires: &[Fire],
         params: FieldParams,
         mode: LineOfSight,
     ) -> Self {
+        if params.ground_mode() != GroundMode::Paper {
+            heights.keep_returns();
+        }
         let empty = Field::empty(*heights.spec(), params, fires);
         let mut state = Self {
             heights,
@@ -121,6 +135,7 @@ impl IncrementalField {
             occluders: None,
             visible: Vec::new(),
             changed: Changed::Everything,
+            local: None,
         };
         state.recompute();
         state
@@ -148,7 +163,15 @@ impl IncrementalField {
     /// Everything again, from the heights, the robot and the fires, into the buffers of the
     /// last update (a full update that repeats faults in no fresh pages).
     fn recompute(&mut self) {
-        self.field.geometry_into(&self.heights, self.robot_xy_m);
+        self.local = (self.field.params.ground_mode() != GroundMode::Paper)
+            .then(|| LocalGround::compute(&self.heights, self.field.params.ground_step_m()));
+        self.recompute_with_local();
+    }
+
+    /// [`Self::recompute`] with `self.local` already up to date.
+    fn recompute_with_local(&mut self) {
+        self.field
+            .geometry_with_into(&self.heights, self.robot_xy_m, self.local.as_ref());
         self.occluders = visibility_masks_into(
             &self.field.spec,
             &self.field.obstacle,
@@ -160,10 +183,15 @@ impl IncrementalField {
     }
 
     /// New parameters: everything again, on the same heights, robot and fires (buffers
-    /// reused). Unchanged parameters change nothing.
+    /// reused). Unchanged parameters change nothing. The one call that switches a field to
+    /// local ground mode (`params.with_local_ground()`): the heights start keeping returns,
+    /// one per observed cell at its maximum height, and the scans that follow add theirs.
     pub fn set_params(&mut self, params: FieldParams) -> FieldUpdate {
         if params == self.field.params {
             return FieldUpdate::Unchanged;
+        }
+        if params.ground_mode() != GroundMode::Paper {
+            self.heights.keep_returns();
         }
         self.field.params = params;
         self.recompute();
@@ -177,9 +205,14 @@ impl IncrementalField {
         self.changed = Changed::Everything;
     }
 
-    /// Moves the robot: only the local ground depends on it.
+    /// Moves the robot: only the local ground depends on it (in local ground mode, only the
+    /// ground reported for it: no obstacle does).
     pub fn set_robot(&mut self, robot_xy_m: (f64, f64)) -> FieldUpdate {
         self.robot_xy_m = robot_xy_m;
+        if let Some(local) = &self.local {
+            self.field.ground_m = local.at(&self.field.spec, robot_xy_m);
+            return FieldUpdate::Unchanged;
+        }
         let ground_m = self.field.params.local_ground_m(&self.heights, robot_xy_m);
         if ground_m == self.field.ground_m {
             FieldUpdate::Unchanged
@@ -189,22 +222,77 @@ impl IncrementalField {
         }
     }
 
-    /// Adds a LiDAR scan (map frame) to the heights and updates the field.
+    /// Adds a LiDAR scan (map frame) to the heights and updates the field (no free-space
+    /// clearing: the sensor's origin is not known; see [`Self::insert_scan_from`]).
     pub fn insert_scan<'a>(
         &mut self,
         points: impl IntoIterator<Item = &'a Point3<f64>>,
     ) -> (InsertStats, FieldUpdate) {
-        let (stats, raised) = self.heights.insert_changed(points);
-        if raised.is_empty() {
-            return (stats, FieldUpdate::Unchanged);
+        let (stats, changed) = self.heights.insert_changed(points);
+        (stats, self.update_cells(changed))
+    }
+
+    /// Adds a LiDAR scan (map frame) taken from a sensor at `origin` (map frame): free-space
+    /// clearing along its beams, then its returns ([`HeightGrid::insert_scan_from`], clearing
+    /// up to the local mode's obstacle height, or the default one in the paper's mode, where
+    /// only the kept returns are cleared and the field does not change for it).
+    pub fn insert_scan_from<'a>(
+        &mut self,
+        origin: Point3<f64>,
+        points: impl IntoIterator<Item = &'a Point3<f64>> + Clone,
+    ) -> (InsertStats, FieldUpdate) {
+        let max_obstacle_height_m = self
+            .field
+            .params
+            .ground_mode()
+            .max_obstacle_height_m()
+            .unwrap_or(ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M);
+        let (stats, changed) = self
+            .heights
+            .insert_scan_from(origin, points, max_obstacle_height_m);
+        (stats, self.update_cells(changed))
+    }
+
+    /// The field again after the heights or returns of the `changed` cells changed.
+    fn update_cells(&mut self, changed: Vec<usize>) -> FieldUpdate {
+        if changed.is_empty() {
+            return FieldUpdate::Unchanged;
         }
+        if let GroundMode::Local {
+            max_obstacle_height_m,
+        } = self.field.params.ground_mode()
+        {
+            let local = LocalGround::compute(&self.heights, self.field.params.ground_step_m());
+            if self.local.as_ref() != Some(&local) {
+                self.local = Some(local);
+                self.recompute_with_local();
+                return FieldUpdate::Full;
+            }
+            // The same grounds: a cell's flag changes only if its returns did.
+            let h_robot_m = self.field.params.h_robot_m();
+            let flipped: Vec<usize> = changed
+                .into_iter()
+                .filter(|&i| {
+                    let now = ground::is_obstacle(
+                        &self.heights,
+                        &local,
+                        i,
+                        h_robot_m,
+                        max_obstacle_height_m,
+                    );
+                    self.field.obstacle.get(i).is_some_and(|&was| was != now)
+                })
+                .collect();
+            return self.flip(&flipped);
+        }
+        let raised = changed;
         let ground_m = self
             .field
             .params
             .local_ground_m(&self.heights, self.robot_xy_m);
         if ground_m != self.field.ground_m {
             self.recompute();
-            return (stats, FieldUpdate::Full);
+            return FieldUpdate::Full;
         }
         // The same ground: a cell's flag changes only if its height did.
         let h_robot_m = self.field.params.h_robot_m();
@@ -220,8 +308,14 @@ impl IncrementalField {
                 self.field.obstacle.get(i).is_some_and(|&was| was != now)
             })
             .collect();
+        self.flip(&flipped)
+    }
+
+    /// Flips the obstacle flag of the `flipped` cells and updates inflation, visibility, flux
+    /// and occupancy around them.
+    fn flip(&mut self, flipped: &[usize]) -> FieldUpdate {
         if flipped.is_empty() {
-            return (stats, FieldUpdate::Unchanged);
+            return FieldUpdate::Unchanged;
         }
         let spec = self.field.spec;
         // The fires whose own footprint held an obstacle before the change.
@@ -233,17 +327,17 @@ impl IncrementalField {
                 !footprint::own_obstacle_cells(&spec, &self.field.obstacle, fire).is_empty()
             })
             .collect();
-        for &i in &flipped {
+        for &i in flipped {
             if let Some(o) = self.field.obstacle.get_mut(i) {
                 *o = !*o;
             }
         }
-        let mut dirty = self.reinflate(&flipped);
+        let mut dirty = self.reinflate(flipped);
         // The flipped cells themselves, whatever their inflation did: a consumer of the obstacle
         // grid looks at the changed window too.
-        dirty.extend_from_slice(&flipped);
+        dirty.extend_from_slice(flipped);
         if let Some(occluders) = self.occluders.as_mut() {
-            occluders.update(&self.field.obstacle, &flipped);
+            occluders.update(&self.field.obstacle, flipped);
         }
         if let Some(occluders) = &self.occluders {
             let fires = self.field.fires.iter().zip(&owned_before);
@@ -255,7 +349,7 @@ impl IncrementalField {
                 if !owned && footprint::own_obstacle_cells(&spec, obstacle, fire).is_empty() {
                     // No flipped cell is in the footprint: the fire sees the obstacles as they
                     // are, and only the flipped cells' shadow cones change.
-                    dirty.extend(occluders.update_visibility((fire.x_m, fire.y_m), mask, &flipped));
+                    dirty.extend(occluders.update_visibility((fire.x_m, fire.y_m), mask, flipped));
                 } else {
                     // A burning object's cells: its sweep again, on its own obstacles.
                     let before = mask.clone();
@@ -268,11 +362,10 @@ impl IncrementalField {
         dirty.sort_unstable();
         dirty.dedup();
         self.reevaluate(&dirty);
-        let update = FieldUpdate::Window {
+        FieldUpdate::Window {
             flipped: flipped.len(),
             cells: dirty.len(),
-        };
-        (stats, update)
+        }
     }
 
     /// Inflation again around the `flipped` obstacle cells; returns the cells it changed.
@@ -645,6 +738,95 @@ mod tests {
                     assert!(windows > 5, "{w}x{h} {mode:?}: {windows} window updates");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn incremental_updates_equal_the_full_field_cell_for_cell_in_local_ground_mode() {
+        let mut rng = SplitMix64::new(67);
+        for (case, (w, h)) in [(90, 70), (400, 340), (240, 480)].into_iter().enumerate() {
+            for mode in [LineOfSight::Linear, LineOfSight::None] {
+                let radius_m = if case % 2 == 0 { 0.3 } else { 0.0 };
+                let params = FieldParams::new(Caution::default(), 0.5, radius_m)
+                    .unwrap()
+                    .with_ground_step_m(if case == 1 { 0.01 } else { 0.0 })
+                    .unwrap()
+                    .with_local_ground();
+                // A paper grid: the incremental field starts keeping its returns.
+                let heights = ground(&mut rng, w, h);
+                let spec = *heights.spec();
+                let mut fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
+                let mut robot = (0.0, 0.0);
+                let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
+                assert!(state.heights().returns().is_some());
+                assert_same(&state, robot, mode, "new");
+                let (mut windows, mut cleared) = (0, 0);
+                for step in 0..40 {
+                    let what = format!("local {w}x{h} {mode:?} step {step}");
+                    let before = state.field().clone();
+                    match step % 6 {
+                        0 => {
+                            let fire = random_fire(&mut rng, &spec);
+                            state.move_fire(0, fire);
+                            fires[0] = fire;
+                        }
+                        1 => {
+                            robot = (rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+                            state.set_robot(robot);
+                        }
+                        2 => {
+                            let points = scan(&mut rng, &spec);
+                            let (_, update) = state.insert_scan(&points);
+                            windows += usize::from(matches!(update, FieldUpdate::Window { .. }));
+                        }
+                        _ => {
+                            // From a sensor 0.5 m up somewhere on the map: beams clear walls.
+                            let origin = Point3::new(
+                                rng.range(-2.0, 2.0),
+                                rng.range(-2.0, 2.0),
+                                rng.range(0.3, 1.0),
+                            );
+                            let points = scan(&mut rng, &spec);
+                            let (_, update) = state.insert_scan_from(origin, &points);
+                            windows += usize::from(matches!(update, FieldUpdate::Window { .. }));
+                            let after = &state.field().obstacle;
+                            cleared += before
+                                .obstacle
+                                .iter()
+                                .zip(after)
+                                .filter(|&(&was, &now)| was && !now)
+                                .count();
+                        }
+                    }
+                    assert_eq!(state.field().fires, fires, "{what}");
+                    assert_same(&state, robot, mode, &what);
+                    let changed = state.take_changed();
+                    assert_covers(&before, state.field(), changed, &what);
+                }
+                if case > 0 {
+                    assert!(windows > 3, "{w}x{h} {mode:?}: {windows} window updates");
+                    assert!(cleared > 0, "{w}x{h} {mode:?}: nothing cleared");
+                }
+            }
+        }
+        // Back to the paper's mode, and to local again: one call each.
+        let heights = ground(&mut rng, 120, 100);
+        let spec = *heights.spec();
+        let fires = [random_fire(&mut rng, &spec)];
+        let paper = FieldParams::default();
+        let mut state =
+            IncrementalField::new(heights, (0.0, 0.0), &fires, paper, LineOfSight::Linear);
+        assert!(state.heights().returns().is_none());
+        for params in [paper.with_local_ground(), paper, paper.with_local_ground()] {
+            assert_eq!(state.set_params(params), FieldUpdate::Full);
+            let points = scan(&mut rng, &spec);
+            state.insert_scan_from(Point3::new(0.0, 0.0, 0.5), &points);
+            assert_same(
+                &state,
+                (0.0, 0.0),
+                LineOfSight::Linear,
+                &format!("{params:?}"),
+            );
         }
     }
 

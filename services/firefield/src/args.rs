@@ -62,6 +62,11 @@ pub fn xy(s: &str) -> Result<(f64, f64), String> {
     finite_tuple::<2>(s).map(|[x, y]| (x, y))
 }
 
+/// `X,Y,Z` in metres.
+pub fn xyz(s: &str) -> Result<(f64, f64, f64), String> {
+    finite_tuple::<3>(s).map(|[x, y, z]| (x, y, z))
+}
+
 /// `X,Y,V`: a position and a positive value (a radius or a power).
 pub fn xy_positive(s: &str) -> Result<(f64, f64, f64), String> {
     let [x, y, v] = finite_tuple::<3>(s)?;
@@ -105,6 +110,8 @@ mod tests {
         assert!(xy("1,inf").is_err());
         assert!(xy("1,x").unwrap_err().contains("not a number"));
         assert!(xy_positive("1,2,0").is_err());
+        assert_eq!(xyz("1,-2,0.5"), Ok((1.0, -2.0, 0.5)));
+        assert!(xyz("1,2").is_err());
         assert!(positive("0").is_err());
         assert!(non_negative("-0.1").is_err());
         assert_eq!(at_least_one(" 20 "), Ok(20));

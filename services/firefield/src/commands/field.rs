@@ -4,9 +4,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use firefield_core::detect::{DEFAULT_MIN_FIRE_POINTS, DEFAULT_MIN_FIRE_RADIUS_M, FireRule};
-use firefield_core::field::{Field, FieldParams, HeightGrid, LineOfSight};
+use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
 use firefield_core::fire::{Caution, Fire};
 use firefield_core::grid::GridSpec;
+use firefield_core::ground::{DEFAULT_MAX_OBSTACLE_HEIGHT_M, GroundMode};
+use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
 use super::cluster::DetectArgs;
@@ -19,9 +21,27 @@ pub const SUMMARY_FILE: &str = "field.json";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// LiDAR points in the map frame (PLY, x y z).
-    #[arg(long)]
-    lidar: PathBuf,
+    /// LiDAR points in the map frame (PLY, x y z). Repeatable: scans in order (which matters only
+    /// to free-space clearing, --lidar-origin).
+    #[arg(long, required = true)]
+    lidar: Vec<PathBuf>,
+    /// How the ground and the obstacles are found: `paper`, Algorithm 1 (each cell's highest
+    /// return against one ground, the 20th percentile within 10 m of the robot); `local`, each
+    /// cell's returns against the ground of its own 2 m block (the 20th percentile of the
+    /// lowest returns within 10 m of it), returns above --max-obstacle-height-m ignored (a
+    /// ceiling hides no wall), and free-space clearing with --lidar-origin (the services' mode).
+    #[arg(long, value_enum, value_name = "MODE")]
+    ground: Option<GroundArg>,
+    /// With --ground local: returns higher than this above the local ground are not
+    /// obstacles, m [default: 2].
+    #[arg(long, value_name = "H", requires = "ground", value_parser = args::positive)]
+    max_obstacle_height_m: Option<f64>,
+    /// With --ground local: the sensor position X,Y,Z of a --lidar scan (map frame), one per
+    /// --lidar in their order. Each scan's beams clear the cells they pass through before their
+    /// return of what earlier scans saw there (a person who walked away, a door opened). Without
+    /// it nothing is cleared: a cloud may have been gathered from many places.
+    #[arg(long = "lidar-origin", value_name = "X,Y,Z", requires = "ground", value_parser = args::xyz, allow_hyphen_values = true)]
+    lidar_origins: Vec<(f64, f64, f64)>,
     /// Robot position X,Y: the local ground is taken within 10 m of it.
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
     robot: (f64, f64),
@@ -76,6 +96,12 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum GroundArg {
+    Paper,
+    Local,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -152,6 +178,14 @@ pub struct Summary {
     pub robot: (f64, f64),
     /// Local ground height, or null when nothing was observed within 10 m of the robot.
     pub ground_height_m: Option<f64>,
+    /// "paper" or "local" (--ground); in local mode `ground_height_m` is the ground of the
+    /// robot's block.
+    #[serde(default = "paper")]
+    pub ground_mode: String,
+    /// With --ground local, the height above the local ground above which returns are not
+    /// obstacles, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_obstacle_height_m: Option<f64>,
     pub caution: f64,
     pub q_danger_w_m2: f64,
     pub h_robot_m: f64,
@@ -175,9 +209,36 @@ pub struct Summary {
     timing_ms: Timing,
 }
 
+fn paper() -> String {
+    GroundMode::Paper.name().to_owned()
+}
+
+/// The ground mode of the command line.
+fn ground_mode(a: &Args) -> Result<GroundMode> {
+    if a.ground == Some(GroundArg::Local) {
+        return Ok(GroundMode::local(
+            a.max_obstacle_height_m
+                .unwrap_or(DEFAULT_MAX_OBSTACLE_HEIGHT_M),
+        )?);
+    }
+    if a.max_obstacle_height_m.is_some() || !a.lidar_origins.is_empty() {
+        anyhow::bail!("--max-obstacle-height-m and --lidar-origin need --ground local");
+    }
+    Ok(GroundMode::Paper)
+}
+
 pub fn run(a: &Args) -> Result<Outcome> {
     let spec = GridSpec::square(a.size_m, a.resolution_m, a.origin)?;
-    let params = FieldParams::new(Caution::new(a.caution)?, a.h_robot_m, a.robot_radius_m)?;
+    let ground = ground_mode(a)?;
+    if !a.lidar_origins.is_empty() && a.lidar_origins.len() != a.lidar.len() {
+        anyhow::bail!(
+            "{} --lidar-origin for {} --lidar: give one per scan",
+            a.lidar_origins.len(),
+            a.lidar.len()
+        );
+    }
+    let params = FieldParams::new(Caution::new(a.caution)?, a.h_robot_m, a.robot_radius_m)?
+        .with_ground(ground)?;
     let q_danger = params.q_danger_w_m2();
 
     let mut fires = Vec::new();
@@ -195,9 +256,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         detection = Some(summary);
     }
 
-    let lidar = files::read_ply(&a.lidar)?;
-    let mut heights = HeightGrid::new(spec);
-    let stats = timing.time("height_grid", || heights.insert(&lidar.points));
+    let (heights, stats, n_lidar_points) = height_grid(a, spec, ground, &mut timing)?;
     let mode = match a.line_of_sight {
         LosArg::Bresenham => LineOfSight::Bresenham,
         LosArg::Linear => LineOfSight::Linear,
@@ -219,12 +278,14 @@ pub fn run(a: &Args) -> Result<Outcome> {
         },
         robot: a.robot,
         ground_height_m: field.ground_m,
+        ground_mode: ground.name().to_owned(),
+        max_obstacle_height_m: ground.max_obstacle_height_m(),
         caution: a.caution,
         q_danger_w_m2: q_danger,
         h_robot_m: a.h_robot_m,
         robot_radius_m: a.robot_radius_m,
         line_of_sight: format!("{mode:?}").to_lowercase(),
-        n_lidar_points: lidar.points.len(),
+        n_lidar_points,
         n_lidar_outside: stats.n_outside,
         n_lidar_invalid: stats.n_invalid,
         n_observed_cells: heights.n_observed(),
@@ -255,6 +316,43 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let json = serde_json::to_vec_pretty(&summary)?;
     files::write(&a.out.join(SUMMARY_FILE), &json)?;
     Outcome::new(&summary, a.json)
+}
+
+/// The height grid of the --lidar scans in order (timed as `height_grid`), with free-space
+/// clearing from their --lidar-origin in local mode; what the insertions counted, and the
+/// number of points read.
+fn height_grid(
+    a: &Args,
+    spec: GridSpec,
+    ground: GroundMode,
+    timing: &mut Timing,
+) -> Result<(HeightGrid, InsertStats, usize)> {
+    let scans = a
+        .lidar
+        .iter()
+        .map(|path| files::read_ply(path).map(|cloud| cloud.points))
+        .collect::<Result<Vec<_>>>()?;
+    let n_lidar_points = scans.iter().map(Vec::len).sum();
+    let mut heights = match ground {
+        GroundMode::Paper => HeightGrid::new(spec),
+        GroundMode::Local { .. } => HeightGrid::with_returns(spec),
+    };
+    let stats = timing.time("height_grid", || {
+        let mut stats = InsertStats::default();
+        for (k, points) in scans.iter().enumerate() {
+            stats += match (a.lidar_origins.get(k), ground.max_obstacle_height_m()) {
+                (Some(&(x, y, z)), Some(max_obstacle_height_m)) => {
+                    let origin = Point3::new(x, y, z);
+                    heights
+                        .insert_scan_from(origin, points, max_obstacle_height_m)
+                        .0
+                }
+                _ => heights.insert(points),
+            };
+        }
+        stats
+    });
+    Ok((heights, stats, n_lidar_points))
 }
 
 /// The fires of `--hot-cloud`: the paper's pick (the largest cluster, whatever its size: the

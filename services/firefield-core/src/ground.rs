@@ -1,0 +1,807 @@
+//! A ground that follows the floor, obstacles that can be seen gone, and a ceiling that hides
+//! nothing (issue 16 item 3): [`GroundMode::Local`], beside the paper's [`GroundMode::Paper`].
+//!
+//! The paper's Algorithm 1 keeps one height per cell, the highest return, and one ground for
+//! the whole map, the 20th percentile of those heights within 10 m of the robot. Under a
+//! ceiling every cell's highest return is the ceiling, so the ground is the ceiling and the
+//! walls vanish; an obstacle once seen is an obstacle for ever; a ramp or a step is judged
+//! against the ground where the robot is. Local mode, as Nav2's obstacle layer and elevation
+//! mapping do:
+//!
+//! - **Returns per cell** ([`Returns`]): up to [`RETURNS_PER_CELL`] distinct heights of the
+//!   cell's returns, quantised to [`HEIGHT_QUANTUM_M`] (1 cm, saturating at ±327 m), ascending.
+//!   When a cell has more distinct heights, the one between its lowest and its highest whose
+//!   removal leaves the narrowest gap is dropped: the lowest and the highest are always kept,
+//!   the others stay spread over the cell's extent (a wall from 0 to 2.6 m keeps heights about
+//!   every 0.4 m or closer, so one lies between `h_robot_m` and `max_obstacle_height_m`), and
+//!   every kept height is one that was seen. A cell's **floor** is its lowest return: the floor
+//!   under a ceiling, not the ceiling.
+//! - **Local ground** ([`LocalGround`]): the map is cut into square blocks of
+//!   [`GROUND_BLOCK_M`] (in whole cells, at least one); the ground of every cell of a block is
+//!   the 20th percentile (NumPy's linear method, as [`crate::field::percentile_linear`]) of the
+//!   floors of the observed cells of the blocks whose centres lie within 10 m of the block's
+//!   centre. Each block's floors are kept as runs of equal quantised heights, so the cost is
+//!   O(cells) to gather the floors plus, per block, the neighbouring blocks' runs sorted: about
+//!   80 blocks of a few runs each on a floor (a few thousand blocks on a 200 m map, far from the
+//!   cells × window of a per-cell percentile).
+//! - **Obstacles**: a cell is an obstacle when one of its returns lies more than `h_robot_m`
+//!   and at most `max_obstacle_height_m` above its local ground. A ceiling, a hanging lamp or a
+//!   tree's canopy above `max_obstacle_height_m` is not an obstacle.
+//! - **Free-space clearing** ([`crate::field::HeightGrid::insert_scan_from`]): a beam from the
+//!   sensor's origin to its return passes through the cells strictly between the origin's cell
+//!   and the return's cell (the Bresenham line, [`crate::los::bresenham`], out to
+//!   [`MAX_CLEAR_RANGE_M`] from the origin). Where its height over such a cell lies between
+//!   [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` above the cell's floor, the beam saw
+//!   free space where an obstacle standing on that floor would have been: the cell keeps only its
+//!   floor (its other returns are dropped), as Nav2's obstacle layer clears a whole column. A
+//!   person who walked away, a door opened, a LiDAR outlier. A scan clears before it marks, so it
+//!   never clears what it sees itself. Linear in each beam's cells.
+//!
+//! Known limits: on a slope the 20th percentile of a 10 m disc lies about 5 m downhill, so a
+//! slope steeper than about `h_robot_m / 5 m` (0.1 for a 0.5 m robot) marks its uphill cells;
+//! a cell seen only from above keeps its lowest return as its floor (a table top seen from
+//! above is its own floor until the floor under it is seen).
+
+use nalgebra::Point3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::field::{FieldError, GROUND_PERCENTILE, GROUND_RADIUS_M, HeightGrid};
+use crate::grid::GridSpec;
+use crate::los;
+
+/// The services' and `--ground local`'s default: returns higher above the local ground are not
+/// obstacles, m.
+pub const DEFAULT_MAX_OBSTACLE_HEIGHT_M: f64 = 2.0;
+/// Side of the blocks that share one local ground, m (rounded to whole cells, at least one).
+pub const GROUND_BLOCK_M: f64 = 2.0;
+/// The most distinct heights kept per cell.
+pub const RETURNS_PER_CELL: usize = 8;
+/// Heights are kept in steps of this, m.
+pub const HEIGHT_QUANTUM_M: f64 = 0.01;
+/// A beam lower than this above a cell's floor (a floor return's own beam) clears nothing, m.
+pub const CLEAR_ABOVE_FLOOR_M: f64 = 0.05;
+/// Beams clear cells out to this distance from the sensor, m (the work per beam is bounded).
+pub const MAX_CLEAR_RANGE_M: f64 = 30.0;
+
+/// An empty slot of a cell's returns.
+const EMPTY: i16 = i16::MIN;
+
+/// How the ground and the obstacles are found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "mode")]
+pub enum GroundMode {
+    /// The paper's Algorithm 1: each cell's highest return against one ground around the robot.
+    #[default]
+    Paper,
+    /// Each cell's returns against the ground of its own block; returns higher than
+    /// `max_obstacle_height_m` above that ground are not obstacles (the module's description).
+    Local { max_obstacle_height_m: f64 },
+}
+
+impl GroundMode {
+    /// [`GroundMode::Local`], its height finite and above zero.
+    pub fn local(max_obstacle_height_m: f64) -> Result<Self, FieldError> {
+        check_max_obstacle_height(max_obstacle_height_m)?;
+        Ok(Self::Local {
+            max_obstacle_height_m,
+        })
+    }
+
+    /// Checks the parameters of the mode (a deserialised one too).
+    pub(crate) fn validated(self) -> Result<Self, FieldError> {
+        match self {
+            Self::Paper => Ok(self),
+            Self::Local {
+                max_obstacle_height_m,
+            } => Self::local(max_obstacle_height_m),
+        }
+    }
+
+    /// The height above which returns are not obstacles, in local mode.
+    #[must_use]
+    pub fn max_obstacle_height_m(self) -> Option<f64> {
+        match self {
+            Self::Paper => None,
+            Self::Local {
+                max_obstacle_height_m,
+            } => Some(max_obstacle_height_m),
+        }
+    }
+
+    /// `"paper"` or `"local"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Local { .. } => "local",
+        }
+    }
+}
+
+fn check_max_obstacle_height(value: f64) -> Result<(), FieldError> {
+    let name = "max_obstacle_height_m";
+    if !value.is_finite() {
+        return Err(FieldError::NotFinite { name, value });
+    }
+    if value <= 0.0 {
+        return Err(FieldError::NotPositive { name, value });
+    }
+    Ok(())
+}
+
+/// A height in quanta of [`HEIGHT_QUANTUM_M`], saturating (never [`EMPTY`]).
+fn quantise(z_m: f64) -> i16 {
+    (z_m / HEIGHT_QUANTUM_M).round().clamp(-32767.0, 32767.0) as i16
+}
+
+/// The height of a quantised value, m.
+#[must_use]
+fn height_of(q: i16) -> f64 {
+    f64::from(q) / 100.0
+}
+
+/// Per cell, up to [`RETURNS_PER_CELL`] distinct quantised heights, ascending (the module's
+/// description): 16 bytes a cell.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Returns {
+    cells: Vec<[i16; RETURNS_PER_CELL]>,
+}
+
+impl Returns {
+    pub(crate) fn new(len: usize) -> Self {
+        Self {
+            cells: vec![[EMPTY; RETURNS_PER_CELL]; len],
+        }
+    }
+
+    /// One return per observed cell, at its height (what a paper height grid knows).
+    pub(crate) fn from_heights(heights_m: &[f32]) -> Self {
+        Self {
+            cells: heights_m.iter().map(|&h| single(h)).collect(),
+        }
+    }
+
+    /// The heights kept for cell `index`, m, ascending.
+    #[must_use]
+    pub fn heights_m(&self, index: usize) -> Vec<f64> {
+        self.cells.get(index).map_or_else(Vec::new, |slot| {
+            values(slot).iter().map(|&q| height_of(q)).collect()
+        })
+    }
+
+    /// The lowest return of cell `index` (its floor), m.
+    #[must_use]
+    pub fn floor_m(&self, index: usize) -> Option<f64> {
+        self.cells.get(index).and_then(floor).map(height_of)
+    }
+
+    /// Adds a return at `z_m` to cell `index`; whether the cell's returns changed.
+    pub(crate) fn add(&mut self, index: usize, z_m: f64) -> bool {
+        self.cells
+            .get_mut(index)
+            .is_some_and(|slot| add(slot, quantise(z_m)))
+    }
+}
+
+/// The cell of a paper height: one return, or none.
+fn single(h: f32) -> [i16; RETURNS_PER_CELL] {
+    let mut slot = [EMPTY; RETURNS_PER_CELL];
+    if h.is_finite() {
+        slot[0] = quantise(f64::from(h));
+    }
+    slot
+}
+
+fn values(slot: &[i16; RETURNS_PER_CELL]) -> &[i16] {
+    let len = slot
+        .iter()
+        .position(|&v| v == EMPTY)
+        .unwrap_or(RETURNS_PER_CELL);
+    slot.get(..len).unwrap_or(&[])
+}
+
+fn floor(slot: &[i16; RETURNS_PER_CELL]) -> Option<i16> {
+    slot.first().copied().filter(|&v| v != EMPTY)
+}
+
+/// Adds `q` to a cell's sorted returns (merging the nearest two when full); whether it changed.
+fn add(slot: &mut [i16; RETURNS_PER_CELL], q: i16) -> bool {
+    let kept = values(slot);
+    let len = kept.len();
+    let Err(pos) = kept.binary_search(&q) else {
+        return false;
+    };
+    let mut all = [EMPTY; RETURNS_PER_CELL + 1];
+    for (k, v) in all.iter_mut().enumerate() {
+        *v = match k.cmp(&pos) {
+            std::cmp::Ordering::Less => slot[k],
+            std::cmp::Ordering::Equal => q,
+            std::cmp::Ordering::Greater => slot.get(k - 1).copied().unwrap_or(EMPTY),
+        };
+    }
+    let drop = if len < RETURNS_PER_CELL {
+        // Room for it: nothing dropped (the last slot of `all` is empty).
+        RETURNS_PER_CELL
+    } else {
+        // The value between the floor and the top whose removal leaves the narrowest gap (the
+        // lowest of equals): the heights kept stay spread over the cell's extent.
+        (1..RETURNS_PER_CELL)
+            .min_by_key(|&k| i32::from(all[k + 1]) - i32::from(all[k - 1]))
+            .unwrap_or(1)
+    };
+    if drop < all.len() && all[drop] == q {
+        return false;
+    }
+    let mut out = all.iter().enumerate().filter(|&(k, _)| k != drop);
+    for v in slot.iter_mut() {
+        *v = out.next().map_or(EMPTY, |(_, &v)| v);
+    }
+    true
+}
+
+/// Drops every return of a cell but its floor; whether it changed.
+fn clear(slot: &mut [i16; RETURNS_PER_CELL]) -> bool {
+    match slot.get_mut(1..) {
+        Some(rest) if rest.first().is_some_and(|&v| v != EMPTY) => {
+            rest.fill(EMPTY);
+            true
+        }
+        _ => false,
+    }
+}
+
+/// The signed cell `(row, col)` of a map point (outside the grid too).
+fn signed_cell(spec: &GridSpec, x_m: f64, y_m: f64) -> Option<(i64, i64)> {
+    let col = ((x_m - spec.origin_x_m()) / spec.resolution_m()).floor();
+    let row = ((y_m - spec.origin_y_m()) / spec.resolution_m()).floor();
+    // 2^40 cells: far beyond any grid, and exact as an i64.
+    let limit = 2f64.powi(40);
+    (col.abs() < limit && row.abs() < limit).then_some((row as i64, col as i64))
+}
+
+/// Free-space clearing of the beams from `origin` to each of `points` (the module's
+/// description); pushes the cells it changed onto `changed`.
+pub(crate) fn clear_beams<'a>(
+    spec: &GridSpec,
+    returns: &mut Returns,
+    origin: Point3<f64>,
+    points: impl IntoIterator<Item = &'a Point3<f64>>,
+    max_obstacle_height_m: f64,
+    changed: &mut Vec<usize>,
+) {
+    if !(origin.x.is_finite() && origin.y.is_finite() && origin.z.is_finite()) {
+        return;
+    }
+    let Some(from) = signed_cell(spec, origin.x, origin.y) else {
+        return;
+    };
+    let (w, h) = (spec.width() as i64, spec.height() as i64);
+    for p in points {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            continue;
+        }
+        let (dx, dy) = (p.x - origin.x, p.y - origin.y);
+        let len2 = dx * dx + dy * dy;
+        if !(len2 > 0.0) {
+            continue;
+        }
+        // Out to the clearing range only.
+        let scale = (MAX_CLEAR_RANGE_M / len2.sqrt()).min(1.0);
+        let Some(to) = signed_cell(spec, origin.x + dx * scale, origin.y + dy * scale) else {
+            continue;
+        };
+        los::bresenham(from, to, |row, col| {
+            if (row, col) == from || (row, col) == to || row < 0 || col < 0 || row >= h || col >= w
+            {
+                return true;
+            }
+            let (row, col) = (row as usize, col as usize);
+            let i = spec.index((row, col));
+            let Some(slot) = returns.cells.get_mut(i) else {
+                return true;
+            };
+            let Some(floor_q) = floor(slot) else {
+                return true;
+            };
+            // The beam's height over the cell centre's projection onto it.
+            let (x, y) = spec.centre((row, col));
+            let t = (((x - origin.x) * dx + (y - origin.y) * dy) / len2).clamp(0.0, 1.0);
+            let z = origin.z + t * (p.z - origin.z);
+            let above = z - height_of(floor_q);
+            if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m && clear(slot) {
+                changed.push(i);
+            }
+            true
+        });
+    }
+}
+
+/// The ground of every block of the map ([`GroundMode::Local`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalGround {
+    /// Side of a block, cells.
+    block_cells: usize,
+    blocks_wide: usize,
+    /// Per block, row-major: its ground, `None` when no floor lies within 10 m of it.
+    ground_m: Vec<Option<f64>>,
+}
+
+impl LocalGround {
+    /// The ground of every block of `heights` (their returns, or the paper's heights when the
+    /// grid keeps none), each rounded to a multiple of `ground_step_m` when that is above 0.
+    #[must_use]
+    pub fn compute(heights: &HeightGrid, ground_step_m: f64) -> Self {
+        let spec = heights.spec();
+        let res = spec.resolution_m();
+        // At least one cell; a block wider than the map is one block.
+        let side = spec.width().max(spec.height()).max(1) as f64;
+        let block_cells = (GROUND_BLOCK_M / res).round().clamp(1.0, side) as usize;
+        let (w, h) = (spec.width(), spec.height());
+        let blocks_wide = w.div_ceil(block_cells);
+        let blocks_high = h.div_ceil(block_cells);
+        let n_blocks = blocks_wide * blocks_high;
+        // Each block's floors, as sorted runs of equal values.
+        let mut floors: Vec<Vec<i16>> = vec![Vec::new(); n_blocks];
+        for row in 0..h {
+            for col in 0..w {
+                let i = row * w + col;
+                let f = match heights.returns() {
+                    Some(r) => r.cells.get(i).and_then(floor),
+                    None => heights.heights_m().get(i).and_then(|&h| floor(&single(h))),
+                };
+                if let (Some(f), Some(block)) = (
+                    f,
+                    floors.get_mut((row / block_cells) * blocks_wide + col / block_cells),
+                ) {
+                    block.push(f);
+                }
+            }
+        }
+        let runs: Vec<Vec<(i16, u32)>> = floors
+            .into_iter()
+            .map(|mut values| {
+                values.sort_unstable();
+                let mut runs: Vec<(i16, u32)> = Vec::new();
+                for v in values {
+                    match runs.last_mut() {
+                        Some((last, n)) if *last == v => *n += 1,
+                        _ => runs.push((v, 1)),
+                    }
+                }
+                runs
+            })
+            .collect();
+        // Block centres: the middle of their cells' centres.
+        let middle = |start: usize, n: usize| {
+            let end = (start + block_cells).min(n).max(start + 1);
+            (start as f64 + end as f64) * 0.5
+        };
+        let centre = |b: usize| {
+            let (br, bc) = (b / blocks_wide, b % blocks_wide);
+            (
+                spec.origin_x_m() + middle(bc * block_cells, w) * res,
+                spec.origin_y_m() + middle(br * block_cells, h) * res,
+            )
+        };
+        let reach = (GROUND_RADIUS_M / (block_cells as f64 * res)).ceil() as usize + 1;
+        let r2 = GROUND_RADIUS_M * GROUND_RADIUS_M;
+        let ground_of = |scratch: &mut Vec<(i16, u32)>, b: usize| {
+            let (br, bc) = (b / blocks_wide, b % blocks_wide);
+            let (x, y) = centre(b);
+            scratch.clear();
+            for nr in br.saturating_sub(reach)..(br + reach + 1).min(blocks_high) {
+                for nc in bc.saturating_sub(reach)..(bc + reach + 1).min(blocks_wide) {
+                    let n = nr * blocks_wide + nc;
+                    let (nx, ny) = centre(n);
+                    if (nx - x).powi(2) + (ny - y).powi(2) <= r2 {
+                        scratch.extend_from_slice(runs.get(n).map_or(&[][..], Vec::as_slice));
+                    }
+                }
+            }
+            percentile_of_runs(scratch, GROUND_PERCENTILE).map(|g| {
+                if ground_step_m > 0.0 {
+                    (g / ground_step_m).round() * ground_step_m
+                } else {
+                    g
+                }
+            })
+        };
+        let ground_m = if spec.len() >= los::PARALLEL_MIN_CELLS {
+            (0..n_blocks)
+                .into_par_iter()
+                .map_init(Vec::new, ground_of)
+                .collect()
+        } else {
+            let mut scratch = Vec::new();
+            (0..n_blocks).map(|b| ground_of(&mut scratch, b)).collect()
+        };
+        Self {
+            block_cells,
+            blocks_wide,
+            ground_m,
+        }
+    }
+
+    /// The ground of the cell of row-major index `index` of a grid of `width` columns.
+    #[must_use]
+    pub fn of_cell(&self, width: usize, index: usize) -> Option<f64> {
+        let (row, col) = (index / width.max(1), index % width.max(1));
+        self.ground_m
+            .get((row / self.block_cells) * self.blocks_wide + col / self.block_cells)
+            .copied()
+            .flatten()
+    }
+
+    /// The ground at a map point: its block's; `None` outside the grid.
+    #[must_use]
+    pub fn at(&self, spec: &GridSpec, xy_m: (f64, f64)) -> Option<f64> {
+        let cell = spec.cell_of(xy_m.0, xy_m.1)?;
+        self.of_cell(spec.width(), spec.index(cell))
+    }
+}
+
+/// The `q`-th percentile (NumPy's linear method, as [`crate::field::percentile_linear`]
+/// computes it, to the bit) of the multiset of heights given as `(value, count)` runs; reorders
+/// `runs`.
+fn percentile_of_runs(runs: &mut [(i16, u32)], q: f64) -> Option<f64> {
+    let n: u64 = runs.iter().map(|&(_, c)| u64::from(c)).sum();
+    if n == 0 {
+        return None;
+    }
+    runs.sort_unstable_by_key(|&(v, _)| v);
+    let rank = (q / 100.0).clamp(0.0, 1.0) * (n - 1) as f64;
+    let lo = rank.floor() as u64;
+    let frac = rank - lo as f64;
+    // The values of order statistics `lo` and `lo + 1`.
+    let (mut lo_value, mut hi_value) = (None, None);
+    let mut seen = 0u64;
+    for &(v, c) in runs.iter() {
+        let next = seen + u64::from(c);
+        if lo_value.is_none() && lo < next {
+            lo_value = Some(v);
+        }
+        if lo + 1 < next {
+            hi_value = Some(v);
+            break;
+        }
+        seen = next;
+    }
+    let lo_value = height_of(lo_value?);
+    let Some(hi_value) = hi_value.map(height_of) else {
+        return Some(lo_value);
+    };
+    if frac == 0.0 {
+        return Some(lo_value);
+    }
+    let diff = hi_value - lo_value;
+    Some(if frac >= 0.5 {
+        hi_value - diff * (1.0 - frac)
+    } else {
+        lo_value + diff * frac
+    })
+}
+
+/// Whether a cell's returns make it an obstacle over `ground_m`.
+fn is_obstacle_slot(
+    slot: &[i16; RETURNS_PER_CELL],
+    ground_m: f64,
+    h_robot_m: f64,
+    max_obstacle_height_m: f64,
+) -> bool {
+    values(slot).iter().any(|&q| {
+        let above = height_of(q) - ground_m;
+        above > h_robot_m && above <= max_obstacle_height_m
+    })
+}
+
+/// Whether cell `index` of `heights` is an obstacle in local mode.
+pub(crate) fn is_obstacle(
+    heights: &HeightGrid,
+    ground: &LocalGround,
+    index: usize,
+    h_robot_m: f64,
+    max_obstacle_height_m: f64,
+) -> bool {
+    let Some(g) = ground.of_cell(heights.spec().width(), index) else {
+        return false;
+    };
+    let slot = match heights.returns() {
+        Some(r) => r.cells.get(index).copied(),
+        None => heights.heights_m().get(index).map(|&h| single(h)),
+    };
+    slot.is_some_and(|slot| is_obstacle_slot(&slot, g, h_robot_m, max_obstacle_height_m))
+}
+
+/// The obstacles of local mode into `obstacle` (its allocation reused), rows in parallel on
+/// large grids.
+pub(crate) fn obstacles_into(
+    heights: &HeightGrid,
+    ground: &LocalGround,
+    h_robot_m: f64,
+    max_obstacle_height_m: f64,
+    obstacle: &mut Vec<bool>,
+) {
+    let spec = heights.spec();
+    let w = spec.width().max(1);
+    obstacle.clear();
+    obstacle.resize(spec.len(), false);
+    let row_pass = |(row, out): (usize, &mut [bool])| {
+        for (col, o) in out.iter_mut().enumerate() {
+            *o = is_obstacle(
+                heights,
+                ground,
+                row * w + col,
+                h_robot_m,
+                max_obstacle_height_m,
+            );
+        }
+    };
+    if spec.len() >= los::PARALLEL_MIN_CELLS {
+        obstacle.par_chunks_mut(w).enumerate().for_each(row_pass);
+    } else {
+        obstacle.chunks_mut(w).enumerate().for_each(row_pass);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::{Field, FieldParams, LineOfSight, percentile_linear};
+    use crate::fire::Caution;
+
+    fn local(h_robot_m: f64) -> FieldParams {
+        FieldParams::new(Caution::default(), h_robot_m, 0.0)
+            .unwrap()
+            .with_ground(GroundMode::local(DEFAULT_MAX_OBSTACLE_HEIGHT_M).unwrap())
+            .unwrap()
+    }
+
+    fn paper(h_robot_m: f64) -> FieldParams {
+        FieldParams::new(Caution::default(), h_robot_m, 0.0).unwrap()
+    }
+
+    fn obstacle_at(field: &Field, x: f64, y: f64) -> bool {
+        field.obstacle[field.spec.index(field.spec.cell_of(x, y).unwrap())]
+    }
+
+    /// A closed 8 × 8 m room (walls from x, y = ±4 m) with its floor at 0 and a ceiling at
+    /// 2.6 m, every 5 cm, on a 12 m map at 0.1 m.
+    pub(crate) fn room() -> (GridSpec, Vec<Point3<f64>>) {
+        let spec = GridSpec::square(12.0, 0.1, None).unwrap();
+        let mut points = Vec::new();
+        let steps = |a: f64, b: f64| {
+            let n = ((b - a) / 0.05).round() as usize;
+            (0..=n).map(move |k| a + k as f64 * 0.05)
+        };
+        for x in steps(-3.95, 3.95) {
+            for y in steps(-3.95, 3.95) {
+                points.push(Point3::new(x, y, 0.0));
+                points.push(Point3::new(x, y, 2.6));
+            }
+        }
+        for t in steps(-4.0, 4.0) {
+            for z in steps(0.0, 2.6) {
+                for (x, y) in [(t, -4.0), (t, 4.0), (-4.0, t), (4.0, t)] {
+                    points.push(Point3::new(x, y, z));
+                }
+            }
+        }
+        (spec, points)
+    }
+
+    #[test]
+    fn under_a_ceiling_local_mode_finds_the_floor_and_the_walls() {
+        let (spec, points) = room();
+        let mut heights = HeightGrid::with_returns(spec);
+        heights.insert(&points);
+        let fires = [];
+        let paper = Field::compute(&heights, (0.0, 0.0), &fires, paper(0.5), LineOfSight::None);
+        // The paper's defect: the ground is the ceiling, and no wall is left.
+        assert!((paper.ground_m.unwrap() - 2.6).abs() < 1e-6, "{paper:?}");
+        assert_eq!(paper.n_obstacle_cells(), 0);
+        let field = Field::compute(&heights, (0.0, 0.0), &fires, local(0.5), LineOfSight::None);
+        assert!(field.ground_m.unwrap().abs() < 0.01, "{:?}", field.ground_m);
+        for t in [-3.5, -1.0, 0.0, 2.2, 3.9] {
+            for (x, y) in [(t, -4.0), (t, 4.0), (-4.0, t), (4.0, t)] {
+                assert!(obstacle_at(&field, x, y), "a wall at {x},{y}");
+            }
+        }
+        for (x, y) in [(0.0, 0.0), (-3.7, -3.7), (3.7, 2.0), (1.0, -3.7)] {
+            assert!(!obstacle_at(&field, x, y), "free at {x},{y}");
+        }
+        // Exactly the wall cells: four sides of 81 cells, the corners shared.
+        let n_wall = (0..spec.len())
+            .filter(|&i| {
+                let (x, y) = spec.centre(spec.cell(i));
+                ((x.abs() - 4.05).abs() < 0.06 && y.abs() < 4.1)
+                    || ((y.abs() - 4.05).abs() < 0.06 && x.abs() < 4.1)
+            })
+            .count();
+        assert!(field.n_obstacle_cells() <= n_wall + 40, "{}", n_wall);
+        assert!(field.n_obstacle_cells() >= 4 * 78);
+    }
+
+    /// A floor every 5 cm over `spec`.
+    fn floor(spec: &GridSpec, z: impl Fn(f64, f64) -> f64) -> Vec<Point3<f64>> {
+        (0..spec.len())
+            .map(|i| {
+                let (x, y) = spec.centre(spec.cell(i));
+                Point3::new(x, y, z(x, y))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_person_who_walked_away_is_cleared_by_the_beams_through_their_cell() {
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        let sensor = Point3::new(0.0, 0.0, 1.0);
+        let mut heights = HeightGrid::with_returns(spec);
+        heights.insert_scan_from(sensor, &floor(&spec, |_, _| 0.0), 2.0);
+        // A person at (3, 0.05): a 1.8 m column of returns.
+        let person: Vec<Point3<f64>> = (0..=36)
+            .map(|k| Point3::new(3.05, 0.05, f64::from(k) * 0.05))
+            .collect();
+        heights.insert_scan_from(sensor, &person, 2.0);
+        let robot = (0.0, 0.0);
+        for params in [paper(0.5), local(0.5)] {
+            let field = Field::compute(&heights, robot, &[], params, LineOfSight::None);
+            assert!(obstacle_at(&field, 3.05, 0.05), "{params:?}");
+        }
+        // They walked away: a later scan sees the wall behind, through their cell at 1 m.
+        let wall: Vec<Point3<f64>> = (0..=20)
+            .map(|k| Point3::new(6.05, 0.05 + f64::from(k - 10) * 0.02, 1.0))
+            .collect();
+        let (_, changed) = heights.insert_scan_from(sensor, &wall, 2.0);
+        let person_cell = spec.index(spec.cell_of(3.05, 0.05).unwrap());
+        assert!(changed.contains(&person_cell));
+        assert_eq!(heights.returns().unwrap().heights_m(person_cell), vec![0.0]);
+        let field = Field::compute(&heights, robot, &[], local(0.5), LineOfSight::None);
+        assert!(!obstacle_at(&field, 3.05, 0.05), "cleared in local mode");
+        assert!(obstacle_at(&field, 6.05, 0.05), "the wall stays");
+        let field = Field::compute(&heights, robot, &[], paper(0.5), LineOfSight::None);
+        assert!(obstacle_at(&field, 3.05, 0.05), "the paper's never clears");
+    }
+
+    #[test]
+    fn a_ramp_and_a_step_are_ground_in_local_mode() {
+        let spec = GridSpec::new(400, 100, 0.1, -10.0, -5.0).unwrap();
+        // Flat at 0 up to x = 0, a ramp rising 1 m over 10 m, flat at 1 m beyond x = 10.
+        let ramp = floor(&spec, |x, _| (x * 0.1).clamp(0.0, 1.0));
+        // Flat at 0, a 0.3 m step up at x = 10.
+        let step = floor(&spec, |x, _| if x >= 10.0 { 0.3 } else { 0.0 });
+        let robot = (-8.0, 0.0);
+        // The upper level from where less than a fifth of the 10 m around its blocks is lower.
+        for (what, points, h_robot_m, upper_x) in
+            [("ramp", ramp, 0.5, 12.0), ("step", step, 0.2, 16.0)]
+        {
+            let mut heights = HeightGrid::with_returns(spec);
+            heights.insert(&points);
+            let upper: Vec<usize> = (0..spec.len())
+                .filter(|&i| spec.centre(spec.cell(i)).0 > upper_x)
+                .collect();
+            let field = Field::compute(&heights, robot, &[], paper(h_robot_m), LineOfSight::None);
+            assert!(upper.iter().all(|&i| field.obstacle[i]), "{what}: paper");
+            let field = Field::compute(&heights, robot, &[], local(h_robot_m), LineOfSight::None);
+            assert_eq!(field.ground_m, Some(0.0), "{what}");
+            assert!(upper.iter().all(|&i| !field.obstacle[i]), "{what}: local");
+            // Nothing below on the lower level either.
+            assert!(
+                (0..spec.len())
+                    .filter(|&i| spec.centre(spec.cell(i)).0 < -1.0)
+                    .all(|i| !field.obstacle[i]),
+                "{what}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_hanging_lamp_above_the_obstacle_height_is_not_an_obstacle() {
+        let spec = GridSpec::square(10.0, 0.1, None).unwrap();
+        let mut points = floor(&spec, |_, _| 0.0);
+        // A lamp at 2.4 m, and a shelf at 1.5 m (within 2 m of the floor).
+        for k in 0..10 {
+            let d = f64::from(k) * 0.02;
+            points.push(Point3::new(1.0 + d, 1.0, 2.4));
+            points.push(Point3::new(-2.0 + d, 1.0, 1.5));
+        }
+        let mut heights = HeightGrid::new(spec);
+        heights.insert(&points);
+        let field = Field::compute(&heights, (0.0, 0.0), &[], local(0.5), LineOfSight::None);
+        assert!(!obstacle_at(&field, 1.05, 1.05));
+        assert!(obstacle_at(&field, -1.95, 1.05));
+        let field = Field::compute(&heights, (0.0, 0.0), &[], paper(0.5), LineOfSight::None);
+        assert!(obstacle_at(&field, 1.05, 1.05), "the paper's lamp");
+    }
+
+    #[test]
+    fn the_block_ground_is_the_percentile_of_the_floors_within_ten_metres() {
+        let spec = GridSpec::new(300, 260, 0.1, -12.0, -9.0).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(4);
+        let mut heights = HeightGrid::with_returns(spec);
+        let points: Vec<Point3<f64>> = (0..60_000)
+            .map(|_| {
+                Point3::new(
+                    rng.range(-12.0, 18.0),
+                    rng.range(-9.0, 17.0),
+                    rng.range(-1.0, 3.0),
+                )
+            })
+            .collect();
+        heights.insert(&points);
+        let ground = LocalGround::compute(&heights, 0.0);
+        let returns = heights.returns().unwrap();
+        let bs = ground.block_cells;
+        for b in [
+            0,
+            7,
+            40,
+            ground.ground_m.len() - 1,
+            ground.ground_m.len() / 2,
+        ] {
+            let (br, bc) = (b / ground.blocks_wide, b % ground.blocks_wide);
+            let mid = |start: usize, n: usize| (start + (start + bs).min(n)) as f64 * 0.5;
+            let x = spec.origin_x_m() + mid(bc * bs, spec.width()) * 0.1;
+            let y = spec.origin_y_m() + mid(br * bs, spec.height()) * 0.1;
+            let mut local: Vec<f64> = (0..spec.len())
+                .filter(|&i| {
+                    let (r, c) = spec.cell(i);
+                    let xc = spec.origin_x_m() + mid(c / bs * bs, spec.width()) * 0.1;
+                    let yc = spec.origin_y_m() + mid(r / bs * bs, spec.height()) * 0.1;
+                    (xc - x).powi(2) + (yc - y).powi(2) <= 100.0
+                })
+                .filter_map(|i| returns.floor_m(i))
+                .collect();
+            let want = percentile_linear(&mut local, GROUND_PERCENTILE);
+            assert_eq!(ground.ground_m[b], want, "block {b}");
+        }
+    }
+
+    #[test]
+    fn parameters_saved_before_the_ground_mode_load_in_the_papers_mode() {
+        let old = r#"{"caution":1.0,"h_robot_m":0.5,"robot_radius_m":0.2,"ground_step_m":0.01}"#;
+        let params: FieldParams = serde_json::from_str(old).unwrap();
+        assert_eq!(params.ground_mode(), GroundMode::Paper);
+        let local = params.with_local_ground();
+        let json = serde_json::to_string(&local).unwrap();
+        assert_eq!(serde_json::from_str::<FieldParams>(&json).unwrap(), local);
+        assert_eq!(
+            local.ground_mode().max_obstacle_height_m(),
+            Some(DEFAULT_MAX_OBSTACLE_HEIGHT_M)
+        );
+        assert!(
+            params
+                .with_ground(GroundMode::Local {
+                    max_obstacle_height_m: -1.0
+                })
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn a_full_cell_keeps_its_floor_and_top_and_merges_the_nearest() {
+        let mut slot = [EMPTY; RETURNS_PER_CELL];
+        for q in [50, 0, 100, 10, 260, 120, 200, 230] {
+            assert!(add(&mut slot, q));
+        }
+        assert!(!add(&mut slot, 100), "already kept");
+        // Full: without 5 the gap is 0..10, the narrowest; the floor stays, 5 goes.
+        assert!(!add(&mut slot, 5));
+        assert_eq!(values(&slot), &[0, 10, 50, 100, 120, 200, 230, 260]);
+        // Without 255 the gap is 230..260; without 0, -3..10: 0 goes, -3 is the floor.
+        assert!(!add(&mut slot, 255));
+        assert!(add(&mut slot, -3));
+        assert_eq!(values(&slot), &[-3, 10, 50, 100, 120, 200, 230, 260]);
+        assert!(clear(&mut slot));
+        assert_eq!(values(&slot), &[-3]);
+        assert!(!clear(&mut slot));
+        assert_eq!(quantise(1e9), 32767);
+        assert_eq!(quantise(-1e9), -32767);
+        assert!(GroundMode::local(0.0).is_err());
+        assert!(GroundMode::local(f64::NAN).is_err());
+        assert_eq!(
+            GroundMode::local(2.0).unwrap().max_obstacle_height_m(),
+            Some(2.0)
+        );
+    }
+}
