@@ -91,11 +91,14 @@ fn topics_are_distinct_and_match_the_functions() {
     assert_eq!(Topic::RobotStatus.suffix(), "state/status");
     assert_eq!(Topic::HeatFluxUpdate.payload(), "GridUpdate");
     assert_eq!(Topic::OccupancyUpdate.payload(), "GridUpdate");
+    assert_eq!(Topic::Obstacles.key(&r), keys::obstacles(&r));
+    assert_eq!(Topic::ObstaclesUpdate.key(&r), keys::obstacles_update(&r));
+    assert_eq!(Topic::Obstacles.payload(), "Grid");
     for topic in Topic::ALL {
         let update = topic.update_topic();
         assert_eq!(
             update.is_some(),
-            matches!(topic, Topic::Occupancy | Topic::HeatFlux),
+            matches!(topic, Topic::Occupancy | Topic::HeatFlux | Topic::Obstacles),
             "{topic}"
         );
         if let Some(update) = update {
