@@ -741,10 +741,14 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         let full = grid_stamped("the grid with the fire", &mut occupancy, T0 + 2_000_000_000).await;
         let full_bytes = firefield_proto::encode(&full).unwrap().len();
 
-        // A 3 m wall 30 m away: a few cells flip, in one small region.
-        let wall: Vec<[f32; 3]> = (0..300)
+        // A 3 m wall 30 m away, on the floor seen around it (the services' local ground is
+        // each region's own): a few cells flip, in one small region.
+        let mut wall: Vec<[f32; 3]> = (0..300)
             .map(|k| [30.0 + k as f32 * 0.01, -20.05, 1.5])
             .collect();
+        wall.extend((0..30).flat_map(|i| {
+            (0..20).map(move |j| [30.05 + i as f32 * 0.1, -20.95 + j as f32 * 0.1, 0.0])
+        }));
         let stamp = T0 + 3_000_000_000;
         let (pose, scan) = scan_at(&robot, stamp, &wall);
         poses.put(&pose).await.unwrap();

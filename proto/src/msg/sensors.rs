@@ -263,6 +263,13 @@ pub struct PointCloud {
     /// The points; a CBOR byte string of `n_points × point_step` bytes.
     #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
+    /// Where the sensor was when it took the points, `[x_m, y_m, z_m]` in `frame_id`
+    /// (finite), or absent when it is not known. A LiDAR scan with its origin lets the field
+    /// service clear the free space each beam passes through before its return; without it the
+    /// scan only adds returns. Left out of the encoding when absent, so a cloud without it
+    /// encodes as it always has.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_origin_m: Option<[f64; 3]>,
 }
 
 impl PointCloud {
@@ -307,7 +314,16 @@ impl PointCloud {
             n_points,
             has_temperature,
             data,
+            sensor_origin_m: None,
         })
+    }
+
+    /// The cloud with the sensor's origin (see [`PointCloud::sensor_origin_m`]); an error if
+    /// it is not finite.
+    pub fn with_sensor_origin(mut self, origin_m: [f64; 3]) -> Result<Self, ProtoError> {
+        validate_origin(&origin_m)?;
+        self.sensor_origin_m = Some(origin_m);
+        Ok(self)
     }
 
     /// Bytes per point: 12, or 16 with temperature.
@@ -400,7 +416,21 @@ impl Validate for PointCloud {
     fn validate_with(&self, limits: &Limits) -> Result<(), ProtoError> {
         validate::header(&self.frame_id, &self.robot_id, limits)?;
         self.check_layout(limits.max_points)?;
-        validate::f32_le_finite("data", &self.data)
+        validate::f32_le_finite("data", &self.data)?;
+        match &self.sensor_origin_m {
+            Some(origin) => validate_origin(origin),
+            None => Ok(()),
+        }
+    }
+}
+
+fn validate_origin(origin_m: &[f64; 3]) -> Result<(), ProtoError> {
+    match origin_m.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((i, &value)) => Err(ProtoError::NotFinite {
+            field: format!("sensor_origin_m[{i}]"),
+            value,
+        }),
+        None => Ok(()),
     }
 }
 

@@ -175,3 +175,34 @@ fn header_helpers_agree_with_the_fields() {
     assert_eq!(t.translation_m, [1.5, -2.25, 0.5]);
     assert!((t.rotation_xyzw[2] - (0.375_f64).sin()).abs() < 1e-12);
 }
+
+#[test]
+fn a_lidar_scan_carries_its_sensor_origin_only_when_given() {
+    let plain = samples::lidar();
+    assert_eq!(plain.sensor_origin_m, None);
+    let with = plain.clone().with_sensor_origin([1.0, 2.0, 0.55]).unwrap();
+    round_trip(&with);
+    assert_eq!(
+        decode::<PointCloud>(&encode(&with).unwrap())
+            .unwrap()
+            .sensor_origin_m,
+        Some([1.0, 2.0, 0.55])
+    );
+    // Without an origin the encoding has no such field: a scan encodes as it did before the
+    // field existed, and a sender that never heard of it is understood.
+    let bytes = encode(&plain).unwrap();
+    let text = String::from_utf8_lossy(&bytes);
+    assert!(!text.contains("sensor_origin_m"));
+    assert!(encode(&with).unwrap().len() > bytes.len());
+    assert!(
+        plain
+            .clone()
+            .with_sensor_origin([f64::NAN, 0.0, 0.0])
+            .is_err()
+    );
+    // A decoded origin that is not finite is refused, by name.
+    let mut bad = with;
+    bad.sensor_origin_m = Some([0.0, f64::INFINITY, 0.0]);
+    let err = decode::<PointCloud>(&encode(&bad).unwrap()).unwrap_err();
+    assert!(err.to_string().contains("sensor_origin_m[1]"), "{err}");
+}

@@ -13,6 +13,7 @@ use firefield_core::firemap::{
     FireMap, FireMapChange, FireMapParams, FireSource, Observation, Sees, ThermalView,
 };
 use firefield_core::grid::GridSpec;
+use firefield_core::ground::GroundMode;
 use firefield_core::incremental::{Changed, IncrementalField};
 use firefield_core::los;
 use firefield_proto::RobotId;
@@ -93,9 +94,27 @@ impl Sequenced for FieldInput {
 /// nearly every LiDAR scan do not recompute the whole map each time.
 pub const GROUND_STEP_M: f64 = 0.01;
 
-/// `params` with the node's [`GROUND_STEP_M`] (a valid step: finite and positive).
-fn with_node_ground_step(params: FieldParams) -> FieldParams {
-    params.with_ground_step_m(GROUND_STEP_M).unwrap_or(params)
+/// The field node's ground mode unless [`FieldNode::with_ground`] says otherwise: local ground
+/// with the default obstacle height (free-space clearing, floors under ceilings, each region's
+/// own ground; see [`firefield_core::ground`]), what a real building needs. The paper's
+/// Algorithm 1 is [`GroundMode::Paper`].
+pub const DEFAULT_GROUND: GroundMode = GroundMode::Local {
+    max_obstacle_height_m: firefield_core::ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M,
+};
+
+/// `params` with the node's [`GROUND_STEP_M`] (a valid step: finite and positive) and its
+/// ground mode (validated when it was set).
+fn with_node_ground(params: FieldParams, ground: GroundMode) -> FieldParams {
+    let params = params.with_ground_step_m(GROUND_STEP_M).unwrap_or(params);
+    params.with_ground(ground).unwrap_or(params)
+}
+
+/// One LiDAR scan waiting for the next update: its points inside the map, and the sensor's
+/// origin when the message gave it (then the scan clears the free space along its beams).
+#[derive(Debug)]
+struct PendingScan {
+    origin: Option<Point3<f64>>,
+    points: Vec<Point3<f64>>,
 }
 
 /// The field node.
@@ -107,10 +126,10 @@ pub struct FieldNode {
     mode: LineOfSight,
     /// Which hot clusters are observed as fires: every one that passes.
     fire_rule: FireRule,
-    /// LiDAR points taken since the last update, folded into the field by the next
-    /// [`FieldNode::update`] (until then, clearing judges occlusion on the last field, as the
-    /// field published says).
-    pending_points: Vec<Point3<f64>>,
+    /// LiDAR scans taken since the last update, folded into the field by the next
+    /// [`FieldNode::update`] in the order they came (until then, clearing fires judges
+    /// occlusion on the last field, as the field published says).
+    pending: Vec<PendingScan>,
     robot_xy: (f64, f64),
     fire_map: FireMap,
     /// The field of the last update and what it was computed from (`None` before the first):
@@ -132,11 +151,11 @@ impl FieldNode {
         Self {
             robot,
             spec,
-            params: with_node_ground_step(params),
+            params: with_node_ground(params, DEFAULT_GROUND),
             // The paper's Bresenham cells, found in time linear in the map.
             mode: LineOfSight::Linear,
             fire_rule: FireRule::default(),
-            pending_points: Vec::new(),
+            pending: Vec::new(),
             robot_xy: (
                 spec.origin_x_m() + 0.5 * spec.width() as f64 * spec.resolution_m(),
                 spec.origin_y_m() + 0.5 * spec.height() as f64 * spec.resolution_m(),
@@ -166,6 +185,17 @@ impl FieldNode {
     #[must_use]
     pub fn params(&self) -> FieldParams {
         self.params
+    }
+
+    /// The node with another ground mode than [`DEFAULT_GROUND`] (its height validated);
+    /// [`GroundMode::Paper`] is the paper's Algorithm 1, as `firefield field` computes by
+    /// default. Set before the first map.
+    pub fn with_ground(mut self, ground: GroundMode) -> Result<Self, NodeError> {
+        self.params = self
+            .params
+            .with_ground(ground)
+            .map_err(|e| NodeError::Invalid(e.to_string()))?;
+        Ok(self)
     }
 
     /// The node with another rule for which hot clusters are fires (by default
@@ -200,11 +230,24 @@ impl FieldNode {
     }
 
     /// A LiDAR scan in the map frame; its points go into the height grid at the next
-    /// [`FieldNode::update`] (a cell's height is the max seen, so the order does not matter).
+    /// [`FieldNode::update`]. With the sensor's origin (`sensor_origin_m`) and the node in
+    /// local ground mode, the scan first clears the free space its beams pass through.
     pub fn on_lidar(&mut self, scan: &PointCloud) -> Result<InsertStats, NodeError> {
         let mut stats = InsertStats::default();
-        self.pending_points.reserve(scan.n_points as usize);
-        for p in scan.xyz()? {
+        let xyz = scan.xyz()?;
+        let origin = match scan.sensor_origin_m {
+            Some([x, y, z]) if x.is_finite() && y.is_finite() && z.is_finite() => {
+                Some(Point3::new(x, y, z))
+            }
+            Some(_) => {
+                return Err(NodeError::Invalid(
+                    "sensor_origin_m must be finite".to_owned(),
+                ));
+            }
+            None => None,
+        };
+        let mut points = Vec::with_capacity(xyz.len());
+        for p in xyz {
             let point = Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
             // Counted as `HeightGrid::insert` counts them.
             if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
@@ -216,8 +259,9 @@ impl FieldNode {
                 continue;
             }
             stats.n_inside += 1;
-            self.pending_points.push(point);
+            points.push(point);
         }
+        self.pending.push(PendingScan { origin, points });
         self.dirty = true;
         Ok(stats)
     }
@@ -229,11 +273,14 @@ impl FieldNode {
 
     /// Live parameters from `config/field`.
     pub fn on_config(&mut self, config: &FieldConfig) -> Result<(), NodeError> {
-        let params = with_node_ground_step(FieldParams::new(
-            Caution::new(config.caution)?,
-            config.h_robot_m,
-            config.robot_radius_m,
-        )?);
+        let params = with_node_ground(
+            FieldParams::new(
+                Caution::new(config.caution)?,
+                config.h_robot_m,
+                config.robot_radius_m,
+            )?,
+            self.params.ground_mode(),
+        );
         // The first config, before any map, sets the parameters without computing a map: the
         // first map comes with the first input that changes it, whatever the parameters
         // started as (the live service's start-up ones, or a re-run's defaults).
@@ -412,21 +459,45 @@ impl FieldNode {
         Ok(out)
     }
 
-    /// The field of the current inputs: the pending points, the robot and the fires folded
+    /// The field of the current inputs: the pending scans, the robot and the fires folded
     /// into the incremental field (built in full the first time; new parameters recompute it
     /// in its buffers); returns the cells whose flux or occupancy may have changed.
     fn refresh_field(&mut self) -> Changed {
         let fires = self.fire_map.active();
-        let points = std::mem::take(&mut self.pending_points);
+        let scans = std::mem::take(&mut self.pending);
+        let local = self.params.ground_mode() != GroundMode::Paper;
         let state = if let Some(mut state) = self.field.take() {
             state.set_params(self.params);
             state.set_robot(self.robot_xy);
-            state.insert_scan(&points);
+            for scan in &scans {
+                match scan.origin {
+                    Some(origin) if local => state.insert_scan_from(origin, &scan.points),
+                    _ => state.insert_scan(&scan.points),
+                };
+            }
             state.set_fires(&fires);
             state
         } else {
-            let mut heights = HeightGrid::new(self.spec);
-            heights.insert(&points);
+            let mut heights = if local {
+                HeightGrid::with_returns(self.spec)
+            } else {
+                HeightGrid::new(self.spec)
+            };
+            let max_obstacle_height_m = self
+                .params
+                .ground_mode()
+                .max_obstacle_height_m()
+                .unwrap_or(firefield_core::ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M);
+            for scan in &scans {
+                match scan.origin {
+                    Some(origin) if local => {
+                        heights.insert_scan_from(origin, &scan.points, max_obstacle_height_m);
+                    }
+                    _ => {
+                        heights.insert(&scan.points);
+                    }
+                }
+            }
             IncrementalField::new(heights, self.robot_xy, &fires, self.params, self.mode)
         };
         self.field.insert(state).take_changed()

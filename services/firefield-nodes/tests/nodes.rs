@@ -649,3 +649,111 @@ fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
     assert!(nearest >= 0.74, "{nearest} m from the fire");
     assert!(path.max_heat_flux_w_m2 <= f64::from(q[cell(start.0, start.1)]) * 1.0001);
 }
+
+/// A scan taken from a LiDAR at `origin`: the floor of the whole map every 0.1 m, and `extra`.
+fn scan_from(stamp: u64, origin: [f64; 3], extra: &[[f32; 3]]) -> PointCloud {
+    let mut pts = Vec::new();
+    for i in 0..200 {
+        for j in 0..200 {
+            pts.push([i as f32 * 0.1 - 9.95, j as f32 * 0.1 - 9.95, 0.0]);
+        }
+    }
+    pts.extend_from_slice(extra);
+    PointCloud::from_xyz(Header::map(stamp, &robot()), &pts)
+        .unwrap()
+        .with_sensor_origin(origin)
+        .unwrap()
+}
+
+fn obstacle_at(node: &FieldNode, x: f64, y: f64) -> bool {
+    let field = node.field().unwrap();
+    field.obstacle[field.spec.index(field.spec.cell_of(x, y).unwrap())]
+}
+
+#[test]
+fn a_person_who_walked_past_is_cleared_by_the_beams_that_pass_where_they_stood() {
+    // A person 1.7 m tall at (2.05, 0.05), then gone: the next scan's beams from the LiDAR at
+    // 0.5 m to the floor behind pass through their cell at about 0.25 m.
+    let person: Vec<[f32; 3]> = (0..18).map(|k| [2.05, 0.05, k as f32 * 0.1]).collect();
+    let origin = [0.05, 0.05, 0.5];
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&scan_from(1, origin, &person)).unwrap();
+    node.update(1).unwrap();
+    assert!(obstacle_at(&node, 2.05, 0.05), "the person is an obstacle");
+    node.on_lidar(&scan_from(2, origin, &[])).unwrap();
+    let out = node.update(2).unwrap();
+    assert!(!obstacle_at(&node, 2.05, 0.05), "the person is gone");
+    // Published as a change of both grids.
+    assert!(out.obstacles.is_some() && out.occupancy.is_some());
+
+    // The paper's ground (opted into) never forgets, nor does a scan without its origin.
+    let paper = FieldNode::new(robot(), spec(), FieldParams::default())
+        .with_ground(firefield_core::ground::GroundMode::Paper)
+        .unwrap();
+    let unknown_origin = |stamp, extra: &[[f32; 3]]| PointCloud {
+        sensor_origin_m: None,
+        ..scan_from(stamp, origin, extra)
+    };
+    for (mut node, with_origin) in [
+        (paper, true),
+        (
+            FieldNode::new(robot(), spec(), FieldParams::default()),
+            false,
+        ),
+    ] {
+        for (stamp, extra) in [(1, &person[..]), (2, &[][..])] {
+            let scan = if with_origin {
+                scan_from(stamp, origin, extra)
+            } else {
+                unknown_origin(stamp, extra)
+            };
+            node.on_lidar(&scan).unwrap();
+            node.update(stamp).unwrap();
+        }
+        assert!(obstacle_at(&node, 2.05, 0.05), "with_origin {with_origin}");
+    }
+}
+
+#[test]
+fn under_a_ceiling_the_field_node_keeps_the_walls_of_the_room() {
+    // A closed 8 × 8 m room, walls to the ceiling at 2.6 m, scanned from its middle.
+    let mut extra = Vec::new();
+    for i in 0..80 {
+        let t = i as f32 * 0.1 - 3.95;
+        for k in 0..=26 {
+            let z = k as f32 * 0.1;
+            extra.extend([[-3.95, t, z], [3.95, t, z], [t, -3.95, z], [t, 3.95, z]]);
+        }
+        for j in 0..80 {
+            extra.push([t, j as f32 * 0.1 - 3.95, 2.6]);
+        }
+    }
+    // Nothing is seen outside the room.
+    extra.extend(
+        (0..80).flat_map(|i| {
+            (0..80).map(move |j| [i as f32 * 0.1 - 3.95, j as f32 * 0.1 - 3.95, 0.0])
+        }),
+    );
+    let scan = PointCloud::from_xyz(Header::map(1, &robot()), &extra)
+        .unwrap()
+        .with_sensor_origin([0.05, 0.05, 0.5])
+        .unwrap();
+    let mut node = FieldNode::new(robot(), spec(), FieldParams::default());
+    node.on_lidar(&scan).unwrap();
+    node.update(1).unwrap();
+    let field = node.field().unwrap();
+    assert!(field.ground_m.unwrap().abs() < 0.05, "{:?}", field.ground_m);
+    for (x, y) in [(-3.95, 0.05), (3.95, 1.05), (0.05, -3.95), (-2.05, 3.95)] {
+        assert!(obstacle_at(&node, x, y), "wall at ({x}, {y})");
+    }
+    assert!(!obstacle_at(&node, 1.05, 1.05), "the room's floor is free");
+
+    // The paper's Algorithm 1 takes the ceiling for the ground (2.6 m): no wall at all.
+    let mut paper = FieldNode::new(robot(), spec(), FieldParams::default())
+        .with_ground(firefield_core::ground::GroundMode::Paper)
+        .unwrap();
+    paper.on_lidar(&scan).unwrap();
+    paper.update(1).unwrap();
+    assert!((paper.field().unwrap().ground_m.unwrap() - 2.6).abs() < 0.05);
+    assert!(!paper.field().unwrap().obstacle.contains(&true));
+}

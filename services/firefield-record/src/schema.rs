@@ -29,6 +29,12 @@ pub fn for_topic(topic: Topic) -> Value {
     ];
     all.extend(fields(name));
     let mut schema = object(&all);
+    // Fields a message may leave out: described, not required.
+    for (field, value) in optional_fields(name) {
+        if let Some(Value::Object(properties)) = schema.get_mut("properties") {
+            properties.insert(field.to_owned(), value);
+        }
+    }
     if let Value::Object(map) = &mut schema {
         map.insert(
             "$schema".to_owned(),
@@ -53,6 +59,14 @@ fn fields(name: &str) -> Vec<(&'static str, Value)> {
             field_fields(name)
         }
         _ => plan_fields(name),
+    }
+}
+
+/// The fields of the payload type `name` that a message may leave out.
+fn optional_fields(name: &str) -> Vec<(&'static str, Value)> {
+    match name {
+        "PointCloud" => vec![("sensor_origin_m", vec_n(3))],
+        _ => Vec::new(),
     }
 }
 
@@ -263,6 +277,14 @@ mod tests {
                 "{topic} has no fields beyond the header"
             );
         }
+    }
+
+    #[test]
+    fn a_lidar_scan_may_give_its_sensor_origin() {
+        let schema = for_topic(Topic::Lidar);
+        assert_eq!(schema["properties"]["sensor_origin_m"]["minItems"], 3);
+        let required = schema["required"].as_array().unwrap();
+        assert!(!required.iter().any(|r| r == "sensor_origin_m"));
     }
 
     #[test]

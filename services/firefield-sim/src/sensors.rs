@@ -356,6 +356,13 @@ impl Rig {
             .collect()
     }
 
+    /// Where the LiDAR is in the map, with the robot at `map_from_robot`: the origin of its
+    /// beams.
+    #[must_use]
+    pub fn lidar_origin(&self, map_from_robot: &Isometry3<f64>) -> Point3<f64> {
+        Point3::from((map_from_robot * self.robot_from_lidar).translation.vector)
+    }
+
     /// One LiDAR revolution in the map frame.
     pub fn lidar_points(
         &self,

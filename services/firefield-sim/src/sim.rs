@@ -289,17 +289,18 @@ impl Sim {
     }
 
     /// `sensors/lidar` at `now_ns`: one revolution (16 channels × 1800 azimuths, at most
-    /// 28 800 points) in the map frame, `frame_id = "map"`. Flames are transparent to it.
+    /// 28 800 points) in the map frame, `frame_id = "map"`, with the LiDAR's origin in the map
+    /// (`sensor_origin_m`). Flames are transparent to it.
     #[must_use]
     pub fn lidar(&self, now_ns: u64) -> PointCloud {
         let header = self.header(now_ns, firefield_proto::msg::MAP_FRAME);
         let noise = FrameNoise::new(self.scenario.seed, Stream::Lidar, now_ns);
-        let points = self.rig.lidar_points(
-            &self.scene,
-            &frames::isometry(&self.map_from_robot()),
-            noise,
-        );
-        match PointCloud::from_xyz(header.clone(), &points) {
+        let map_from_robot = frames::isometry(&self.map_from_robot());
+        let points = self.rig.lidar_points(&self.scene, &map_from_robot, noise);
+        let origin = self.rig.lidar_origin(&map_from_robot);
+        match PointCloud::from_xyz(header.clone(), &points)
+            .and_then(|c| c.with_sensor_origin([origin.x, origin.y, origin.z]))
+        {
             Ok(cloud) => cloud,
             // Unreachable (the points are finite and fewer than u32::MAX); an empty scan is
             // the honest answer should it ever happen.
@@ -310,6 +311,7 @@ impl Sim {
                 n_points: 0,
                 has_temperature: false,
                 data: Vec::new(),
+                sensor_origin_m: None,
             },
         }
     }
