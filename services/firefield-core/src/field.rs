@@ -294,13 +294,40 @@ impl HeightGrid {
                 &mut cleared,
             );
         }
-        let (stats, mut changed) = self.insert_changed(points);
-        if !cleared.is_empty() {
-            changed.extend(cleared);
-            changed.sort_unstable();
-            changed.dedup();
+        if cleared.is_empty() {
+            return self.insert_changed(points);
         }
-        (stats, changed)
+        // Clearing never lowers a maximum height; the heights before the scan's returns.
+        cleared.sort_unstable_by_key(|&(i, _)| i);
+        let heights_before: Vec<u32> = cleared
+            .iter()
+            .map(|&(i, _)| self.height_m.get(i).map_or(0, |h| h.to_bits()))
+            .collect();
+        let (stats, changed) = self.insert_changed(points);
+        // A cell cleared and seen again as it was (a wall sampled by this scan too, behind the
+        // beams that grazed it) has not changed: only the net changes are reported.
+        let returns = self.returns.as_ref();
+        let unchanged = |k: usize| {
+            let (i, before) = &cleared[k];
+            returns.and_then(|r| r.slot(*i)) == Some(before)
+                && self.height_m.get(*i).map(|h| h.to_bits()) == heights_before.get(k).copied()
+        };
+        let mut net: Vec<usize> = changed
+            .into_iter()
+            .filter(|i| {
+                cleared
+                    .binary_search_by_key(i, |&(j, _)| j)
+                    .map_or(true, |k| !unchanged(k))
+            })
+            .collect();
+        net.extend(
+            (0..cleared.len())
+                .filter(|&k| !unchanged(k))
+                .map(|k| cleared[k].0),
+        );
+        net.sort_unstable();
+        net.dedup();
+        (stats, net)
     }
 
     /// [`Self::insert`], and the cells whose height it raised or whose kept returns it changed

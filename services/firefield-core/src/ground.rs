@@ -67,6 +67,9 @@ pub const MAX_CLEAR_RANGE_M: f64 = 30.0;
 /// An empty slot of a cell's returns.
 const EMPTY: i16 = i16::MIN;
 
+/// One cell's returns: quantised heights ascending, then [`EMPTY`].
+pub(crate) type Slot = [i16; RETURNS_PER_CELL];
+
 /// How the ground and the obstacles are found.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "mode")]
@@ -177,6 +180,11 @@ impl Returns {
     }
 
     /// Adds a return at `z_m` to cell `index`; whether the cell's returns changed.
+    /// Cell `index`'s returns.
+    pub(crate) fn slot(&self, index: usize) -> Option<&Slot> {
+        self.cells.get(index)
+    }
+
     pub(crate) fn add(&mut self, index: usize, z_m: f64) -> bool {
         self.cells
             .get_mut(index)
@@ -241,8 +249,18 @@ fn add(slot: &mut [i16; RETURNS_PER_CELL], q: i16) -> bool {
 }
 
 /// Drops every return of a cell but its floor; whether it changed.
-fn clear(slot: &mut [i16; RETURNS_PER_CELL]) -> bool {
-    match slot.get_mut(1..) {
+fn clear(slot: &mut Slot) -> bool {
+    let Some(floor_q) = floor(slot) else {
+        return false;
+    };
+    // The floor's own band (its noise) stays: a beam above it says nothing of it, and dropping
+    // it would have the next scan put it back, a change of the cell every scan.
+    let band = (CLEAR_ABOVE_FLOOR_M / HEIGHT_QUANTUM_M).round() as i32;
+    let kept = values(slot)
+        .iter()
+        .take_while(|&&v| i32::from(v) - i32::from(floor_q) < band)
+        .count();
+    match slot.get_mut(kept..) {
         Some(rest) if rest.first().is_some_and(|&v| v != EMPTY) => {
             rest.fill(EMPTY);
             true
@@ -261,14 +279,14 @@ fn signed_cell(spec: &GridSpec, x_m: f64, y_m: f64) -> Option<(i64, i64)> {
 }
 
 /// Free-space clearing of the beams from `origin` to each of `points` (the module's
-/// description); pushes the cells it changed onto `changed`.
+/// description); pushes each cell it changed onto `cleared`, once, with its returns before.
 pub(crate) fn clear_beams<'a>(
     spec: &GridSpec,
     returns: &mut Returns,
     origin: Point3<f64>,
     points: impl IntoIterator<Item = &'a Point3<f64>>,
     max_obstacle_height_m: f64,
-    changed: &mut Vec<usize>,
+    cleared: &mut Vec<(usize, Slot)>,
 ) {
     if !(origin.x.is_finite() && origin.y.is_finite() && origin.z.is_finite()) {
         return;
@@ -309,8 +327,12 @@ pub(crate) fn clear_beams<'a>(
             let t = (((x - origin.x) * dx + (y - origin.y) * dy) / len2).clamp(0.0, 1.0);
             let z = origin.z + t * (p.z - origin.z);
             let above = z - height_of(floor_q);
-            if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m && clear(slot) {
-                changed.push(i);
+            if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {
+                let before = *slot;
+                // Once cleared, a cell has nothing more to drop: each is pushed once.
+                if clear(slot) {
+                    cleared.push((i, before));
+                }
             }
             true
         });
@@ -661,6 +683,45 @@ mod tests {
         assert!(obstacle_at(&field, 6.05, 0.05), "the wall stays");
         let field = Field::compute(&heights, robot, &[], paper(0.5), LineOfSight::None);
         assert!(obstacle_at(&field, 3.05, 0.05), "the paper's never clears");
+    }
+
+    #[test]
+    fn clearing_keeps_the_floor_s_noise_and_a_scan_seen_again_changes_nothing() {
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        let sensor = Point3::new(0.05, 0.05, 0.6);
+        // A noisy floor (0, 1 or 3 cm) and a 1.5 m wall along y = 1.05 seen at grazing
+        // incidence: the beams to its far end pass through its near cells.
+        let mut scan = floor(&spec, |x, y| {
+            [0.0, 0.01, 0.03][((x + y) * 10.0).round().rem_euclid(3.0) as usize]
+        });
+        scan.extend((0..400).flat_map(|k| {
+            let x = -2.0 + f64::from(k) * 0.01;
+            [0.6, 1.0, 1.4].map(|z| Point3::new(x, 1.05, z))
+        }));
+        let mut heights = HeightGrid::with_returns(spec);
+        let (_, first) = heights.insert_scan_from(sensor, &scan, 2.0);
+        assert!(!first.is_empty());
+        let kept = heights.clone();
+        // The same scan again: the grazed wall cells are cleared and seen again, the floor's
+        // returns are below any beam's 5 cm: nothing changed, nothing reported.
+        let (_, again) = heights.insert_scan_from(sensor, &scan, 2.0);
+        assert_eq!(again, Vec::<usize>::new());
+        assert_eq!(heights, kept);
+        // A cell with floor noise and a box on it, passed over at 0.5 m: the box goes, the
+        // noise stays.
+        let cell = spec.index(spec.cell_of(-3.05, 0.05).unwrap());
+        let returns = heights.returns().unwrap();
+        assert_eq!(returns.heights_m(cell).len(), 1);
+        heights.insert(&[
+            Point3::new(-3.05, 0.05, 0.02),
+            Point3::new(-3.05, 0.05, 0.8),
+        ]);
+        let beyond = [Point3::new(-6.05, 0.05, 0.4)];
+        let (_, changed) = heights.insert_scan_from(sensor, &beyond, 2.0);
+        assert!(changed.contains(&cell));
+        let kept = heights.returns().unwrap().heights_m(cell);
+        assert_eq!(kept.len(), 2, "{kept:?}");
+        assert!(kept.iter().all(|&h| h < 0.05), "{kept:?}");
     }
 
     #[test]
