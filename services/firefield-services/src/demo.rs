@@ -103,9 +103,6 @@ pub struct DemoSummary {
     pub heat_flux: Option<(GridSpec, Vec<f32>)>,
 }
 
-/// Heat-flux grids kept for the summary (each is one change of the field).
-const MAX_FLUX_HISTORY: usize = 512;
-
 struct Timed<T> {
     stamp_ns: u64,
     value: T,
@@ -119,7 +116,13 @@ struct Observer {
     fluxes: GridSubscriber,
     occupancies: GridSubscriber,
     fires: Subscriber<Fires>,
-    flux_history: Vec<Timed<(GridSpec, Vec<f32>)>>,
+    /// The robot's walk as the simulator records it.
+    trajectory: Arc<Mutex<Vec<TrajectorySample>>>,
+    /// The modelled flux at each sample of the walk judged so far: that of the grid in effect at
+    /// its stamp (the last one stamped no later; the first grid for samples before it).
+    estimated: Vec<Option<f64>>,
+    /// The heat-flux grid in effect: the latest one.
+    flux: Option<Timed<(GridSpec, Vec<f32>)>>,
     last_fires: Option<Fires>,
     last_occupancy: Option<(GridSpec, Vec<f32>)>,
     final_state: Option<PlanState>,
@@ -128,14 +131,19 @@ struct Observer {
 }
 
 impl Observer {
-    async fn new(hub: &Bus) -> Result<Self, ServiceError> {
+    async fn new(
+        hub: &Bus,
+        trajectory: Arc<Mutex<Vec<TrajectorySample>>>,
+    ) -> Result<Self, ServiceError> {
         Ok(Self {
             statuses: hub.subscribe(Topic::Status, 64).await?,
             paths: hub.subscribe(Topic::Path, 64).await?,
             fluxes: hub.subscribe_grid(Topic::HeatFlux, 64).await?,
             occupancies: hub.subscribe_grid(Topic::Occupancy, 4).await?,
             fires: hub.subscribe(Topic::Fires, 16).await?,
-            flux_history: Vec::new(),
+            trajectory,
+            estimated: Vec::new(),
+            flux: None,
             last_fires: None,
             last_occupancy: None,
             final_state: None,
@@ -194,28 +202,50 @@ impl Observer {
 }
 
 impl Observer {
-    /// A heat-flux grid into the history. Two grids may carry one stamp: the field updates after
-    /// each input, and two inputs of one instant (a LiDAR scan and the hot clusters of a frame)
-    /// give two grids, the second the state at that stamp. It replaces the first, as the field
-    /// service's republish of a grid (the same stamp, the same cells) replaces it with itself.
+    /// A heat-flux grid. The field's grids come in the order of their stamps, so a later one
+    /// settles which grid was in effect for every sample before it: those are judged now, and
+    /// only the newest grid is kept (the memory of a long mission stays flat). Two grids may
+    /// carry one stamp: the field updates after each input, and two inputs of one instant (a
+    /// LiDAR scan and the hot clusters of a frame) give two grids, the second the state at that
+    /// stamp. It replaces the first, as the field service's republish of a grid (the same stamp,
+    /// the same cells) replaces it with itself; an older one than the grid in effect is stale.
     fn on_heat_flux(&mut self, g: &firefield_proto::msg::Grid) {
         let (Ok(spec), Ok(flux)) = (grid_spec(g), g.heat_flux_w_m2()) else {
             return;
         };
-        let timed = Timed {
+        match &self.flux {
+            Some(last) if g.stamp_ns < last.stamp_ns => return,
+            Some(last) if g.stamp_ns > last.stamp_ns => self.judge_before(g.stamp_ns),
+            _ => {}
+        }
+        self.flux = Some(Timed {
             stamp_ns: g.stamp_ns,
             value: (spec, flux),
+        });
+    }
+
+    /// Judges the samples stamped before `stamp_ns` by the grid in effect (none before the
+    /// first grid: those wait for it).
+    fn judge_before(&mut self, stamp_ns: u64) {
+        let Some(grid) = &self.flux else {
+            return;
         };
-        match self.flux_history.last_mut() {
-            Some(last) if last.stamp_ns == g.stamp_ns => *last = timed,
-            _ => {
-                if self.flux_history.len() >= MAX_FLUX_HISTORY {
-                    self.flux_history.remove(0);
-                }
-                self.flux_history.push(timed);
+        let Ok(samples) = self.trajectory.lock() else {
+            return;
+        };
+        while let Some(sample) = samples.get(self.estimated.len()) {
+            if sample.now_ns >= stamp_ns {
+                break;
             }
+            self.estimated.push(flux_at(&grid.value, sample));
         }
     }
+}
+
+/// The modelled flux at a sample's position in a heat-flux grid.
+fn flux_at((spec, flux): &(GridSpec, Vec<f32>), sample: &TrajectorySample) -> Option<f64> {
+    let cell = spec.cell_of(sample.x_m, sample.y_m)?;
+    flux.get(spec.index(cell)).map(|&q| f64::from(q))
 }
 
 /// Starts recording the whole key space to `path`, if given.
@@ -385,7 +415,7 @@ async fn run_mission(
     let trajectory = Arc::new(Mutex::new(Vec::<TrajectorySample>::new()));
 
     // The observer (and the recorder) first, so that nothing the services say is missed.
-    let mut observer = Observer::new(&hub).await?;
+    let mut observer = Observer::new(&hub, trajectory.clone()).await?;
     let recorder = start_recorder(&hub, options.record.as_deref(), shared.clone()).await?;
     let config = hub
         .publisher::<FieldConfig>(Topic::FieldConfig, true)
@@ -481,7 +511,8 @@ fn summarise(
     q_danger_w_m2: f64,
 ) -> DemoSummary {
     let Observer {
-        flux_history,
+        estimated,
+        flux,
         last_fires,
         last_occupancy: occupancy,
         final_state,
@@ -490,15 +521,10 @@ fn summarise(
         ..
     } = observed;
     let fires = last_fires.as_ref();
-    let estimated_at = |sample: &TrajectorySample| {
-        let grid = flux_history
-            .iter()
-            .rev()
-            .find(|g| g.stamp_ns <= sample.now_ns)
-            .or_else(|| flux_history.first())?;
-        let (spec, flux) = &grid.value;
-        let cell = spec.cell_of(sample.x_m, sample.y_m)?;
-        flux.get(spec.index(cell)).map(|&q| f64::from(q))
+    // Samples not judged yet are in the last grid's time (or before any grid).
+    let estimated_at = |i: usize, sample: &TrajectorySample| match estimated.get(i) {
+        Some(q) => *q,
+        None => flux.as_ref().and_then(|g| flux_at(&g.value, sample)),
     };
     let mut summary = DemoSummary {
         scenario: scenario.name.clone(),
@@ -533,20 +559,20 @@ fn summarise(
         trajectory: samples.iter().map(|s| (s.x_m, s.y_m)).collect(),
         last_path,
         occupancy,
-        heat_flux: flux_history.last().map(|g| g.value.clone()),
+        heat_flux: flux.as_ref().map(|g| g.value.clone()),
     };
-    for pair in samples.windows(2) {
+    for (i, pair) in samples.windows(2).enumerate() {
         let (a, b) = (&pair[0], &pair[1]);
         let dt = (b.t_s - a.t_s).max(0.0);
         summary.path_length_m += (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
-        let q = estimated_at(b).unwrap_or(0.0);
+        let q = estimated_at(i + 1, b).unwrap_or(0.0);
         summary.heat_dose_j_m2 += q * dt;
         summary.true_heat_dose_j_m2 += b.true_heat_flux_w_m2 * dt;
     }
-    for s in samples {
+    for (i, s) in samples.iter().enumerate() {
         summary.max_heat_flux_w_m2 = summary
             .max_heat_flux_w_m2
-            .max(estimated_at(s).unwrap_or(0.0));
+            .max(estimated_at(i, s).unwrap_or(0.0));
         summary.max_true_heat_flux_w_m2 =
             summary.max_true_heat_flux_w_m2.max(s.true_heat_flux_w_m2);
         for d in &scenario.devices {
