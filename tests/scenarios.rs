@@ -134,7 +134,21 @@ fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
         "no detour around the fire: {} m",
         s.path_length_m
     );
-    assert!(s.min_fire_distance_m.unwrap() < unshadowed_safe + 0.1);
+    // Where it passes the wall it is in the wall's shadow: no modelled heat reaches it there.
+    // (How near it passes is the cost's choice: with C = 1 + β·O and β = 10 the cheapest route
+    // rises to where the shadow is wider, about 2.05 m from the fire, against the open-field
+    // safe distance of about 1.9 m; see docs/method.md, "The wall experiment".)
+    let (spec, flux) = s.heat_flux.as_ref().expect("the last heat-flux grid");
+    let along_the_wall: Vec<_> = s
+        .trajectory
+        .iter()
+        .filter(|(x, _)| x.abs() <= 2.0)
+        .collect();
+    assert!(!along_the_wall.is_empty(), "{:?}", s.trajectory);
+    for &&(x, y) in &along_the_wall {
+        let cell = spec.cell_of(x, y).expect("in the map");
+        assert_eq!(flux[spec.index(cell)], 0.0, "heat at ({x}, {y})");
+    }
     assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
 }
 
