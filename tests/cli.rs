@@ -22,7 +22,7 @@ fn model(args: &[&str]) -> serde_json::Value {
 
 #[test]
 fn model_reproduces_the_papers_validation_numbers() {
-    // SPEC section 1: P = 78.5 kW → q(0.45 m) = 10.79 kW/m², d_safe = 0.93 m (0.935).
+    // The paper's numbers (docs/method.md): P = 78.5 kW → q(0.45 m) = 10.79 kW/m², d_safe = 0.93 m (0.935).
     let m = model(&[
         "--power-w",
         "78500",

@@ -182,7 +182,7 @@ fn scene1_clusters_equal_dbscan() {
         same_partition(&got, &want),
         "labels are not scikit-learn's partition"
     );
-    // The fire is the largest cluster, fitted as SPEC says.
+    // The fire is the largest cluster, fitted as docs/method.md says.
     let fire_id = s["fire"].as_u64().unwrap();
     let fire = s["clusters"]
         .as_array()

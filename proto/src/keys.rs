@@ -1,4 +1,4 @@
-//! Every Zenoh key expression of firefield, built in one place (SPEC §3).
+//! Every Zenoh key expression of firefield, built in one place (docs/protocol.md, "Key expressions").
 //!
 //! Layout: `firefield/{robot_id}/{group}/{name}`. Each function below documents the payload
 //! published on its key; payloads are CBOR maps encoded with [`crate::codec`]
@@ -27,7 +27,7 @@ pub const ROOT: &str = "firefield";
 /// Group of the liveliness tokens, `firefield/{robot_id}/alive/{service}`.
 pub const ALIVE_GROUP: &str = "alive";
 
-/// A data key of SPEC §3 (everything but the liveliness tokens), with the payload it carries.
+/// A data key of docs/protocol.md (everything but the liveliness tokens), with the payload it carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Topic {
     /// `state/pose`: [`crate::msg::Pose`].
@@ -77,7 +77,7 @@ pub enum Topic {
 }
 
 impl Topic {
-    /// Every topic, in SPEC order.
+    /// Every topic, in the order docs/protocol.md lists them.
     pub const ALL: [Self; 20] = [
         Self::Pose,
         Self::RobotStatus,
@@ -234,7 +234,7 @@ impl fmt::Display for Topic {
     }
 }
 
-/// A firefield service (SPEC §3 table); each declares the liveliness token [`alive`].
+/// A firefield service (docs/protocol.md, "Key expressions"); each declares the liveliness token [`alive`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Service {
     /// Thermal–depth fusion and fire detection, on the robot.
@@ -476,7 +476,7 @@ pub struct ParsedKey {
 }
 
 impl ParsedKey {
-    /// The data topic of this key, if it is one of SPEC §3.
+    /// The data topic of this key, if it is one of docs/protocol.md's.
     #[must_use]
     pub fn topic(&self) -> Option<Topic> {
         Topic::from_parts(&self.group, &self.name)

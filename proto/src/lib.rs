@@ -1,4 +1,4 @@
-//! firefield's wire contract (SPEC §3–4): the Zenoh key layout ([`keys`]), the messages
+//! firefield's wire contract (docs/protocol.md): the Zenoh key layout ([`keys`]), the messages
 //! ([`msg`]), and the only encode / decode pair ([`codec`]). No Zenoh, no async: any service,
 //! tool or test links this crate to speak the bus.
 //!

@@ -11,7 +11,7 @@ use crate::ProtoError;
 ///
 /// Non-empty, at most [`RobotId::MAX_LEN`] characters, only `A-Z a-z 0-9 _ -`. A `RobotId`
 /// can therefore never inject `/`, `*`, `$`, `?`, `#` or whitespace into a Zenoh key
-/// expression: the keys built by [`crate::keys`] always have exactly the layout of SPEC §3.
+/// expression: the keys built by [`crate::keys`] always have exactly the layout of docs/protocol.md, "Key expressions".
 ///
 /// ```
 /// use firefield_proto::RobotId;

@@ -9,7 +9,7 @@ use crate::validate::{
     self, Limits, Validate, finite, finite_all, items, non_negative, positive, unique_ids,
 };
 
-/// One DBSCAN cluster of hot points (SPEC §1.2), map frame.
+/// One DBSCAN cluster of hot points (docs/method.md, "Hot points and DBSCAN"), map frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HotCluster {
     /// Cluster id, unique within its message.
@@ -56,7 +56,7 @@ impl Validate for HotCluster {
 
 /// Where the thermal camera looked for one frame: the edge clears a remembered fire only when
 /// its location was inside this view (within `max_range_m`, unoccluded) and showed no hot
-/// points (SPEC §2, fire memory).
+/// points (docs/method.md, "Fire memory").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThermalView {
     /// Pose of the thermal optical frame (z forward, x right, y down) in the map.

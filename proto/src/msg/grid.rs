@@ -1,4 +1,4 @@
-//! `field/occupancy` and `field/heat_flux`: 2D grids in the map frame (SPEC §3).
+//! `field/occupancy` and `field/heat_flux`: 2D grids in the map frame (docs/protocol.md).
 
 use std::fmt;
 

@@ -1,4 +1,4 @@
-//! The wire types: one serde struct per payload of SPEC §4, each a CBOR map with snake_case
+//! The wire types: one serde struct per payload of docs/protocol.md, "Messages", each a CBOR map with snake_case
 //! keys and units in the names.
 //!
 //! Every message starts with the three header fields `stamp_ns` (ns since the Unix epoch),

@@ -1,4 +1,4 @@
-//! The key layout of SPEC §3, and `parse` as its inverse.
+//! The key layout of docs/protocol.md ("Key expressions"), and `parse` as its inverse.
 
 use firefield_proto::RobotId;
 use firefield_proto::keys::{self, ParsedKey, Service, Topic};

@@ -1,5 +1,5 @@
 //! The bytes on the bus, read with a generic CBOR decoder, as a tool in another language
-//! would: keys, value types, enum spellings (SPEC §3–4).
+//! would: keys, value types, enum spellings (docs/protocol.md).
 
 use ciborium::Value;
 use firefield_proto::msg::{Goal, Grid, OperatorFire, OperatorFireAction, ThermalImage};

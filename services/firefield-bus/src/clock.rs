@@ -1,4 +1,4 @@
-//! Where services take `now` from (SPEC §3 "Time"): the wall clock across processes, a shared
+//! Where services take `now` from (docs/protocol.md, "Stamps and order"): the wall clock across processes, a shared
 //! simulated clock inside the demo and in-process tests.
 
 use std::sync::Arc;

@@ -1,4 +1,4 @@
-//! The small Zenoh layer every firefield service uses (SPEC §3): open a session from a Zenoh
+//! The small Zenoh layer every firefield service uses (docs/protocol.md): open a session from a Zenoh
 //! JSON5 file plus command-line endpoints, publish and subscribe typed messages through the
 //! one proto codec, keep the latest state for late joiners, declare liveliness, and share a
 //! clock, logging and shutdown.

@@ -1,4 +1,4 @@
-//! The services of SPEC section 3 as pure state machines (STYLE: quinn-proto's split). Each node
+//! The services of docs/protocol.md as pure state machines (STYLE: quinn-proto's split). Each node
 //! takes decoded proto messages and the time they are handled at, and returns the messages to
 //! publish; the Zenoh shells only move bytes. Replaying a node's inputs reproduces its outputs.
 

@@ -1,5 +1,5 @@
 //! The planner service's logic (edge): plans on every new goal and every new grid, reports the
-//! path with its exposure and the state of the goal (SPEC section 4, `plan/status`).
+//! path with its exposure and the state of the goal (docs/protocol.md, `plan/status`).
 
 use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
 use firefield_core::grid::GridSpec;

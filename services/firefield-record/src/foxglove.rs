@@ -362,7 +362,7 @@ pub fn fires(f: &Fires) -> Value {
     scene_update(e)
 }
 
-/// SPEC section 1: `d_safe = sqrt(P·χ / (4π q_danger))`.
+/// docs/method.md, "Caution and q_danger": `d_safe = sqrt(P·χ / (4π q_danger))`.
 fn safe_distance_m(power_w: f64, q_danger_w_m2: f64) -> f64 {
     firefield_core::fire::safe_distance_m(power_w, q_danger_w_m2)
 }

@@ -1,4 +1,4 @@
-//! The firefield recorder (SPEC §3, issue 5): every sample published under `firefield/**`
+//! The firefield recorder (docs/operations.md, "Recording and replay"): every sample published under `firefield/**`
 //! into an MCAP file that Foxglove and the `mcap` tools read.
 //!
 //! - [`Recorder`] subscribes a key expression on a [`firefield_bus::Bus`]'s session and writes

@@ -44,7 +44,7 @@ pub fn for_topic(topic: Topic) -> Value {
         map.insert(
             "description".to_owned(),
             json!(format!(
-                "firefield {name} on firefield/{{robot_id}}/{topic}, a CBOR map (SPEC section 4)"
+                "firefield {name} on firefield/{{robot_id}}/{topic}, a CBOR map (firefield docs/protocol.md)"
             )),
         );
     }

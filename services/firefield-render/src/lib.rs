@@ -1,4 +1,4 @@
-//! Field grids to a picture an operator reads at a glance (SPEC section 2, "Pictures").
+//! Field grids to a picture an operator reads at a glance (docs/cli.md, `firefield render`).
 //!
 //! [`render_map`] draws a [`MapLayers`] into an [`RgbImage`]; [`encode_png`] turns that into PNG
 //! bytes. The picture, north up (map `y` up the image, grid row 0 at the bottom):

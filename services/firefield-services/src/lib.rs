@@ -1,4 +1,4 @@
-//! The services of SPEC section 3 as Zenoh shells around the pure nodes of `firefield-nodes`
+//! The services of docs/protocol.md as Zenoh shells around the pure nodes of `firefield-nodes`
 //! and the simulator of `firefield-sim`: each runner subscribes, hands the decoded messages
 //! and the clock's `now` to its node, and publishes what the node returns, until told to stop.
 

@@ -109,7 +109,7 @@ impl FieldSettings {
     }
 }
 
-/// The map the field service builds (SPEC section 3 grid geometry).
+/// The map the field service builds (docs/method.md, "Grid conventions").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MapSettings {

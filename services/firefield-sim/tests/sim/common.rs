@@ -1,4 +1,4 @@
-//! The perception pipeline of SPEC section 1 as the perception service runs it, built from
+//! The perception pipeline of docs/method.md as the perception service runs it, built from
 //! the wire messages and `firefield-core` only (independent of the simulator's own helpers).
 
 use firefield_core::camera::{CameraModel, PlumbBob};

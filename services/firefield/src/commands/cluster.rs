@@ -1,4 +1,4 @@
-//! `firefield cluster`: hot points, DBSCAN and the fire fit (SPEC sections 1.2 and 1.3), and
+//! `firefield cluster`: hot points, DBSCAN and the fire fit (docs/method.md), and
 //! which clusters the services' [`FireRule`] takes as fires.
 
 use std::path::PathBuf;

@@ -1,4 +1,4 @@
-//! `firefield field`: the fire-aware occupancy grid of Algorithm 1 (SPEC section 1.4).
+//! `firefield field`: the fire-aware occupancy grid of Algorithm 1 (docs/method.md).
 
 use std::path::{Path, PathBuf};
 

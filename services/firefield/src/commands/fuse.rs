@@ -1,4 +1,4 @@
-//! `firefield fuse`: registers one depth frame with one thermal image (SPEC section 1.1).
+//! `firefield fuse`: registers one depth frame with one thermal image (docs/method.md, "Thermal–depth registration").
 
 use std::path::PathBuf;
 

@@ -1,4 +1,4 @@
-//! `firefield model`: the fire model of SPEC section 1.3 on numbers.
+//! `firefield model`: the fire model of docs/method.md on numbers.
 
 use anyhow::{Result, bail};
 use firefield_core::fire::{self, Caution, Fire};

@@ -1,4 +1,4 @@
-//! `firefield plan`: A* on the cost map of an occupancy grid (SPEC section 1.5).
+//! `firefield plan`: A* on the cost map of an occupancy grid (docs/method.md, "Cost map and A*").
 
 use std::path::PathBuf;
 
