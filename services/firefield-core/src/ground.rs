@@ -35,7 +35,15 @@
 //!   free space where an obstacle standing on that floor would have been: the cell keeps only its
 //!   floor (its other returns are dropped), as Nav2's obstacle layer clears a whole column. A
 //!   person who walked away, a door opened, a LiDAR outlier. A scan clears before it marks, so it
-//!   never clears what it sees itself. Linear in each beam's cells.
+//!   never clears what it sees itself. Nor does it clear next to what it sees: a cell within one
+//!   cell (8-connected) of a return of the scan standing [`CLEAR_ABOVE_FLOOR_M`] or more above
+//!   its cell's floor keeps its returns. A wall fills its cells only in part, and the beams that
+//!   graze it on their way to its far end pass through the free part of cells it stands in; they
+//!   saw no free space where the wall is, and clearing them would open gaps that heat leaks
+//!   through. Linear in each beam's cells.
+//!
+//! Clearing takes a whole column, so a beam passing under a table top clears it, as Nav2's
+//! obstacle layer does; the table comes back with the next scan that hits it.
 //!
 //! Known limits: on a slope the 20th percentile of a 10 m disc lies about 5 m downhill, so a
 //! slope steeper than about `h_robot_m / 5 m` (0.1 for a 0.5 m robot) marks its uphill cells;
@@ -144,31 +152,63 @@ fn height_of(q: i16) -> f64 {
     f64::from(q) / 100.0
 }
 
+/// Cells per chunk of [`Returns`]' storage: a run of cells of one row (row-major), stored only
+/// once one of them has a return.
+const CHUNK_CELLS: usize = 64;
+
+/// A chunk with no storage: none of its cells has a return.
+const NO_CHUNK: u32 = u32::MAX;
+
+/// The returns of a cell that has none.
+const EMPTY_SLOT: Slot = [EMPTY; RETURNS_PER_CELL];
+
 /// Per cell, up to [`RETURNS_PER_CELL`] distinct quantised heights, ascending (the module's
-/// description): 16 bytes a cell.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// description): 16 bytes a cell for the cells of the chunks of [`CHUNK_CELLS`] that hold a
+/// return, and 4 bytes per chunk. Memory follows what the LiDAR has seen, not the map: a
+/// 2000 × 2000 map keeps 0.25 MB for its chunks until the robot has seen it.
+#[derive(Debug, Clone)]
 pub struct Returns {
-    cells: Vec<[i16; RETURNS_PER_CELL]>,
+    len: usize,
+    /// Per chunk, its index in `slots` (in chunks), or [`NO_CHUNK`].
+    chunk: Vec<u32>,
+    slots: Vec<Slot>,
 }
+
+impl PartialEq for Returns {
+    /// The same returns in every cell, however their chunks came to be stored.
+    fn eq(&self, other: &Self) -> bool {
+        self.len == other.len && (0..self.len).all(|i| self.slot(i) == other.slot(i))
+    }
+}
+
+impl Eq for Returns {}
 
 impl Returns {
     pub(crate) fn new(len: usize) -> Self {
         Self {
-            cells: vec![[EMPTY; RETURNS_PER_CELL]; len],
+            len,
+            chunk: vec![NO_CHUNK; len.div_ceil(CHUNK_CELLS)],
+            slots: Vec::new(),
         }
     }
 
     /// One return per observed cell, at its height (what a paper height grid knows).
     pub(crate) fn from_heights(heights_m: &[f32]) -> Self {
-        Self {
-            cells: heights_m.iter().map(|&h| single(h)).collect(),
+        let mut returns = Self::new(heights_m.len());
+        for (i, &h) in heights_m.iter().enumerate() {
+            if h.is_finite() {
+                if let Some(slot) = returns.slot_stored(i) {
+                    *slot = single(h);
+                }
+            }
         }
+        returns
     }
 
     /// The heights kept for cell `index`, m, ascending.
     #[must_use]
     pub fn heights_m(&self, index: usize) -> Vec<f64> {
-        self.cells.get(index).map_or_else(Vec::new, |slot| {
+        self.slot(index).map_or_else(Vec::new, |slot| {
             values(slot).iter().map(|&q| height_of(q)).collect()
         })
     }
@@ -176,19 +216,65 @@ impl Returns {
     /// The lowest return of cell `index` (its floor), m.
     #[must_use]
     pub fn floor_m(&self, index: usize) -> Option<f64> {
-        self.cells.get(index).and_then(floor).map(height_of)
+        self.slot(index).and_then(floor).map(height_of)
+    }
+
+    /// Cell `index`'s returns (`None` outside the grid).
+    pub(crate) fn slot(&self, index: usize) -> Option<&Slot> {
+        if index >= self.len {
+            return None;
+        }
+        match self.chunk.get(index / CHUNK_CELLS) {
+            Some(&NO_CHUNK) | None => Some(&EMPTY_SLOT),
+            Some(&c) => self
+                .slots
+                .get(c as usize * CHUNK_CELLS + index % CHUNK_CELLS),
+        }
+    }
+
+    /// Cell `index`'s returns to change, if its chunk is stored (a cell with no return has
+    /// nothing to clear).
+    fn slot_mut(&mut self, index: usize) -> Option<&mut Slot> {
+        if index >= self.len {
+            return None;
+        }
+        match self.chunk.get(index / CHUNK_CELLS) {
+            Some(&NO_CHUNK) | None => None,
+            Some(&c) => self
+                .slots
+                .get_mut(c as usize * CHUNK_CELLS + index % CHUNK_CELLS),
+        }
+    }
+
+    /// Cell `index`'s returns to change, its chunk stored first if it is not.
+    fn slot_stored(&mut self, index: usize) -> Option<&mut Slot> {
+        if index >= self.len {
+            return None;
+        }
+        let entry = self.chunk.get_mut(index / CHUNK_CELLS)?;
+        if *entry == NO_CHUNK {
+            let next = u32::try_from(self.slots.len() / CHUNK_CELLS)
+                .ok()
+                .filter(|&n| n != NO_CHUNK)?;
+            self.slots
+                .resize(self.slots.len() + CHUNK_CELLS, EMPTY_SLOT);
+            *entry = next;
+        }
+        let c = *entry as usize;
+        self.slots.get_mut(c * CHUNK_CELLS + index % CHUNK_CELLS)
     }
 
     /// Adds a return at `z_m` to cell `index`; whether the cell's returns changed.
-    /// Cell `index`'s returns.
-    pub(crate) fn slot(&self, index: usize) -> Option<&Slot> {
-        self.cells.get(index)
-    }
-
     pub(crate) fn add(&mut self, index: usize, z_m: f64) -> bool {
-        self.cells
-            .get_mut(index)
-            .is_some_and(|slot| add(slot, quantise(z_m)))
+        let q = quantise(z_m);
+        // A return already kept changes nothing, and stores no chunk.
+        if self
+            .slot(index)
+            .is_some_and(|slot| values(slot).binary_search(&q).is_ok())
+        {
+            return false;
+        }
+        self.slot_stored(index).is_some_and(|slot| add(slot, q))
     }
 }
 
@@ -284,7 +370,7 @@ pub(crate) fn clear_beams<'a>(
     spec: &GridSpec,
     returns: &mut Returns,
     origin: Point3<f64>,
-    points: impl IntoIterator<Item = &'a Point3<f64>>,
+    points: impl IntoIterator<Item = &'a Point3<f64>> + Clone,
     max_obstacle_height_m: f64,
     cleared: &mut Vec<(usize, Slot)>,
 ) {
@@ -295,6 +381,12 @@ pub(crate) fn clear_beams<'a>(
         return;
     };
     let (w, h) = (spec.width() as i64, spec.height() as i64);
+    let protected = protected_cells(spec, returns, points.clone());
+    let is_protected = |i: usize| {
+        protected
+            .get(i / 64)
+            .is_some_and(|word| word & (1u64 << (i % 64)) != 0)
+    };
     for p in points {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             continue;
@@ -316,7 +408,10 @@ pub(crate) fn clear_beams<'a>(
             }
             let (row, col) = (row as usize, col as usize);
             let i = spec.index((row, col));
-            let Some(slot) = returns.cells.get_mut(i) else {
+            if is_protected(i) {
+                return true;
+            }
+            let Some(slot) = returns.slot_mut(i) else {
                 return true;
             };
             let Some(floor_q) = floor(slot) else {
@@ -337,6 +432,43 @@ pub(crate) fn clear_beams<'a>(
             true
         });
     }
+}
+
+/// The cells no beam of a scan may clear (the module's description), a bit per cell: those
+/// within one cell of a return of the scan standing [`CLEAR_ABOVE_FLOOR_M`] or more above its
+/// cell's floor before the scan, or in a cell with no floor yet.
+fn protected_cells<'a>(
+    spec: &GridSpec,
+    returns: &Returns,
+    points: impl IntoIterator<Item = &'a Point3<f64>>,
+) -> Vec<u64> {
+    let mut bits = vec![0u64; spec.len().div_ceil(64)];
+    let (w, h) = (spec.width(), spec.height());
+    for p in points {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            continue;
+        }
+        let Some((row, col)) = spec.cell_of(p.x, p.y) else {
+            continue;
+        };
+        // A return in a cell not seen before may stand on anything: it protects too.
+        let floor_m = returns
+            .slot(spec.index((row, col)))
+            .and_then(floor)
+            .map(height_of);
+        if floor_m.is_some_and(|f| p.z - f < CLEAR_ABOVE_FLOOR_M) {
+            continue;
+        }
+        for r in row.saturating_sub(1)..=(row + 1).min(h - 1) {
+            for c in col.saturating_sub(1)..=(col + 1).min(w - 1) {
+                let i = r * w + c;
+                if let Some(word) = bits.get_mut(i / 64) {
+                    *word |= 1u64 << (i % 64);
+                }
+            }
+        }
+    }
+    bits
 }
 
 /// The ground of every block of the map ([`GroundMode::Local`]).
@@ -369,7 +501,7 @@ impl LocalGround {
             for col in 0..w {
                 let i = row * w + col;
                 let f = match heights.returns() {
-                    Some(r) => r.cells.get(i).and_then(floor),
+                    Some(r) => r.slot(i).and_then(floor),
                     None => heights.heights_m().get(i).and_then(|&h| floor(&single(h))),
                 };
                 if let (Some(f), Some(block)) = (
@@ -529,7 +661,7 @@ pub(crate) fn is_obstacle(
         return false;
     };
     let slot = match heights.returns() {
-        Some(r) => r.cells.get(index).copied(),
+        Some(r) => r.slot(index).copied(),
         None => heights.heights_m().get(index).map(|&h| single(h)),
     };
     slot.is_some_and(|slot| is_obstacle_slot(&slot, g, h_robot_m, max_obstacle_height_m))
@@ -722,6 +854,39 @@ mod tests {
         let kept = heights.returns().unwrap().heights_m(cell);
         assert_eq!(kept.len(), 2, "{kept:?}");
         assert!(kept.iter().all(|&h| h < 0.05), "{kept:?}");
+    }
+
+    #[test]
+    fn beams_that_graze_a_wall_do_not_open_gaps_in_it() {
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        // A 1.5 m wall standing in the row y in [1.0, 1.1), seen from (-5, 1.45) at 0.6 m.
+        let sensor = Point3::new(-5.05, 1.45, 0.6);
+        let wall = |step: f64, heights: &[f64]| -> Vec<Point3<f64>> {
+            let n = (4.0 / step).round() as i32;
+            (0..=n)
+                .flat_map(|k| {
+                    let x = -2.0 + f64::from(k) * step;
+                    heights.iter().map(move |&z| Point3::new(x, 1.02, z))
+                })
+                .collect()
+        };
+        let mut scan = floor(&spec, |_, _| 0.0);
+        scan.extend(wall(0.01, &[0.6, 1.0, 1.4]));
+        let mut heights = HeightGrid::with_returns(spec);
+        heights.insert_scan_from(sensor, &scan, 2.0);
+        // A later scan samples the wall every 0.2 m, as a LiDAR does at grazing incidence: the
+        // beams to its far end pass through the free part of the cells it stands in.
+        heights.insert_scan_from(sensor, &wall(0.2, &[1.0]), 2.0);
+        let returns = heights.returns().unwrap();
+        for k in 0..40 {
+            let x = -1.95 + f64::from(k) * 0.1;
+            let cell = spec.index(spec.cell_of(x, 1.05).unwrap());
+            let top = returns.heights_m(cell).last().copied();
+            assert!(
+                top.is_some_and(|t| t >= 0.6),
+                "a gap at x = {x:.2}: {top:?}"
+            );
+        }
     }
 
     #[test]
