@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::body;
-use crate::fire::{CHI, Caution, Fire};
+use crate::fire::{Caution, Fire, FluxKernel};
 use crate::footprint;
 use crate::grid::{Cell, GridError, GridSpec};
 use crate::ground::{self, GroundMode, LocalGround, Returns};
@@ -186,12 +186,56 @@ pub struct InsertStats {
     pub n_invalid: usize,
 }
 
+impl InsertStats {
+    /// The LiDAR point filter ([`lidar_cell`]) of `p` on `spec`, counted here: the row-major
+    /// index of the point's cell, `None` for a point that is dropped.
+    pub fn admit(&mut self, spec: &GridSpec, p: &Point3<f64>) -> Option<usize> {
+        match lidar_cell(spec, p) {
+            Ok(i) => {
+                self.n_inside += 1;
+                Some(i)
+            }
+            Err(DroppedPoint::Invalid) => {
+                self.n_invalid += 1;
+                None
+            }
+            Err(DroppedPoint::Outside) => {
+                self.n_outside += 1;
+                None
+            }
+        }
+    }
+}
+
 impl std::ops::AddAssign for InsertStats {
     fn add_assign(&mut self, rhs: Self) {
         self.n_inside += rhs.n_inside;
         self.n_outside += rhs.n_outside;
         self.n_invalid += rhs.n_invalid;
     }
+}
+
+/// Why a LiDAR point is not put into a height grid ([`lidar_cell`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DroppedPoint {
+    /// A NaN or infinite coordinate (`z` too).
+    #[error("the point has a coordinate that is not finite")]
+    Invalid,
+    /// A finite point outside the grid.
+    #[error("the point lies outside the grid")]
+    Outside,
+}
+
+/// The LiDAR point filter of every height-grid insertion ([`HeightGrid::insert`],
+/// [`HeightGrid::insert_changed`] and the field node's scans): the row-major index of the cell
+/// of `p` (map frame) in `spec`, or why the point is dropped: a NaN or infinite coordinate
+/// first, then a finite point outside the grid ([`GridSpec::cell_of`]).
+pub fn lidar_cell(spec: &GridSpec, p: &Point3<f64>) -> Result<usize, DroppedPoint> {
+    if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+        return Err(DroppedPoint::Invalid);
+    }
+    let cell = spec.cell_of(p.x, p.y).ok_or(DroppedPoint::Outside)?;
+    Ok(spec.index(cell))
 }
 
 /// The maximum height seen in every cell, `-inf` where nothing was observed; and, when it keeps
@@ -249,20 +293,14 @@ impl HeightGrid {
         &self.height_m
     }
 
-    /// Raises each point's cell to the point's height (map frame).
+    /// Raises each point's cell to the point's height (map frame); the points [`lidar_cell`]
+    /// drops are only counted.
     pub fn insert<'a>(&mut self, points: impl IntoIterator<Item = &'a Point3<f64>>) -> InsertStats {
         let mut stats = InsertStats::default();
         for p in points {
-            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                stats.n_invalid += 1;
-                continue;
-            }
-            let Some(cell) = self.spec.cell_of(p.x, p.y) else {
-                stats.n_outside += 1;
+            let Some(i) = stats.admit(&self.spec, p) else {
                 continue;
             };
-            stats.n_inside += 1;
-            let i = self.spec.index(cell);
             let h = &mut self.height_m[i];
             *h = h.max(p.z as f32);
             if let Some(returns) = self.returns.as_mut() {
@@ -339,16 +377,9 @@ impl HeightGrid {
         let mut stats = InsertStats::default();
         let mut changed = Vec::new();
         for p in points {
-            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                stats.n_invalid += 1;
-                continue;
-            }
-            let Some(cell) = self.spec.cell_of(p.x, p.y) else {
-                stats.n_outside += 1;
+            let Some(i) = stats.admit(&self.spec, p) else {
                 continue;
             };
-            stats.n_inside += 1;
-            let i = self.spec.index(cell);
             let Some(h) = self.height_m.get_mut(i) else {
                 continue;
             };
@@ -678,13 +709,13 @@ enum Sight<'a> {
 }
 
 /// The heat-flux field of several fires: per cell, the sum of `q(r)` over the fires it sees,
-/// `r` the 2D distance from the cell centre to the fire centre. Also returns the cells inside any
-/// fire's hemisphere (lethal whatever the threshold). The obstacles of a fire's own footprint do
-/// not shade that fire ([`footprint`]).
+/// `r` the 2D distance from the cell centre to the fire centre ([`FluxKernel`]). Also returns the
+/// cells inside any fire's hemisphere (lethal whatever the threshold). The obstacles of a fire's
+/// own footprint do not shade that fire ([`footprint`]).
 ///
 /// Grids of at least [`los::PARALLEL_MIN_CELLS`] cells are computed row-parallel; every cell
-/// is computed by the same arithmetic in the same order (fires summed in their order), so the
-/// result is the same bit for bit.
+/// is computed by the same arithmetic in the same order (the kernel's, fires summed in their
+/// order), so the result is the same bit for bit.
 #[must_use]
 pub fn heat_flux(
     spec: &GridSpec,
@@ -720,25 +751,21 @@ pub fn heat_flux(
     } else {
         fires.iter().enumerate().map(sight_of).collect()
     };
+    let kernels: Vec<FluxKernel> = fires.iter().map(Fire::flux_kernel).collect();
     // Cell-centre abscissae, as `spec.centre` computes them.
     let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
     let row_pass = |row: usize, flux: &mut [f32], inside: &mut [bool], sum: &mut Vec<f64>| {
         sum.clear();
         sum.resize(w, 0.0);
         let (_, y) = spec.centre((row, 0));
-        for (fire, sight) in fires.iter().zip(&sights) {
-            let dy = y - fire.y_m;
-            let r2 = fire.radius_m * fire.radius_m;
-            // q(r) = P χ / (4π r²), with r clamped to the hemisphere's radius.
-            let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+        for (kernel, sight) in kernels.iter().zip(&sights) {
             let cells = sum.iter_mut().zip(&xs).zip(inside.iter_mut());
             // Branch-free, so that it vectorises; adding +0.0 leaves a sum (never -0.0, as it
             // starts at +0.0) unchanged, so this is `if visible { sum += q }` bit for bit.
             let add = |visible: bool, ((sum, &x), inside): ((&mut f64, &f64), &mut bool)| {
-                let dx = x - fire.x_m;
-                let d2 = dx * dx + dy * dy;
-                *inside |= d2 < r2;
-                let q = k / d2.max(r2);
+                let d2 = kernel.d2_m2(x, y);
+                *inside |= kernel.is_inside(d2);
+                let q = kernel.at_d2_w_m2(d2);
                 *sum += if visible { q } else { 0.0 };
             };
             match sight {
@@ -879,12 +906,12 @@ fn blend_in_f32(spec: &GridSpec, fires: &[Fire], q_danger_w_m2: f64) -> Option<f
     let faintest = fires
         .iter()
         .map(|fire| {
-            let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+            let kernel = fire.flux_kernel();
             let dx = (fire.x_m - x0).abs().max((fire.x_m - x1).abs());
             let dy = (fire.y_m - y0).abs().max((fire.y_m - y1).abs());
-            // Twice the largest d², against rounding, and never below the hemisphere's r².
-            let d2 = 2.0 * (dx * dx + dy * dy).max(fire.radius_m * fire.radius_m);
-            kq / d2
+            // Twice the largest d², against rounding, and never below the hemisphere's r² (so
+            // the kernel's own clamp leaves it as it is).
+            kernel.at_d2_w_m2(2.0 * kernel.clamped_d2_m2(dx * dx + dy * dy))
         })
         .fold(f64::INFINITY, f64::min);
     // Quotients of 2^-100 and more are normal f32 values with room to spare.
@@ -892,8 +919,9 @@ fn blend_in_f32(spec: &GridSpec, fires: &[Fire], q_danger_w_m2: f64) -> Option<f
         .then_some(q_danger)
 }
 
-/// The f64 heat-flux sums of one row into `sum` (fires in order, as [`heat_flux`] adds them) and
-/// the row's inside-a-fire flags into `inside`, which only a fire's bounding box can set.
+/// The f64 heat-flux sums of one row into `sum` (each fire's [`FluxKernel`], fires in order, as
+/// [`heat_flux`] adds them) and the row's inside-a-fire flags into `inside`, which only a fire's
+/// bounding box can set.
 fn flux_row(
     spec: &GridSpec,
     xs: &[f64],
@@ -909,15 +937,8 @@ fn flux_row(
     inside.fill(false);
     let (_, y) = spec.centre((row, 0));
     for (k, fire) in fires.iter().enumerate() {
-        let dy = y - fire.y_m;
-        let r2 = fire.radius_m * fire.radius_m;
-        let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
-        // `if d2 > r2 { d2 } else { r2 }` is `d2.max(r2)` for every d2 that is not NaN (none is).
-        let q = |x: f64| {
-            let dx = x - fire.x_m;
-            let d2 = dx * dx + dy * dy;
-            kq / if d2 > r2 { d2 } else { r2 }
-        };
+        let kernel = fire.flux_kernel();
+        let q = |x: f64| kernel.at_w_m2(x, y);
         match masks.get(k).copied().flatten() {
             None => {
                 for (s, &x) in sum.iter_mut().zip(xs) {
@@ -946,7 +967,7 @@ fn flux_row(
         }
         // Inside the hemisphere: only where |dy| < r and |dx| < r (then d2 ≥ r2 otherwise,
         // rounding being monotonic), one cell of margin for the column bounds.
-        if dy.abs() < fire.radius_m {
+        if (y - fire.y_m).abs() < fire.radius_m {
             let res = spec.resolution_m();
             let lo = ((fire.x_m - fire.radius_m - spec.origin_x_m()) / res).floor() - 1.0;
             let hi = ((fire.x_m + fire.radius_m - spec.origin_x_m()) / res).ceil() + 1.0;
@@ -954,8 +975,7 @@ fn flux_row(
             let hi = hi.clamp(0.0, w as f64) as usize;
             for col in lo..hi {
                 if let (Some(&x), Some(cell)) = (xs.get(col), inside.get_mut(col)) {
-                    let dx = x - fire.x_m;
-                    *cell |= dx * dx + dy * dy < r2;
+                    *cell |= kernel.is_inside(kernel.d2_m2(x, y));
                 }
             }
         }
@@ -1246,6 +1266,19 @@ mod tests {
         pts.push(Point3::new(100.0, 0.0, 0.0));
         let stats = h.insert(&pts);
         assert_eq!((stats.n_invalid, stats.n_outside), (1, 1));
+        // The filter: not finite first (also in z), then outside; the cell's row-major index.
+        assert_eq!(
+            lidar_cell(&spec, &Point3::new(1e9, 0.0, f64::INFINITY)),
+            Err(DroppedPoint::Invalid)
+        );
+        assert_eq!(
+            lidar_cell(&spec, &Point3::new(100.0, 0.0, 0.0)),
+            Err(DroppedPoint::Outside)
+        );
+        assert_eq!(
+            lidar_cell(&spec, &Point3::new(-19.5, -18.5, 3.0)),
+            Ok(spec.index((1, 0)))
+        );
         // Nothing above 0 lies within 10 m of (-10, 0); nothing at 0 within 10 m of (17, 0).
         assert_eq!(h.local_ground_m(-10.0, 0.0), Some(0.0));
         assert_eq!(h.local_ground_m(17.0, 0.0), Some(5.0));
@@ -1315,6 +1348,33 @@ mod tests {
         assert!(open_flux[spec.index(behind)] > 0.0);
     }
 
+    /// One fire seen from everywhere: every cell's flux is `Fire::flux_at_w_m2` of its centre,
+    /// rounded to f32, bit for bit, in each line-of-sight mode and in the full update.
+    #[test]
+    fn the_field_is_the_fires_flux_kernel_at_each_cell_centre() {
+        let spec = GridSpec::new(37, 23, 0.17, -3.1, -1.9).unwrap();
+        let obstacle = vec![false; spec.len()];
+        let fire = Fire::from_power(0.4, 0.3, 78_500.0).unwrap();
+        let want: Vec<u32> = (0..spec.len())
+            .map(|i| {
+                let (x, y) = spec.centre(spec.cell(i));
+                (fire.flux_at_w_m2(x, y) as f32).to_bits()
+            })
+            .collect();
+        let bits = |flux: &[f32]| flux.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
+        let heights = heights_of(spec, &obstacle);
+        for mode in [
+            LineOfSight::Bresenham,
+            LineOfSight::Linear,
+            LineOfSight::None,
+        ] {
+            let (flux, _) = heat_flux(&spec, &obstacle, &[fire], mode);
+            assert_eq!(bits(&flux), want, "{mode:?}");
+            let field = Field::compute(&heights, (0.0, 0.0), &[fire], FieldParams::default(), mode);
+            assert_eq!(bits(&field.heat_flux_w_m2), want, "{mode:?}");
+        }
+    }
+
     #[test]
     fn fires_add_up() {
         let spec = GridSpec::square(10.0, 0.1, None).unwrap();
@@ -1343,17 +1403,15 @@ mod tests {
             // A burning object's own cells do not shade it.
             let seen = footprint::obstacles_seen_by(spec, obstacle, fire);
             let rays = los::Rays::new(spec, &seen, (fire.x_m, fire.y_m));
-            let r2 = fire.radius_m * fire.radius_m;
-            let k = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
+            let kernel = fire.flux_kernel();
             for i in 0..spec.len() {
                 let (x, y) = spec.centre(spec.cell(i));
-                let (dx, dy) = (x - fire.x_m, y - fire.y_m);
-                let d2 = dx * dx + dy * dy;
-                if d2 < r2 {
+                let d2 = kernel.d2_m2(x, y);
+                if kernel.is_inside(d2) {
                     inside[i] = true;
                 }
                 if !occlusion || rays.clear(spec.cell(i)) {
-                    flux[i] += k / d2.max(r2);
+                    flux[i] += kernel.at_d2_w_m2(d2);
                 }
             }
         }

@@ -162,18 +162,29 @@ impl Fire {
         })
     }
 
+    /// The fire's [`FluxKernel`]: its heat flux at any point, as every heat flux of the crate
+    /// is computed.
+    #[must_use]
+    #[inline]
+    pub fn flux_kernel(&self) -> FluxKernel {
+        FluxKernel::new(self)
+    }
+
     /// Radiative heat flux at `distance_m` from the centre, `q(r) = P χ / (4π r²)`; inside the
-    /// hemisphere (`r < R`) it is `q(R)`.
+    /// hemisphere (`r < R`) it is `q(R)`. The [`FluxKernel`] at `d² = r · r`, `r` the distance
+    /// clamped to `R` first (the same bits as the kernel's own clamp for every distance that is
+    /// not negative; a negative or NaN distance gives `q(R)`).
     #[must_use]
     pub fn flux_at_distance_w_m2(&self, distance_m: f64) -> f64 {
         let r = distance_m.max(self.radius_m);
-        self.power_w * CHI / (4.0 * std::f64::consts::PI * r * r)
+        self.flux_kernel().at_d2_w_m2(r * r)
     }
 
-    /// Heat flux at a map point (2D distance to the centre).
+    /// Heat flux at a map point (2D distance to the centre): [`FluxKernel::at_w_m2`], bit for
+    /// bit what the field adds for this fire at a cell centre `(x_m, y_m)`.
     #[must_use]
     pub fn flux_at_w_m2(&self, x_m: f64, y_m: f64) -> f64 {
-        self.flux_at_distance_w_m2((x_m - self.x_m).hypot(y_m - self.y_m))
+        self.flux_kernel().at_w_m2(x_m, y_m)
     }
 
     /// Whether a map point lies inside the fire's hemisphere (a lethal cell).
@@ -192,6 +203,95 @@ impl Fire {
     #[must_use]
     pub fn area_m2(&self) -> f64 {
         hemisphere_area_m2(self.radius_m)
+    }
+}
+
+/// One fire's radiative heat flux: the one evaluation of the inverse-square law that every
+/// heat flux of the crate comes from ([`Fire::flux_at_w_m2`], [`Fire::flux_at_distance_w_m2`],
+/// the field's passes in [`crate::field`], the incremental field's re-evaluation in
+/// [`crate::incremental`]), so that they agree bit for bit by construction.
+///
+/// It computes `q(r) = P χ / (4π r²)`, W/m², for `P` the fire's power (W), `χ` the radiative
+/// fraction [`CHI`] and `r` the 2D distance (m) from the fire's centre, clamped to the
+/// hemisphere's radius `R`: inside the hemisphere (`r < R`) the flux is `q(R)`.
+///
+/// The floating-point evaluation is part of the contract (IEEE 754 binary64, rounding to
+/// nearest; Rust fuses no multiply-add unless asked):
+/// 1. once per fire, `k = (P · χ) / (4 · π)` (W) and `R² = R · R` (m²);
+/// 2. per point `(x, y)`, `dx = x − x_fire`, `dy = y − y_fire` and `d² = dx · dx + dy · dy`,
+///    the two products rounded, then their sum ([`Self::d2_m2`]; not `hypot(dx, dy)²`);
+/// 3. `q = k / max(d², R²)`, the maximum taken as `if d² > R² { d² } else { R² }`
+///    ([`Self::clamped_d2_m2`]: `d².max(R²)` for every `R²` that is not NaN, and `R²` for a NaN
+///    `d²`).
+///
+/// The field sums the fluxes of several fires per cell in f64, in the fires' order, from +0.0
+/// (a fire a cell does not see adds +0.0), then rounds the sum to f32.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FluxKernel {
+    x_m: f64,
+    y_m: f64,
+    /// `R²`, m².
+    radius2_m2: f64,
+    /// `P χ / (4π)`, W.
+    k_w: f64,
+}
+
+impl FluxKernel {
+    /// The kernel of `fire` (step 1 of the evaluation).
+    #[must_use]
+    #[inline]
+    pub fn new(fire: &Fire) -> Self {
+        Self {
+            x_m: fire.x_m,
+            y_m: fire.y_m,
+            radius2_m2: fire.radius_m * fire.radius_m,
+            k_w: fire.power_w * CHI / (4.0 * std::f64::consts::PI),
+        }
+    }
+
+    /// The squared 2D distance `d² = dx · dx + dy · dy` from the fire's centre to `(x_m, y_m)`,
+    /// m² (step 2).
+    #[must_use]
+    #[inline]
+    pub fn d2_m2(&self, x_m: f64, y_m: f64) -> f64 {
+        let (dx, dy) = (x_m - self.x_m, y_m - self.y_m);
+        dx * dx + dy * dy
+    }
+
+    /// `max(d², R²)`, m²: the squared distance clamped to the hemisphere (step 3's maximum).
+    #[must_use]
+    #[inline]
+    pub fn clamped_d2_m2(&self, d2_m2: f64) -> f64 {
+        // Branch-free (a compare and a select, which vectorise); `f64::max` would also test for
+        // NaN, which no d² of a finite point and a valid fire is.
+        if d2_m2 > self.radius2_m2 {
+            d2_m2
+        } else {
+            self.radius2_m2
+        }
+    }
+
+    /// The heat flux at squared distance `d2_m2` (m²) from the centre, W/m² (step 3).
+    #[must_use]
+    #[inline]
+    pub fn at_d2_w_m2(&self, d2_m2: f64) -> f64 {
+        self.k_w / self.clamped_d2_m2(d2_m2)
+    }
+
+    /// The heat flux at the map point `(x_m, y_m)`, W/m²: [`Self::at_d2_w_m2`] of
+    /// [`Self::d2_m2`].
+    #[must_use]
+    #[inline]
+    pub fn at_w_m2(&self, x_m: f64, y_m: f64) -> f64 {
+        self.at_d2_w_m2(self.d2_m2(x_m, y_m))
+    }
+
+    /// Whether squared distance `d2_m2` lies inside the hemisphere, `d² < R²`: the field's
+    /// lethal inside-a-fire cells.
+    #[must_use]
+    #[inline]
+    pub fn is_inside(&self, d2_m2: f64) -> bool {
+        d2_m2 < self.radius2_m2
     }
 }
 
@@ -274,6 +374,29 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// The kernel evaluates in the order it documents, bit for bit, and `Fire`'s fluxes are
+        /// the kernel's.
+        #[test]
+        fn the_flux_kernel_keeps_its_evaluation_order(
+            power_w in 1.0f64..1e7, fx in -50.0f64..50.0, fy in -50.0f64..50.0,
+            x in -60.0f64..60.0, y in -60.0f64..60.0, distance_m in 0.0f64..60.0,
+        ) {
+            let fire = Fire::from_power(fx, fy, power_w).unwrap();
+            let kernel = fire.flux_kernel();
+            let k = (fire.power_w * CHI) / (4.0 * std::f64::consts::PI);
+            let r2 = fire.radius_m * fire.radius_m;
+            let (dx, dy) = (x - fx, y - fy);
+            let d2 = dx * dx + dy * dy;
+            let want = k / d2.max(r2);
+            proptest::prop_assert_eq!(kernel.d2_m2(x, y).to_bits(), d2.to_bits());
+            proptest::prop_assert_eq!(kernel.at_w_m2(x, y).to_bits(), want.to_bits());
+            proptest::prop_assert_eq!(fire.flux_at_w_m2(x, y).to_bits(), want.to_bits());
+            proptest::prop_assert_eq!(kernel.is_inside(d2), d2 < r2);
+            // By distance: the same bits as the kernel at d = distance².
+            let by_d2 = kernel.at_d2_w_m2(distance_m * distance_m);
+            proptest::prop_assert_eq!(fire.flux_at_distance_w_m2(distance_m).to_bits(), by_d2.to_bits());
+        }
+
         /// Outside the hemisphere q(r)·r² is the same at every distance, and q(d_safe) = q_danger.
         #[test]
         fn flux_follows_the_inverse_square(

@@ -31,7 +31,7 @@ use crate::field::{
     Field, FieldParams, HeightGrid, InsertStats, LineOfSight, flux_and_occupancy_into,
     visibility_masks_into,
 };
-use crate::fire::{CHI, Fire};
+use crate::fire::{Fire, FluxKernel};
 use crate::footprint;
 use crate::grid::GridSpec;
 use crate::ground::{self, GroundMode, LocalGround};
@@ -382,24 +382,23 @@ impl IncrementalField {
     }
 
     /// Flux and occupancy of the `cells` again, from the current masks, one cell at a time by
-    /// the arithmetic of the full pass (fires in order, f64 sum, then f32).
+    /// the arithmetic of the full pass (each fire's [`FluxKernel`], fires in order, f64 sum, then
+    /// f32).
     fn reevaluate(&mut self, cells: &[usize]) {
         let spec = self.field.spec;
         let q_danger = self.field.params.q_danger_w_m2();
         let mut heat_flipped = Vec::new();
+        let kernels: Vec<FluxKernel> = self.field.fires.iter().map(Fire::flux_kernel).collect();
         for &i in cells {
             let (row, col) = spec.cell(i);
             let (x, _) = spec.centre((0, col));
             let (_, y) = spec.centre((row, 0));
             let mut sum = 0.0f64;
             let mut inside = false;
-            for (fire, mask) in self.field.fires.iter().zip(&self.visible) {
-                let (dx, dy) = (x - fire.x_m, y - fire.y_m);
-                let r2 = fire.radius_m * fire.radius_m;
-                let kq = fire.power_w * CHI / (4.0 * std::f64::consts::PI);
-                let d2 = dx * dx + dy * dy;
-                inside |= d2 < r2;
-                let q = kq / if d2 > r2 { d2 } else { r2 };
+            for (kernel, mask) in kernels.iter().zip(&self.visible) {
+                let d2 = kernel.d2_m2(x, y);
+                inside |= kernel.is_inside(d2);
+                let q = kernel.at_d2_w_m2(d2);
                 let visible = mask
                     .as_ref()
                     .is_none_or(|m| m.get(i).copied().unwrap_or(false));

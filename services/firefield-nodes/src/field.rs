@@ -249,17 +249,10 @@ impl FieldNode {
         let mut points = Vec::with_capacity(xyz.len());
         for p in xyz {
             let point = Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            // Counted as `HeightGrid::insert` counts them.
-            if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
-                stats.n_invalid += 1;
-                continue;
+            // Filtered and counted as `HeightGrid::insert` filters and counts them.
+            if stats.admit(&self.spec, &point).is_some() {
+                points.push(point);
             }
-            if self.spec.cell_of(point.x, point.y).is_none() {
-                stats.n_outside += 1;
-                continue;
-            }
-            stats.n_inside += 1;
-            points.push(point);
         }
         self.pending.push(PendingScan { origin, points });
         self.dirty = true;
