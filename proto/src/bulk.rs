@@ -1,5 +1,5 @@
-//! Little-endian packing of bulk arrays into the byte strings the messages carry (docs/protocol.md, "Encoding":
-//! "bulk arrays travel as CBOR byte strings (little-endian)").
+//! Little-endian packing of bulk arrays into the byte strings the messages carry (docs/protocol.md,
+//! "Encoding": "bulk arrays travel as CBOR byte strings (little-endian)").
 
 use crate::ProtoError;
 

@@ -1,4 +1,5 @@
-//! Every Zenoh key expression of firefield, built in one place (docs/protocol.md, "Key expressions").
+//! Every Zenoh key expression of firefield, built in one place (docs/protocol.md, "Key
+//! expressions").
 //!
 //! Layout: `firefield/{robot_id}/{group}/{name}`. Each function below documents the payload
 //! published on its key; payloads are CBOR maps encoded with [`crate::codec`]
@@ -27,7 +28,8 @@ pub const ROOT: &str = "firefield";
 /// Group of the liveliness tokens, `firefield/{robot_id}/alive/{service}`.
 pub const ALIVE_GROUP: &str = "alive";
 
-/// A data key of docs/protocol.md (everything but the liveliness tokens), with the payload it carries.
+/// A data key of docs/protocol.md (everything but the liveliness tokens), with the payload it
+/// carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Topic {
     /// `state/pose`: [`crate::msg::Pose`].
@@ -234,7 +236,8 @@ impl fmt::Display for Topic {
     }
 }
 
-/// A firefield service (docs/protocol.md, "Key expressions"); each declares the liveliness token [`alive`].
+/// A firefield service (docs/protocol.md, "Key expressions"); each declares the liveliness token
+/// [`alive`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Service {
     /// Thermal–depth fusion and fire detection, on the robot.

@@ -9,9 +9,10 @@ use crate::ProtoError;
 
 /// A robot's name as it appears in every key, `firefield/{robot_id}/...`.
 ///
-/// Non-empty, at most [`RobotId::MAX_LEN`] characters, only `A-Z a-z 0-9 _ -`. A `RobotId`
-/// can therefore never inject `/`, `*`, `$`, `?`, `#` or whitespace into a Zenoh key
-/// expression: the keys built by [`crate::keys`] always have exactly the layout of docs/protocol.md, "Key expressions".
+/// Non-empty, at most [`RobotId::MAX_LEN`] characters, only `A-Z a-z 0-9 _ -`. A `RobotId` can
+/// therefore never inject `/`, `*`, `$`, `?`, `#` or whitespace into a Zenoh key expression: the
+/// keys built by [`crate::keys`] always have exactly the layout of docs/protocol.md, "Key
+/// expressions".
 ///
 /// ```
 /// use firefield_proto::RobotId;

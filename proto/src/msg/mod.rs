@@ -1,5 +1,5 @@
-//! The wire types: one serde struct per payload of docs/protocol.md, "Messages", each a CBOR map with snake_case
-//! keys and units in the names.
+//! The wire types: one serde struct per payload of docs/protocol.md, "Messages", each a CBOR map
+//! with snake_case keys and units in the names.
 //!
 //! Every message starts with the three header fields `stamp_ns` (ns since the Unix epoch),
 //! `frame_id` and `robot_id`, written at the top level of its map (not nested), so that any

@@ -1,8 +1,8 @@
 //! Sensor messages, as a Spot driver (or the simulator) publishes them: thermal and depth
 //! images with their calibration and poses, and point clouds.
 //!
-//! The choices follow what perception needs (docs/method.md, "Thermal–depth registration"): each image
-//! carries its intrinsics, its mount `robot_from_<camera>` and the robot pose
+//! The choices follow what perception needs (docs/method.md, "Thermal–depth registration"): each
+//! image carries its intrinsics, its mount `robot_from_<camera>` and the robot pose
 //! `map_from_robot` at acquisition (Spot's `transforms_snapshot` provides both), so a frame is
 //! self-contained and replays without a pose stream.
 

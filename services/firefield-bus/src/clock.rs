@@ -1,5 +1,5 @@
-//! Where services take `now` from (docs/protocol.md, "Stamps and order"): the wall clock across processes, a shared
-//! simulated clock inside the demo and in-process tests.
+//! Where services take `now` from (docs/protocol.md, "Stamps and order"): the wall clock across
+//! processes, a shared simulated clock inside the demo and in-process tests.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -1,7 +1,7 @@
-//! The small Zenoh layer every firefield service uses (docs/protocol.md): open a session from a Zenoh
-//! JSON5 file plus command-line endpoints, publish and subscribe typed messages through the
-//! one proto codec, keep the latest state for late joiners, declare liveliness, and share a
-//! clock, logging and shutdown.
+//! The small Zenoh layer every firefield service uses (docs/protocol.md): open a session from a
+//! Zenoh JSON5 file plus command-line endpoints, publish and subscribe typed messages through the
+//! one proto codec, keep the latest state for late joiners, declare liveliness, and share a clock,
+//! logging and shutdown.
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), firefield_bus::BusError> {

@@ -1,6 +1,6 @@
-//! Pinhole camera with plumb_bob (Brown–Conrady) distortion, in the OpenCV / ROS conventions
-//! of SPEC section 1: optical frame (z forward, x right, y down), pixel centres at integer
-//! `(u, v)`, a point takes the pixel at column `round(u)`, row `round(v)`.
+//! Pinhole camera with plumb_bob (Brown–Conrady) distortion, in the OpenCV / ROS conventions of
+//! docs/method.md ("Frames, units and numbers"): optical frame (z forward, x right, y down), pixel
+//! centres at integer `(u, v)`, a point takes the pixel at column `round(u)`, row `round(v)`.
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};

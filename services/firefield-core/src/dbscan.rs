@@ -1,4 +1,5 @@
-//! DBSCAN with scikit-learn's semantics (SPEC section 1.2), by grid hashing and union-find.
+//! DBSCAN with scikit-learn's semantics (docs/method.md, "Hot points and DBSCAN"), by grid hashing
+//! and union-find.
 //!
 //! A point is a core point when at least `min_samples` points, itself included, lie within
 //! `eps` (Euclidean distance ≤ eps, in f64). Clusters are the connected components of core

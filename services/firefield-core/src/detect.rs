@@ -1,4 +1,4 @@
-//! Fire detection (SPEC sections 1.2 and 1.3): points hotter than `T_hot` are clustered with
+//! Fire detection (docs/method.md): points hotter than `T_hot` are clustered with
 //! DBSCAN; each cluster is fitted with the fire model; the paper's rule picks the cluster with the
 //! most points as the fire. [`FireRule`] is this crate's rule for which clusters are fires when
 //! there may be more than one (the services, `firefield field --all-clusters`).
@@ -139,10 +139,10 @@ pub struct Cluster {
 }
 
 impl Cluster {
-    /// The cluster `id` of `n_points` points with that centroid, bounding box and hottest
-    /// point, fitted with the fire model (SPEC section 1.3): the hemisphere's radius from the
-    /// box's two largest extents, at least [`MIN_FIRE_RADIUS_M`]. Detection fits its clusters
-    /// with it, and the field node the clusters it receives.
+    /// The cluster `id` of `n_points` points with that centroid, bounding box and hottest point,
+    /// fitted with the fire model (docs/method.md, "The fire fit and the power model"): the
+    /// hemisphere's radius from the box's two largest extents, at least [`MIN_FIRE_RADIUS_M`].
+    /// Detection fits its clusters with it, and the field node the clusters it receives.
     #[must_use]
     pub fn from_box(
         id: u32,

@@ -1,4 +1,5 @@
-//! The way out of a hazard (SPEC section 2, "Escape"), for a robot whose cell is lethal.
+//! The way out of a hazard (docs/method.md, "Escapes from a hazard"), for a robot whose cell is
+//! lethal.
 //!
 //! An escape never enters a geometric obstacle (nor cuts a corner past one), and while it is in
 //! the hazard it never moves to a cell of higher heat flux: it leaves downhill. Of the downhill

@@ -1,5 +1,5 @@
-//! The exposure report of a path (SPEC section 2): its length, the peak heat flux along it and
-//! the heat dose `∫ q dt` received walking it at a nominal speed.
+//! The exposure report of a path (docs/method.md, "Exposure report"): its length, the peak heat
+//! flux along it and the heat dose `∫ q dt` received walking it at a nominal speed.
 
 use serde::{Deserialize, Serialize};
 

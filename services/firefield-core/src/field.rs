@@ -1,6 +1,6 @@
-//! The fire-aware occupancy grid of SPEC section 1.4 (the paper's Algorithm 1): height grid,
+//! The fire-aware occupancy grid of docs/method.md (the paper's Algorithm 1): height grid,
 //! local ground, obstacles, line of sight, heat-flux field, blended occupancy, and the robot
-//! footprint's obstacle inflation (SPEC section 2).
+//! footprint's obstacle inflation (docs/method.md, "The robot's body").
 
 use nalgebra::Point3;
 use rayon::prelude::*;

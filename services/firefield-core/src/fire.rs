@@ -1,4 +1,4 @@
-//! The fire model of SPEC section 1.3: a hemisphere radiating by the Stefan–Boltzmann law, its
+//! The fire model of docs/method.md: a hemisphere radiating by the Stefan–Boltzmann law, its
 //! heat flux falling with the inverse square of the distance, and the danger threshold.
 
 use serde::{Deserialize, Serialize};
@@ -324,7 +324,7 @@ mod tests {
         (x * s).round() / s
     }
 
-    /// SPEC section 1, "Paper validation numbers".
+    /// The paper's validation numbers (docs/method.md).
     #[test]
     fn the_papers_validation_numbers_come_out() {
         let fire = Fire::from_power(0.0, 0.0, 78_500.0).unwrap();
@@ -332,7 +332,7 @@ mod tests {
         let q = fire.flux_at_distance_w_m2(0.45);
         assert!((q / 1000.0 - 10.79).abs() < 0.01, "{q}");
         let d = fire.safe_distance_m(q_danger_w_m2(1.0));
-        // The paper prints 0.93 m, SPEC 0.935 m.
+        // The paper prints 0.93 m (0.935 m to three digits).
         assert_eq!((d * 100.0).floor() / 100.0, 0.93);
         assert_eq!(round_to(d, 3), 0.935);
         assert!((fire.area_m2() - 0.735).abs() < 5e-4, "{}", fire.area_m2());

@@ -1,4 +1,4 @@
-//! The edge's fire map (SPEC section 2, "Fire memory"): fires persist when the robot looks
+//! The edge's fire map (docs/method.md, "Fire memory"): fires persist when the robot looks
 //! away, are smoothed when re-observed, and are cleared only when their location was inside the
 //! thermal camera's view, unoccluded, and showed no hot points — or when an operator clears them.
 //! Operators may also inject known fires. Time is an argument (`now_ns`), never read here.

@@ -1,6 +1,6 @@
-//! Grid geometry (SPEC section 3): `origin` is the map position of the outer corner of cell
-//! (0, 0); cell `(row, col)` covers `x ∈ [origin_x + col·res, origin_x + (col+1)·res)` and
-//! likewise `y` with `row`; rows go up in `y`; data is row-major.
+//! Grid geometry (docs/method.md, "Grid conventions"): `origin` is the map position of the outer
+//! corner of cell (0, 0); cell `(row, col)` covers `x ∈ [origin_x + col·res, origin_x +
+//! (col+1)·res)` and likewise `y` with `row`; rows go up in `y`; data is row-major.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
 //! The method of "Understanding Fire Through Thermal Radiation Fields for Mobile Robots" as
-//! pure, synchronous Rust, with the conventions of SPEC.md. No I/O, no async, no clock: time
+//! pure, synchronous Rust, with the conventions of docs/method.md. No I/O, no async, no clock: time
 //! and inputs are arguments, so every stage is tested in microseconds and replays exactly.
 //!
 //! Stages, in pipeline order: [`camera`] and [`registration`] (thermal–depth fusion),

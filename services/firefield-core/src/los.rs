@@ -1,7 +1,7 @@
-//! Line of sight on the grid: the Bresenham line between two cells, exactly as
-//! scikit-image's `skimage.draw.line` draws it (SPEC's reference), excluding both end cells;
-//! and [`visibility`], a sweep that decides line of sight from one source to every cell in time
-//! linear in the cells, equal to the Bresenham definition except along shadow edges.
+//! Line of sight on the grid: the Bresenham line between two cells, exactly as scikit-image's
+//! `skimage.draw.line` draws it (the reference the conformance cases use), excluding both end
+//! cells; and [`visibility`], a sweep that decides line of sight from one source to every cell in
+//! time linear in the cells, equal to the Bresenham definition except along shadow edges.
 
 use crate::grid::{Cell, GridSpec};
 
@@ -776,7 +776,7 @@ mod tests {
 
     #[test]
     fn the_line_is_not_symmetric() {
-        // The reason SPEC fixes the direction: from the fire to the cell.
+        // The reason the direction is fixed: from the fire to the cell.
         // skimage.draw.line(0, 0, 1, 2): rr [0 1 1]; line(1, 2, 0, 0): rr [1 0 0].
         assert_eq!(line((0, 0), (1, 2)), vec![(0, 0), (1, 1), (1, 2)]);
         assert_eq!(line((1, 2), (0, 0)), vec![(1, 2), (0, 1), (0, 0)]);

@@ -1,7 +1,7 @@
-//! Cost map and A* (SPEC section 1.5): `C = ∞` where `O ≥ 1`, else `C = 1 + β·O`; 8-connected
-//! moves cost their length in metres times `C` of the cell entered; a diagonal move needs both
-//! cells it cuts past to be passable; the octile heuristic makes A* return Dijkstra's optimum.
-//! A start inside a hazard gets an escape plan (SPEC section 2).
+//! Cost map and A* (docs/method.md, "Cost map and A*"): `C = ∞` where `O ≥ 1`, else `C = 1 + β·O`;
+//! 8-connected moves cost their length in metres times `C` of the cell entered; a diagonal move
+//! needs both cells it cuts past to be passable; the octile heuristic makes A* return Dijkstra's
+//! optimum. A start inside a hazard gets an escape plan (docs/method.md, "Escapes from a hazard").
 
 use serde::{Deserialize, Serialize};
 
@@ -58,7 +58,8 @@ pub enum PlanError {
 }
 
 impl PlanError {
-    /// The status word of SPEC's `plan/status` (and the `plan` command) for this outcome.
+    /// The status word of `plan/status` (docs/protocol.md) (and the `plan` command) for this
+    /// outcome.
     #[must_use]
     pub fn status(&self) -> &'static str {
         match self {
@@ -578,7 +579,7 @@ mod tests {
     use std::cmp::Ordering;
     use std::collections::BinaryHeap;
 
-    /// A plain Dijkstra on SPEC's graph, written independently of the A* above.
+    /// A plain Dijkstra on the same graph (docs/method.md), written independently of the A* above.
     fn dijkstra(
         spec: &GridSpec,
         occupancy: &[f32],

@@ -1,8 +1,8 @@
-//! Thermal–depth registration (SPEC section 1.1): every depth point is moved into the thermal
-//! camera frame with `thermal_from_depth`, projected with the thermal intrinsics and
-//! distortion, and takes the temperature of the pixel it lands on — if the thermal camera sees
-//! it: of the points on one pixel only the nearest (within [`occlusion_limit_m`]) do; the
-//! others are hidden behind them from the thermal camera and take none.
+//! Thermal–depth registration (docs/method.md, "Thermal–depth registration"): every depth point is
+//! moved into the thermal camera frame with `thermal_from_depth`, projected with the thermal
+//! intrinsics and distortion, and takes the temperature of the pixel it lands on — if the thermal
+//! camera sees it: of the points on one pixel only the nearest (within [`occlusion_limit_m`]) do;
+//! the others are hidden behind them from the thermal camera and take none.
 
 use multiversion::multiversion;
 use nalgebra::{Isometry3, Point3};
@@ -266,7 +266,7 @@ pub enum Occlusion {
     /// Only the nearest ([`occlusion_limit_m`]): what the thermal camera sees. The services'.
     #[default]
     ZBuffer,
-    /// Every point that lands on it, hidden or not: the paper's rule and SPEC's (the
+    /// Every point that lands on it, hidden or not: the paper's rule (the
     /// conformance cases), `firefield fuse`'s default.
     Paper,
 }

@@ -1,5 +1,5 @@
-//! The firefield recorder (docs/operations.md, "Recording and replay"): every sample published under `firefield/**`
-//! into an MCAP file that Foxglove and the `mcap` tools read.
+//! The firefield recorder (docs/operations.md, "Recording and replay"): every sample published
+//! under `firefield/**` into an MCAP file that Foxglove and the `mcap` tools read.
 //!
 //! - [`Recorder`] subscribes a key expression on a [`firefield_bus::Bus`]'s session and writes
 //!   one channel per key (topic = the key, message encoding `cbor`, the exact wire bytes), a

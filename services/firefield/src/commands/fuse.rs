@@ -1,4 +1,5 @@
-//! `firefield fuse`: registers one depth frame with one thermal image (docs/method.md, "Thermal–depth registration").
+//! `firefield fuse`: registers one depth frame with one thermal image (docs/method.md,
+//! "Thermal–depth registration").
 
 use std::path::PathBuf;
 
