@@ -168,6 +168,28 @@ fn wall_approach_the_robot_hugs_the_wall_inside_the_open_field_safe_distance() {
 }
 
 #[test]
+fn burning_box_its_own_box_does_not_shade_it_and_the_robot_keeps_away() {
+    let s = run("burning-box");
+    assert_safe_and_exposed(&s);
+    assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
+    let fire = &s.fires[0];
+    assert!(fire.x_m.hypot(fire.y_m) < 0.3, "{fire:?}");
+    // Beside each face of the 1 m box, 0.15 m out, the heat is the fire's: lethal, not the
+    // 0 W/m^2 of a box that shades itself.
+    let (spec, flux) = s.heat_flux.as_ref().expect("the last heat-flux grid");
+    for (x, y) in [(0.65, 0.0), (-0.65, 0.0), (0.0, 0.65), (0.0, -0.65)] {
+        let q = flux[spec.index(spec.cell_of(x, y).unwrap())];
+        assert!(f64::from(q) >= s.q_danger_w_m2, "{q} W/m^2 at ({x}, {y})");
+    }
+    let closest = s.min_fire_distance_m.unwrap();
+    assert!(
+        closest > fire.safe_distance_m,
+        "passes at {closest} m, safe distance {} m",
+        fire.safe_distance_m
+    );
+}
+
+#[test]
 fn two_fires_are_both_found_and_avoided() {
     let s = run("two-fires");
     assert_safe_and_exposed(&s);
@@ -185,6 +207,7 @@ fn with_spot_s_footprint_every_mission_keeps_its_body_out_of_the_danger() {
         "wall",
         "wall-approach",
         "two-fires",
+        "burning-box",
     ] {
         let mut scenario = Scenario::builtin(name).unwrap();
         scenario.field.robot_radius_m = 0.6;

@@ -162,6 +162,12 @@ pub struct Device {
     /// the paper's calorimetry). The simulator's truth falls off with the inverse square.
     #[serde(default = "default_flux")]
     pub flux_w_m2_at_0_45_m: f64,
+    /// A burning object instead of the burner tray: `[length_x, width_y, height]` of an
+    /// axis-aligned box centred on the device, m. Its surfaces burn while the device is lit
+    /// (they read as hot as flames), its flames rise 0.45 m above its top, and it is an
+    /// obstacle to the robot; the truth's flux is still the device's, from its centre.
+    #[serde(default)]
+    pub object_m: Option<[f64; 3]>,
 }
 
 fn default_flux() -> f64 {
@@ -261,7 +267,7 @@ pub struct Scenario {
 }
 
 /// The built-in scenarios: name and TOML text.
-const BUILTINS: [(&str, &str); 6] = [
+const BUILTINS: [(&str, &str); 7] = [
     (
         "fire-off",
         include_str!("../../../deploy/scenarios/fire-off.toml"),
@@ -283,15 +289,20 @@ const BUILTINS: [(&str, &str); 6] = [
         "two-fires",
         include_str!("../../../deploy/scenarios/two-fires.toml"),
     ),
+    (
+        "burning-box",
+        include_str!("../../../deploy/scenarios/burning-box.toml"),
+    ),
 ];
 
-const BUILTIN_NAMES: [&str; 6] = [
+const BUILTIN_NAMES: [&str; 7] = [
     BUILTINS[0].0,
     BUILTINS[1].0,
     BUILTINS[2].0,
     BUILTINS[3].0,
     BUILTINS[4].0,
     BUILTINS[5].0,
+    BUILTINS[6].0,
 ];
 
 impl Scenario {
@@ -372,6 +383,11 @@ impl Scenario {
                 }
             }
             positive(&at("flux_w_m2_at_0_45_m"), d.flux_w_m2_at_0_45_m)?;
+            if let Some([l, w, h]) = d.object_m {
+                positive(&at("object_m[0]"), l)?;
+                positive(&at("object_m[1]"), w)?;
+                positive(&at("object_m[2]"), h)?;
+            }
         }
         for (i, w) in self.walls.iter().enumerate() {
             let at = |f: &str| format!("walls[{i}].{f}");

@@ -124,7 +124,7 @@ impl WallBox {
     }
 }
 
-/// A device's shapes.
+/// A device's shapes: its tray (or the burning object standing for it) and its flames.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct DeviceShape {
     pub device: Device,
@@ -134,25 +134,34 @@ pub(crate) struct DeviceShape {
 
 impl DeviceShape {
     fn new(device: &Device) -> Self {
-        let (hx, hy) = (0.5 * TRAY_LENGTH_M, 0.5 * TRAY_WIDTH_M);
+        let [length, width, height] =
+            device
+                .object_m
+                .unwrap_or([TRAY_LENGTH_M, TRAY_WIDTH_M, TRAY_HEIGHT_M]);
+        let (hx, hy) = (0.5 * length, 0.5 * width);
         let (x, y) = (device.x_m, device.y_m);
         Self {
             device: *device,
             tray: Aabb {
                 min: Vector3::new(x - hx, y - hy, 0.0),
-                max: Vector3::new(x + hx, y + hy, TRAY_HEIGHT_M),
+                max: Vector3::new(x + hx, y + hy, height),
             },
             flame: Aabb {
-                min: Vector3::new(x - hx, y - hy, TRAY_HEIGHT_M),
-                max: Vector3::new(x + hx, y + hy, FLAME_TOP_M),
+                min: Vector3::new(x - hx, y - hy, height),
+                max: Vector3::new(x + hx, y + hy, height + FLAME_TOP_M - TRAY_HEIGHT_M),
             },
         }
     }
 
+    /// Whether the device is a burning object (its surfaces burn), not a burner tray.
+    pub fn is_object(&self) -> bool {
+        self.device.object_m.is_some()
+    }
+
     /// Horizontal distance from a map point to the tray's footprint (0 inside).
     pub fn footprint_distance_m(&self, x: f64, y: f64) -> f64 {
-        let dx = (x - self.device.x_m).abs() - 0.5 * TRAY_LENGTH_M;
-        let dy = (y - self.device.y_m).abs() - 0.5 * TRAY_WIDTH_M;
+        let dx = (x - self.device.x_m).abs() - 0.5 * (self.tray.max.x - self.tray.min.x);
+        let dy = (y - self.device.y_m).abs() - 0.5 * (self.tray.max.y - self.tray.min.y);
         dx.max(0.0).hypot(dy.max(0.0))
     }
 }

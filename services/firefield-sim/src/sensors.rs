@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::frames;
 use crate::noise::FrameNoise;
-use crate::scene::{Scene, Surface, Trace};
+use crate::scene::{DeviceShape, Scene, Surface, Trace};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -264,7 +264,10 @@ impl Rig {
                     Surface::Sky => SKY_K,
                     Surface::Wall => WALL_K,
                     Surface::Tray(k) => {
-                        if lit.get(k).copied().unwrap_or(false) {
+                        let burning = lit.get(k).copied().unwrap_or(false);
+                        if burning && scene.devices.get(k).is_some_and(DeviceShape::is_object) {
+                            FLAME_K
+                        } else if burning {
                             TRAY_LIT_K
                         } else {
                             AMBIENT_K

@@ -23,7 +23,8 @@ fn every_builtin_parses_and_validates() {
             "narrow-margin",
             "wall",
             "wall-approach",
-            "two-fires"
+            "two-fires",
+            "burning-box"
         ]
     );
     for name in names {
@@ -190,6 +191,10 @@ fn out_of_range_values_are_refused() {
         (
             "[[devices]]\nx_m = 0\ny_m = 0\nlit_from_s = -1",
             "devices[0].lit_from_s",
+        ),
+        (
+            "[[devices]]\nx_m = 0\ny_m = 0\nobject_m = [1, 0, 1]",
+            "devices[0].object_m[1]",
         ),
         (
             "[[walls]]\nfrom = [1, 1]\nto = [1, 1]\nheight_m = 1",
