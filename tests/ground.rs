@@ -187,8 +187,10 @@ fn ground_flags_are_checked() {
     with(&["--ground", "local", "--max-obstacle-height-m", "nan"])
         .assert_error(2, "not a finite number");
     with(&["--ground", "flat"]).assert_error(2, "flat");
+    // A usage error like clap's own: exit 2.
     with(&["--ground", "paper", "--max-obstacle-height-m", "2"])
-        .assert_error(1, "need --ground local");
+        .assert_error(2, "need --ground local");
+    with(&["--ground", "paper", "--lidar-origin", "0,0,1"]).assert_error(2, "need --ground local");
     with(&[
         "--ground",
         "local",

@@ -93,6 +93,12 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if let Command::Field(a) = &cli.command {
+        if let Err(e) = commands::field::check_usage(a) {
+            eprintln!("firefield: error: {e}");
+            return ExitCode::from(2);
+        }
+    }
     let result = match cli.command {
         Command::Model(a) => commands::model::run(&a),
         Command::Fuse(a) => commands::fuse::run(&a),

@@ -213,6 +213,17 @@ fn paper() -> String {
     GroundMode::Paper.name().to_owned()
 }
 
+/// What clap cannot say: --max-obstacle-height-m and --lidar-origin belong to `--ground
+/// local` (a usage error, exit 2, like clap's own).
+pub fn check_usage(a: &Args) -> std::result::Result<(), String> {
+    if a.ground != Some(GroundArg::Local)
+        && (a.max_obstacle_height_m.is_some() || !a.lidar_origins.is_empty())
+    {
+        return Err("--max-obstacle-height-m and --lidar-origin need --ground local".to_owned());
+    }
+    Ok(())
+}
+
 /// The ground mode of the command line.
 fn ground_mode(a: &Args) -> Result<GroundMode> {
     if a.ground == Some(GroundArg::Local) {
