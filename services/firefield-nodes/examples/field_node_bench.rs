@@ -19,6 +19,9 @@ use firefield_proto::RobotId;
 use firefield_proto::msg::{Header, OperatorFire, OperatorFireAction, PointCloud};
 use firefield_proto::updates::{Encoded, WindowEncoder};
 
+/// Where the robot's LiDAR is: at the origin, 0.6 m up.
+const LIDAR_ORIGIN_M: [f64; 3] = [0.0, 0.0, 0.6];
+
 fn median(mut ms: Vec<f64>) -> f64 {
     ms.sort_by(f64::total_cmp);
     ms[ms.len() / 2]
@@ -127,7 +130,7 @@ fn main() {
         ground.clone(),
         (0.0, 0.0),
         &fires,
-        FieldParams::default(),
+        node.params(),
         firefield_core::field::LineOfSight::Linear,
     );
     let mut walls = Vec::new();
@@ -148,7 +151,12 @@ fn main() {
             })
             .collect();
         walls.push(wall.clone());
-        let scan = PointCloud::from_xyz(Header::map(stamp, &robot), &wall).unwrap();
+        // From the LiDAR on the robot at the origin: each beam clears what it passes (the
+        // services' local ground).
+        let scan = PointCloud::from_xyz(Header::map(stamp, &robot), &wall)
+            .unwrap()
+            .with_sensor_origin(LIDAR_ORIGIN_M)
+            .unwrap();
         let t = Instant::now();
         let out = node.step(&FieldInput::Lidar(scan)).unwrap();
         scan_ms.push(t.elapsed().as_secs_f64() * 1e3);
@@ -163,7 +171,8 @@ fn main() {
             .map(|p| nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
             .collect();
         let t = Instant::now();
-        field_alone.insert_scan(&points);
+        let [x, y, z] = LIDAR_ORIGIN_M;
+        field_alone.insert_scan_from(nalgebra::Point3::new(x, y, z), &points);
         alone_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let mut fire_ms = Vec::new();
