@@ -471,12 +471,18 @@ fn protected_cells<'a>(
     bits
 }
 
-/// The ground of every block of the map ([`GroundMode::Local`]).
+/// The ground of every block of the map ([`GroundMode::Local`]), and the floors it is made of
+/// (so that a scan recomputes only the blocks it can have moved: [`LocalGround::update`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalGround {
+    spec: GridSpec,
+    ground_step_m: f64,
     /// Side of a block, cells.
     block_cells: usize,
     blocks_wide: usize,
+    blocks_high: usize,
+    /// Per block, row-major: its cells' floors as sorted runs of equal values.
+    runs: Vec<Vec<(i16, u32)>>,
     /// Per block, row-major: its ground, `None` when no floor lies within 10 m of it.
     ground_m: Vec<Option<f64>>,
 }
@@ -486,7 +492,7 @@ impl LocalGround {
     /// grid keeps none), each rounded to a multiple of `ground_step_m` when that is above 0.
     #[must_use]
     pub fn compute(heights: &HeightGrid, ground_step_m: f64) -> Self {
-        let spec = heights.spec();
+        let spec = *heights.spec();
         let res = spec.resolution_m();
         // At least one cell; a block wider than the map is one block.
         let side = spec.width().max(spec.height()).max(1) as f64;
@@ -499,82 +505,149 @@ impl LocalGround {
         let mut floors: Vec<Vec<i16>> = vec![Vec::new(); n_blocks];
         for row in 0..h {
             for col in 0..w {
-                let i = row * w + col;
-                let f = match heights.returns() {
-                    Some(r) => r.slot(i).and_then(floor),
-                    None => heights.heights_m().get(i).and_then(|&h| floor(&single(h))),
-                };
                 if let (Some(f), Some(block)) = (
-                    f,
+                    cell_floor(heights, row * w + col),
                     floors.get_mut((row / block_cells) * blocks_wide + col / block_cells),
                 ) {
                     block.push(f);
                 }
             }
         }
-        let runs: Vec<Vec<(i16, u32)>> = floors
-            .into_iter()
-            .map(|mut values| {
-                values.sort_unstable();
-                let mut runs: Vec<(i16, u32)> = Vec::new();
-                for v in values {
-                    match runs.last_mut() {
-                        Some((last, n)) if *last == v => *n += 1,
-                        _ => runs.push((v, 1)),
-                    }
-                }
-                runs
-            })
-            .collect();
-        // Block centres: the middle of their cells' centres.
-        let middle = |start: usize, n: usize| {
-            let end = (start + block_cells).min(n).max(start + 1);
-            (start as f64 + end as f64) * 0.5
+        let mut ground = Self {
+            spec,
+            ground_step_m,
+            block_cells,
+            blocks_wide,
+            blocks_high,
+            runs: floors.into_iter().map(runs_of).collect(),
+            ground_m: Vec::new(),
         };
-        let centre = |b: usize| {
-            let (br, bc) = (b / blocks_wide, b % blocks_wide);
-            (
-                spec.origin_x_m() + middle(bc * block_cells, w) * res,
-                spec.origin_y_m() + middle(br * block_cells, h) * res,
-            )
-        };
-        let reach = (GROUND_RADIUS_M / (block_cells as f64 * res)).ceil() as usize + 1;
-        let r2 = GROUND_RADIUS_M * GROUND_RADIUS_M;
-        let ground_of = |scratch: &mut Vec<(i16, u32)>, b: usize| {
-            let (br, bc) = (b / blocks_wide, b % blocks_wide);
-            let (x, y) = centre(b);
-            scratch.clear();
-            for nr in br.saturating_sub(reach)..(br + reach + 1).min(blocks_high) {
-                for nc in bc.saturating_sub(reach)..(bc + reach + 1).min(blocks_wide) {
-                    let n = nr * blocks_wide + nc;
-                    let (nx, ny) = centre(n);
-                    if (nx - x).powi(2) + (ny - y).powi(2) <= r2 {
-                        scratch.extend_from_slice(runs.get(n).map_or(&[][..], Vec::as_slice));
-                    }
-                }
-            }
-            percentile_of_runs(scratch, GROUND_PERCENTILE).map(|g| {
-                if ground_step_m > 0.0 {
-                    (g / ground_step_m).round() * ground_step_m
-                } else {
-                    g
-                }
-            })
-        };
-        let ground_m = if spec.len() >= los::PARALLEL_MIN_CELLS {
+        ground.ground_m = if spec.len() >= los::PARALLEL_MIN_CELLS {
             (0..n_blocks)
                 .into_par_iter()
-                .map_init(Vec::new, ground_of)
+                .map_init(Vec::new, |scratch, b| ground.ground_of(scratch, b))
                 .collect()
         } else {
             let mut scratch = Vec::new();
-            (0..n_blocks).map(|b| ground_of(&mut scratch, b)).collect()
+            (0..n_blocks)
+                .map(|b| ground.ground_of(&mut scratch, b))
+                .collect()
         };
-        Self {
-            block_cells,
-            blocks_wide,
-            ground_m,
+        ground
+    }
+
+    /// The grounds again after the floors of the `changed` cells (row-major indices) may have
+    /// changed in `heights`: their blocks' floors, then the ground of every block within reach
+    /// of those; the same as [`Self::compute`] on `heights`, at the cost of the blocks touched.
+    /// Returns whether any block's ground moved.
+    pub fn update(&mut self, heights: &HeightGrid, changed: &[usize]) -> bool {
+        let (w, h) = (self.spec.width(), self.spec.height());
+        let bc = self.block_cells;
+        let mut dirty: Vec<usize> = changed
+            .iter()
+            .filter(|&&i| i < self.spec.len())
+            .map(|&i| ((i / w) / bc) * self.blocks_wide + (i % w) / bc)
+            .collect();
+        dirty.sort_unstable();
+        dirty.dedup();
+        let mut floors_moved = Vec::new();
+        for &b in &dirty {
+            let (br, bcol) = (b / self.blocks_wide, b % self.blocks_wide);
+            let mut values = Vec::new();
+            for row in br * bc..((br + 1) * bc).min(h) {
+                for col in bcol * bc..((bcol + 1) * bc).min(w) {
+                    if let Some(f) = cell_floor(heights, row * w + col) {
+                        values.push(f);
+                    }
+                }
+            }
+            let runs = runs_of(values);
+            if let Some(old) = self.runs.get_mut(b) {
+                if *old != runs {
+                    *old = runs;
+                    floors_moved.push(b);
+                }
+            }
         }
+        // Every block whose disc of blocks holds a block whose floors moved.
+        let reach = self.reach();
+        let mut affected = Vec::new();
+        for &d in &floors_moved {
+            let (dr, dc) = (d / self.blocks_wide, d % self.blocks_wide);
+            for nr in dr.saturating_sub(reach)..(dr + reach + 1).min(self.blocks_high) {
+                for nc in dc.saturating_sub(reach)..(dc + reach + 1).min(self.blocks_wide) {
+                    let n = nr * self.blocks_wide + nc;
+                    if self.within_reach(n, d) {
+                        affected.push(n);
+                    }
+                }
+            }
+        }
+        affected.sort_unstable();
+        affected.dedup();
+        let mut scratch = Vec::new();
+        let mut moved = false;
+        for b in affected {
+            let g = self.ground_of(&mut scratch, b);
+            if let Some(old) = self.ground_m.get_mut(b) {
+                // By value, as two computed grounds compare: -0.0 is 0.0.
+                if *old != g {
+                    *old = g;
+                    moved = true;
+                }
+            }
+        }
+        moved
+    }
+
+    /// How many blocks out a block's disc of [`GROUND_RADIUS_M`] can reach.
+    fn reach(&self) -> usize {
+        (GROUND_RADIUS_M / (self.block_cells as f64 * self.spec.resolution_m())).ceil() as usize + 1
+    }
+
+    /// Block `b`'s centre: the middle of its cells' centres.
+    fn centre(&self, b: usize) -> (f64, f64) {
+        let bc = self.block_cells;
+        let middle = |start: usize, n: usize| {
+            let end = (start + bc).min(n).max(start + 1);
+            (start as f64 + end as f64) * 0.5
+        };
+        let (br, bcol) = (b / self.blocks_wide, b % self.blocks_wide);
+        let res = self.spec.resolution_m();
+        (
+            self.spec.origin_x_m() + middle(bcol * bc, self.spec.width()) * res,
+            self.spec.origin_y_m() + middle(br * bc, self.spec.height()) * res,
+        )
+    }
+
+    /// Whether block `n`'s centre lies within [`GROUND_RADIUS_M`] of block `b`'s.
+    fn within_reach(&self, b: usize, n: usize) -> bool {
+        let (x, y) = self.centre(b);
+        let (nx, ny) = self.centre(n);
+        (nx - x).powi(2) + (ny - y).powi(2) <= GROUND_RADIUS_M * GROUND_RADIUS_M
+    }
+
+    /// Block `b`'s ground: the percentile of the floors of the blocks within reach, rounded.
+    fn ground_of(&self, scratch: &mut Vec<(i16, u32)>, b: usize) -> Option<f64> {
+        let (br, bcol) = (b / self.blocks_wide, b % self.blocks_wide);
+        let reach = self.reach();
+        scratch.clear();
+        for nr in br.saturating_sub(reach)..(br + reach + 1).min(self.blocks_high) {
+            for nc in bcol.saturating_sub(reach)..(bcol + reach + 1).min(self.blocks_wide) {
+                let n = nr * self.blocks_wide + nc;
+                if self.within_reach(b, n) {
+                    scratch.extend_from_slice(self.runs.get(n).map_or(&[][..], Vec::as_slice));
+                }
+            }
+        }
+        let step = self.ground_step_m;
+        percentile_of_runs(scratch, GROUND_PERCENTILE).map(|g| {
+            if step > 0.0 {
+                (g / step).round() * step
+            } else {
+                g
+            }
+        })
     }
 
     /// The ground of the cell of row-major index `index` of a grid of `width` columns.
@@ -593,6 +666,27 @@ impl LocalGround {
         let cell = spec.cell_of(xy_m.0, xy_m.1)?;
         self.of_cell(spec.width(), spec.index(cell))
     }
+}
+
+/// Cell `i`'s floor: its lowest return, or the paper's height when the grid keeps none.
+fn cell_floor(heights: &HeightGrid, i: usize) -> Option<i16> {
+    match heights.returns() {
+        Some(r) => r.slot(i).and_then(floor),
+        None => heights.heights_m().get(i).and_then(|&h| floor(&single(h))),
+    }
+}
+
+/// Sorted runs of equal values.
+fn runs_of(mut values: Vec<i16>) -> Vec<(i16, u32)> {
+    values.sort_unstable();
+    let mut runs: Vec<(i16, u32)> = Vec::new();
+    for v in values {
+        match runs.last_mut() {
+            Some((last, n)) if *last == v => *n += 1,
+            _ => runs.push((v, 1)),
+        }
+    }
+    runs
 }
 
 /// The `q`-th percentile (NumPy's linear method, as [`crate::field::percentile_linear`]
@@ -886,6 +980,46 @@ mod tests {
                 top.is_some_and(|t| t >= 0.6),
                 "a gap at x = {x:.2}: {top:?}"
             );
+        }
+    }
+
+    #[test]
+    fn the_updated_ground_is_the_ground_computed_afresh() {
+        let spec = GridSpec::new(240, 180, 0.1, -12.0, -9.0).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let mut heights = HeightGrid::with_returns(spec);
+        // A noisy floor over two thirds of the map, a raised platform, a few walls.
+        let first: Vec<Point3<f64>> = (0..30_000)
+            .map(|_| {
+                let (x, y) = (rng.range(-12.0, 4.0), rng.range(-9.0, 9.0));
+                let z = if x > 0.0 && y > 3.0 { 0.4 } else { 0.0 } + rng.range(-0.02, 0.02);
+                Point3::new(x, y, z)
+            })
+            .collect();
+        heights.insert(&first);
+        for step in [0.0, 0.01] {
+            let mut ground = LocalGround::compute(&heights, step);
+            let mut h = heights.clone();
+            for k in 0..30 {
+                // New ground seen further out, lower floors under old returns, walls.
+                let scan: Vec<Point3<f64>> = (0..400)
+                    .map(|_| {
+                        let (x, y) = (rng.range(-12.0, 12.0), rng.range(-9.0, 9.0));
+                        let z = if k % 3 == 0 {
+                            rng.range(0.0, 2.0)
+                        } else {
+                            rng.range(-0.3, 0.05)
+                        };
+                        Point3::new(x, y, z)
+                    })
+                    .collect();
+                let (_, changed) = h.insert_changed(&scan);
+                let before = ground.ground_m.clone();
+                let moved = ground.update(&h, &changed);
+                let fresh = LocalGround::compute(&h, step);
+                assert_eq!(ground, fresh, "step {step}, scan {k}");
+                assert_eq!(moved, before != fresh.ground_m, "step {step}, scan {k}");
+            }
         }
     }
 

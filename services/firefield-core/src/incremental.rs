@@ -16,10 +16,10 @@
 //!
 //! In [`GroundMode::Local`] (the services' mode), the obstacle flag of a cell depends on its
 //! own returns and its block's ground ([`crate::ground`]). A scan (with free-space clearing,
-//! [`IncrementalField::insert_scan_from`]) computes every block's ground again (the floors'
-//! runs: linear in the cells, a few per cent of a full update); if any block's ground moved,
-//! a full update; otherwise only the cells whose returns changed can flip, and the window path
-//! above follows. Moving the robot only moves the ground reported for it.
+//! [`IncrementalField::insert_scan_from`]) computes again the floors of the blocks its changed
+//! cells lie in and the ground of the blocks within reach of those ([`LocalGround::update`]);
+//! if any block's ground moved, a full update; otherwise only the cells whose returns changed
+//! can flip, and the window path above follows. Moving the robot only moves the ground reported for it.
 //!
 //! The result equals [`Field::compute`] on the same inputs, cell for cell and bit for bit
 //! (tested on random scans, robot moves and fire moves).
@@ -262,12 +262,22 @@ impl IncrementalField {
             max_obstacle_height_m,
         } = self.field.params.ground_mode()
         {
-            let local = LocalGround::compute(&self.heights, self.field.params.ground_step_m());
-            if self.local.as_ref() != Some(&local) {
-                self.local = Some(local);
+            // The blocks the changed cells' floors can move, not the whole map.
+            let step = self.field.params.ground_step_m();
+            let moved = match self.local.as_mut() {
+                Some(local) => local.update(&self.heights, &changed),
+                None => {
+                    self.local = Some(LocalGround::compute(&self.heights, step));
+                    true
+                }
+            };
+            if moved {
                 self.recompute_with_local();
                 return FieldUpdate::Full;
             }
+            let Some(local) = self.local.as_ref() else {
+                return FieldUpdate::Unchanged;
+            };
             // The same grounds: a cell's flag changes only if its returns did.
             let h_robot_m = self.field.params.h_robot_m();
             let flipped: Vec<usize> = changed
@@ -275,7 +285,7 @@ impl IncrementalField {
                 .filter(|&i| {
                     let now = ground::is_obstacle(
                         &self.heights,
-                        &local,
+                        local,
                         i,
                         h_robot_m,
                         max_obstacle_height_m,
