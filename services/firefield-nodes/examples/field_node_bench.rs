@@ -1,5 +1,6 @@
 //! The field node's update time on a 2000 × 2000 map (200 m at 0.1 m, flat ground with walls,
-//! three operator fires): one LiDAR scan (a 3 m wall 30 m from the robot) and one fire moved,
+//! three operator fires, the services' local ground): one LiDAR scan (a new 3 m wall 30 m from
+//! the map's centre, seen from 1.5 m with the LiDAR's origin) and one fire moved,
 //! each the median of `runs` updates (`cargo run --release -p firefield-nodes --example
 //! field_node_bench [runs]`). An update is the node's whole step: the field, and the wire grids
 //! patched where the field changed. "What goes on the wire" adds what the field service does
@@ -18,9 +19,6 @@ use firefield_nodes::field::{FieldInput, FieldNode};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{Header, OperatorFire, OperatorFireAction, PointCloud};
 use firefield_proto::updates::{Encoded, WindowEncoder};
-
-/// Where the robot's LiDAR is: at the origin, 0.6 m up.
-const LIDAR_ORIGIN_M: [f64; 3] = [0.0, 0.0, 0.6];
 
 fn median(mut ms: Vec<f64>) -> f64 {
     ms.sort_by(f64::total_cmp);
@@ -85,16 +83,21 @@ fn main() {
     let mut rng = SplitMix64::new(6);
     let ground = firefield_core::workload::walled_ground(spec, 200.0, &mut rng);
     // The ground as one LiDAR scan: each cell's height at its centre.
+    // Each observed cell's highest return; a wall's cell also its floor and its face halfway
+    // up, as a LiDAR sees a wall (the local ground judges a cell by the returns between the
+    // floor at its foot and 2 m above it, and these walls reach 2 m).
     let points: Vec<[f32; 3]> = ground
         .heights_m()
         .iter()
         .enumerate()
         .filter(|(_, h)| h.is_finite())
-        .map(|(i, &h)| {
+        .flat_map(|(i, &h)| {
             let (row, col) = spec.cell(i);
             let (x, _) = spec.centre((0, col));
             let (_, y) = spec.centre((row, 0));
-            [x as f32, y as f32, h]
+            let (x, y) = (x as f32, y as f32);
+            let face = (h > 0.1).then_some([[x, y, 0.0], [x, y, 0.5 * h]]);
+            std::iter::once([x, y, h]).chain(face.into_iter().flatten())
         })
         .collect();
     let mut node = FieldNode::new(robot.clone(), spec, FieldParams::default());
@@ -126,14 +129,22 @@ fn main() {
 
     // The same walls into the field alone (no wire grids): what the field itself costs.
     let fires = node.fire_map().active();
+    // The node's first scan, as the node's heights hold it.
+    let mut heights = firefield_core::field::HeightGrid::with_returns(spec);
+    let first: Vec<nalgebra::Point3<f64>> = points
+        .iter()
+        .map(|p| nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+        .collect();
+    heights.insert(&first);
     let mut field_alone = firefield_core::incremental::IncrementalField::new(
-        ground.clone(),
+        heights,
         (0.0, 0.0),
         &fires,
         node.params(),
         firefield_core::field::LineOfSight::Linear,
     );
     let mut walls = Vec::new();
+    let mut origins = Vec::new();
     let mut scan_ms = Vec::new();
     let mut scan_wire_ms = Vec::new();
     let mut scan_bytes = Vec::new();
@@ -151,11 +162,14 @@ fn main() {
             })
             .collect();
         walls.push(wall.clone());
-        // From the LiDAR on the robot at the origin: each beam clears what it passes (the
-        // services' local ground).
+        // From a LiDAR 0.6 m up, 1.5 m before the wall (a robot walking past it): each beam
+        // clears what it passes (the services' local ground). Not from afar: the walled ground
+        // is random, and beams drawn through its walls would clear what no LiDAR sees through.
+        let origin = [31.5, y0 + 1.5, 0.6];
+        origins.push(origin);
         let scan = PointCloud::from_xyz(Header::map(stamp, &robot), &wall)
             .unwrap()
-            .with_sensor_origin(LIDAR_ORIGIN_M)
+            .with_sensor_origin(origin)
             .unwrap();
         let t = Instant::now();
         let out = node.step(&FieldInput::Lidar(scan)).unwrap();
@@ -165,13 +179,12 @@ fn main() {
         assert!(out.occupancy.is_some(), "the wall changes the occupancy");
     }
     let mut alone_ms = Vec::new();
-    for wall in &walls {
+    for (wall, &[x, y, z]) in walls.iter().zip(&origins) {
         let points: Vec<nalgebra::Point3<f64>> = wall
             .iter()
             .map(|p| nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
             .collect();
         let t = Instant::now();
-        let [x, y, z] = LIDAR_ORIGIN_M;
         field_alone.insert_scan_from(nalgebra::Point3::new(x, y, z), &points);
         alone_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
