@@ -262,6 +262,38 @@ fn field_with_a_fire_writes_all_four_grids() {
     assert!((occ[50 * 100 + 60] - (q / 2500.0).min(1.0)).abs() < 1e-6);
 }
 
+#[test]
+fn field_line_of_sight_auto_casts_shadows_on_large_maps_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let lidar = flat_lidar(dir.path());
+    let run = |size_m: &str, extra: &[&str]| {
+        let out = dir.path().join(format!("out-{size_m}-{}", extra.len()));
+        let mut args = vec![
+            "field",
+            "--lidar",
+            path_str(&lidar),
+            "--robot",
+            "-3,0",
+            "--fire-power",
+            "0,0,78500",
+            "--size-m",
+            size_m,
+            "--out",
+            path_str(&out),
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        firefield(&args).assert_ok().json()
+    };
+    // 100 × 100 cells: the paper's rays; 1000 × 1000: shadows (the same cells, linear time).
+    assert_eq!(run("10", &[])["line_of_sight"], "bresenham");
+    assert_eq!(run("100", &[])["line_of_sight"], "linear");
+    assert_eq!(
+        run("100", &["--line-of-sight", "bresenham"])["line_of_sight"],
+        "bresenham"
+    );
+}
+
 fn grid(
     dir: &Path,
     name: &str,

@@ -87,8 +87,9 @@ pub struct Args {
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
     origin: Option<(f64, f64)>,
     /// How radiation is occluded: the paper's per-cell Bresenham rays; `linear`, the same cells
-    /// found by shadow casting in time linear in the map (for large maps); or not at all.
-    #[arg(long, value_enum, default_value_t = LosArg::Bresenham)]
+    /// found by shadow casting in time linear in the map; `auto`, Bresenham below 1 000 000
+    /// cells and linear from there (where the rays' cost grows with cells × width); or `none`.
+    #[arg(long, value_enum, default_value_t = LosArg::Auto)]
     line_of_sight: LosArg,
     /// Directory for height.npy, obstacle.npy, heat_flux.npy, occupancy.npy and field.json.
     #[arg(long)]
@@ -106,10 +107,16 @@ enum GroundArg {
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum LosArg {
+    Auto,
     Bresenham,
     Linear,
     None,
 }
+
+/// From this many cells `--line-of-sight auto` casts shadows (`linear`) instead of walking
+/// Bresenham rays: on the 2000 × 2000 map of docs/performance.md the rays took 309 ms and the
+/// shadows 31–34 ms for the same cells.
+const AUTO_LINEAR_MIN_CELLS: usize = 1_000_000;
 
 /// The grid geometry, as written to field.json.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -269,7 +276,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
 
     let (heights, stats, n_lidar_points) = height_grid(a, spec, ground, &mut timing)?;
     let mode = match a.line_of_sight {
-        LosArg::Bresenham => LineOfSight::Bresenham,
+        LosArg::Auto if spec.len() >= AUTO_LINEAR_MIN_CELLS => LineOfSight::Linear,
+        LosArg::Auto | LosArg::Bresenham => LineOfSight::Bresenham,
         LosArg::Linear => LineOfSight::Linear,
         LosArg::None => LineOfSight::None,
     };
