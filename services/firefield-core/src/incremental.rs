@@ -264,12 +264,11 @@ impl IncrementalField {
         {
             // The blocks the changed cells' floors can move, not the whole map.
             let step = self.field.params.ground_step_m();
-            let moved = match self.local.as_mut() {
-                Some(local) => local.update(&self.heights, &changed),
-                None => {
-                    self.local = Some(LocalGround::compute(&self.heights, step));
-                    true
-                }
+            let moved = if let Some(local) = self.local.as_mut() {
+                local.update(&self.heights, &changed)
+            } else {
+                self.local = Some(LocalGround::compute(&self.heights, step));
+                true
             };
             if moved {
                 self.recompute_with_local();
