@@ -350,8 +350,15 @@ impl Watchdog {
     }
 
     /// A stop holds at once; a cancel holds when it names the goal being followed.
+    /// The goal is the one followed or, while the link is lost, the one whose link was lost: a
+    /// stop or cancel then still halts it, and its paths that come when the link is back are
+    /// ignored instead of resuming the robot.
     fn on_stop(&mut self, s: &Stop) -> bool {
-        let current = self.following.as_ref().map(|(g, _)| g.clone());
+        let current = self
+            .following
+            .as_ref()
+            .map(|(g, _)| g.clone())
+            .or_else(|| self.lost.clone());
         if s.is_stop() || current.as_deref() == Some(s.goal_id.as_str()) {
             self.halted = if s.is_stop() {
                 current
@@ -359,6 +366,7 @@ impl Watchdog {
                 Some(s.goal_id.clone())
             };
             self.following = None;
+            self.lost = None;
             return true;
         }
         false
@@ -387,5 +395,48 @@ impl Watchdog {
         self.following = None;
         self.lost = Some(goal.clone());
         Some((goal, message))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stop(goal_id: &str) -> Stop {
+        Stop {
+            stamp_ns: 1,
+            frame_id: "map".to_owned(),
+            robot_id: "spot1".to_owned(),
+            reason: String::new(),
+            goal_id: goal_id.to_owned(),
+        }
+    }
+
+    /// Waits past a 1 ms `stale_plan` (a sleep that only lets time pass; nothing is asserted
+    /// about how long it took).
+    fn past_stale_plan() {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+
+    #[test]
+    fn a_stop_while_the_link_is_lost_is_not_undone_by_the_goal_s_next_path() {
+        for (what, msg) in [("stop", stop("")), ("cancel", stop("g1"))] {
+            let mut dog = Watchdog::new(Duration::from_millis(1));
+            assert_eq!(dog.on_path("g1"), OnPath::Follow);
+            past_stale_plan();
+            assert_eq!(dog.check().map(|(g, _)| g).as_deref(), Some("g1"), "{what}");
+            // The operator stops (or cancels the goal) while the link is lost.
+            assert!(dog.on_stop(&msg), "{what}");
+            // The link comes back with a path for the halted goal: it must not move the robot.
+            assert_eq!(dog.on_path("g1"), OnPath::Ignore, "{what}");
+            // A new goal does.
+            assert_eq!(dog.on_path("g2"), OnPath::Follow, "{what}");
+        }
+        // Without a stop the lost goal resumes when its path comes.
+        let mut dog = Watchdog::new(Duration::from_millis(1));
+        dog.on_path("g1");
+        past_stale_plan();
+        assert!(dog.check().is_some());
+        assert_eq!(dog.on_path("g1"), OnPath::Resume);
     }
 }
