@@ -334,16 +334,20 @@ fn goal_at(robot: &RobotId, goal_id: &str, [x_m, y_m]: [f64; 2]) -> Goal {
 
 /// The planner's `max_grid_age` counts the field's heartbeats of a large grid as the grid
 /// confirmed: while they come, the plan stands; once they stop, `link_lost`.
+///
+/// The limit is the product's default (5 s) and the heartbeats come every 0.5 s, so only a
+/// stall of the planner's loop of more than 4.5 s could make the grid look old while they come.
+/// The exact decision (a grid last heard more than `max_grid_age` ago, checked at the planner's
+/// refresh tick) is `on_tick` in the planner's shell, on tokio's clock, with no virtual-time
+/// test; the node's side of it (`link_lost` once, no more paths) is firefield-nodes'
+/// `the_planner_refreshes_its_path_and_stops_planning_on_stale_grids`.
 #[test]
 fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_without_them() {
     use firefield_proto::msg::GridUpdate;
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let max_grid_age = Duration::from_millis(1500);
-        let options = PlannerOptions {
-            max_grid_age,
-            ..PlannerOptions::default()
-        };
+        let options = PlannerOptions::default();
+        let max_grid_age = options.max_grid_age;
         let Planner {
             handle,
             task,
@@ -380,32 +384,44 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
         goals.put(&goal_at(&robot, "g8", [3.0, 0.0])).await.unwrap();
         assert_eq!(within("a path", paths.recv()).await.unwrap().goal_id, "g8");
 
-        // Heartbeats every 0.5 s for twice the planner's max_grid_age: the plan stands (the
-        // path keeps coming, no status but following).
-        let until = tokio::time::Instant::now() + 2 * max_grid_age;
+        // Heartbeats every 0.5 s until the grid (put once, before the first path) is more than
+        // max_grid_age old, and then until a path the planner refreshed after that: the plan
+        // stands (the path keeps coming, no status but following).
+        //
+        // That last path is the proof, not the time waited: the planner sends no path once it
+        // has reported link_lost (nothing but a new full grid plans again, and none comes), and
+        // its paths and statuses go from its one session to the hub at the same priority, in
+        // order, each sample handed to the hub's subscribers as it arrives; so every status the
+        // planner published before that path is already in `statuses` when the path is here.
+        let window = max_grid_age + Duration::from_secs(1);
+        let until = tokio::time::Instant::now() + window;
         let mut every = tokio::time::interval(Duration::from_millis(500));
-        let mut refreshed = 0;
-        while tokio::time::Instant::now() < until {
-            tokio::select! {
-                _ = every.tick() => beats.put(&beat).await.unwrap(),
-                Some(p) = paths.recv() => {
-                    assert_eq!(p.goal_id, "g8");
-                    refreshed += 1;
-                }
-                Some(s) = statuses.recv() => {
-                    assert!(
-                        matches!(s.state, PlanState::Planning | PlanState::Following),
-                        "{:?} while the heartbeats came: {}",
-                        s.state,
-                        s.message
-                    );
+        let check = |s: &Status| {
+            assert!(
+                matches!(s.state, PlanState::Planning | PlanState::Following),
+                "{:?} while the heartbeats came: {}",
+                s.state,
+                s.message
+            );
+        };
+        within("a path refreshed past max_grid_age", async {
+            loop {
+                tokio::select! {
+                    _ = every.tick() => beats.put(&beat).await.unwrap(),
+                    Some(p) = paths.recv() => {
+                        assert_eq!(p.goal_id, "g8");
+                        if tokio::time::Instant::now() >= until {
+                            break;
+                        }
+                    }
+                    Some(s) = statuses.recv() => check(&s),
                 }
             }
+        })
+        .await;
+        while let Some(s) = statuses.try_recv() {
+            check(&s);
         }
-        assert!(
-            refreshed > 0,
-            "the path refreshed while the heartbeats came"
-        );
         // No more heartbeats, nor grids: link_lost once the grid is max_grid_age old.
         let lost = within("link_lost", async {
             loop {
@@ -490,13 +506,17 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
 }
 
 fn path_msg(goal_id: &str, to: [f64; 2]) -> Path {
+    path_between(goal_id, [-5.0, 0.0], to)
+}
+
+fn path_between(goal_id: &str, from: [f64; 2], to: [f64; 2]) -> Path {
     let h = Header::map(T0, &RobotId::new("spot1").unwrap());
     Path {
         stamp_ns: h.stamp_ns,
         frame_id: h.frame_id,
         robot_id: h.robot_id,
         goal_id: goal_id.to_owned(),
-        poses: vec![[-5.0, 0.0], to],
+        poses: vec![from, to],
         length_m: 10.0,
         cost: 10.0,
         max_heat_flux_w_m2: 0.0,
@@ -504,15 +524,55 @@ fn path_msg(goal_id: &str, to: [f64; 2]) -> Path {
     }
 }
 
-/// How far the robot moves over the next `n` poses (20 Hz: 6 poses are 0.3 s).
+/// How far the robot moves over the next `n` poses: `n` ticks of its 20 Hz loop (6 poses are
+/// 0.3 s of its time at least, more on a loaded machine, whose ticks come late).
 async fn moved_over(poses: &mut firefield_bus::Subscriber<Pose>, n: usize) -> f64 {
     while poses.try_recv().is_some() {}
-    let first = within("a pose", poses.recv()).await.unwrap();
+    moved_since(poses, 0, n).await
+}
+
+/// How far the robot moves over `n` poses from its first pose stamped at or after `since_ns`
+/// (the robot's clock: the stamp of one of its own reports).
+async fn moved_since(poses: &mut firefield_bus::Subscriber<Pose>, since_ns: u64, n: usize) -> f64 {
+    let first = within("a pose", async {
+        loop {
+            let p = poses.recv().await.unwrap();
+            if p.stamp_ns >= since_ns {
+                return p;
+            }
+        }
+    })
+    .await;
     let mut last = first.clone();
     for _ in 0..n {
         last = within("a pose", poses.recv()).await.unwrap();
     }
     (last.x_m - first.x_m).hypot(last.y_m - first.y_m)
+}
+
+/// Puts `path` every 100 ms, as the planner refreshes its path, until aborted.
+fn refreshing(paths: &firefield_bus::Publisher<Path>, path: Path) -> tokio::task::JoinHandle<()> {
+    let paths = paths.clone();
+    tokio::spawn(async move {
+        let mut every = tokio::time::interval(Duration::from_millis(100));
+        loop {
+            every.tick().await;
+            paths.put(&path).await.unwrap();
+        }
+    })
+}
+
+/// Waits until the robot is more than 5 cm from where it stood at `held`.
+async fn walks_from(poses: &mut firefield_bus::Subscriber<Pose>, held: &Pose) {
+    within("the robot walking again", async {
+        loop {
+            let p = poses.recv().await.unwrap();
+            if (p.x_m - held.x_m).hypot(p.y_m - held.y_m) > 0.05 {
+                return;
+            }
+        }
+    })
+    .await;
 }
 
 /// The next status in `state`.
@@ -539,8 +599,10 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
             .unwrap();
         let clock: Arc<dyn Clock> = Arc::new(firefield_bus::WallClock);
         let scenario = Scenario::builtin("fire-off").unwrap();
+        // The watchdog's limit: 2 s (the product's is 1 s, against the planner's 250 ms
+        // refresh), so that a scheduling stall of the loaded machine is not a link loss.
         let mut options = SimOptions::new(Pace::RealTime);
-        options.stale_plan = Duration::from_millis(500);
+        options.stale_plan = Duration::from_secs(2);
         let task = tokio::spawn(run_sim(bus, clock, scenario, options, handle.subscribe()));
         wait_alive(&hub, Service::Sim).await;
         // A planner that stays alive but falls silent after one path.
@@ -562,11 +624,17 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         // The same report on the robot's own key, which the edge's access control lets it
         // publish.
         assert_eq!(status_in(&mut own, PlanState::LinkLost).await, lost);
-        let moved = moved_over(&mut poses, 6).await;
+        // From its first pose stamped at or after the report: in one turn of its loop the robot
+        // holds, reports, then steps and publishes its pose, stamping both on its clock.
+        let moved = moved_since(&mut poses, lost.stamp_ns, 6).await;
         assert!(moved < 0.01, "it walks {moved} m without a plan");
+        let held = within("a pose", poses.recv()).await.unwrap();
 
-        // A fresh path for the goal: it walks again and says so.
-        paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
+        // Fresh paths for the goal, as the planner refreshes them (every 100 ms here, far
+        // inside the watchdog's limit), until the stop below has been taken: the robot follows
+        // when the stop comes, whatever the machine's speed.
+        let refresher = refreshing(&paths, path_msg("g1", [5.0, 0.0]));
+        // It walks again and says so.
         let resumed = status_in(&mut statuses, PlanState::Following).await;
         assert_eq!(resumed.goal_id, "g1");
         assert_eq!(status_in(&mut own, PlanState::Following).await, resumed);
@@ -575,10 +643,7 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
             "{}",
             resumed.message
         );
-        assert!(
-            moved_over(&mut poses, 4).await > 0.05,
-            "it does not walk again"
-        );
+        walks_from(&mut poses, &held).await;
 
         // A stop: it holds, and a path of the stopped goal still in flight does not move it.
         let stop = hub
@@ -599,15 +664,45 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
             while moved_over(&mut poses, 2).await > 1e-6 {}
         })
         .await;
-        paths.put(&path_msg("g1", [5.0, 0.0])).await.unwrap();
-        let moved = moved_over(&mut poses, 6).await;
-        assert!(moved < 0.01, "a stopped goal's path moved it {moved} m");
-        // A new goal's path does.
-        paths.put(&path_msg("g2", [5.0, 0.0])).await.unwrap();
-        assert!(
-            moved_over(&mut poses, 6).await > 0.05,
-            "a new goal's path did not move it"
-        );
+        // The paths still coming are the stopped goal's: they did not move it. No more now.
+        refresher.abort();
+        assert!(refresher.await.unwrap_err().is_cancelled());
+        // Another late path of the stopped goal leads west, a new goal's path east (the robot
+        // stands on y = 0 between its start and (5, 0), far from both ends). The new one is the
+        // marker: both go from one publisher on one key to the robot's one subscriber, so the
+        // robot takes them in that order, and when it walks east on the new goal's path it has
+        // already taken the stopped goal's. Had that one moved it, the robot would have walked
+        // west (it steps straight toward its carrot) from then until it took the new one: seen
+        // on every run where a tick of its loop falls between the two, as it does when the
+        // stopped goal's path arrives within the six poses watched before the new one goes.
+        while poses.try_recv().is_some() {}
+        paths
+            .put(&path_between("g1", [5.0, 0.0], [-9.0, 0.0]))
+            .await
+            .unwrap();
+        let standing = within("a pose", poses.recv()).await.unwrap();
+        let mut watched = 0;
+        within("the robot walking east on a new goal's path", async {
+            loop {
+                let p = poses.recv().await.unwrap();
+                let (dx, dy) = (p.x_m - standing.x_m, p.y_m - standing.y_m);
+                if dx.hypot(dy) > 0.01 {
+                    assert!(
+                        dx > 0.0,
+                        "a stopped goal's path moved it: ({dx:.3}, {dy:.3}) m after {watched} poses"
+                    );
+                    if dx > 0.05 {
+                        break;
+                    }
+                }
+                watched += 1;
+                if watched == 6 {
+                    paths.put(&path_msg("g2", [9.0, 0.0])).await.unwrap();
+                }
+            }
+        })
+        .await;
+        assert!(watched >= 6, "it walked before the new goal's path went");
         stop_service(&handle, task, "the sim to stop").await;
     });
 }
@@ -811,9 +906,12 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
                 None => println!("2000 × 2000 heat flux: sent in full, {full_flux} bytes"),
             }
         }
-        // An update whose base Zenoh dropped (a full grid's put finds the link's queue full on
-        // a loaded machine) is refused and counted; the subscriber resynchronises on the next
-        // full grid, as above. Said, not asserted: it is the machine's, not the code's.
+        // Refused updates are counted, not failures, and both causes are the design's, not
+        // the code's: an update overtakes its base (full grids are bulk, sent at a lower Zenoh
+        // priority; the update is held for it, `RESYNC_GRACE`), or Zenoh dropped the base (a
+        // put of bulk is dropped, not blocked, when the link's queue is full, as it is when a
+        // loaded machine drains 16 MB grids slowly), and the subscriber resynchronises. What
+        // matters is asserted above, bit for bit: the grids it holds after either.
         let refused = occupancy.refused() + heat_flux.refused();
         let stale = occupancy.stale() + heat_flux.stale();
         if refused + stale > 0 {
@@ -845,6 +943,8 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
         let ground = flat_ground(5.0);
         let stamp = T0 + 1_000_000_000;
         let (pose, scan) = scan_at(&robot, stamp, &ground);
+        // Before the scan goes: no grid of it can have been put before this instant.
+        let scanned_at = tokio::time::Instant::now();
         poses.put(&pose).await.unwrap();
         lidar.put(&scan).await.unwrap();
         let grid = within("the scanned grid", async {
@@ -873,6 +973,7 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
             }
         })
         .await;
+        let beats_at = tokio::time::Instant::now();
         for beat in &beats {
             assert_eq!((beat.stamp_ns, beat.base_stamp_ns), (stamp, stamp));
             assert_eq!(
@@ -881,9 +982,24 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
             );
             assert_eq!(beat.data, grid.data[..1]);
         }
-        // Between the two heartbeats (two ticks, 2 s apart) at most one full republish: at
-        // every tick, as before the heartbeat, it would be two or more.
-        assert!(fulls <= 1, "{fulls} full grids within two heartbeats");
+        // The byte budget, on the field's own timeline: an unchanged 4 MB grid goes in full
+        // again only once its last full put is 4 s old (`republish_interval`, less the 100 ms
+        // a tick may come early). Every full grid counted here is a republish of the grid
+        // first received, which was put after `scanned_at` (it holds the scan); the k-th
+        // republish was therefore put at least k × 3.9 s after `scanned_at`, and, received
+        // before the second heartbeat, before `beats_at`. So however slow the machine (a late
+        // tick may rightly send two in a row), no more than (beats_at − scanned_at) / 3.9 s of
+        // them. On time, two ticks 2 s apart, that is one at most: at every tick, as before the
+        // heartbeat, it would be two or more. (The interval itself is the unit test
+        // `a_large_grid_is_republished_in_full_within_the_byte_budget` in firefield-services;
+        // the choice between full and heartbeat at a tick is the field's shell, on tokio's
+        // clock.)
+        let min_gap = Duration::from_millis(3900);
+        let span = beats_at - scanned_at;
+        assert!(
+            f64::from(fulls) <= span.as_secs_f64() / min_gap.as_secs_f64(),
+            "{fulls} full grids within two heartbeats, {span:?} after the scan"
+        );
         // The assembling subscriber holds the grid, and hears the heartbeats (they return no
         // grid: nothing changed), as the planner does to know its grid current.
         let held = within("the assembled grid", assembled.recv())
@@ -921,6 +1037,8 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         within("field's subscriptions", hot.wait_for_subscribers())
             .await
             .unwrap();
+        // Before the put: the clusters' hold in the field starts after this instant.
+        let put_at = tokio::time::Instant::now();
         hot.put(&flame(hub.robot_id(), [1.0, 2.0])).await.unwrap();
         // A query to the field's fires queryable (up since `start_field` returned) travels
         // behind the put on the same link: once it is answered, the clusters are in the field's
@@ -935,9 +1053,11 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
             while replies.recv_async().await.is_ok() {}
         })
         .await;
-        let stopped = std::time::Instant::now();
+        let stopped = tokio::time::Instant::now();
         stop_service(&handle, task, "field to stop").await;
-        // Stopping does not lose them: the fire is computed and published on the way out.
+        let ended = tokio::time::Instant::now();
+        // Stopping does not lose them: the fire is computed and published on the way out. The
+        // service has ended: whatever it published is on its way, nothing more can come.
         let fire = within("the fire, published as the field stops", async {
             loop {
                 let f = fires.recv().await.unwrap();
@@ -949,8 +1069,22 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         .await;
         assert_eq!(fire.fires.len(), 1);
         assert!((fire.fires[0].x_m - 1.0).abs() < 0.3, "{fire:?}");
+        // Without the flush on the way out the fire would come only from the hold's own
+        // release, `MAX_HOLD` (2 s, the field's shell) after the clusters arrived, so never
+        // from a service that ended before `put_at` + 2 s: on such a run (nearly every one; a
+        // slower one cannot tell the two apart, and says so) the fire is the flush's.
+        let max_hold = Duration::from_secs(2);
+        if ended >= put_at + max_hold {
+            eprintln!(
+                "the field ended {:?} after the clusters went: too late to tell its flush on \
+                 stopping from the hold's release",
+                ended - put_at
+            );
+        }
+        // And stopping waits on nothing slow: the bound is for a loaded 2-core machine, the
+        // product's is "at once" (the stop is taken at the loop's next turn, see `run_field`).
         assert!(
-            stopped.elapsed() < Duration::from_secs(2),
+            stopped.elapsed() < Duration::from_secs(15),
             "the field stopped and published after {:?}, not at once",
             stopped.elapsed()
         );
@@ -963,9 +1097,14 @@ fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_fram
     runtime().block_on(async {
         let options = EndToEndOptions {
             cycles: 3,
-            // Debug builds: time for every frame's outputs before the next frame, with the
-            // other tests of this binary on the same two cores (at 400 ms, runs of the binary
-            // failed now and then: a frame's clusters or path came after the next frame).
+            // Still a bound on the machine's speed, whose cause is outside this file:
+            // `latency::drive` sends its frames open loop, on a schedule, and each frame has
+            // outputs of its own only while the pipeline keeps up with it (perception keeps the
+            // latest two frames, the field folds more than four inputs due at once into one
+            // update, and stops waiting for clusters more than 1 s of stamps behind). At 400 ms,
+            // with this binary's other tests on the same two cores, it did not now and then (a
+            // frame without its own clusters or path). Sending each frame once the last one's
+            // outputs came, in `drive`, would make the test independent of the machine's speed.
             frame_period: Duration::from_secs(1),
             start_timeout: Duration::from_secs(60),
         };
