@@ -78,16 +78,21 @@ async fn connect(addr: SocketAddr, query: &str, origin: Option<&str>) -> Result<
 
 /// The next JSON message of `type` (others are skipped).
 async fn next_of(socket: &mut Socket, kind: &str) -> Value {
+    next_of_either(socket, kind, kind).await
+}
+
+/// The next JSON message of type `a` or `b` (others are skipped).
+async fn next_of_either(socket: &mut Socket, a: &str, b: &str) -> Value {
     let deadline = tokio::time::Instant::now() + WAIT;
     loop {
         let frame = tokio::time::timeout_at(deadline, socket.next())
             .await
-            .unwrap_or_else(|_| panic!("timed out waiting for a {kind} message"))
+            .unwrap_or_else(|_| panic!("timed out waiting for a {a} or {b} message"))
             .expect("the stream ended")
             .unwrap();
         if let Message::Text(text) = frame {
             let v: Value = serde_json::from_str(text.as_str()).unwrap();
-            if v["type"] == kind {
+            if v["type"] == a || v["type"] == b {
                 return v;
             }
         }
@@ -256,13 +261,24 @@ async fn commands_over_the_stream_answer_as_the_routes_do() {
         &json!({"type": "goal", "request_id": "g1", "x_m": 5.0, "y_m": 1.6}),
     )
     .await;
-    let reply = next_of(&mut ws, "reply").await;
+    // The reply and the goal's update, in either order: the gateway records the goal (and
+    // tells the streams) before it replies, so the update may come first.
+    let mut reply = None;
+    let mut update = None;
+    while reply.is_none() || update.is_none() {
+        let v = next_of_either(&mut ws, "reply", "goal").await;
+        if v["type"] == "reply" {
+            reply = Some(v);
+        } else {
+            update = Some(v);
+        }
+    }
+    let (reply, update) = (reply.unwrap(), update.unwrap());
     assert_eq!(reply["request_id"], "g1");
     assert_eq!(reply["status"], 202);
     let goal = recv(&mut s.h.robot.goals).await;
     assert_eq!(reply["body"]["goal_id"], goal.goal_id.as_str());
     // The goal the gateway sent comes back as an update.
-    let update = next_of(&mut ws, "goal").await;
     assert_eq!(update["goal"]["goal_id"], goal.goal_id.as_str());
 
     send(
