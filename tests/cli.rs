@@ -221,27 +221,38 @@ fn field_refuses_bad_arguments() {
     with(&["--robot", "-1,-2", "--fire", "-1,-1,0.3", "--json"]).assert_ok();
 }
 
-#[test]
-fn field_with_a_fire_writes_all_four_grids() {
-    let dir = tempfile::tempdir().unwrap();
-    let lidar = flat_lidar(dir.path());
-    let out = dir.path().join("out");
-    let s = firefield(&[
+/// `firefield field --json` on `lidar`, the robot at (-3, 0), 78.5 kW at the origin, a map
+/// `size_m` across: its summary.
+fn field_beside_a_fire(
+    lidar: &Path,
+    size_m: &str,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
+    let mut args = vec![
         "field",
         "--lidar",
-        path_str(&lidar),
+        path_str(lidar),
         "--robot",
         "-3,0",
         "--fire-power",
         "0,0,78500",
         "--size-m",
-        "10",
+        size_m,
         "--out",
-        path_str(&out),
+        path_str(out),
         "--json",
-    ])
-    .assert_ok()
-    .json();
+    ];
+    args.extend_from_slice(extra);
+    firefield(&args).assert_ok().json()
+}
+
+#[test]
+fn field_with_a_fire_writes_all_four_grids() {
+    let dir = tempfile::tempdir().unwrap();
+    let lidar = flat_lidar(dir.path());
+    let out = dir.path().join("out");
+    let s = field_beside_a_fire(&lidar, "10", &out, &[]);
     assert_eq!(s["grid"]["width"], 100);
     assert_eq!(f(&s["grid"]["origin_x_m"]), -5.0);
     assert_eq!(s["n_obstacle_cells"], 0);
@@ -268,22 +279,7 @@ fn field_line_of_sight_auto_casts_shadows_on_large_maps_only() {
     let lidar = flat_lidar(dir.path());
     let run = |size_m: &str, extra: &[&str]| {
         let out = dir.path().join(format!("out-{size_m}-{}", extra.len()));
-        let mut args = vec![
-            "field",
-            "--lidar",
-            path_str(&lidar),
-            "--robot",
-            "-3,0",
-            "--fire-power",
-            "0,0,78500",
-            "--size-m",
-            size_m,
-            "--out",
-            path_str(&out),
-            "--json",
-        ];
-        args.extend_from_slice(extra);
-        firefield(&args).assert_ok().json()
+        field_beside_a_fire(&lidar, size_m, &out, extra)
     };
     // 100 × 100 cells: the paper's rays; 1000 × 1000: shadows (the same cells, linear time).
     assert_eq!(run("10", &[])["line_of_sight"], "bresenham");
