@@ -281,27 +281,24 @@ fn scene1_end_to_end_plan_on_our_own_field() {
     assert!(f(&p["heat_dose_j_m2"]) > 0.0);
 }
 
-#[test]
-fn frame1_registration_takes_the_expected_temperatures() {
-    let dir = tempfile::tempdir().unwrap();
-    let case = case("frame1_case.json");
+/// `firefield fuse --json` on conformance frame 1 with the case's extrinsic and `extra`
+/// flags, the cloud written to `out`: its summary.
+fn fuse_frame1(
+    case: &serde_json::Value,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> serde_json::Value {
     let t = &case["thermal_from_depth"]["t"];
     let q = &case["thermal_from_depth"]["q_xyzw"];
-    let extrinsic = format!(
-        "{},{},{},{},{},{},{}",
-        f(&t[0]),
-        f(&t[1]),
-        f(&t[2]),
-        f(&q[0]),
-        f(&q[1]),
-        f(&q[2]),
-        f(&q[3])
+    let extrinsic = [&t[0], &t[1], &t[2], &q[0], &q[1], &q[2], &q[3]]
+        .map(|v| f(v).to_string())
+        .join(",");
+    let (depth, thermal, info) = (
+        conformance("frame1_depth.ply"),
+        conformance("frame1_thermal_k.npy"),
+        conformance("frame1_thermal_camera_info.yaml"),
     );
-    let out = dir.path().join("cloud.ply");
-    let depth = conformance("frame1_depth.ply");
-    let thermal = conformance("frame1_thermal_k.npy");
-    let info = conformance("frame1_thermal_camera_info.yaml");
-    let run = firefield(&[
+    let mut args = vec![
         "fuse",
         "--depth",
         path_str(&depth),
@@ -312,11 +309,20 @@ fn frame1_registration_takes_the_expected_temperatures() {
         "--thermal-from-depth",
         &extrinsic,
         "--out",
-        path_str(&out),
+        path_str(out),
         "--json",
-    ]);
-    run.assert_ok();
-    let s = run.json();
+    ];
+    args.extend_from_slice(extra);
+    firefield(&args).assert_ok().json()
+}
+
+#[test]
+fn frame1_registration_takes_the_expected_temperatures() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case("frame1_case.json");
+    let out = dir.path().join("cloud.ply");
+    let depth = conformance("frame1_depth.ply");
+    let s = fuse_frame1(&case, &out, &[]);
     assert_eq!(s["n_points_in"], 5000);
     assert_eq!(s["n_invalid"], 0);
     assert_eq!(s["n_with_temperature"], case["n_with_temperature"]);
@@ -341,35 +347,8 @@ fn frame1_with_the_z_buffer_only_hides_points_never_changes_a_reading() {
     // takes no reading; every other point takes the paper's.
     let dir = tempfile::tempdir().unwrap();
     let case = case("frame1_case.json");
-    let t = &case["thermal_from_depth"]["t"];
-    let q = &case["thermal_from_depth"]["q_xyzw"];
-    let extrinsic = [&t[0], &t[1], &t[2], &q[0], &q[1], &q[2], &q[3]]
-        .map(|v| f(v).to_string())
-        .join(",");
     let out = dir.path().join("cloud.ply");
-    let (depth, thermal, info) = (
-        conformance("frame1_depth.ply"),
-        conformance("frame1_thermal_k.npy"),
-        conformance("frame1_thermal_camera_info.yaml"),
-    );
-    let s = firefield(&[
-        "fuse",
-        "--depth",
-        path_str(&depth),
-        "--thermal",
-        path_str(&thermal),
-        "--thermal-info",
-        path_str(&info),
-        "--thermal-from-depth",
-        &extrinsic,
-        "--occlusion",
-        "z-buffer",
-        "--out",
-        path_str(&out),
-        "--json",
-    ])
-    .assert_ok()
-    .json();
+    let s = fuse_frame1(&case, &out, &["--occlusion", "z-buffer"]);
     let occluded = s["n_occluded"].as_u64().unwrap();
     assert!(
         occluded > 0,
