@@ -197,11 +197,7 @@ fn field_refuses_bad_arguments() {
         "--out",
         path_str(&out),
     ];
-    let with = |extra: &[&str]| {
-        let mut v = base.to_vec();
-        v.extend_from_slice(extra);
-        firefield(&v)
-    };
+    let with = |extra: &[&str]| firefield_with(&base, extra);
     with(&["--robot", "0,0", "--resolution-m", "0"]).assert_error(2, "not positive");
     with(&["--robot", "0,nan"]).assert_error(2, "not a finite number");
     with(&["--robot", "0"]).assert_error(2, "expected 2");

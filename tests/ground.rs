@@ -176,11 +176,7 @@ fn ground_flags_are_checked() {
         "--out",
         path_str(&out),
     ];
-    let with = |extra: &[&str]| {
-        let mut v = base.to_vec();
-        v.extend_from_slice(extra);
-        firefield(&v)
-    };
+    let with = |extra: &[&str]| firefield_with(&base, extra);
     with(&["--max-obstacle-height-m", "2"]).assert_error(2, "--ground");
     with(&["--lidar-origin", "0,0,1"]).assert_error(2, "--ground");
     with(&["--ground", "local", "--max-obstacle-height-m", "0"]).assert_error(2, "not positive");

@@ -55,6 +55,14 @@ pub fn firefield(args: &[&str]) -> Run {
     }
 }
 
+/// [`firefield`] with the arguments `base` and then `extra`: one command line tried with
+/// several endings.
+pub fn firefield_with(base: &[&str], extra: &[&str]) -> Run {
+    let mut args = base.to_vec();
+    args.extend_from_slice(extra);
+    firefield(&args)
+}
+
 /// `tests/data/...` in the repository.
 pub fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
