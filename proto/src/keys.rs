@@ -76,11 +76,15 @@ pub enum Topic {
     Stop,
     /// `config/field`: [`crate::msg::FieldConfig`].
     FieldConfig,
+    /// `field/steps`: [`crate::msg::Step`], the field service's calls into its state machine.
+    FieldSteps,
+    /// `plan/steps`: [`crate::msg::Step`], the planner's calls into its state machine.
+    PlanSteps,
 }
 
 impl Topic {
     /// Every topic, in the order docs/protocol.md lists them.
-    pub const ALL: [Self; 20] = [
+    pub const ALL: [Self; 22] = [
         Self::Pose,
         Self::RobotStatus,
         Self::Thermal,
@@ -101,6 +105,8 @@ impl Topic {
         Self::Status,
         Self::Stop,
         Self::FieldConfig,
+        Self::FieldSteps,
+        Self::PlanSteps,
     ];
 
     /// `(group, name)` of the key.
@@ -127,6 +133,8 @@ impl Topic {
             Self::Status => ("plan", "status"),
             Self::Stop => ("plan", "stop"),
             Self::FieldConfig => ("config", "field"),
+            Self::FieldSteps => ("field", "steps"),
+            Self::PlanSteps => ("plan", "steps"),
         }
     }
 
@@ -174,6 +182,7 @@ impl Topic {
             Self::Status | Self::RobotStatus => "Status",
             Self::Stop => "Stop",
             Self::FieldConfig => "FieldConfig",
+            Self::FieldSteps | Self::PlanSteps => "Step",
         }
     }
 

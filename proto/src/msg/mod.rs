@@ -16,6 +16,7 @@ mod grid;
 mod grid_update;
 mod plan;
 mod sensors;
+mod step;
 
 pub use field::{
     FieldConfig, Fire, FireSource, Fires, HotCluster, HotClusters, OperatorFire,
@@ -27,6 +28,7 @@ pub use plan::{Goal, Path, PlanState, Status, Stop};
 pub use sensors::{
     DEFAULT_SCALE_K_PER_COUNT, DepthImage, PointCloud, ThermalEncoding, ThermalImage,
 };
+pub use step::{Step, StepInput};
 
 use serde::{Deserialize, Serialize};
 

@@ -61,6 +61,9 @@ impl Role {
                 "field/fires",
                 "plan/path",
                 "plan/status",
+                // What each service handed its state machine, for an exact replay.
+                "field/steps",
+                "plan/steps",
                 // The field service announces its start-up parameters when nobody has.
                 "config/field",
                 "alive/field",

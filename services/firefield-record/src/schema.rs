@@ -66,6 +66,7 @@ fn fields(name: &str) -> Vec<(&'static str, Value)> {
 fn optional_fields(name: &str) -> Vec<(&'static str, Value)> {
     match name {
         "PointCloud" => vec![("sensor_origin_m", vec_n(3))],
+        "Step" => vec![("grid_heard_ns", uint())],
         _ => Vec::new(),
     }
 }
@@ -205,6 +206,10 @@ fn plan_fields(name: &str) -> Vec<(&'static str, Value)> {
             ("message", string()),
         ],
         "Stop" => vec![("reason", string()), ("goal_id", string())],
+        "Step" => vec![(
+            "inputs",
+            array(&object(&[("topic", string()), ("stamp_ns", uint())])),
+        )],
         _ => Vec::new(),
     }
 }
