@@ -177,6 +177,12 @@ impl FieldNode {
         }
     }
 
+    /// The robot this node serves.
+    #[must_use]
+    pub fn robot_id(&self) -> &RobotId {
+        &self.robot
+    }
+
     #[must_use]
     pub fn spec(&self) -> &GridSpec {
         &self.spec

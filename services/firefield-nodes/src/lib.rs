@@ -3,10 +3,12 @@
 //! publish; the Zenoh shells only move bytes. Replaying a node's inputs reproduces its outputs.
 
 pub mod convert;
+pub mod edge;
 pub mod field;
 pub mod grids;
 pub mod perception;
 pub mod planner;
+pub mod rerun;
 pub mod sequence;
 
 /// Why a node refused an input (it is dropped; the node's state is unchanged).

@@ -123,6 +123,12 @@ impl PlannerNode {
         }
     }
 
+    /// The robot this node serves.
+    #[must_use]
+    pub fn robot_id(&self) -> &RobotId {
+        &self.robot
+    }
+
     /// Times a plan for the current goal changed after the first one.
     #[must_use]
     pub fn replans(&self) -> u32 {
