@@ -31,11 +31,9 @@ fn wall_recording() -> &'static Path {
             "--scenario",
             "wall",
             "--json",
-            // Twice real time, not the headless default of ten: the edge keeps up even on a
-            // loaded machine, so the live run is one the re-run can reproduce (a field service
-            // that falls behind folds inputs together; see the README's MCAP section).
-            "--speedup",
-            "2",
+            // The headless default of ten times real time: on a loaded machine the field
+            // service may fall behind and fold inputs together, which the re-run reproduces
+            // from the recorded steps.
             "--record",
             path_str(&mcap),
         ]);
@@ -615,6 +613,48 @@ fn grid_brief(g: &(u64, u32, u32, u64, Vec<u8>)) -> String {
     format!("{}:{lethal}", g.0 % 100_000_000_000)
 }
 
+/// The edge's outputs in a recording, by key (`field/occupancy`): the payloads in order.
+fn wire_outputs(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in read_all(path) {
+        let Some(key) = m.topic.strip_prefix("firefield/spot1/") else {
+            continue;
+        };
+        if key.starts_with("field/") && key != "field/operator_fires"
+            || key.starts_with("plan/") && !matches!(key, "plan/goal" | "plan/stop")
+        {
+            out.entry(key.to_owned()).or_default().push(m.data);
+        }
+    }
+    out
+}
+
+/// Fails unless the live payloads of `key` are the re-run's, byte for byte and in order, but
+/// for the few the recorder missed (at most a tenth: Zenoh drops a grid's put on a full queue,
+/// the next superseding it): each of those is one more in the re-run.
+fn byte_identical(key: &str, live: &[Vec<u8>], rerun: &[Vec<u8>]) {
+    let mut rest = rerun.iter();
+    let position = live.iter().position(|x| !rest.any(|y| y == x));
+    assert!(
+        position.is_none(),
+        "{key}: live payload {} of {} is not the re-run's next ones ({} in the re-run)",
+        position.unwrap_or(0),
+        live.len(),
+        rerun.len()
+    );
+    let missed = rerun.len() - live.len();
+    assert!(
+        missed * 10 <= rerun.len(),
+        "{key}: the recording lacks {missed} of the re-run's {}",
+        rerun.len()
+    );
+    eprintln!(
+        "{key}: {} live payloads, the re-run's {}",
+        live.len(),
+        rerun.len()
+    );
+}
+
 fn replay_edge(input: &Path, output: &Path) -> serde_json::Value {
     firefield(&[
         "replay",
@@ -643,6 +683,26 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
     let s = replay_edge(a, &b);
     assert_eq!(s["refused"], 0, "{s}");
     assert!(s["stopped_at"].is_null());
+    // The live services' steps are in the recording, and the re-run followed them all.
+    assert_eq!(s["followed"]["field"], true, "{s}");
+    assert_eq!(s["followed"]["planner"], true, "{s}");
+    assert_eq!(s["followed"]["missing_inputs"], 0, "{s}");
+    assert_eq!(s["followed"]["steps_lost"], 0, "{s}");
+    // Byte for byte what the live edge published (of what the recorder got).
+    let (live, rerun) = (wire_outputs(a), wire_outputs(&b));
+    for (key, live) in &live {
+        byte_identical(key, live, rerun.get(key).map_or(&[][..], Vec::as_slice));
+    }
+    let merged: u64 = live
+        .get("field/steps")
+        .into_iter()
+        .flatten()
+        .map(|p| {
+            let step: firefield_proto::msg::Step = firefield_proto::decode(p).unwrap();
+            u64::from(step.merged)
+        })
+        .sum();
+    eprintln!("the live field service folded {merged} inputs together when behind");
     replay_edge(a, &b2);
     replay_edge(&b, &c);
     let (out_b, out_b2, out_c) = (edge_outputs(&b), edge_outputs(&b2), edge_outputs(&c));
@@ -695,6 +755,8 @@ fn the_edge_rerun_on_a_recording_is_deterministic() {
                         "field/fires",
                         "plan/path",
                         "plan/status",
+                        "field/steps",
+                        "plan/steps",
                     ]
                     .iter()
                     .any(|k| m.topic.ends_with(k))

@@ -77,8 +77,37 @@ async fn start_field(
     ShutdownHandle,
     tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
 ) {
+    start_field_on(hub, client, spec, SimClock::new(T0)).await
+}
+
+/// A simulated clock from T0 that runs at the pace of tokio's clock (for the services' timers:
+/// the hold of an input, the republish, the planner's refresh and grid age all run on the
+/// service's clock).
+fn running_clock() -> SimClock {
+    let clock = SimClock::new(T0);
+    let driven = clock.clone();
+    tokio::spawn(async move {
+        let start = tokio::time::Instant::now();
+        loop {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+            driven.set(T0 + u64::try_from(start.elapsed().as_nanos()).unwrap());
+        }
+    });
+    clock
+}
+
+/// [`start_field`] on `clock`.
+async fn start_field_on(
+    hub: &Bus,
+    client: &BusConfig,
+    spec: GridSpec,
+    clock: SimClock,
+) -> (
+    ShutdownHandle,
+    tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
+) {
     let handle = ShutdownHandle::new();
-    let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+    let clock: Arc<dyn Clock> = Arc::new(clock);
     let bus = within("the service session", Bus::open(client))
         .await
         .unwrap();
@@ -201,8 +230,8 @@ fn perception_turns_a_thermal_and_depth_frame_into_hot_clusters() {
 fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
     runtime().block_on(async {
         let (hub, client) = network().await;
-        let (handle, task) =
-            start_field(&hub, &client, GridSpec::square(20.0, 0.1, None).unwrap()).await;
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
         let mut occupancy = hub.subscribe::<Grid>(Topic::Occupancy, 4).await.unwrap();
         let mut fires = hub.subscribe::<Fires>(Topic::Fires, 4).await.unwrap();
         let lidar = hub
@@ -289,8 +318,17 @@ struct Planner {
 
 impl Planner {
     async fn start(hub: &Bus, client: &BusConfig, options: PlannerOptions) -> Self {
+        Self::start_on(hub, client, options, SimClock::new(T0)).await
+    }
+
+    async fn start_on(
+        hub: &Bus,
+        client: &BusConfig,
+        options: PlannerOptions,
+        clock: SimClock,
+    ) -> Self {
         let handle = ShutdownHandle::new();
-        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(T0));
+        let clock: Arc<dyn Clock> = Arc::new(clock);
         let bus = within("the service session", Bus::open(client))
             .await
             .unwrap();
@@ -337,10 +375,10 @@ fn goal_at(robot: &RobotId, goal_id: &str, [x_m, y_m]: [f64; 2]) -> Goal {
 ///
 /// The limit is the product's default (5 s) and the heartbeats come every 0.5 s, so only a
 /// stall of the planner's loop of more than 4.5 s could make the grid look old while they come.
-/// The exact decision (a grid last heard more than `max_grid_age` ago, checked at the planner's
-/// refresh tick) is `on_tick` in the planner's shell, on tokio's clock, with no virtual-time
-/// test; the node's side of it (`link_lost` once, no more paths) is firefield-nodes'
-/// `the_planner_refreshes_its_path_and_stops_planning_on_stale_grids`.
+/// The planner runs on a simulated clock that keeps tokio's pace. The exact decision (a grid
+/// last heard more than `max_grid_age` ago, checked at the planner's refresh) is the planner
+/// machine's, on virtual time: firefield-nodes'
+/// `the_planner_refreshes_its_path_and_reports_link_lost_past_max_grid_age`.
 #[test]
 fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_without_them() {
     use firefield_proto::msg::GridUpdate;
@@ -356,7 +394,7 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
             grids,
             poses,
             goals,
-        } = Planner::start(&hub, &client, options).await;
+        } = Planner::start_on(&hub, &client, options, running_clock()).await;
         let beats = hub
             .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
             .await
@@ -786,7 +824,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         let (hub, client) = network().await;
         let robot = hub.robot_id().clone();
         let spec = GridSpec::square(200.0, 0.1, None).unwrap();
-        let (handle, task) = start_field(&hub, &client, spec).await;
+        let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
         let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
         let mut heat_flux = hub.subscribe_grid(Topic::HeatFlux, 4).await.unwrap();
         let mut occupancy_updates = hub
@@ -932,7 +970,7 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
         let (hub, client) = network().await;
         let robot = hub.robot_id().clone();
         let spec = GridSpec::square(200.0, 0.1, None).unwrap();
-        let (handle, task) = start_field(&hub, &client, spec).await;
+        let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
         let mut assembled = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
         let mut full = hub.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
         let mut updates = hub
@@ -983,17 +1021,17 @@ fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
             assert_eq!(beat.data, grid.data[..1]);
         }
         // The byte budget, on the field's own timeline: an unchanged 4 MB grid goes in full
-        // again only once its last full put is 4 s old (`republish_interval`, less the 100 ms
+        // again only once its last full put is 4 s old (`republish_interval_ns`, less the 100 ms
         // a tick may come early). Every full grid counted here is a republish of the grid
         // first received, which was put after `scanned_at` (it holds the scan); the k-th
         // republish was therefore put at least k × 3.9 s after `scanned_at`, and, received
         // before the second heartbeat, before `beats_at`. So however slow the machine (a late
         // tick may rightly send two in a row), no more than (beats_at − scanned_at) / 3.9 s of
         // them. On time, two ticks 2 s apart, that is one at most: at every tick, as before the
-        // heartbeat, it would be two or more. (The interval itself is the unit test
-        // `a_large_grid_is_republished_in_full_within_the_byte_budget` in firefield-services;
-        // the choice between full and heartbeat at a tick is the field's shell, on tokio's
-        // clock.)
+        // heartbeat, it would be two or more. (The field runs on a simulated clock that keeps
+        // tokio's pace; the exact schedule of full grids and heartbeats is the field machine's
+        // on virtual time, firefield-nodes'
+        // `an_unchanged_large_grid_goes_in_full_within_its_byte_budget_and_as_heartbeats_between`.)
         let min_gap = Duration::from_millis(3900);
         let span = beats_at - scanned_at;
         assert!(
@@ -1137,4 +1175,156 @@ fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_fram
         let p50 = measured.path_p50_ms().unwrap();
         eprintln!("end to end (debug build): path p50 {p50:.1} ms, {measured:?}");
     });
+}
+
+/// Issue 19, one edge live and replayed: a field service that falls behind (more LiDAR scans
+/// due at once than it updates one by one) folds them into one update; a recording of the
+/// mission holds its steps, and the edge re-run on the recording gives the live outputs byte
+/// for byte, the fold included.
+#[test]
+fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
+    use firefield_proto::msg::Step;
+    use firefield_record::{RecordOptions, Recorder};
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let robot = hub.robot_id().clone();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("behind.mcap");
+        let recorder = within(
+            "the recorder",
+            Recorder::start(&hub, &file, RecordOptions::default()),
+        )
+        .await
+        .unwrap();
+        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+        let (handle, task) = start_field(&hub, &client, spec).await;
+        let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 8).await.unwrap();
+        let mut live_steps = hub.subscribe::<Step>(Topic::FieldSteps, 256).await.unwrap();
+        let (poses, lidar) = scan_publishers(&hub).await;
+        // The floor, then six scans stamped 0.1 s apart from 2 s on (perception, which never
+        // publishes here, is then quiet), each with a wall of its own, and only then the pose
+        // that lets them through at once: more inputs due together than the field updates one
+        // by one.
+        let ground = flat_ground(5.0);
+        let (pose, scan) = scan_at(&robot, T0, &ground);
+        poses.put(&pose).await.unwrap();
+        lidar.put(&scan).await.unwrap();
+        for k in 1..=6u64 {
+            let x = -3.0 + k as f32;
+            let mut points = ground.clone();
+            points.extend((0..10).map(|j| [x + 0.05, j as f32 * 0.1 + 0.05, 1.0]));
+            let (_, scan) = scan_at(&robot, T0 + 2_000_000_000 + k * 100_000_000, &points);
+            lidar.put(&scan).await.unwrap();
+        }
+        // The update is stamped with the last scan (the pose waits for the next one).
+        let last = T0 + 2_600_000_000;
+        let (pose, _) = scan_at(&robot, T0 + 2_700_000_000, &[]);
+        poses.put(&pose).await.unwrap();
+        let grid = within("the occupancy after the six scans", async {
+            loop {
+                let g = occupancy.recv().await.unwrap();
+                if g.stamp_ns == last {
+                    break g;
+                }
+            }
+        })
+        .await;
+        // All six walls are in the one update.
+        let lethal = grid.data.iter().filter(|&&c| c >= 99).count();
+        assert!(lethal >= 6 * 10, "{lethal} lethal cells");
+        stop_service(&handle, task, "the field service").await;
+        // Every step and output is in before the recorder stops: the flush step is the last
+        // thing the service publishes, and the recorder shares the session that sees it.
+        within("the field's last step", async {
+            while !live_steps.recv().await.unwrap().flush {}
+        })
+        .await;
+        let stats = within("the recorder", recorder.stop()).await.unwrap();
+        assert_eq!(stats.dropped, 0);
+
+        let recorded = firefield_record::messages(&file)
+            .unwrap()
+            .collect::<Result<Vec<_>, _>>()
+            .unwrap();
+        let outputs = |key: &str| -> Vec<Vec<u8>> {
+            recorded
+                .iter()
+                .filter(|m| m.topic == format!("firefield/spot1/{key}"))
+                .map(|m| m.data.clone())
+                .collect()
+        };
+        let steps: Vec<Step> = outputs("field/steps")
+            .iter()
+            .map(|p| firefield_proto::decode(p).unwrap())
+            .collect();
+        // (The first scan may go alone: 2 s after the last pose, the pose stream is quiet.)
+        assert!(
+            steps.iter().any(|s| s.merged >= 5),
+            "the live service did not fold the scans: {steps:?}"
+        );
+        assert!(steps.last().unwrap().flush, "{steps:?}");
+
+        let (again, stats) = rerun_field(&recorded, &robot, spec);
+        assert_eq!(
+            (stats.missing_inputs, stats.steps_lost),
+            (0, 0),
+            "{stats:?}"
+        );
+        for topic in [
+            Topic::Occupancy,
+            Topic::HeatFlux,
+            Topic::Obstacles,
+            Topic::Fires,
+            Topic::FieldSteps,
+        ] {
+            let rerun: Vec<Vec<u8>> = again
+                .iter()
+                .filter(|(t, _)| *t == topic)
+                .map(|(_, p)| p.clone())
+                .collect();
+            assert_eq!(outputs(&topic.suffix()), rerun, "{topic:?}");
+        }
+    });
+}
+
+/// The field re-run on a recording, as `firefield replay --run-edge` makes it: what it
+/// publishes, and how it went.
+fn rerun_field(
+    recorded: &[firefield_record::Recorded],
+    robot: &RobotId,
+    spec: GridSpec,
+) -> (Vec<(Topic, Vec<u8>)>, firefield_nodes::rerun::RerunStats) {
+    use firefield_nodes::edge::{FieldMachine, FieldTiming, PlannerMachine, PlannerTiming};
+    use firefield_nodes::field::FieldNode;
+    use firefield_nodes::planner::PlannerNode;
+    use firefield_nodes::rerun::{Follow, Rerun};
+    // The re-run, as `firefield replay --run-edge` makes it.
+    let field = FieldMachine::new(
+        FieldNode::new(robot.clone(), spec, FieldParams::default()),
+        FieldTiming::default(),
+    );
+    let planner = PlannerMachine::new(PlannerNode::new(robot.clone()), PlannerTiming::default());
+    let mut rerun = Rerun::new(
+        field,
+        planner,
+        Follow {
+            field: true,
+            planner: false,
+        },
+    );
+    let mut again: Vec<(Topic, Vec<u8>)> = Vec::new();
+    for m in recorded {
+        let Some(topic) = firefield_proto::keys::parse(&m.topic).and_then(|k| k.topic()) else {
+            continue;
+        };
+        if !matches!(
+            topic,
+            Topic::Pose | Topic::Lidar | Topic::FieldConfig | Topic::FieldSteps
+        ) {
+            continue;
+        }
+        again.extend(rerun.on_recorded(topic, &m.data, m.log_time_ns).unwrap());
+    }
+    again.extend(rerun.finish().unwrap());
+    (again, rerun.stats())
 }

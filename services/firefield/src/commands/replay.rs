@@ -12,13 +12,13 @@ use firefield_bus::zenoh;
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
-use firefield_nodes::field::{FieldInput, FieldNode, FieldOutput};
-use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
-use firefield_nodes::sequence::{Sequenced, Sequencer};
+use firefield_nodes::edge::{FieldMachine, FieldTiming, PlannerMachine, PlannerTiming};
+use firefield_nodes::field::FieldNode;
+use firefield_nodes::planner::PlannerNode;
+use firefield_nodes::rerun::{Follow, KeyedPayload, Rerun, RerunStats};
+use firefield_proto::RobotId;
 use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{FieldConfig, Goal, Grid, Pose, Stop};
-use firefield_proto::updates::{Encoded, GridEncoder};
-use firefield_proto::{Message, RobotId};
+use firefield_proto::msg::{Grid, Pose};
 use firefield_record::{McapWriter, Recorded, foxglove};
 
 use super::services::NetArgs;
@@ -52,8 +52,8 @@ pub struct ReplayArgs {
 /// perception's output, the operator's goals, stops, fires and field config). The edge's own
 /// outputs (`field/occupancy`, `field/heat_flux`, `field/obstacles` and their `_update` keys,
 /// `field/fires`,
-/// `plan/path`, `plan/status`) are not, so that the edge re-run on the inputs publishes its
-/// own.
+/// `plan/path`, `plan/status`, and the services' `field/steps`, `plan/steps`) are not, so that
+/// the edge re-run on the inputs publishes its own.
 #[must_use]
 pub fn is_input(topic: Topic) -> bool {
     !matches!(
@@ -67,33 +67,59 @@ pub fn is_input(topic: Topic) -> bool {
             | Topic::Fires
             | Topic::Path
             | Topic::Status
+            | Topic::FieldSteps
+            | Topic::PlanSteps
     )
 }
 
 /// How long replay waits for a subscriber on the robot's pose before starting anyway.
 const WAIT_FOR_SUBSCRIBERS: Duration = Duration::from_secs(5);
 
-/// The first robot with a firefield key in `file` (or `robot`), and the geometry of that
-/// robot's first occupancy grid (the field's map; `config/field` does not carry it).
-fn survey(file: &Path, robot: Option<&RobotId>) -> Result<(Option<RobotId>, Option<GridSpec>)> {
-    let mut found: Option<RobotId> = robot.cloned();
+/// What replay needs to know of a recording before it starts.
+#[derive(Debug, Default)]
+struct Survey {
+    /// The first robot with a firefield key in the file (or the one asked for).
+    robot: Option<RobotId>,
+    /// The geometry of that robot's first occupancy grid (the field's map; `config/field` does
+    /// not carry it).
+    spec: Option<GridSpec>,
+    /// Whose steps the file holds for that robot (`field/steps`, `plan/steps`).
+    follow: Follow,
+}
+
+/// Surveys `file` for `robot` (the first robot in it when `None`).
+fn survey(file: &Path, robot: Option<&RobotId>) -> Result<Survey> {
+    let mut found = Survey {
+        robot: robot.cloned(),
+        ..Survey::default()
+    };
     for m in firefield_record::messages(file)? {
         let Ok(m) = m else { break };
         let Some(parsed) = keys::parse(&m.topic) else {
             continue;
         };
-        if found.is_none() {
-            found = Some(parsed.robot_id.clone());
+        if found.robot.is_none() {
+            found.robot = Some(parsed.robot_id.clone());
         }
-        if Some(&parsed.robot_id) == found.as_ref() && parsed.topic() == Some(Topic::Occupancy) {
-            if let Ok(grid) = firefield_proto::decode::<Grid>(&m.data) {
-                if let Ok(spec) = grid_spec(&grid) {
-                    return Ok((found, Some(spec)));
+        if Some(&parsed.robot_id) != found.robot.as_ref() {
+            continue;
+        }
+        match parsed.topic() {
+            Some(Topic::Occupancy) if found.spec.is_none() => {
+                if let Ok(grid) = firefield_proto::decode::<Grid>(&m.data) {
+                    found.spec = grid_spec(&grid).ok();
                 }
             }
+            Some(Topic::FieldSteps) => found.follow.field = true,
+            Some(Topic::PlanSteps) => found.follow.planner = true,
+            _ => {}
+        }
+        // Each service publishes a step as it starts.
+        if found.spec.is_some() && found.follow.field && found.follow.planner {
+            break;
         }
     }
-    Ok((found, None))
+    Ok(found)
 }
 
 /// The default map when the recording has no grid: `firefield field`'s (20 m at 0.1 m,
@@ -140,6 +166,40 @@ struct ReplayStats {
     stopped_at: Option<String>,
     record: Option<PathBuf>,
     recorded_messages: Option<u64>,
+    /// With --run-edge: which services' recorded steps the re-run followed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    followed: Option<Followed>,
+    /// With --run-edge: recorded inputs the nodes refused (as the live services did).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    node_refused: Option<u64>,
+}
+
+impl Followed {
+    fn new(follow: Follow, rerun: RerunStats) -> Self {
+        Self {
+            field: follow.field,
+            planner: follow.planner,
+            steps: rerun.steps_followed,
+            steps_lost: rerun.steps_lost,
+            missing_inputs: rerun.missing_inputs,
+        }
+    }
+}
+
+/// How the re-run followed the recorded steps.
+#[derive(Debug, Default, serde::Serialize)]
+struct Followed {
+    /// The field service's steps were in the recording and followed.
+    field: bool,
+    /// The planner's too.
+    planner: bool,
+    /// Recorded steps run.
+    steps: u64,
+    /// Steps missing from the recording (gaps in their numbers; the re-run differs from the
+    /// first on).
+    steps_lost: u64,
+    /// Inputs a step named that the recording lacks (the re-run may then differ from there).
+    missing_inputs: u64,
 }
 
 pub fn run(a: &ReplayArgs) -> Result<Outcome> {
@@ -155,28 +215,31 @@ pub fn run(a: &ReplayArgs) -> Result<Outcome> {
             bail!("cannot read {}: {reason}", a.file.display());
         }
     }
-    let (first, spec) = survey(&a.file, None)?;
-    let first = first
+    let first = survey(&a.file, None)?;
+    let first_robot = first
+        .robot
+        .clone()
         .with_context(|| format!("{} holds no firefield message to replay", a.file.display()))?;
     // `--robot-id` picks another robot of the file.
-    let config = a.net.config(first.as_str())?;
+    let config = a.net.config(first_robot.as_str())?;
     let robot = config.robot_id.clone();
-    let spec = if robot == first {
-        spec
+    let surveyed = if robot == first_robot {
+        first
     } else {
-        survey(&a.file, Some(&robot))?.1
+        survey(&a.file, Some(&robot))?
     };
-    let spec = match spec {
+    let spec = match surveyed.spec {
         Some(spec) => spec,
         None => default_spec()?,
     };
+    let follow = surveyed.follow;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
     let stats = runtime.block_on(async {
         firefield_bus::init_tracing();
         let bus = Bus::open(&config).await?;
-        let result = replay(a, &bus, &robot, spec, speed).await;
+        let result = replay(a, &bus, &robot, spec, follow, speed).await;
         bus.close().await;
         result
     })?;
@@ -212,11 +275,44 @@ impl Raw<'_> {
     }
 }
 
+/// What the re-run edge publishes on the recorded message `m` (of `topic`); a payload it cannot
+/// read is refused and counted.
+fn rerun_on(
+    edge: &mut Rerun,
+    topic: Topic,
+    m: &Recorded,
+    stats: &mut ReplayStats,
+) -> Vec<KeyedPayload> {
+    edge.on_recorded(topic, &m.data, m.log_time_ns)
+        .unwrap_or_else(|e| {
+            stats.refused += 1;
+            tracing::warn!(key = %m.topic, error = %e, "recorded input refused");
+            Vec::new()
+        })
+}
+
+/// Gives the remote edge services a moment to subscribe, so that the first messages are not
+/// lost to a subscription still on its way.
+async fn wait_for_the_edge(bus: &Bus, robot: &RobotId) -> Result<()> {
+    let probe = bus.publisher::<Pose>(Topic::Pose, false).await?;
+    if tokio::time::timeout(WAIT_FOR_SUBSCRIBERS, probe.wait_for_subscribers())
+        .await
+        .is_err()
+    {
+        tracing::warn!(
+            "nobody subscribes to {}: replaying anyway",
+            Topic::Pose.key(robot)
+        );
+    }
+    Ok(())
+}
+
 async fn replay(
     a: &ReplayArgs,
     bus: &Bus,
     robot: &RobotId,
     spec: GridSpec,
+    follow: Follow,
     speed: Option<f64>,
 ) -> Result<ReplayStats> {
     let mut raw = Raw {
@@ -224,24 +320,13 @@ async fn replay(
         publishers: HashMap::new(),
     };
     if !a.run_edge {
-        // Give the remote edge services a moment to subscribe, so that the first messages are
-        // not lost to a subscription still on its way.
-        let probe = bus.publisher::<Pose>(Topic::Pose, false).await?;
-        if tokio::time::timeout(WAIT_FOR_SUBSCRIBERS, probe.wait_for_subscribers())
-            .await
-            .is_err()
-        {
-            tracing::warn!(
-                "nobody subscribes to {}: replaying anyway",
-                Topic::Pose.key(robot)
-            );
-        }
+        wait_for_the_edge(bus, robot).await?;
     }
     let mut writer = match &a.record {
         Some(path) => Some(McapWriter::create(path)?),
         None => None,
     };
-    let mut edge = a.run_edge.then(|| Edge::new(robot.clone(), spec));
+    let mut edge = a.run_edge.then(|| rerun(robot, spec, follow));
     let mut messages = firefield_record::messages(&a.file)?;
     let bar = progress_bar(messages.total_bytes(), "replaying");
     let mut stats = ReplayStats {
@@ -262,7 +347,7 @@ async fn replay(
                 break;
             }
         };
-        let Some(topic) = replayed_topic(&m, robot) else {
+        let Some(topic) = replayed_topic(&m, robot, edge.is_some()) else {
             stats.skipped += 1;
             continue;
         };
@@ -273,24 +358,28 @@ async fn replay(
             let due = started + Duration::from_secs_f64(offset_ns as f64 * 1e-9 / speed);
             tokio::time::sleep_until(due).await;
         }
-        if let Some(writer) = &mut writer {
+        // The recorded steps are the live edge's: the re-run records its own.
+        if let (true, Some(writer)) = (is_input(topic), &mut writer) {
             writer.write(&m.topic, &m.data, m.log_time_ns)?;
         }
         let now_ns = m.log_time_ns;
         let outputs = match &mut edge {
-            Some(edge) => match edge.on_input(topic, &m.data) {
-                Ok(outputs) => outputs,
-                Err(e) => {
-                    stats.refused += 1;
-                    tracing::warn!(key = %m.topic, error = %e, "recorded input refused");
-                    Vec::new()
-                }
-            },
+            Some(edge) => rerun_on(edge, topic, &m, &mut stats),
             None => Vec::new(),
         };
-        raw.put(&m.topic, m.data).await?;
-        stats.published += 1;
-        publish_edge(outputs, now_ns, &mut raw, writer.as_mut(), &mut stats).await?;
+        if is_input(topic) {
+            raw.put(&m.topic, m.data).await?;
+            stats.published += 1;
+        }
+        publish_edge(
+            outputs,
+            robot,
+            now_ns,
+            &mut raw,
+            writer.as_mut(),
+            &mut stats,
+        )
+        .await?;
         if let Some(writer) = &mut writer {
             // Readable up to the last second, as the recorder's files are.
             if last_flush.elapsed() >= Duration::from_secs(1) {
@@ -303,7 +392,18 @@ async fn replay(
         // What the sequencers still held at the end of the recording.
         let now_ns = first_ns.map_or(0, |t0| t0 + (stats.duration_s * 1e9) as u64);
         let outputs = edge.finish()?;
-        publish_edge(outputs, now_ns, &mut raw, writer.as_mut(), &mut stats).await?;
+        publish_edge(
+            outputs,
+            robot,
+            now_ns,
+            &mut raw,
+            writer.as_mut(),
+            &mut stats,
+        )
+        .await?;
+        let rerun = edge.stats();
+        stats.followed = Some(Followed::new(follow, rerun));
+        stats.node_refused = Some(rerun.node_refused);
     }
     bar.set_position(messages.bytes_read());
     bar.finish_and_clear();
@@ -314,15 +414,28 @@ async fn replay(
     Ok(stats)
 }
 
+/// The edge re-run: the live services' machines with their default timing, following the
+/// recorded steps of the services in `follow`.
+fn rerun(robot: &RobotId, spec: GridSpec, follow: Follow) -> Rerun {
+    let field = FieldMachine::new(
+        FieldNode::new(robot.clone(), spec, FieldParams::default()),
+        FieldTiming::default(),
+    );
+    let planner = PlannerMachine::new(PlannerNode::new(robot.clone()), PlannerTiming::default());
+    Rerun::new(field, planner, follow)
+}
+
 /// Publishes what the re-run edge produced (and records it, with `--record`).
 async fn publish_edge(
-    outputs: Outputs,
+    outputs: Vec<KeyedPayload>,
+    robot: &RobotId,
     now_ns: u64,
     raw: &mut Raw<'_>,
     mut writer: Option<&mut McapWriter>,
     stats: &mut ReplayStats,
 ) -> Result<()> {
-    for (key, payload) in outputs {
+    for (topic, payload) in outputs {
+        let key = topic.key(robot);
         if let Some(writer) = writer.as_deref_mut() {
             writer.write(&key, &payload, now_ns)?;
         }
@@ -332,207 +445,14 @@ async fn publish_edge(
     Ok(())
 }
 
-/// The topic of `m` when it is an input of `robot` to replay.
-fn replayed_topic(m: &Recorded, robot: &RobotId) -> Option<Topic> {
+/// The topic of `m` when it is an input of `robot` to replay, or (with `steps`) one of its
+/// services' steps, which the re-run follows.
+fn replayed_topic(m: &Recorded, robot: &RobotId, steps: bool) -> Option<Topic> {
     if foxglove::is_foxglove_topic(&m.topic) || m.message_encoding != "cbor" {
         return None;
     }
     let parsed = keys::parse(&m.topic)?;
     let topic = parsed.topic()?;
-    (parsed.robot_id == *robot && is_input(topic)).then_some(topic)
-}
-
-/// Field and planner as pure nodes, fed the recorded inputs through the sequencers the live
-/// services use ([`FieldInput`], [`PlannerInput`]), each input at its own stamp: the same
-/// inputs give the same outputs, bit for bit, at any speed, and the same as the live services
-/// gave (see the README's MCAP section for when that holds).
-struct Edge {
-    field: FieldNode,
-    planner: PlannerNode,
-    field_inputs: Sequencer<FieldInput>,
-    planner_inputs: Sequencer<PlannerInput>,
-    /// The grids sent, full or as windowed updates, as the live field service sends them.
-    occupancy: GridEncoder,
-    heat_flux: GridEncoder,
-    obstacles: GridEncoder,
-    robot: RobotId,
-}
-
-type Outputs = Vec<(String, Vec<u8>)>;
-
-impl Edge {
-    fn new(robot: RobotId, spec: GridSpec) -> Self {
-        Self {
-            field: FieldNode::new(robot.clone(), spec, FieldParams::default()),
-            planner: PlannerNode::new(robot.clone()),
-            field_inputs: FieldInput::sequencer(),
-            planner_inputs: PlannerInput::sequencer(),
-            occupancy: GridEncoder::default(),
-            heat_flux: GridEncoder::default(),
-            obstacles: GridEncoder::default(),
-            robot,
-        }
-    }
-
-    /// Hands one recorded input to the sequencers of the nodes that take it, runs the nodes
-    /// on what is due, and returns what they publish.
-    fn on_input(&mut self, topic: Topic, payload: &[u8]) -> Result<Outputs> {
-        match topic {
-            Topic::Pose => {
-                let pose: Pose = decoded(payload)?;
-                FieldInput::Pose(pose.clone()).push_into(&mut self.field_inputs);
-                PlannerInput::Pose(pose).push_into(&mut self.planner_inputs);
-            }
-            Topic::Lidar => FieldInput::Lidar(decoded(payload)?).push_into(&mut self.field_inputs),
-            Topic::HotClusters => {
-                FieldInput::HotClusters(decoded(payload)?).push_into(&mut self.field_inputs);
-            }
-            Topic::OperatorFires => {
-                FieldInput::OperatorFire(decoded(payload)?).push_into(&mut self.field_inputs);
-            }
-            Topic::FieldConfig => {
-                let config: FieldConfig = decoded(payload)?;
-                FieldInput::Config(config.clone()).push_into(&mut self.field_inputs);
-                PlannerInput::Config(config).push_into(&mut self.planner_inputs);
-            }
-            Topic::Goal => {
-                PlannerInput::Goal(decoded::<Goal>(payload)?).push_into(&mut self.planner_inputs);
-            }
-            Topic::Stop => {
-                PlannerInput::Stop(decoded::<Stop>(payload)?).push_into(&mut self.planner_inputs);
-            }
-            _ => {}
-        }
-        self.run(false)
-    }
-
-    /// The end of the recording: everything still held, in order.
-    fn finish(&mut self) -> Result<Outputs> {
-        self.run(true)
-    }
-
-    /// Runs the nodes on their inputs that are due (all of them when `flush`), in the order
-    /// the services publish: heat flux, fires, occupancy, then the plan.
-    fn run(&mut self, flush: bool) -> Result<Outputs> {
-        let mut out = Outputs::new();
-        let mut refused = None;
-        loop {
-            let next = if flush {
-                self.field_inputs.flush()
-            } else {
-                self.field_inputs.pop()
-            };
-            let Some(input) = next else { break };
-            match self.field.step(&input) {
-                Ok(field) => self.field_outputs(field, &mut out)?,
-                Err(e) => refused = Some(e),
-            }
-        }
-        loop {
-            let next = if flush {
-                self.planner_inputs.flush()
-            } else {
-                self.planner_inputs.pop()
-            };
-            let Some(input) = next else { break };
-            match self.planner.step(input) {
-                Ok(planned) => self.plan_outputs(planned, &mut out)?,
-                Err(e) => refused = Some(e),
-            }
-        }
-        match refused {
-            // The outputs of the other inputs are published all the same.
-            Some(e) if out.is_empty() => Err(e.into()),
-            Some(e) => {
-                tracing::warn!(error = %e, "recorded input refused");
-                Ok(out)
-            }
-            None => Ok(out),
-        }
-    }
-
-    /// The field's outputs, published; its grids go on to the planner as the live planner
-    /// receives them.
-    fn field_outputs(&mut self, field: FieldOutput, out: &mut Outputs) -> Result<()> {
-        let FieldOutput {
-            occupancy,
-            heat_flux,
-            obstacles,
-            fires,
-        } = field;
-        if let Some(h) = heat_flux.map(|h| h.snapshot()) {
-            out.push(encoded_grid(
-                &mut self.heat_flux,
-                Topic::HeatFlux,
-                &self.robot,
-                h.clone(),
-            )?);
-            PlannerInput::HeatFlux(h).push_into(&mut self.planner_inputs);
-        }
-        if let Some(o) = obstacles.map(|o| o.snapshot()) {
-            out.push(encoded_grid(
-                &mut self.obstacles,
-                Topic::Obstacles,
-                &self.robot,
-                o.clone(),
-            )?);
-            PlannerInput::Obstacles(o).push_into(&mut self.planner_inputs);
-        }
-        if let Some(f) = fires {
-            out.push(encoded(Topic::Fires, &self.robot, &f)?);
-        }
-        if let Some(o) = occupancy.map(|o| o.snapshot()) {
-            out.push(encoded_grid(
-                &mut self.occupancy,
-                Topic::Occupancy,
-                &self.robot,
-                o.clone(),
-            )?);
-            PlannerInput::Occupancy(o).push_into(&mut self.planner_inputs);
-        }
-        Ok(())
-    }
-
-    fn plan_outputs(&self, planned: PlannerOutput, out: &mut Outputs) -> Result<()> {
-        if let Some(p) = planned.path {
-            out.push(encoded(Topic::Path, &self.robot, &p)?);
-        }
-        if let Some(s) = planned.status {
-            out.push(encoded(Topic::Status, &self.robot, &s)?);
-        }
-        Ok(())
-    }
-}
-
-fn decoded<T: serde::de::DeserializeOwned + firefield_proto::Validate>(
-    payload: &[u8],
-) -> Result<T> {
-    Ok(firefield_proto::decode(payload)?)
-}
-
-/// A grid as the live field service sends it: in full on its key, or as the update of its
-/// changed window on the `_update` key (the planner takes the grid either way, as the live
-/// planner assembles it).
-fn encoded_grid(
-    encoder: &mut GridEncoder,
-    topic: Topic,
-    robot: &RobotId,
-    grid: Grid,
-) -> Result<(String, Vec<u8>)> {
-    match (encoder.encode(grid), encoder.last()) {
-        (Encoded::Update(update), _) => {
-            let topic = topic.update_topic().unwrap_or(topic);
-            encoded(topic, robot, &update)
-        }
-        (Encoded::Full, Some(grid)) => encoded(topic, robot, grid),
-        (Encoded::Full, None) => bail!("no grid to send on {topic}"),
-    }
-}
-
-fn encoded<T: Message + serde::Serialize>(
-    topic: Topic,
-    robot: &RobotId,
-    msg: &T,
-) -> Result<(String, Vec<u8>)> {
-    Ok((topic.key(robot), firefield_proto::encode(msg)?))
+    let step = steps && matches!(topic, Topic::FieldSteps | Topic::PlanSteps);
+    (parsed.robot_id == *robot && (is_input(topic) || step)).then_some(topic)
 }
