@@ -156,10 +156,13 @@ pub enum Encoded {
 /// stamp: an update goes only when the new grid's stamp is later than every stamp sent before,
 /// and its base's was too. A grid whose stamp is not later goes in full, and so does the one
 /// after it.
+///
+/// The decisions are [`WindowEncoder`]'s (one rule for every publisher), on the window found by
+/// comparing each grid with the last.
 #[derive(Debug, Clone, Default)]
 pub struct GridEncoder {
     last: Option<Grid>,
-    stamps: Stamps,
+    window: WindowEncoder,
 }
 
 /// The stamps sent, to tell whether a grid may be the base of an update.
@@ -186,13 +189,14 @@ impl Stamps {
 impl GridEncoder {
     /// Takes `next` as the grid sent and says how to send it.
     pub fn encode(&mut self, next: Grid) -> Encoded {
-        let may_update = self.stamps.take(next.stamp_ns);
-        let update = match &self.last {
-            Some(prev) if may_update => window_update(prev, &next),
+        // A grid too small for updates is not compared at all.
+        let changed = match &self.last {
+            Some(prev) if next.data.len() >= WINDOW_MIN_BYTES => changed_window(prev, &next),
             _ => None,
         };
+        let encoded = self.window.encode(&next, changed);
         self.last = Some(next);
-        update.map_or(Encoded::Full, Encoded::Update)
+        encoded
     }
 
     /// The last grid taken: the current full grid.
