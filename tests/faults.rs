@@ -22,9 +22,9 @@ use std::time::{Duration, Instant};
 use common::{Reaped, data, free_port, path_str};
 use firefield_bus::{Bus, BusConfig, Subscriber};
 use firefield_proto::RobotId;
-use firefield_proto::keys::{Service, Topic};
+use firefield_proto::keys::{Service, topic};
 use firefield_proto::msg::{
-    Fires, Header, OperatorFire, OperatorFireAction, Path, PlanState, Pose, Status,
+    Fires, Header, OperatorFire, OperatorFireAction, PlanState, Pose, Status,
 };
 
 /// How long the robot may take, on a loaded 2-core machine, to report `link_lost` once its
@@ -238,14 +238,11 @@ fn an_edge_killed_with_sigkill_restarts_with_its_fire_map_and_goal() {
 
     runtime().block_on(async {
         let bus = observer(&[edge_endpoint.clone(), robot_endpoint.clone()]).await;
-        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
-        let mut paths = bus.subscribe::<Path>(Topic::Path, 64).await.unwrap();
-        let mut fires = bus.subscribe::<Fires>(Topic::Fires, 64).await.unwrap();
-        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
-        let operator = bus
-            .publisher::<OperatorFire>(Topic::OperatorFires, false)
-            .await
-            .unwrap();
+        let mut status = bus.subscribe(topic::STATUS, 64).await.unwrap();
+        let mut paths = bus.subscribe(topic::PATH, 64).await.unwrap();
+        let mut fires = bus.subscribe(topic::FIRES, 64).await.unwrap();
+        let mut poses = bus.subscribe(topic::POSE, 256).await.unwrap();
+        let operator = bus.publisher(topic::OPERATOR_FIRES, false).await.unwrap();
 
         // The robot walks its goal; an operator marks a fire off the route.
         let following = first(&mut status, Duration::from_secs(60), "following", |s| {
@@ -426,8 +423,8 @@ fn a_cut_link_holds_the_robot_and_recovers_without_a_restart() {
         // The observer stands by the robot and hears only the robot's own messages (it still
         // does while the link is cut); the goal is the scenario's, named after it.
         let bus = observer(std::slice::from_ref(&robot_endpoint)).await;
-        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
-        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
+        let mut status = bus.subscribe(topic::STATUS, 64).await.unwrap();
+        let mut poses = bus.subscribe(topic::POSE, 256).await.unwrap();
         let goal_id = "fire-off";
         first(
             &mut poses,
@@ -540,18 +537,12 @@ fn each_edge_service_killed_alone_comes_back_where_it_was() {
             "fire-off",
             "--send-goal",
         ]);
-        let mut status = bus.subscribe::<Status>(Topic::Status, 64).await.unwrap();
-        let mut paths = bus.subscribe::<Path>(Topic::Path, 64).await.unwrap();
-        let mut fires = bus.subscribe::<Fires>(Topic::Fires, 64).await.unwrap();
-        let mut poses = bus.subscribe::<Pose>(Topic::Pose, 256).await.unwrap();
-        let mut grids = bus
-            .subscribe::<firefield_proto::msg::Grid>(Topic::Occupancy, 4)
-            .await
-            .unwrap();
-        let operator = bus
-            .publisher::<OperatorFire>(Topic::OperatorFires, false)
-            .await
-            .unwrap();
+        let mut status = bus.subscribe(topic::STATUS, 64).await.unwrap();
+        let mut paths = bus.subscribe(topic::PATH, 64).await.unwrap();
+        let mut fires = bus.subscribe(topic::FIRES, 64).await.unwrap();
+        let mut poses = bus.subscribe(topic::POSE, 256).await.unwrap();
+        let mut grids = bus.subscribe(topic::OCCUPANCY, 4).await.unwrap();
+        let operator = bus.publisher(topic::OPERATOR_FIRES, false).await.unwrap();
 
         let following = first(&mut status, Duration::from_secs(60), "following", |s| {
             s.state == PlanState::Following
@@ -673,7 +664,7 @@ async fn gateway_state(
 
 #[test]
 fn a_gateway_killed_with_sigkill_restarts_with_the_robots_state() {
-    use firefield_proto::msg::{Fire, FireSource, Goal, Grid, GridSpec};
+    use firefield_proto::msg::{Fire, FireSource, Grid, GridSpec};
     const PIECES: &[&str] = &["pose", "status", "fires", "grid"];
     runtime().block_on(async {
         // The edge's and the robot's state, kept for late joiners as the services keep it.
@@ -687,11 +678,11 @@ fn a_gateway_killed_with_sigkill_restarts_with_the_robots_state() {
             origin_x_m: -10.0,
             origin_y_m: -10.0,
         };
-        let occupancy = bus.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
-        let heat = bus.publisher::<Grid>(Topic::HeatFlux, true).await.unwrap();
-        let fires = bus.publisher::<Fires>(Topic::Fires, true).await.unwrap();
-        let pose = bus.publisher::<Pose>(Topic::Pose, true).await.unwrap();
-        let status = bus.publisher::<Status>(Topic::Status, true).await.unwrap();
+        let occupancy = bus.publisher(topic::OCCUPANCY, true).await.unwrap();
+        let heat = bus.publisher(topic::HEAT_FLUX, true).await.unwrap();
+        let fires = bus.publisher(topic::FIRES, true).await.unwrap();
+        let pose = bus.publisher(topic::POSE, true).await.unwrap();
+        let status = bus.publisher(topic::STATUS, true).await.unwrap();
         let _field = bus.alive(Service::Field).await.unwrap();
         let _planner = bus.alive(Service::Planner).await.unwrap();
         occupancy
@@ -734,7 +725,7 @@ fn a_gateway_killed_with_sigkill_restarts_with_the_robots_state() {
             })
             .await
             .unwrap();
-        let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await.unwrap();
+        let mut goals = bus.subscribe(topic::GOAL, 8).await.unwrap();
 
         let (mut gateway, url) = common::start_gateway(&["--connect", &hub]);
         let before = gateway_state(&url, PIECES, Duration::from_secs(30)).await;

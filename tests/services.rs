@@ -14,10 +14,9 @@ use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::RobotId;
-use firefield_proto::keys::{Service, Topic};
+use firefield_proto::keys::{Service, Topic, topic};
 use firefield_proto::msg::{
-    DepthImage, Fires, Goal, Grid, Header, HotClusters, Path, PlanState, PointCloud, Pose, Status,
-    ThermalImage,
+    Goal, Grid, Header, HotClusters, Path, PlanState, PointCloud, Pose, Status,
 };
 use firefield_services::{
     FieldOptions, PlannerOptions, ShutdownHandle, run_field, run_perception, run_planner,
@@ -179,22 +178,10 @@ fn perception_turns_a_thermal_and_depth_frame_into_hot_clusters() {
             handle.subscribe(),
         ));
         wait_alive(&hub, Service::Perception).await;
-        let mut clusters = hub
-            .subscribe::<HotClusters>(Topic::HotClusters, 4)
-            .await
-            .unwrap();
-        let mut cloud = hub
-            .subscribe::<PointCloud>(Topic::ThermalCloud, 4)
-            .await
-            .unwrap();
-        let thermal = hub
-            .publisher::<ThermalImage>(Topic::Thermal, false)
-            .await
-            .unwrap();
-        let depth = hub
-            .publisher::<DepthImage>(Topic::Depth, false)
-            .await
-            .unwrap();
+        let mut clusters = hub.subscribe(topic::HOT_CLUSTERS, 4).await.unwrap();
+        let mut cloud = hub.subscribe(topic::THERMAL_CLOUD, 4).await.unwrap();
+        let thermal = hub.publisher(topic::THERMAL, false).await.unwrap();
+        let depth = hub.publisher(topic::DEPTH, false).await.unwrap();
         within("perception's subscriptions", thermal.wait_for_subscribers())
             .await
             .unwrap();
@@ -232,12 +219,9 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         let (hub, client) = network().await;
         let spec = GridSpec::square(20.0, 0.1, None).unwrap();
         let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
-        let mut occupancy = hub.subscribe::<Grid>(Topic::Occupancy, 4).await.unwrap();
-        let mut fires = hub.subscribe::<Fires>(Topic::Fires, 4).await.unwrap();
-        let lidar = hub
-            .publisher::<PointCloud>(Topic::Lidar, false)
-            .await
-            .unwrap();
+        let mut occupancy = hub.subscribe(topic::OCCUPANCY, 4).await.unwrap();
+        let mut fires = hub.subscribe(topic::FIRES, 4).await.unwrap();
+        let lidar = hub.publisher(topic::LIDAR, false).await.unwrap();
         within("field's subscriptions", lidar.wait_for_subscribers())
             .await
             .unwrap();
@@ -262,10 +246,7 @@ fn field_turns_lidar_and_hot_clusters_into_grids_and_fires() {
         let none = within("the fires", fires.recv()).await.unwrap();
         assert!(none.fires.is_empty());
         // A hot cluster of a flame: a fire appears, and so does its heat.
-        let hot = hub
-            .publisher::<HotClusters>(Topic::HotClusters, false)
-            .await
-            .unwrap();
+        let hot = hub.publisher(topic::HOT_CLUSTERS, false).await.unwrap();
         within("field's subscriptions", hot.wait_for_subscribers())
             .await
             .unwrap();
@@ -334,11 +315,11 @@ impl Planner {
             .unwrap();
         let task = tokio::spawn(run_planner(bus, clock, options, handle.subscribe()));
         wait_alive(hub, Service::Planner).await;
-        let paths = hub.subscribe::<Path>(Topic::Path, 64).await.unwrap();
-        let statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
-        let grids = hub.publisher::<Grid>(Topic::Occupancy, true).await.unwrap();
-        let poses = hub.publisher::<Pose>(Topic::Pose, true).await.unwrap();
-        let goals = hub.publisher::<Goal>(Topic::Goal, false).await.unwrap();
+        let paths = hub.subscribe(topic::PATH, 64).await.unwrap();
+        let statuses = hub.subscribe(topic::STATUS, 16).await.unwrap();
+        let grids = hub.publisher(topic::OCCUPANCY, true).await.unwrap();
+        let poses = hub.publisher(topic::POSE, true).await.unwrap();
+        let goals = hub.publisher(topic::GOAL, false).await.unwrap();
         within("the planner's subscriptions", goals.wait_for_subscribers())
             .await
             .unwrap();
@@ -381,7 +362,6 @@ fn goal_at(robot: &RobotId, goal_id: &str, [x_m, y_m]: [f64; 2]) -> Goal {
 /// `the_planner_refreshes_its_path_and_reports_link_lost_past_max_grid_age`.
 #[test]
 fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_without_them() {
-    use firefield_proto::msg::GridUpdate;
     runtime().block_on(async {
         let (hub, client) = network().await;
         let options = PlannerOptions::default();
@@ -395,10 +375,7 @@ fn the_planner_keeps_a_large_grid_its_heartbeats_confirm_and_reports_link_lost_w
             poses,
             goals,
         } = Planner::start_on(&hub, &client, options, running_clock()).await;
-        let beats = hub
-            .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
-            .await
-            .unwrap();
+        let beats = hub.publisher(topic::OCCUPANCY_UPDATE, false).await.unwrap();
         within("the planner's subscriptions", beats.wait_for_subscribers())
             .await
             .unwrap();
@@ -645,13 +622,10 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         wait_alive(&hub, Service::Sim).await;
         // A planner that stays alive but falls silent after one path.
         let _planner = hub.alive(Service::Planner).await.unwrap();
-        let mut statuses = hub.subscribe::<Status>(Topic::Status, 16).await.unwrap();
-        let mut own = hub
-            .subscribe::<Status>(Topic::RobotStatus, 16)
-            .await
-            .unwrap();
-        let mut poses = hub.subscribe::<Pose>(Topic::Pose, 64).await.unwrap();
-        let paths = hub.publisher::<Path>(Topic::Path, false).await.unwrap();
+        let mut statuses = hub.subscribe(topic::STATUS, 16).await.unwrap();
+        let mut own = hub.subscribe(topic::ROBOT_STATUS, 16).await.unwrap();
+        let mut poses = hub.subscribe(topic::POSE, 64).await.unwrap();
+        let paths = hub.publisher(topic::PATH, false).await.unwrap();
         within("the sim's subscription", paths.wait_for_subscribers())
             .await
             .unwrap();
@@ -684,10 +658,7 @@ fn the_robot_holds_without_fresh_plans_and_after_a_stop() {
         walks_from(&mut poses, &held).await;
 
         // A stop: it holds, and a path of the stopped goal still in flight does not move it.
-        let stop = hub
-            .publisher::<firefield_proto::msg::Stop>(Topic::Stop, false)
-            .await
-            .unwrap();
+        let stop = hub.publisher(topic::STOP, false).await.unwrap();
         let h = Header::map(T0, hub.robot_id());
         stop.put(&firefield_proto::msg::Stop {
             stamp_ns: h.stamp_ns,
@@ -779,11 +750,8 @@ async fn scan_publishers(
     firefield_bus::Publisher<Pose>,
     firefield_bus::Publisher<PointCloud>,
 ) {
-    let poses = hub.publisher::<Pose>(Topic::Pose, false).await.unwrap();
-    let lidar = hub
-        .publisher::<PointCloud>(Topic::Lidar, false)
-        .await
-        .unwrap();
+    let poses = hub.publisher(topic::POSE, false).await.unwrap();
+    let lidar = hub.publisher(topic::LIDAR, false).await.unwrap();
     within("field's subscriptions", poses.wait_for_subscribers())
         .await
         .unwrap();
@@ -819,25 +787,25 @@ fn scan_at(robot: &RobotId, stamp_ns: u64, points: &[[f32; 3]]) -> (Pose, PointC
 #[allow(clippy::too_many_lines)] // One mission, step by step: its inputs, then what each gives.
 fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
     use firefield_nodes::field::{FieldInput, FieldNode};
-    use firefield_proto::msg::{GridUpdate, OperatorFire, OperatorFireAction};
+    use firefield_proto::msg::{OperatorFire, OperatorFireAction};
     runtime().block_on(async {
         let (hub, client) = network().await;
         let robot = hub.robot_id().clone();
         let spec = GridSpec::square(200.0, 0.1, None).unwrap();
         let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
-        let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
-        let mut heat_flux = hub.subscribe_grid(Topic::HeatFlux, 4).await.unwrap();
+        let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 4).await.unwrap();
+        let mut heat_flux = hub.subscribe_grid(topic::HEAT_FLUX, 4).await.unwrap();
         let mut occupancy_updates = hub
-            .subscribe::<GridUpdate>(Topic::OccupancyUpdate, 4)
+            .subscribe(topic::OCCUPANCY_UPDATE, 4)
             .await
             .unwrap();
         let mut flux_updates = hub
-            .subscribe::<GridUpdate>(Topic::HeatFluxUpdate, 4)
+            .subscribe(topic::HEAT_FLUX_UPDATE, 4)
             .await
             .unwrap();
         let (poses, lidar) = scan_publishers(&hub).await;
         let operator = hub
-            .publisher::<OperatorFire>(Topic::OperatorFires, false)
+            .publisher(topic::OPERATOR_FIRES, false)
             .await
             .unwrap();
         within("field's subscriptions", operator.wait_for_subscribers())
@@ -924,7 +892,7 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
         let assembled = grid_stamped("the assembled grid", &mut occupancy, stamp).await;
         assert_eq!(assembled, want_occupancy);
         // A late joiner's `get` answers the current full grid.
-        let mut late = hub.subscribe::<Grid>(Topic::Occupancy, 1).await.unwrap();
+        let mut late = hub.subscribe(topic::OCCUPANCY, 1).await.unwrap();
         let current = within("the late joiner's grid", late.recv()).await.unwrap();
         assert_eq!(current, want_occupancy);
 
@@ -965,18 +933,14 @@ fn a_large_map_sends_the_changed_window_and_a_late_joiner_gets_the_full_grid() {
 /// (`GridSubscriber::heard_at`) and knows its grid current.
 #[test]
 fn a_large_unchanged_map_goes_as_heartbeats_between_its_full_republishes() {
-    use firefield_proto::msg::GridUpdate;
     runtime().block_on(async {
         let (hub, client) = network().await;
         let robot = hub.robot_id().clone();
         let spec = GridSpec::square(200.0, 0.1, None).unwrap();
         let (handle, task) = start_field_on(&hub, &client, spec, running_clock()).await;
-        let mut assembled = hub.subscribe_grid(Topic::Occupancy, 4).await.unwrap();
-        let mut full = hub.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
-        let mut updates = hub
-            .subscribe::<GridUpdate>(Topic::OccupancyUpdate, 8)
-            .await
-            .unwrap();
+        let mut assembled = hub.subscribe_grid(topic::OCCUPANCY, 4).await.unwrap();
+        let mut full = hub.subscribe(topic::OCCUPANCY, 8).await.unwrap();
+        let mut updates = hub.subscribe(topic::OCCUPANCY_UPDATE, 8).await.unwrap();
         let (poses, lidar) = scan_publishers(&hub).await;
         let ground = flat_ground(5.0);
         let stamp = T0 + 1_000_000_000;
@@ -1067,11 +1031,8 @@ fn field_publishes_what_it_still_holds_when_it_stops() {
         let (hub, client) = network().await;
         let (handle, task) =
             start_field(&hub, &client, GridSpec::square(20.0, 0.1, None).unwrap()).await;
-        let mut fires = hub.subscribe::<Fires>(Topic::Fires, 8).await.unwrap();
-        let hot = hub
-            .publisher::<HotClusters>(Topic::HotClusters, false)
-            .await
-            .unwrap();
+        let mut fires = hub.subscribe(topic::FIRES, 8).await.unwrap();
+        let hot = hub.publisher(topic::HOT_CLUSTERS, false).await.unwrap();
         within("field's subscriptions", hot.wait_for_subscribers())
             .await
             .unwrap();
@@ -1198,27 +1159,31 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
         .unwrap();
         let spec = GridSpec::square(20.0, 0.1, None).unwrap();
         let (handle, task) = start_field(&hub, &client, spec).await;
-        let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 8).await.unwrap();
-        let mut live_steps = hub.subscribe::<Step>(Topic::FieldSteps, 256).await.unwrap();
+        let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 8).await.unwrap();
+        let mut live_steps = hub.subscribe(topic::FIELD_STEPS, 256).await.unwrap();
         let (poses, lidar) = scan_publishers(&hub).await;
-        // The floor, then six scans stamped 0.1 s apart from 2 s on (perception, which never
-        // publishes here, is then quiet), each with a wall of its own, and only then the pose
-        // that lets them through at once: more inputs due together than the field updates one
-        // by one.
+        // The floor and six scans stamped 0.1 s apart, each with a wall of its own: all held
+        // (perception has not been heard of for a second of stamps yet), until a pose a second
+        // later lets them through at once, once the field has taken them all: more inputs due
+        // at one step than the field updates one by one.
         let ground = flat_ground(5.0);
-        let (pose, scan) = scan_at(&robot, T0, &ground);
+        let (pose, floor) = scan_at(&robot, T0, &ground);
         poses.put(&pose).await.unwrap();
-        lidar.put(&scan).await.unwrap();
+        // One scan at a time, each once the field has taken the one before: a burst of puts
+        // of bulk data may be dropped on a loaded link, which is not what this is about.
+        let mut scans = vec![floor];
         for k in 1..=6u64 {
             let x = -3.0 + k as f32;
             let mut points = ground.clone();
             points.extend((0..10).map(|j| [x + 0.05, j as f32 * 0.1 + 0.05, 1.0]));
-            let (_, scan) = scan_at(&robot, T0 + 2_000_000_000 + k * 100_000_000, &points);
-            lidar.put(&scan).await.unwrap();
+            scans.push(scan_at(&robot, T0 + k * 100_000_000, &points).1);
+        }
+        for scan in &scans {
+            put_and_wait_taken(&lidar, scan, &mut live_steps).await;
         }
         // The update is stamped with the last scan (the pose waits for the next one).
-        let last = T0 + 2_600_000_000;
-        let (pose, _) = scan_at(&robot, T0 + 2_700_000_000, &[]);
+        let last = T0 + 600_000_000;
+        let (pose, _) = scan_at(&robot, T0 + 1_200_000_000, &[]);
         poses.put(&pose).await.unwrap();
         let grid = within("the occupancy after the six scans", async {
             loop {
@@ -1229,7 +1194,7 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
             }
         })
         .await;
-        // All six walls are in the one update.
+        // All six walls are in that one update.
         let lethal = grid.data.iter().filter(|&&c| c >= 99).count();
         assert!(lethal >= 6 * 10, "{lethal} lethal cells");
         stop_service(&handle, task, "the field service").await;
@@ -1257,9 +1222,9 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
             .iter()
             .map(|p| firefield_proto::decode(p).unwrap())
             .collect();
-        // (The first scan may go alone: 2 s after the last pose, the pose stream is quiet.)
+        // The seven scans (and the start-up configs, held with them) in one update.
         assert!(
-            steps.iter().any(|s| s.merged >= 5),
+            steps.iter().any(|s| s.merged >= 7),
             "the live service did not fold the scans: {steps:?}"
         );
         assert!(steps.last().unwrap().flush, "{steps:?}");
@@ -1327,4 +1292,28 @@ fn rerun_field(
     }
     again.extend(rerun.finish().unwrap());
     (again, rerun.stats())
+}
+
+/// Puts `scan` and waits until the field service has taken it (a step names it), the field
+/// releasing nothing meanwhile.
+async fn put_and_wait_taken(
+    lidar: &firefield_bus::Publisher<PointCloud>,
+    scan: &PointCloud,
+    steps: &mut firefield_bus::Subscriber<firefield_proto::msg::Step>,
+) {
+    lidar.put(scan).await.unwrap();
+    within("the field taking the scan", async {
+        loop {
+            let step = steps.recv().await.unwrap();
+            assert_eq!(step.merged, 0, "released before the pose: {step:?}");
+            let taken = step
+                .inputs
+                .iter()
+                .any(|i| i.topic == "sensors/lidar" && i.stamp_ns == scan.stamp_ns);
+            if taken {
+                return;
+            }
+        }
+    })
+    .await;
 }

@@ -13,8 +13,8 @@ use std::time::Duration;
 use common::{Reaped, data, free_port, path_str};
 use firefield_bus::{Bus, BusConfig};
 use firefield_proto::RobotId;
-use firefield_proto::keys::Topic;
-use firefield_proto::msg::{PlanState, Status};
+use firefield_proto::keys::topic;
+use firefield_proto::msg::PlanState;
 
 fn deploy(name: &str) -> std::path::PathBuf {
     data("../../deploy").join(name)
@@ -81,7 +81,7 @@ fn robot_and_edge_processes_reach_the_goal_over_tcp() {
         })
         .await
         .expect("the edge router accepts a client within 30 s");
-        let mut status = bus.subscribe::<Status>(Topic::Status, 16).await.unwrap();
+        let mut status = bus.subscribe(topic::STATUS, 16).await.unwrap();
         let reached = tokio::time::timeout(Duration::from_secs(90), async {
             while let Some(s) = status.recv().await {
                 if s.state == PlanState::Reached {
@@ -156,11 +156,8 @@ fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
         })
         .await
         .expect("the edge accepts the operator's certificate within 60 s");
-        let mut status = bus.subscribe::<Status>(Topic::Status, 16).await.unwrap();
-        let goals = bus
-            .publisher::<firefield_proto::msg::Goal>(Topic::Goal, false)
-            .await
-            .unwrap();
+        let mut status = bus.subscribe(topic::STATUS, 16).await.unwrap();
+        let goals = bus.publisher(topic::GOAL, false).await.unwrap();
         tokio::time::timeout(Duration::from_secs(30), goals.wait_for_subscribers())
             .await
             .expect("the planner subscribes within 30 s")

@@ -9,7 +9,7 @@ use axum::http::StatusCode;
 use firefield_bus::{Bus, Clock, Publisher};
 use firefield_core::fire::q_danger_w_m2;
 use firefield_proto::RobotId;
-use firefield_proto::keys::Topic;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::{
     FieldConfig, FireSource, Goal, Grid, Header, OperatorFire, OperatorFireAction, PlanState, Stop,
 };
@@ -71,15 +71,15 @@ impl Commander {
         }
         let bus = self.bus.with_robot(robot.clone());
         let p = Arc::new(Publishers {
-            goal: bus.publisher(Topic::Goal, false).await.map_err(bus_error)?,
-            stop: bus.publisher(Topic::Stop, false).await.map_err(bus_error)?,
+            goal: bus.publisher(topic::GOAL, false).await.map_err(bus_error)?,
+            stop: bus.publisher(topic::STOP, false).await.map_err(bus_error)?,
             // Config is state: late joiners (a restarted field service) must get it.
             config: bus
-                .publisher(Topic::FieldConfig, true)
+                .publisher(topic::FIELD_CONFIG, true)
                 .await
                 .map_err(bus_error)?,
             fires: bus
-                .publisher(Topic::OperatorFires, false)
+                .publisher(topic::OPERATOR_FIRES, false)
                 .await
                 .map_err(bus_error)?,
         });

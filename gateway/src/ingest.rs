@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use firefield_bus::{Bus, BusError, GridSubscriber, Subscriber};
-use firefield_proto::keys::{self, Topic};
+use firefield_proto::keys::{self, topic};
 use firefield_proto::msg::{FieldConfig, Fires, Goal, GridEncoding, Path, Pose, Status};
 use zenoh::sample::SampleKind;
 
@@ -42,15 +42,15 @@ impl Inputs {
                 reason: e.to_string(),
             })?;
         Ok(Self {
-            pose: bus.subscribe_fleet(Topic::Pose, 64).await?,
-            goal: bus.subscribe_fleet(Topic::Goal, 16).await?,
-            path: bus.subscribe_fleet(Topic::Path, 16).await?,
-            status: bus.subscribe_fleet(Topic::Status, 64).await?,
-            robot_status: bus.subscribe_fleet(Topic::RobotStatus, 16).await?,
-            fires: bus.subscribe_fleet(Topic::Fires, 16).await?,
-            config: bus.subscribe_fleet(Topic::FieldConfig, 16).await?,
-            occupancy: bus.subscribe_grid_fleet(Topic::Occupancy, 2).await?,
-            heat_flux: bus.subscribe_grid_fleet(Topic::HeatFlux, 2).await?,
+            pose: bus.subscribe_fleet(topic::POSE, 64).await?,
+            goal: bus.subscribe_fleet(topic::GOAL, 16).await?,
+            path: bus.subscribe_fleet(topic::PATH, 16).await?,
+            status: bus.subscribe_fleet(topic::STATUS, 64).await?,
+            robot_status: bus.subscribe_fleet(topic::ROBOT_STATUS, 16).await?,
+            fires: bus.subscribe_fleet(topic::FIRES, 16).await?,
+            config: bus.subscribe_fleet(topic::FIELD_CONFIG, 16).await?,
+            occupancy: bus.subscribe_grid_fleet(topic::OCCUPANCY, 2).await?,
+            heat_flux: bus.subscribe_grid_fleet(topic::HEAT_FLUX, 2).await?,
             alive,
         })
     }

@@ -18,7 +18,7 @@ use common::{
     Harness, OPERATOR, STAMP_NS, VIEWER, fires_message, observed_fire, recv, status_message,
 };
 use firefield_gateway::{GatewayOptions, ROUTES};
-use firefield_proto::keys::Topic;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::{Fire, FireSource, OperatorFireAction, PlanState};
 use serde_json::Value;
 
@@ -513,10 +513,7 @@ async fn an_operator_fire_gets_the_id_the_field_service_gives_it() {
     let mut requests = h
         .robot
         .bus
-        .subscribe::<firefield_proto::msg::OperatorFire>(
-            firefield_proto::keys::Topic::OperatorFires,
-            4,
-        )
+        .subscribe(firefield_proto::keys::topic::OPERATOR_FIRES, 4)
         .await
         .unwrap();
     let field = tokio::spawn(async move {
@@ -761,7 +758,7 @@ async fn the_robots_own_reports_show_beside_the_planners_status() {
     let own = h
         .robot
         .bus
-        .publisher(Topic::RobotStatus, true)
+        .publisher(topic::ROBOT_STATUS, true)
         .await
         .unwrap();
     h.robot

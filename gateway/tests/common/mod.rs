@@ -10,7 +10,7 @@ use axum::body::Body;
 use axum::http::{Method, Request, StatusCode};
 use firefield_bus::{AliveToken, Bus, BusConfig, Publisher, SimClock, Subscriber};
 use firefield_gateway::{Gateway, GatewayOptions, Role, Tokens, tokens};
-use firefield_proto::keys::{Service, Topic};
+use firefield_proto::keys::{Service, topic};
 use firefield_proto::msg::{
     FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridSpec, Header, OperatorFire, PlanState,
     Pose, Status, Stop,
@@ -178,16 +178,22 @@ impl Harness {
         .unwrap();
         let clock = SimClock::new(STAMP_NS);
         let robot = Robot {
-            pose: robot_bus.publisher(Topic::Pose, true).await.unwrap(),
-            occupancy: robot_bus.publisher(Topic::Occupancy, true).await.unwrap(),
-            heat_flux: robot_bus.publisher(Topic::HeatFlux, true).await.unwrap(),
-            fires: robot_bus.publisher(Topic::Fires, true).await.unwrap(),
-            config: robot_bus.publisher(Topic::FieldConfig, true).await.unwrap(),
-            status: robot_bus.publisher(Topic::Status, true).await.unwrap(),
-            goals: robot_bus.subscribe(Topic::Goal, 16).await.unwrap(),
-            stops: robot_bus.subscribe(Topic::Stop, 16).await.unwrap(),
-            configs: robot_bus.subscribe(Topic::FieldConfig, 16).await.unwrap(),
-            operator_fires: robot_bus.subscribe(Topic::OperatorFires, 16).await.unwrap(),
+            pose: robot_bus.publisher(topic::POSE, true).await.unwrap(),
+            occupancy: robot_bus.publisher(topic::OCCUPANCY, true).await.unwrap(),
+            heat_flux: robot_bus.publisher(topic::HEAT_FLUX, true).await.unwrap(),
+            fires: robot_bus.publisher(topic::FIRES, true).await.unwrap(),
+            config: robot_bus
+                .publisher(topic::FIELD_CONFIG, true)
+                .await
+                .unwrap(),
+            status: robot_bus.publisher(topic::STATUS, true).await.unwrap(),
+            goals: robot_bus.subscribe(topic::GOAL, 16).await.unwrap(),
+            stops: robot_bus.subscribe(topic::STOP, 16).await.unwrap(),
+            configs: robot_bus.subscribe(topic::FIELD_CONFIG, 16).await.unwrap(),
+            operator_fires: robot_bus
+                .subscribe(topic::OPERATOR_FIRES, 16)
+                .await
+                .unwrap(),
             alive: vec![
                 robot_bus.alive(Service::Field).await.unwrap(),
                 robot_bus.alive(Service::Planner).await.unwrap(),

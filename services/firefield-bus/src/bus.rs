@@ -6,7 +6,7 @@ use std::marker::PhantomData;
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
-use firefield_proto::keys::{self, Service, Topic};
+use firefield_proto::keys::{self, Service, Topic, Typed};
 use firefield_proto::msg::Stamped;
 use firefield_proto::{Limits, Message, ProtoError, RobotId, codec};
 use zenoh::Wait;
@@ -131,7 +131,7 @@ impl Bus {
     /// they fill, they are the ones dropped ([`Topic::bulk`]).
     pub async fn publisher<T: Message>(
         &self,
-        topic: Topic,
+        topic: Typed<T>,
         latest: bool,
     ) -> Result<Publisher<T>, BusError> {
         self.publisher_key(topic.key(&self.robot_id), latest).await
@@ -197,7 +197,7 @@ impl Bus {
     /// late joiner's first [`Subscriber::recv`] returns the current state.
     pub async fn subscribe<T: Message>(
         &self,
-        topic: Topic,
+        topic: Typed<T>,
         capacity: usize,
     ) -> Result<Subscriber<T>, BusError> {
         self.subscribe_key(topic.key(&self.robot_id), capacity)
@@ -208,11 +208,10 @@ impl Bus {
     /// `robot_id` says which robot it is about (and matches its key).
     pub async fn subscribe_fleet<T: Message>(
         &self,
-        topic: Topic,
+        topic: Typed<T>,
         capacity: usize,
     ) -> Result<Subscriber<T>, BusError> {
-        self.subscribe_key(format!("{}/*/{}", keys::ROOT, topic.suffix()), capacity)
-            .await
+        self.subscribe_key(topic.fleet_key(), capacity).await
     }
 
     /// Like [`Bus::subscribe`], on an arbitrary key expression (wildcards allowed).
@@ -709,7 +708,7 @@ pub(crate) async fn query_latest(
 /// (large, superseded: [`Topic::bulk`]) below everything else, so that a link it fills still
 /// carries the small messages that hold state. A key of no known topic (a tool's) goes at the
 /// default priority.
-fn priority_of(key: &str) -> Priority {
+pub(crate) fn priority_of(key: &str) -> Priority {
     let mut segments = key.rsplit('/');
     let (Some(name), Some(group)) = (segments.next(), segments.next()) else {
         return Priority::DEFAULT;
@@ -784,8 +783,8 @@ mod tests {
             pose: &Pose,
         ) {
             send(&Bus::open(cfg));
-            send(&bus.publisher::<Pose>(Topic::Pose, true));
-            send(&bus.subscribe::<Pose>(Topic::Pose, 1));
+            send(&bus.publisher(keys::topic::POSE, true));
+            send(&bus.subscribe(keys::topic::POSE, 1));
             send(&bus.alive(Service::Sim));
             send(&bus.locators());
             send(&publisher.put(pose));

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
 use std::time::{Duration, Instant};
 
-use firefield_proto::keys::{self, Topic};
+use firefield_proto::keys::{self, Topic, Typed};
 use firefield_proto::msg::{Grid, GridUpdate};
 use firefield_proto::updates::{AssembleError, GridAssembler};
 
@@ -101,9 +101,10 @@ impl Bus {
     /// is subscribed alone.
     pub async fn subscribe_grid(
         &self,
-        topic: Topic,
+        topic: Typed<Grid>,
         capacity: usize,
     ) -> Result<GridSubscriber, BusError> {
+        let topic = topic.topic();
         let robot = self.robot_id();
         let update_key = topic.update_topic().unwrap_or(topic).key(robot);
         self.grid_subscriber(topic, topic.key(robot), update_key, capacity)
@@ -113,12 +114,12 @@ impl Bus {
     /// [`Bus::subscribe_grid`] for every robot (`firefield/*/{topic}` and its update key).
     pub async fn subscribe_grid_fleet(
         &self,
-        topic: Topic,
+        topic: Typed<Grid>,
         capacity: usize,
     ) -> Result<GridSubscriber, BusError> {
-        let fleet = |t: Topic| format!("{}/*/{}", keys::ROOT, t.suffix());
-        let update_key = fleet(topic.update_topic().unwrap_or(topic));
-        self.grid_subscriber(topic, fleet(topic), update_key, capacity)
+        let topic = topic.topic();
+        let update_key = topic.update_topic().unwrap_or(topic).fleet_key();
+        self.grid_subscriber(topic, topic.fleet_key(), update_key, capacity)
             .await
     }
 
@@ -303,7 +304,7 @@ impl GridSubscriber {
         let Ok(runtime) = tokio::runtime::Handle::try_current() else {
             return None;
         };
-        let key = format!("{}/{}/{}", keys::ROOT, robot, self.topic);
+        let key = keys::key_of(robot, self.topic);
         let query =
             crate::bus::query_latest(self.bus.session().clone(), key, self.bus.history_timeout());
         self.resync = Some((robot.clone(), runtime.spawn(query)));
@@ -424,12 +425,7 @@ impl GridSubscriber {
                 });
             }
         }
-        let key = format!(
-            "{}/{}/{}",
-            keys::ROOT,
-            robot,
-            self.topic.update_topic().unwrap_or(self.topic)
-        );
+        let key = keys::key_of(&robot, self.topic.update_topic().unwrap_or(self.topic));
         if let Some(suppressed) = self.warnings.admit(&key, now) {
             tracing::info!(
                 key,

@@ -11,7 +11,7 @@
 //! # let spot = RobotId::new("spot1").unwrap();
 //! let bus = Bus::open(&BusConfig::new(spot)).await?;
 //! let _alive = bus.alive(Service::Planner).await?;
-//! let mut poses = bus.subscribe::<Pose>(Topic::Pose, 1).await?;
+//! let mut poses = bus.subscribe(topic::POSE, 1).await?;
 //! while let Some(pose) = poses.recv().await {
 //!     // plan from `pose` ...
 //! #   let _ = pose;
@@ -34,6 +34,7 @@ mod grids;
 mod key_limits;
 mod limiter;
 mod process;
+mod raw;
 pub mod tls;
 
 pub use bus::{AliveToken, Bus, CBOR, Payload, Publisher, Subscriber};
@@ -43,6 +44,4 @@ pub use error::BusError;
 pub use grids::{GridSubscriber, RESYNC_GRACE, RESYNC_MIN_INTERVAL};
 pub use key_limits::KeyLimits;
 pub use process::{init_tracing, shutdown_signal};
-
-/// Re-exported so that services name the same Zenoh as the bus.
-pub use zenoh;
+pub use raw::{RawPublisher, RawSample, RawSubscriber};

@@ -11,6 +11,8 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use firefield_proto::keys::{self, Service, Topic};
+
 use crate::BusError;
 
 /// Who a certificate speaks for (its common name).
@@ -39,45 +41,55 @@ impl Role {
         }
     }
 
-    /// The key expressions this role may publish on, under `firefield/*/`.
+    /// The key expressions this role may publish on, every robot's (`firefield/*/...`), all
+    /// built by `firefield_proto::keys`.
     #[must_use]
-    pub const fn publishes(self) -> &'static [&'static str] {
+    pub fn publishes(self) -> Vec<String> {
         match self {
-            Self::Robot => &[
-                "sensors/**",
-                "state/**",
-                "perception/**",
-                "alive/sim",
-                "alive/perception",
-            ],
-            Self::Edge => &[
-                "field/occupancy",
-                "field/heat_flux",
-                "field/obstacles",
-                // Windowed updates of the three grids.
-                "field/occupancy_update",
-                "field/heat_flux_update",
-                "field/obstacles_update",
-                "field/fires",
-                "plan/path",
-                "plan/status",
-                // What each service handed its state machine, for an exact replay.
-                "field/steps",
-                "plan/steps",
-                // The field service announces its start-up parameters when nobody has.
-                "config/field",
-                "alive/field",
-                "alive/planner",
-            ],
-            Self::Operator => &[
-                "plan/goal",
-                "plan/stop",
-                "config/field",
-                "field/operator_fires",
-                "alive/gateway",
-                "alive/recorder",
-            ],
-            Self::Viewer => &[],
+            Self::Robot => {
+                let mut keys: Vec<String> = ["sensors", "state", "perception"]
+                    .into_iter()
+                    .map(keys::fleet_group)
+                    .collect();
+                keys.extend([Service::Sim, Service::Perception].map(keys::fleet_alive_of));
+                keys
+            }
+            Self::Edge => {
+                let mut keys: Vec<String> = [
+                    Topic::Occupancy,
+                    Topic::HeatFlux,
+                    Topic::Obstacles,
+                    // Windowed updates of the three grids.
+                    Topic::OccupancyUpdate,
+                    Topic::HeatFluxUpdate,
+                    Topic::ObstaclesUpdate,
+                    Topic::Fires,
+                    Topic::Path,
+                    Topic::Status,
+                    // What each service handed its state machine, for an exact replay.
+                    Topic::FieldSteps,
+                    Topic::PlanSteps,
+                    // The field service announces its start-up parameters when nobody has.
+                    Topic::FieldConfig,
+                ]
+                .map(Topic::fleet_key)
+                .into();
+                keys.extend([Service::Field, Service::Planner].map(keys::fleet_alive_of));
+                keys
+            }
+            Self::Operator => {
+                let mut keys: Vec<String> = [
+                    Topic::Goal,
+                    Topic::Stop,
+                    Topic::FieldConfig,
+                    Topic::OperatorFires,
+                ]
+                .map(Topic::fleet_key)
+                .into();
+                keys.extend([Service::Gateway, Service::Recorder].map(keys::fleet_alive_of));
+                keys
+            }
+            Self::Viewer => Vec::new(),
         }
     }
 }
@@ -156,7 +168,7 @@ impl Tls {
 /// their TLS certificate, so it applies to `tls/` links.
 #[must_use]
 pub fn access_control() -> serde_json::Value {
-    let all = "firefield/**";
+    let all = keys::fleet_all();
     let mut rules = vec![
         serde_json::json!({
             "id": "receive",
@@ -188,11 +200,7 @@ pub fn access_control() -> serde_json::Value {
         let mut granted = vec!["receive".to_owned(), "subscribe".to_owned()];
         if !role.publishes().is_empty() {
             let id = format!("publish as {role}");
-            let keys: Vec<String> = role
-                .publishes()
-                .iter()
-                .map(|k| format!("firefield/*/{k}"))
-                .collect();
+            let keys = role.publishes();
             rules.push(serde_json::json!({
                 "id": id,
                 "permission": "allow",

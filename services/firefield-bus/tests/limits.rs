@@ -11,6 +11,7 @@
 mod common;
 
 use firefield_proto::keys::Topic;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::Goal;
 
 use crate::common::{STAMP_NS, spot, within};
@@ -29,19 +30,15 @@ async fn limits_apply_per_topic_on_receive_and_on_publish() {
     cfg.connect = within("locators", a.locators()).await;
     cfg.limits = limits;
     let b = within("open b", Bus::open(&cfg)).await.unwrap();
-    let mut goals = within("goals", b.subscribe::<Goal>(Topic::Goal, 8))
+    let mut goals = within("goals", b.subscribe(topic::GOAL, 8)).await.unwrap();
+    let mut fleet_goals = within("fleet goals", b.subscribe_fleet(topic::GOAL, 8))
         .await
         .unwrap();
-    let mut fleet_goals = within("fleet goals", b.subscribe_fleet::<Goal>(Topic::Goal, 8))
+    let mut stops = within("stops", b.subscribe(topic::STOP, 8)).await.unwrap();
+    let goal_out = within("goal publisher", a.publisher(topic::GOAL, false))
         .await
         .unwrap();
-    let mut stops = within("stops", b.subscribe::<Stop>(Topic::Stop, 8))
-        .await
-        .unwrap();
-    let goal_out = within("goal publisher", a.publisher::<Goal>(Topic::Goal, false))
-        .await
-        .unwrap();
-    let stop_out = within("stop publisher", a.publisher::<Stop>(Topic::Stop, false))
+    let stop_out = within("stop publisher", a.publisher(topic::STOP, false))
         .await
         .unwrap();
     within("goal matched", goal_out.wait_for_subscribers())
@@ -87,12 +84,9 @@ async fn limits_apply_per_topic_on_receive_and_on_publish() {
     assert_eq!(stops.dropped(), 0);
 
     // A publisher checks against its own key's limits before anything goes out.
-    let tight_out = within(
-        "b's goal publisher",
-        b.publisher::<Goal>(Topic::Goal, false),
-    )
-    .await
-    .unwrap();
+    let tight_out = within("b's goal publisher", b.publisher(topic::GOAL, false))
+        .await
+        .unwrap();
     let refused = within("refused put", tight_out.put(&goal("goal-0003"))).await;
     assert!(
         refused

@@ -11,10 +11,8 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use firefield_bus::zenoh;
-use firefield_bus::{Bus, Clock, WallClock};
+use firefield_bus::{Bus, Clock, RawSubscriber, WallClock};
 use firefield_proto::keys;
-use zenoh::sample::SampleKind;
 
 use crate::error::{RecordError, one_line};
 use crate::schema::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
@@ -98,7 +96,7 @@ enum Event {
 /// async runtime never waits on the disk.
 pub struct Recorder {
     path: PathBuf,
-    subscriber: zenoh::pubsub::Subscriber<()>,
+    subscriber: RawSubscriber,
     events: SyncSender<Event>,
     dropped: Arc<AtomicU64>,
     thread: JoinHandle<Result<RecordStats, RecordError>>,
@@ -108,7 +106,7 @@ impl fmt::Debug for Recorder {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Recorder")
             .field("path", &self.path)
-            .field("keys", &self.subscriber.key_expr().as_str())
+            .field("keys", &self.subscriber.key())
             .finish_non_exhaustive()
     }
 }
@@ -136,17 +134,14 @@ impl Recorder {
             })?;
         let (tx, lost, clock) = (events.clone(), Arc::clone(&dropped), options.clock);
         let subscriber = bus
-            .session()
-            .declare_subscriber(options.keys.clone())
-            .callback(move |sample| {
-                let event = if sample.kind() == SampleKind::Delete {
-                    Event::Delete
-                } else {
-                    Event::Sample {
-                        key: sample.key_expr().as_str().to_owned(),
-                        payload: sample.payload().to_bytes().into_owned(),
+            .subscribe_raw(options.keys.clone(), move |sample| {
+                let event = match sample.payload {
+                    None => Event::Delete,
+                    Some(payload) => Event::Sample {
+                        key: sample.key,
+                        payload,
                         log_time_ns: clock.now_ns(),
-                    }
+                    },
                 };
                 match tx.try_send(event) {
                     Err(TrySendError::Full(_)) => {
@@ -168,7 +163,7 @@ impl Recorder {
                 let _ = thread.join();
                 return Err(RecordError::Subscribe {
                     key: options.keys,
-                    reason: one_line(e),
+                    reason: e.to_string(),
                 });
             }
         };
@@ -198,8 +193,8 @@ impl Recorder {
             dropped,
             thread,
         } = self;
-        if let Err(e) = subscriber.undeclare().await {
-            tracing::warn!(path = %path.display(), error = %one_line(e), "cannot undeclare the recorder's subscriber");
+        if let Err(e) = subscriber.close().await {
+            tracing::warn!(path = %path.display(), error = %e, "cannot undeclare the recorder's subscriber");
         }
         let joined = tokio::task::spawn_blocking(move || {
             // Blocks while the queue is full, which the writer thread is draining; fails only

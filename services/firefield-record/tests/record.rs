@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use firefield_bus::{Bus, BusConfig, SimClock};
-use firefield_proto::keys::Topic;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::{Grid, GridSpec, Header, PlanState, Pose, Status};
 use firefield_proto::{RobotId, encode};
 use firefield_record::{RecordOptions, Recorder, info, recover};
@@ -120,21 +120,15 @@ async fn router_and_client() -> (Bus, Bus) {
 /// Publishes `n` poses, grids and statuses on `bus`, once each publisher sees a subscriber;
 /// returns the wire bytes and stamps sent, per key.
 async fn publish(bus: &Bus, n: u64) -> BTreeMap<String, Vec<(Vec<u8>, u64)>> {
-    let poses = within("pose publisher", bus.publisher::<Pose>(Topic::Pose, false))
+    let poses = within("pose publisher", bus.publisher(topic::POSE, false))
         .await
         .unwrap();
-    let grids = within(
-        "grid publisher",
-        bus.publisher::<Grid>(Topic::Occupancy, false),
-    )
-    .await
-    .unwrap();
-    let statuses = within(
-        "status publisher",
-        bus.publisher::<Status>(Topic::Status, false),
-    )
-    .await
-    .unwrap();
+    let grids = within("grid publisher", bus.publisher(topic::OCCUPANCY, false))
+        .await
+        .unwrap();
+    let statuses = within("status publisher", bus.publisher(topic::STATUS, false))
+        .await
+        .unwrap();
     within("pose subscribers", poses.wait_for_subscribers())
         .await
         .unwrap();

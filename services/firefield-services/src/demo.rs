@@ -9,8 +9,8 @@ use firefield_bus::{Bus, BusConfig, Clock, GridSubscriber, SimClock, Subscriber}
 use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
 use firefield_nodes::perception::PerceptionParams;
-use firefield_proto::keys::Topic;
-use firefield_proto::msg::{FieldConfig, Fires, Goal, Path, PlanState, Status};
+use firefield_proto::keys::topic;
+use firefield_proto::msg::{Fires, Path, PlanState, Status};
 use firefield_sim::Scenario;
 use serde::Serialize;
 
@@ -136,11 +136,11 @@ impl Observer {
         trajectory: Arc<Mutex<Vec<TrajectorySample>>>,
     ) -> Result<Self, ServiceError> {
         Ok(Self {
-            statuses: hub.subscribe(Topic::Status, 64).await?,
-            paths: hub.subscribe(Topic::Path, 64).await?,
-            fluxes: hub.subscribe_grid(Topic::HeatFlux, 64).await?,
-            occupancies: hub.subscribe_grid(Topic::Occupancy, 4).await?,
-            fires: hub.subscribe(Topic::Fires, 16).await?,
+            statuses: hub.subscribe(topic::STATUS, 64).await?,
+            paths: hub.subscribe(topic::PATH, 64).await?,
+            fluxes: hub.subscribe_grid(topic::HEAT_FLUX, 64).await?,
+            occupancies: hub.subscribe_grid(topic::OCCUPANCY, 4).await?,
+            fires: hub.subscribe(topic::FIRES, 16).await?,
             trajectory,
             estimated: Vec::new(),
             flux: None,
@@ -417,16 +417,14 @@ async fn run_mission(
     // The observer (and the recorder) first, so that nothing the services say is missed.
     let mut observer = Observer::new(&hub, trajectory.clone()).await?;
     let recorder = start_recorder(&hub, options.record.as_deref(), shared.clone()).await?;
-    let config = hub
-        .publisher::<FieldConfig>(Topic::FieldConfig, true)
-        .await?;
+    let config = hub.publisher(topic::FIELD_CONFIG, true).await?;
     config
         .put(&scenario.field_config(clock.now_ns()).map_err(setup)?)
         .await?;
     // Kept for late joiners: the hub's own recorder matches the key at once, so waiting for a
     // subscriber does not mean the planner has subscribed; the planner's late-joiner query
     // finds the goal if the put beats its subscription.
-    let goals = hub.publisher::<Goal>(Topic::Goal, true).await?;
+    let goals = hub.publisher(topic::GOAL, true).await?;
 
     let services = Services {
         config: &service_config,

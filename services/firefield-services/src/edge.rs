@@ -11,11 +11,8 @@ use firefield_nodes::edge::{
 use firefield_nodes::field::{FieldInput, FieldNode};
 use firefield_nodes::grids::SharedGrid;
 use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
-use firefield_proto::keys::{Service, Topic};
-use firefield_proto::msg::{
-    FieldConfig, Fires, Goal, Grid, GridUpdate, HotClusters, OperatorFire, Path, PointCloud, Pose,
-    Status, Step, Stop,
-};
+use firefield_proto::keys::{Service, Topic, topic};
+use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, GridUpdate, Path, Status, Step};
 
 use crate::persist::{Saver, StateDir};
 use crate::{ServiceError, Shutdown};
@@ -93,30 +90,22 @@ pub async fn run_field(
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Field).await?;
-    let mut lidar = bus.subscribe::<PointCloud>(Topic::Lidar, 8).await?;
-    let mut hot = bus.subscribe::<HotClusters>(Topic::HotClusters, 16).await?;
+    let mut lidar = bus.subscribe(topic::LIDAR, 8).await?;
+    let mut hot = bus.subscribe(topic::HOT_CLUSTERS, 16).await?;
     // Every pose is kept: an input is computed with the pose at its stamp.
-    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
-    let mut operator = bus
-        .subscribe::<OperatorFire>(Topic::OperatorFires, 32)
-        .await?;
-    let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
+    let mut pose = bus.subscribe(topic::POSE, 64).await?;
+    let mut operator = bus.subscribe(topic::OPERATOR_FIRES, 32).await?;
+    let mut config = bus.subscribe(topic::FIELD_CONFIG, 4).await?;
     let to = FieldPublishers {
-        occupancy: bus.publisher::<Grid>(Topic::Occupancy, true).await?,
-        heat_flux: bus.publisher::<Grid>(Topic::HeatFlux, true).await?,
-        obstacles: bus.publisher::<Grid>(Topic::Obstacles, true).await?,
+        occupancy: bus.publisher(topic::OCCUPANCY, true).await?,
+        heat_flux: bus.publisher(topic::HEAT_FLUX, true).await?,
+        obstacles: bus.publisher(topic::OBSTACLES, true).await?,
         // Updates are not state: a late joiner gets the full grid from its key's queryable.
-        occupancy_update: bus
-            .publisher::<GridUpdate>(Topic::OccupancyUpdate, false)
-            .await?,
-        heat_flux_update: bus
-            .publisher::<GridUpdate>(Topic::HeatFluxUpdate, false)
-            .await?,
-        obstacles_update: bus
-            .publisher::<GridUpdate>(Topic::ObstaclesUpdate, false)
-            .await?,
-        fires: bus.publisher::<Fires>(Topic::Fires, true).await?,
-        steps: bus.publisher::<Step>(Topic::FieldSteps, false).await?,
+        occupancy_update: bus.publisher(topic::OCCUPANCY_UPDATE, false).await?,
+        heat_flux_update: bus.publisher(topic::HEAT_FLUX_UPDATE, false).await?,
+        obstacles_update: bus.publisher(topic::OBSTACLES_UPDATE, false).await?,
+        fires: bus.publisher(topic::FIRES, true).await?,
+        steps: bus.publisher(topic::FIELD_STEPS, false).await?,
     };
     let node = FieldNode::new(bus.robot_id().clone(), options.spec, options.params);
     let mut machine = FieldMachine::new(node, FieldTiming::default());
@@ -294,9 +283,7 @@ async fn take_config(
     Ok(if configured {
         None
     } else {
-        let publisher = bus
-            .publisher::<FieldConfig>(Topic::FieldConfig, true)
-            .await?;
+        let publisher = bus.publisher(topic::FIELD_CONFIG, true).await?;
         let start = start_config_message(bus.robot_id(), clock.now_ns(), &options.params);
         publisher.put(&start).await?;
         arrived.push(FieldInput::Config(start));
@@ -378,19 +365,19 @@ pub async fn run_planner(
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Planner).await?;
-    let mut goals = bus.subscribe::<Goal>(Topic::Goal, 8).await?;
+    let mut goals = bus.subscribe(topic::GOAL, 8).await?;
     // Full grids and their windowed updates, assembled; an update that does not apply is
     // dropped (and counted), the last grid kept until the next full one.
-    let mut occupancy = bus.subscribe_grid(Topic::Occupancy, 1).await?;
-    let mut heat_flux = bus.subscribe_grid(Topic::HeatFlux, 1).await?;
-    let mut obstacles = bus.subscribe_grid(Topic::Obstacles, 1).await?;
+    let mut occupancy = bus.subscribe_grid(topic::OCCUPANCY, 1).await?;
+    let mut heat_flux = bus.subscribe_grid(topic::HEAT_FLUX, 1).await?;
+    let mut obstacles = bus.subscribe_grid(topic::OBSTACLES, 1).await?;
     // Every pose is kept: a grid is planned from the pose at its stamp.
-    let mut pose = bus.subscribe::<Pose>(Topic::Pose, 64).await?;
-    let mut stop = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
-    let mut config = bus.subscribe::<FieldConfig>(Topic::FieldConfig, 4).await?;
-    let paths = bus.publisher::<Path>(Topic::Path, true).await?;
-    let statuses = bus.publisher::<Status>(Topic::Status, true).await?;
-    let steps = bus.publisher::<Step>(Topic::PlanSteps, false).await?;
+    let mut pose = bus.subscribe(topic::POSE, 64).await?;
+    let mut stop = bus.subscribe(topic::STOP, 8).await?;
+    let mut config = bus.subscribe(topic::FIELD_CONFIG, 4).await?;
+    let paths = bus.publisher(topic::PATH, true).await?;
+    let statuses = bus.publisher(topic::STATUS, true).await?;
+    let steps = bus.publisher(topic::PLAN_STEPS, false).await?;
     let timing = PlannerTiming {
         refresh_ns: ns(options.refresh),
         max_grid_age_ns: ns(options.max_grid_age),

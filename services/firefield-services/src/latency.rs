@@ -22,10 +22,8 @@ use std::time::Duration;
 
 use firefield_bus::{Bus, BusConfig, Clock, SimClock};
 use firefield_nodes::perception::PerceptionParams;
-use firefield_proto::keys::Topic;
-use firefield_proto::msg::{
-    DepthImage, FieldConfig, Goal, HotClusters, Path, PointCloud, Pose, ThermalImage,
-};
+use firefield_proto::keys::topic;
+use firefield_proto::msg::{DepthImage, PointCloud, Pose, ThermalImage};
 use firefield_sim::{Scenario, Sim};
 use tokio::time::Instant;
 
@@ -150,10 +148,10 @@ struct Sensors {
 impl Sensors {
     async fn declare(bus: &Bus) -> Result<Self, ServiceError> {
         Ok(Self {
-            pose: bus.publisher(Topic::Pose, true).await?,
-            lidar: bus.publisher(Topic::Lidar, false).await?,
-            depth: bus.publisher(Topic::Depth, false).await?,
-            thermal: bus.publisher(Topic::Thermal, false).await?,
+            pose: bus.publisher(topic::POSE, true).await?,
+            lidar: bus.publisher(topic::LIDAR, false).await?,
+            depth: bus.publisher(topic::DEPTH, false).await?,
+            thermal: bus.publisher(topic::THERMAL, false).await?,
         })
     }
 
@@ -260,17 +258,15 @@ async fn drive(
     };
     let lit = Sim::new(lit_scenario, start_ns).map_err(setup)?;
     let dark = Sim::new(&scenario(false)?, start_ns).map_err(setup)?;
-    let mut hot = hub.subscribe::<HotClusters>(Topic::HotClusters, 64).await?;
-    let mut occupancy = hub.subscribe_grid(Topic::Occupancy, 64).await?;
-    let mut paths = hub.subscribe::<Path>(Topic::Path, 64).await?;
+    let mut hot = hub.subscribe(topic::HOT_CLUSTERS, 64).await?;
+    let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 64).await?;
+    let mut paths = hub.subscribe(topic::PATH, 64).await?;
     let sensors = Sensors::declare(hub).await?;
-    let config = hub
-        .publisher::<FieldConfig>(Topic::FieldConfig, true)
-        .await?;
+    let config = hub.publisher(topic::FIELD_CONFIG, true).await?;
     config
         .put(&lit_scenario.field_config(start_ns).map_err(setup)?)
         .await?;
-    let goals = hub.publisher::<Goal>(Topic::Goal, true).await?;
+    let goals = hub.publisher(topic::GOAL, true).await?;
     if let Some(goal) = lit_scenario.goal_message(start_ns).map_err(setup)? {
         goals.put(&goal).await?;
     }

@@ -5,10 +5,8 @@ use std::time::Duration;
 
 use firefield_bus::{Bus, Clock, SimClock};
 use firefield_nodes::perception::{Perception, PerceptionParams};
-use firefield_proto::keys::{Service, Topic};
-use firefield_proto::msg::{
-    DepthImage, HotClusters, Path, PlanState, PointCloud, Pose, Status, Stop, ThermalImage,
-};
+use firefield_proto::keys::{Service, topic};
+use firefield_proto::msg::{PlanState, Status, Stop};
 use firefield_sim::{Scenario, Sim};
 
 use crate::{ServiceError, Shutdown};
@@ -20,14 +18,10 @@ pub async fn run_perception(
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Perception).await?;
-    let mut thermal = bus.subscribe::<ThermalImage>(Topic::Thermal, 2).await?;
-    let mut depth = bus.subscribe::<DepthImage>(Topic::Depth, 2).await?;
-    let hot = bus
-        .publisher::<HotClusters>(Topic::HotClusters, true)
-        .await?;
-    let cloud = bus
-        .publisher::<PointCloud>(Topic::ThermalCloud, true)
-        .await?;
+    let mut thermal = bus.subscribe(topic::THERMAL, 2).await?;
+    let mut depth = bus.subscribe(topic::DEPTH, 2).await?;
+    let hot = bus.publisher(topic::HOT_CLUSTERS, true).await?;
+    let cloud = bus.publisher(topic::THERMAL_CLOUD, true).await?;
     let mut node = Perception::new(bus.robot_id().clone(), params);
     tracing::info!(robot = %bus.robot_id(), "perception service up");
     loop {
@@ -124,16 +118,16 @@ pub async fn run_sim(
     let mut sim =
         Sim::new(&scenario, clock.now_ns()).map_err(|e| ServiceError::Setup(e.to_string()))?;
     let _alive = bus.alive(Service::Sim).await?;
-    let mut paths = bus.subscribe::<Path>(Topic::Path, 2).await?;
-    let mut statuses = bus.subscribe::<Status>(Topic::Status, 8).await?;
-    let mut stops = bus.subscribe::<Stop>(Topic::Stop, 8).await?;
+    let mut paths = bus.subscribe(topic::PATH, 2).await?;
+    let mut statuses = bus.subscribe(topic::STATUS, 8).await?;
+    let mut stops = bus.subscribe(topic::STOP, 8).await?;
     let planner_alive = liveliness(&bus, Service::Planner).await?;
     let report = Reports::declare(&bus).await?;
     let mut watchdog = Watchdog::new(options.stale_plan);
-    let pose = bus.publisher::<Pose>(Topic::Pose, true).await?;
-    let thermal = bus.publisher::<ThermalImage>(Topic::Thermal, false).await?;
-    let depth = bus.publisher::<DepthImage>(Topic::Depth, false).await?;
-    let lidar = bus.publisher::<PointCloud>(Topic::Lidar, false).await?;
+    let pose = bus.publisher(topic::POSE, true).await?;
+    let thermal = bus.publisher(topic::THERMAL, false).await?;
+    let depth = bus.publisher(topic::DEPTH, false).await?;
+    let lidar = bus.publisher(topic::LIDAR, false).await?;
     let (tick, camera, scan) = (
         ns(options.tick),
         ns(options.camera_period),
@@ -250,8 +244,8 @@ impl Reports {
     /// joiners.
     async fn declare(bus: &Bus) -> Result<Self, ServiceError> {
         Ok(Self {
-            plan: bus.publisher::<Status>(Topic::Status, false).await?,
-            state: bus.publisher::<Status>(Topic::RobotStatus, true).await?,
+            plan: bus.publisher(topic::STATUS, false).await?,
+            state: bus.publisher(topic::ROBOT_STATUS, true).await?,
         })
     }
 

@@ -2,7 +2,7 @@
 
 use firefield_bus::CBOR;
 use firefield_proto::codec;
-use firefield_proto::keys::{self, Topic};
+use firefield_proto::keys::{self, topic};
 use firefield_proto::msg::{Goal, Grid, GridSpec, GridUpdate, Header};
 
 use crate::common::{STAMP_NS, connect_slowly, connect_to, listener, spot, within};
@@ -26,7 +26,7 @@ fn grid(stamp_ns: u64, first_cell: u8) -> Grid {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_late_subscriber_gets_the_last_grid_without_a_new_put() {
     let a = listener().await;
-    let grids = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+    let grids = within("publisher", a.publisher(topic::OCCUPANCY, true))
         .await
         .unwrap();
     within("put 1", grids.put(&grid(STAMP_NS, 1)))
@@ -37,7 +37,7 @@ async fn a_late_subscriber_gets_the_last_grid_without_a_new_put() {
 
     // Only now does the other session exist.
     let b = connect_to(&a).await;
-    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut late = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     // At once: the history was fetched before `subscribe` returned.
@@ -65,12 +65,12 @@ async fn a_late_subscriber_gets_the_last_grid_without_a_new_put() {
 async fn the_latest_value_is_served_inside_one_session_too() {
     // The demo runs every service on one session.
     let a = listener().await;
-    let grids = within("publisher", a.publisher::<Grid>(Topic::HeatFlux, true))
+    let grids = within("publisher", a.publisher(topic::HEAT_FLUX, true))
         .await
         .unwrap();
     let latest = grid(STAMP_NS, 4);
     within("put", grids.put(&latest)).await.unwrap();
-    let mut late = within("subscribe", a.subscribe::<Grid>(Topic::HeatFlux, 1))
+    let mut late = within("subscribe", a.subscribe(topic::HEAT_FLUX, 1))
         .await
         .unwrap();
     assert_eq!(late.try_recv(), Some(latest));
@@ -79,7 +79,7 @@ async fn the_latest_value_is_served_inside_one_session_too() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn events_are_not_replayed_and_empty_history_returns_fast() {
     let a = listener().await;
-    let goals = within("publisher", a.publisher::<Goal>(Topic::Goal, false))
+    let goals = within("publisher", a.publisher(topic::GOAL, false))
         .await
         .unwrap();
     let goal = Goal {
@@ -93,7 +93,7 @@ async fn events_are_not_replayed_and_empty_history_returns_fast() {
     within("put", goals.put(&goal)).await.unwrap();
     let b = connect_to(&a).await;
     let started = std::time::Instant::now();
-    let mut late = within("subscribe", b.subscribe::<Goal>(Topic::Goal, 4))
+    let mut late = within("subscribe", b.subscribe(topic::GOAL, 4))
         .await
         .unwrap();
     // No queryable answers for an event topic: the history query ends at once, not at its
@@ -129,10 +129,10 @@ async fn grid_publishers(
     firefield_bus::Publisher<Grid>,
     firefield_bus::Publisher<GridUpdate>,
 ) {
-    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+    let full = within("publisher", a.publisher(topic::OCCUPANCY, true))
         .await
         .unwrap();
-    let updates = within("publisher", a.publisher(Topic::OccupancyUpdate, false))
+    let updates = within("publisher", a.publisher(topic::OCCUPANCY_UPDATE, false))
         .await
         .unwrap();
     (full, updates)
@@ -163,7 +163,7 @@ async fn subscribed_to_a_first_grid(
     firefield_proto::updates::GridEncoder,
 ) {
     let b = connect_to(a).await;
-    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+    let mut grids = within("subscribe", b.subscribe_grid(topic::OCCUPANCY, 2))
         .await
         .unwrap();
     matched(full, updates).await;
@@ -181,10 +181,10 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
     let a = listener().await;
     let (full, updates) = grid_publishers(&a).await;
     let b = connect_to(&a).await;
-    let mut grids = within("subscribe", b.subscribe_grid(Topic::Occupancy, 2))
+    let mut grids = within("subscribe", b.subscribe_grid(topic::OCCUPANCY, 2))
         .await
         .unwrap();
-    let mut plain = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut plain = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     matched(&full, &updates).await;
@@ -204,7 +204,7 @@ async fn set_latest_answers_late_joiners_and_grid_subscribers_assemble_updates()
     full.set_latest(&g2).unwrap();
     within("put", updates.put(&u2)).await.unwrap();
     assert_eq!(within("g2", grids.recv()).await, Some(g2.clone()));
-    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut late = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     assert_eq!(late.try_recv(), Some(g2.clone()), "the current full grid");
@@ -310,7 +310,7 @@ async fn a_grid_subscriber_that_missed_an_update_asks_for_the_full_grid_at_once(
 async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_current_state() {
     use std::sync::{Arc, Mutex};
     let a = listener().await;
-    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, true))
+    let full = within("publisher", a.publisher(topic::OCCUPANCY, true))
         .await
         .unwrap();
     let b = connect_to(&a).await;
@@ -328,7 +328,7 @@ async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_curren
         0,
         "not encoded yet"
     );
-    let mut late = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut late = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     assert_eq!(late.try_recv(), state.lock().unwrap().clone());
@@ -336,20 +336,20 @@ async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_curren
     // The state changes in place: the next late joiner gets the new one.
     let g2 = big_grid(STAMP_NS + 1, &[(5, 254), (9, 3)]);
     *state.lock().unwrap() = Some(g2.clone());
-    let mut later = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut later = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     assert_eq!(later.try_recv(), Some(g2));
     // No state, or one that does not validate (another robot's): no answer.
     *state.lock().unwrap() = None;
-    let mut none = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut none = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     assert_eq!(none.try_recv(), None);
     let mut other = big_grid(STAMP_NS + 2, &[]);
     other.robot_id = "spot2".to_owned();
     *state.lock().unwrap() = Some(other);
-    let mut refused = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 4))
+    let mut refused = within("subscribe", b.subscribe(topic::OCCUPANCY, 4))
         .await
         .unwrap();
     assert_eq!(refused.try_recv(), None);
@@ -383,13 +383,10 @@ async fn updates_put_right_behind_large_grids_on_a_congested_link_all_arrive() {
     let a = listener().await;
     let (full, updates) = grid_publishers(&a).await;
     let b = connect_slowly(&a, 20e6).await;
-    let mut got_updates = within(
-        "subscribe",
-        b.subscribe::<GridUpdate>(Topic::OccupancyUpdate, 64),
-    )
-    .await
-    .unwrap();
-    let mut got_full = within("subscribe", b.subscribe::<Grid>(Topic::Occupancy, 64))
+    let mut got_updates = within("subscribe", b.subscribe(topic::OCCUPANCY_UPDATE, 64))
+        .await
+        .unwrap();
+    let mut got_full = within("subscribe", b.subscribe(topic::OCCUPANCY, 64))
         .await
         .unwrap();
     matched(&full, &updates).await;
@@ -431,10 +428,10 @@ async fn an_update_that_overtook_its_base_applies_when_the_base_comes() {
     let a = listener().await;
     // No late-joiner answer: a resync gets nothing, only the base itself can bring the grid up
     // to date.
-    let full = within("publisher", a.publisher::<Grid>(Topic::Occupancy, false))
+    let full = within("publisher", a.publisher(topic::OCCUPANCY, false))
         .await
         .unwrap();
-    let updates = within("publisher", a.publisher(Topic::OccupancyUpdate, false))
+    let updates = within("publisher", a.publisher(topic::OCCUPANCY_UPDATE, false))
         .await
         .unwrap();
     let (_b, mut grids, mut encoder) = subscribed_to_a_first_grid(&a, &full, &updates).await;

@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 
 use firefield_bus::CBOR;
 use firefield_proto::codec;
-use firefield_proto::keys::{self, Topic};
+use firefield_proto::keys::{self, topic};
 use firefield_proto::msg::{Goal, Pose};
 
 use crate::common::{STAMP_NS, pair, pose, spot, within};
@@ -61,10 +61,10 @@ async fn invalid_payloads_are_dropped_and_counted() {
             .finish(),
     );
     let (a, b) = pair().await;
-    let mut poses = within("subscribe", b.subscribe::<Pose>(Topic::Pose, 16))
+    let mut poses = within("subscribe", b.subscribe(topic::POSE, 16))
         .await
         .unwrap();
-    let publisher = within("publisher", a.publisher::<Pose>(Topic::Pose, false))
+    let publisher = within("publisher", a.publisher(topic::POSE, false))
         .await
         .unwrap();
     within("matched", publisher.wait_for_subscribers())

@@ -2,7 +2,7 @@
 
 use firefield_bus::CBOR;
 use firefield_proto::codec;
-use firefield_proto::keys::{self, Topic};
+use firefield_proto::keys::{self, topic};
 use firefield_proto::msg::{Header, Pose};
 use zenoh::handlers::RingChannel;
 
@@ -20,11 +20,11 @@ async fn a_pose_put_on_one_session_arrives_decoded_on_the_other() {
     )
     .await
     .unwrap();
-    let mut poses = within("subscribe", b.subscribe::<Pose>(Topic::Pose, 4))
+    let mut poses = within("subscribe", b.subscribe(topic::POSE, 4))
         .await
         .unwrap();
     assert_eq!(poses.try_recv(), None, "nothing was published yet");
-    let publisher = within("publisher", a.publisher::<Pose>(Topic::Pose, false))
+    let publisher = within("publisher", a.publisher(topic::POSE, false))
         .await
         .unwrap();
     assert_eq!(publisher.key(), "firefield/spot1/state/pose");
@@ -55,10 +55,10 @@ async fn a_full_subscriber_keeps_the_newest_samples() {
     // One session: Zenoh hands a put to local subscribers before `put` returns, so all ten
     // are in the ring before the first `try_recv`.
     let a = listener().await;
-    let mut poses = within("subscribe", a.subscribe::<Pose>(Topic::Pose, 2))
+    let mut poses = within("subscribe", a.subscribe(topic::POSE, 2))
         .await
         .unwrap();
-    let publisher = within("publisher", a.publisher::<Pose>(Topic::Pose, false))
+    let publisher = within("publisher", a.publisher(topic::POSE, false))
         .await
         .unwrap();
     for i in 0..10 {
@@ -84,7 +84,7 @@ async fn a_full_subscriber_keeps_the_newest_samples() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_publisher_refuses_invalid_messages() {
     let (a, _b) = pair().await;
-    let publisher = within("publisher", a.publisher::<Pose>(Topic::Pose, true))
+    let publisher = within("publisher", a.publisher(topic::POSE, true))
         .await
         .unwrap();
     let e = within("nan", publisher.put(&pose(f64::NAN)))
@@ -103,7 +103,7 @@ async fn a_publisher_refuses_invalid_messages() {
         .to_string();
     assert!(e.contains("robot_id") && e.contains("spot2"), "{e}");
     // Nothing refused was cached for late joiners.
-    let mut late = within("subscribe", a.subscribe::<Pose>(Topic::Pose, 1))
+    let mut late = within("subscribe", a.subscribe(topic::POSE, 1))
         .await
         .unwrap();
     assert_eq!(late.try_recv(), None);
@@ -115,14 +115,12 @@ async fn a_fleet_subscriber_hears_every_robot() {
     let spot2 = firefield_proto::RobotId::new("spot2").unwrap();
     let a2 = a.with_robot(spot2.clone());
     assert_eq!(a2.robot_id(), &spot2);
-    let mut fleet = within("subscribe", b.subscribe_fleet::<Pose>(Topic::Pose, 8))
+    let mut fleet = within("subscribe", b.subscribe_fleet(topic::POSE, 8))
         .await
         .unwrap();
     assert_eq!(fleet.key(), "firefield/*/state/pose");
-    let p1 = within("p1", a.publisher::<Pose>(Topic::Pose, false))
-        .await
-        .unwrap();
-    let p2 = within("p2", a2.publisher::<Pose>(Topic::Pose, false))
+    let p1 = within("p1", a.publisher(topic::POSE, false)).await.unwrap();
+    let p2 = within("p2", a2.publisher(topic::POSE, false))
         .await
         .unwrap();
     within("p1 matched", p1.wait_for_subscribers())
@@ -145,7 +143,7 @@ async fn a_fleet_subscriber_hears_every_robot() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn recv_ends_when_the_session_closes() {
     let a = listener().await;
-    let mut poses = within("subscribe", a.subscribe::<Pose>(Topic::Pose, 1))
+    let mut poses = within("subscribe", a.subscribe(topic::POSE, 1))
         .await
         .unwrap();
     let waiting = tokio::spawn(async move { poses.recv().await });

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use firefield_bus::tls::{Role, Tls, make_certs};
 use firefield_bus::{Bus, BusConfig};
-use firefield_proto::keys::Topic;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::{FieldConfig, Goal, Grid, GridSpec, Header, PlanState, Status};
 
 use crate::common::{STAMP_NS, pose, spot, within};
@@ -78,10 +78,7 @@ fn field_config() -> FieldConfig {
 async fn barrier(client: &Bus) {
     within("the barrier's answer", async {
         loop {
-            let mut config = client
-                .subscribe::<FieldConfig>(Topic::FieldConfig, 1)
-                .await
-                .unwrap();
+            let mut config = client.subscribe(topic::FIELD_CONFIG, 1).await.unwrap();
             if tokio::time::timeout(std::time::Duration::from_secs(3), config.recv())
                 .await
                 .is_ok_and(|c| c.is_some())
@@ -127,19 +124,13 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
         locators.iter().all(|l| l.starts_with("tls/127.0.0.1:")),
         "{locators:?}"
     );
-    let mut goals = router.subscribe::<Goal>(Topic::Goal, 8).await.unwrap();
-    let mut grids = router.subscribe::<Grid>(Topic::Occupancy, 8).await.unwrap();
-    let mut poses = router.subscribe(Topic::Pose, 8).await.unwrap();
-    let mut plan_statuses = router.subscribe::<Status>(Topic::Status, 8).await.unwrap();
-    let mut own_statuses = router
-        .subscribe::<Status>(Topic::RobotStatus, 8)
-        .await
-        .unwrap();
+    let mut goals = router.subscribe(topic::GOAL, 8).await.unwrap();
+    let mut grids = router.subscribe(topic::OCCUPANCY, 8).await.unwrap();
+    let mut poses = router.subscribe(topic::POSE, 8).await.unwrap();
+    let mut plan_statuses = router.subscribe(topic::STATUS, 8).await.unwrap();
+    let mut own_statuses = router.subscribe(topic::ROBOT_STATUS, 8).await.unwrap();
     // The router's latest config answers the barrier queries.
-    let config = router
-        .publisher::<FieldConfig>(Topic::FieldConfig, true)
-        .await
-        .unwrap();
+    let config = router.publisher(topic::FIELD_CONFIG, true).await.unwrap();
     config.put(&field_config()).await.unwrap();
 
     // An operator tool may send a goal, not an occupancy grid.
@@ -150,14 +141,14 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
     .await
     .unwrap();
     operator
-        .publisher::<Grid>(Topic::Occupancy, false)
+        .publisher(topic::OCCUPANCY, false)
         .await
         .unwrap()
         .put(&occupancy())
         .await
         .unwrap();
     operator
-        .publisher::<Goal>(Topic::Goal, false)
+        .publisher(topic::GOAL, false)
         .await
         .unwrap()
         .put(&goal())
@@ -182,7 +173,7 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
     .await
     .unwrap();
     viewer
-        .publisher::<Goal>(Topic::Goal, false)
+        .publisher(topic::GOAL, false)
         .await
         .unwrap()
         .put(&goal())
@@ -199,14 +190,14 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
     .await
     .unwrap();
     robot
-        .publisher::<Goal>(Topic::Goal, false)
+        .publisher(topic::GOAL, false)
         .await
         .unwrap()
         .put(&goal())
         .await
         .unwrap();
     robot
-        .publisher(Topic::Pose, false)
+        .publisher(topic::POSE, false)
         .await
         .unwrap()
         .put(&pose(1.5))
@@ -221,9 +212,9 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
         state: PlanState::LinkLost,
         message: "no fresh plan for 1.0 s".to_owned(),
     };
-    for topic in [Topic::Status, Topic::RobotStatus] {
+    for status in [topic::STATUS, topic::ROBOT_STATUS] {
         robot
-            .publisher::<Status>(topic, false)
+            .publisher(status, false)
             .await
             .unwrap()
             .put(&lost)

@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use firefield_bus::Bus;
-use firefield_bus::zenoh;
+use firefield_bus::{Bus, RawPublisher};
 use firefield_core::field::FieldParams;
 use firefield_core::grid::GridSpec;
 use firefield_nodes::convert::grid_spec;
@@ -17,8 +16,8 @@ use firefield_nodes::field::FieldNode;
 use firefield_nodes::planner::PlannerNode;
 use firefield_nodes::rerun::{Follow, KeyedPayload, Rerun, RerunStats};
 use firefield_proto::RobotId;
-use firefield_proto::keys::{self, Topic};
-use firefield_proto::msg::{Grid, Pose};
+use firefield_proto::keys::{self, Topic, topic};
+use firefield_proto::msg::Grid;
 use firefield_record::{McapWriter, Recorded, foxglove};
 
 use super::services::NetArgs;
@@ -248,28 +247,18 @@ pub fn run(a: &ReplayArgs) -> Result<Outcome> {
 
 /// Raw publishers, one per key, putting the recorded bytes as they were.
 struct Raw<'a> {
-    session: &'a zenoh::Session,
-    publishers: HashMap<String, zenoh::pubsub::Publisher<'static>>,
+    bus: &'a Bus,
+    publishers: HashMap<String, RawPublisher>,
 }
 
 impl Raw<'_> {
     async fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<()> {
         if !self.publishers.contains_key(key) {
-            let publisher = self
-                .session
-                .declare_publisher(key.to_owned())
-                .encoding(zenoh::bytes::Encoding::APPLICATION_CBOR)
-                // A replay loses nothing: a full link waits instead of dropping the sample.
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .await
-                .map_err(|e| anyhow::anyhow!("cannot declare a publisher on {key}: {e}"))?;
+            let publisher = self.bus.raw_publisher(key).await?;
             self.publishers.insert(key.to_owned(), publisher);
         }
         if let Some(publisher) = self.publishers.get(key) {
-            publisher
-                .put(payload)
-                .await
-                .map_err(|e| anyhow::anyhow!("cannot put on {key}: {e}"))?;
+            publisher.put(payload).await?;
         }
         Ok(())
     }
@@ -294,7 +283,7 @@ fn rerun_on(
 /// Gives the remote edge services a moment to subscribe, so that the first messages are not
 /// lost to a subscription still on its way.
 async fn wait_for_the_edge(bus: &Bus, robot: &RobotId) -> Result<()> {
-    let probe = bus.publisher::<Pose>(Topic::Pose, false).await?;
+    let probe = bus.publisher(topic::POSE, false).await?;
     if tokio::time::timeout(WAIT_FOR_SUBSCRIBERS, probe.wait_for_subscribers())
         .await
         .is_err()
@@ -316,7 +305,7 @@ async fn replay(
     speed: Option<f64>,
 ) -> Result<ReplayStats> {
     let mut raw = Raw {
-        session: bus.session(),
+        bus,
         publishers: HashMap::new(),
     };
     if !a.run_edge {

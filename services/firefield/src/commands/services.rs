@@ -10,8 +10,8 @@ use firefield_bus::tls::{Role, Tls};
 use firefield_bus::{Bus, BusConfig, Clock, KeyLimits, WallClock};
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::RobotId;
-use firefield_proto::keys::Topic;
-use firefield_proto::msg::{FieldConfig, Goal};
+use firefield_proto::keys::topic;
+use firefield_proto::msg::FieldConfig;
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
 use firefield_services::persist::StateDir;
 use firefield_services::{
@@ -376,12 +376,10 @@ async fn send_mission(
     scenario: &Scenario,
 ) -> Result<firefield_bus::Publisher<FieldConfig>> {
     let clock = WallClock;
-    let config = bus
-        .publisher::<FieldConfig>(Topic::FieldConfig, true)
-        .await?;
+    let config = bus.publisher(topic::FIELD_CONFIG, true).await?;
     config.put(&scenario.field_config(clock.now_ns())?).await?;
     if let Some(goal) = scenario.goal_message(clock.now_ns())? {
-        let goals = bus.publisher::<Goal>(Topic::Goal, false).await?;
+        let goals = bus.publisher(topic::GOAL, false).await?;
         tokio::time::timeout(Duration::from_secs(60), goals.wait_for_subscribers())
             .await
             .context("no planner subscribed to goals within 60 s")??;
