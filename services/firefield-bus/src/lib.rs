@@ -6,7 +6,7 @@
 //! ```no_run
 //! # async fn demo() -> Result<(), firefield_bus::BusError> {
 //! use firefield_bus::{Bus, BusConfig};
-//! use firefield_proto::{keys::{Service, Topic}, msg::Pose, RobotId};
+//! use firefield_proto::{keys::{Service, topic}, msg::Pose, RobotId};
 //!
 //! # let spot = RobotId::new("spot1").unwrap();
 //! let bus = Bus::open(&BusConfig::new(spot)).await?;
