@@ -643,14 +643,21 @@ fn byte_identical(key: &str, live: &[Vec<u8>], rerun: &[Vec<u8>]) {
         live.len(),
         rerun.len()
     );
-    let bulk = matches!(key, "field/occupancy" | "field/heat_flux" | "field/obstacles");
+    let bulk = matches!(
+        key,
+        "field/occupancy" | "field/heat_flux" | "field/obstacles"
+    );
     assert!(
         !live.is_empty() && (bulk || live.len() == rerun.len()),
         "{key}: the recording holds {} of the re-run's {}",
         live.len(),
         rerun.len()
     );
-    eprintln!("{key}: {} live payloads, the re-run's {}", live.len(), rerun.len());
+    eprintln!(
+        "{key}: {} live payloads, the re-run's {}",
+        live.len(),
+        rerun.len()
+    );
 }
 
 fn replay_edge(input: &Path, output: &Path) -> serde_json::Value {

@@ -9,8 +9,8 @@ use firefield_nodes::edge::{
     FieldMachine, FieldTiming, Out, PlannerMachine, PlannerTiming, Stepped,
 };
 use firefield_nodes::field::{FieldInput, FieldNode};
-use firefield_nodes::grids::SharedGrid;
 use firefield_nodes::planner::{PlannerInput, PlannerNode, PlannerOutput};
+use firefield_nodes::wire_grid::SharedGrid;
 use firefield_proto::keys::{Service, Topic, topic};
 use firefield_proto::msg::{FieldConfig, Fires, Goal, Grid, GridUpdate, Path, Status, Step};
 

@@ -30,7 +30,7 @@ fn yaml(model: Option<&str>, coefficients: Option<(usize, usize, &str)>) -> Stri
 #[test]
 fn reads_the_conformance_file() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/conformance/frame1_thermal_camera_info.yaml");
+        .join("../../../tests/data/conformance/frame1_thermal_camera_info.yaml");
     let camera = read_camera_info(&path).unwrap();
     assert_eq!((camera.width(), camera.height()), (160, 120));
     assert_eq!(

@@ -25,9 +25,9 @@ use firefield_proto::updates::{Encoded, WindowEncoder};
 
 use crate::NodeError;
 use crate::field::{FieldInput, FieldNode, FieldOutput};
-use crate::grids::{GridChange, SharedGrid};
 use crate::planner::{PlannerInput, PlannerNode, PlannerOutput};
 use crate::sequence::{Sequenced, Sequencer};
+use crate::wire_grid::{GridChange, SharedGrid};
 
 const NS_PER_S: u64 = 1_000_000_000;
 

@@ -270,28 +270,31 @@ pub struct Scenario {
 const BUILTINS: [(&str, &str); 7] = [
     (
         "fire-off",
-        include_str!("../../../deploy/scenarios/fire-off.toml"),
+        include_str!("../../../../deploy/scenarios/fire-off.toml"),
     ),
     (
         "wide-margin",
-        include_str!("../../../deploy/scenarios/wide-margin.toml"),
+        include_str!("../../../../deploy/scenarios/wide-margin.toml"),
     ),
     (
         "narrow-margin",
-        include_str!("../../../deploy/scenarios/narrow-margin.toml"),
+        include_str!("../../../../deploy/scenarios/narrow-margin.toml"),
     ),
-    ("wall", include_str!("../../../deploy/scenarios/wall.toml")),
+    (
+        "wall",
+        include_str!("../../../../deploy/scenarios/wall.toml"),
+    ),
     (
         "wall-approach",
-        include_str!("../../../deploy/scenarios/wall-approach.toml"),
+        include_str!("../../../../deploy/scenarios/wall-approach.toml"),
     ),
     (
         "two-fires",
-        include_str!("../../../deploy/scenarios/two-fires.toml"),
+        include_str!("../../../../deploy/scenarios/two-fires.toml"),
     ),
     (
         "burning-box",
-        include_str!("../../../deploy/scenarios/burning-box.toml"),
+        include_str!("../../../../deploy/scenarios/burning-box.toml"),
     ),
 ];
 

@@ -20,7 +20,7 @@ const FORMATS: [PlyFormat; 3] = [
 
 fn data(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/conformance")
+        .join("../../../tests/data/conformance")
         .join(name)
 }
 

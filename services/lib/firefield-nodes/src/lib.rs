@@ -5,11 +5,11 @@
 pub mod convert;
 pub mod edge;
 pub mod field;
-pub mod grids;
 pub mod perception;
 pub mod planner;
 pub mod rerun;
 pub mod sequence;
+pub mod wire_grid;
 
 /// Why a node refused an input (it is dropped; the node's state is unchanged).
 #[derive(Debug, thiserror::Error)]

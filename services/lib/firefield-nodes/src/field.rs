@@ -25,8 +25,8 @@ use nalgebra::{Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
-use crate::grids::{GridChange, WireGrid};
 use crate::sequence::{Cadence, Sequenced};
+use crate::wire_grid::{GridChange, WireGrid};
 
 /// The field node's default minimum cluster size of a fire: [`FireRule::default`]'s (see
 /// [`firefield_core::detect::DEFAULT_MIN_FIRE_POINTS`] for why).

@@ -9,7 +9,7 @@ start = [0, 1]
 "#;
 
 fn scenarios_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../deploy/scenarios")
 }
 
 #[test]

@@ -13,7 +13,7 @@ use firefield_io::npy::{
 
 fn data(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/conformance")
+        .join("../../../tests/data/conformance")
         .join(name)
 }
 
