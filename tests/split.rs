@@ -191,6 +191,120 @@ fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
     });
 }
 
+/// Issue 18.1: with the shipped deploy files (only endpoints rewritten), an operator tool
+/// started with nothing but `--connect` to the edge sees the whole key space: the robot's pose,
+/// sensors and perception too, not only the edge's outputs. The robot is a peer that accepts no
+/// connection, so a tool in Zenoh's default peer mode reaches it only through the router's
+/// brokering, which needs the router's gossip.
+#[test]
+fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let _edge = spawn(&[
+        "edge",
+        "--zenoh",
+        path_str(&deploy("zenoh/edge.json5")),
+        "--listen",
+        &endpoint,
+        "--scenario",
+        "wall",
+    ]);
+    let _robot = spawn(&[
+        "robot",
+        "--zenoh",
+        path_str(&deploy("zenoh/robot.json5")),
+        "--connect",
+        &endpoint,
+        "--scenario",
+        "wall",
+    ]);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        // A session in Zenoh's default mode (peer), told only where the edge is (and to listen
+        // on loopback alone, as every test here does).
+        let tool = BusConfig {
+            connect: vec![endpoint.clone()],
+            listen: vec!["tcp/127.0.0.1:0".to_owned()],
+            ..BusConfig::new(RobotId::new("spot1").unwrap())
+        };
+        let bus = tokio::time::timeout(Duration::from_secs(30), async {
+            loop {
+                match Bus::open(&tool).await {
+                    Ok(bus) => break bus,
+                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                }
+            }
+        })
+        .await
+        .expect("the edge router accepts a peer within 30 s");
+        let mut poses = bus.subscribe(topic::POSE, 4).await.unwrap();
+        let mut clusters = bus.subscribe(topic::HOT_CLUSTERS, 4).await.unwrap();
+        let pose = tokio::time::timeout(Duration::from_secs(60), poses.recv())
+            .await
+            .expect("the robot's pose reaches a peer tool within 60 s");
+        assert_eq!(pose.unwrap().robot_id, "spot1");
+        tokio::time::timeout(Duration::from_secs(60), clusters.recv())
+            .await
+            .expect("perception's clusters reach a peer tool within 60 s");
+        // The robot's services are alive to it, as a gateway started so would show them.
+        for service in ["sim", "perception", "field", "planner"] {
+            let key = format!("firefield/spot1/alive/{service}");
+            let alive = tokio::time::timeout(Duration::from_secs(30), async {
+                loop {
+                    let replies = bus.session().liveliness().get(&key).await.unwrap();
+                    if replies.recv_async().await.is_ok() {
+                        return;
+                    }
+                    // Not declared yet (the edge may still be starting): ask again.
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            })
+            .await;
+            assert!(
+                alive.is_ok(),
+                "{service} is not alive to a peer tool within 30 s"
+            );
+        }
+        bus.close().await;
+    });
+    // And `firefield record` started with nothing but --connect records the robot's keys.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("tool.mcap");
+    let recorded = common::firefield(&[
+        "record",
+        "--out",
+        path_str(&file),
+        "--connect",
+        &endpoint,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--duration-s",
+        "4",
+        "--json",
+    ]);
+    recorded.assert_ok();
+    let topics: std::collections::BTreeSet<String> = firefield_record::messages(&file)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|m| m.topic)
+        .collect();
+    for key in [
+        "state/pose",
+        "sensors/lidar",
+        "perception/hot_clusters",
+        "field/occupancy",
+    ] {
+        assert!(
+            topics.contains(&format!("firefield/spot1/{key}")),
+            "the recording lacks {key}: {topics:?}"
+        );
+    }
+}
+
 #[test]
 fn deploy_zenoh_configs_open() {
     for (file, mode) in [
