@@ -271,27 +271,16 @@ fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
         }
         bus.close().await;
     });
+    // A zenoh-python session, in peer and in client mode, hears the robot too.
+    for mode in ["peer", "client"] {
+        let heard = python_tool(&endpoint, mode);
+        assert!(
+            heard.status.success(),
+            "zenoh-python in {mode} mode: {heard:?}"
+        );
+    }
     // And `firefield record` started with nothing but --connect records the robot's keys.
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("tool.mcap");
-    let recorded = common::firefield(&[
-        "record",
-        "--out",
-        path_str(&file),
-        "--connect",
-        &endpoint,
-        "--listen",
-        "tcp/127.0.0.1:0",
-        "--duration-s",
-        "4",
-        "--json",
-    ]);
-    recorded.assert_ok();
-    let topics: std::collections::BTreeSet<String> = firefield_record::messages(&file)
-        .unwrap()
-        .filter_map(Result::ok)
-        .map(|m| m.topic)
-        .collect();
+    let topics = record_with_only_connect(&endpoint);
     for key in [
         "state/pose",
         "sensors/lidar",
@@ -303,6 +292,53 @@ fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
             "the recording lacks {key}: {topics:?}"
         );
     }
+}
+
+/// The keys `firefield record --connect endpoint` (and a loopback listener) records in 4 s.
+fn record_with_only_connect(endpoint: &str) -> std::collections::BTreeSet<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("tool.mcap");
+    let recorded = common::firefield(&[
+        "record",
+        "--out",
+        path_str(&file),
+        "--connect",
+        endpoint,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--duration-s",
+        "4",
+        "--json",
+    ]);
+    recorded.assert_ok();
+    firefield_record::messages(&file)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|m| m.topic)
+        .collect()
+}
+
+/// Runs `tests/python/peer_tool.py` (a zenoh-python session told only `endpoint`) in `mode`;
+/// `FIREFIELD_PYTHON` names the interpreter (default `python3`), which needs the
+/// `eclipse-zenoh` package of the Zenoh firefield links (.ci/run installs it).
+fn python_tool(endpoint: &str, mode: &str) -> std::process::Output {
+    let python = std::env::var("FIREFIELD_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let has_zenoh = Command::new(&python)
+        .args(["-c", "import zenoh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        has_zenoh,
+        "{python} cannot import zenoh: pip install eclipse-zenoh==1.10.2 (what .ci/run does)"
+    );
+    let script = data("../python/peer_tool.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .args([endpoint, mode])
+        .output()
+        .expect("run python");
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout).trim());
+    out
 }
 
 #[test]
