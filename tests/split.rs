@@ -33,6 +33,29 @@ fn spawn(args: &[&str]) -> Reaped {
     )
 }
 
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// A session on `config` once the edge accepts it (it may still be starting): tried again
+/// for 30 s.
+async fn open_when_up(config: &BusConfig) -> Bus {
+    tokio::time::timeout(Duration::from_secs(30), async {
+        loop {
+            match Bus::open(config).await {
+                Ok(bus) => break bus,
+                Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+            }
+        }
+    })
+    .await
+    .expect("the edge router accepts a session within 30 s")
+}
+
 #[test]
 fn robot_and_edge_processes_reach_the_goal_over_tcp() {
     let port = free_port();
@@ -59,28 +82,13 @@ fn robot_and_edge_processes_reach_the_goal_over_tcp() {
         "--send-goal",
     ]);
 
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    runtime.block_on(async {
+    runtime().block_on(async {
         let observer = BusConfig {
             connect: vec![endpoint.clone()],
             mode: Some("client".to_owned()),
             ..BusConfig::new(RobotId::new("spot1").unwrap())
         };
-        // The edge may still be starting: retry the connection for a while.
-        let bus = tokio::time::timeout(Duration::from_secs(30), async {
-            loop {
-                match Bus::open(&observer).await {
-                    Ok(bus) => break bus,
-                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
-                }
-            }
-        })
-        .await
-        .expect("the edge router accepts a client within 30 s");
+        let bus = open_when_up(&observer).await;
         let mut status = bus.subscribe(topic::STATUS, 16).await.unwrap();
         let reached = tokio::time::timeout(Duration::from_secs(90), async {
             while let Some(s) = status.recv().await {
@@ -125,12 +133,7 @@ fn robot_and_edge_reach_the_goal_over_mutual_tls_with_roles() {
         "--scenario",
         "fire-off",
     ]);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    runtime.block_on(async {
+    runtime().block_on(async {
         let operator = BusConfig {
             connect: vec![endpoint.clone()],
             mode: Some("client".to_owned()),
@@ -218,12 +221,7 @@ fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
         "--scenario",
         "wall",
     ]);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    runtime.block_on(async {
+    runtime().block_on(async {
         // A session in Zenoh's default mode (peer), told only where the edge is (and to listen
         // on loopback alone, as every test here does).
         let tool = BusConfig {
@@ -231,16 +229,7 @@ fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
             listen: vec!["tcp/127.0.0.1:0".to_owned()],
             ..BusConfig::new(RobotId::new("spot1").unwrap())
         };
-        let bus = tokio::time::timeout(Duration::from_secs(30), async {
-            loop {
-                match Bus::open(&tool).await {
-                    Ok(bus) => break bus,
-                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
-                }
-            }
-        })
-        .await
-        .expect("the edge router accepts a peer within 30 s");
+        let bus = open_when_up(&tool).await;
         let mut poses = bus.subscribe(topic::POSE, 4).await.unwrap();
         let mut clusters = bus.subscribe(topic::HOT_CLUSTERS, 4).await.unwrap();
         let pose = tokio::time::timeout(Duration::from_secs(60), poses.recv())
@@ -418,12 +407,7 @@ fn a_service_shuts_down_cleanly_on_sigterm() {
         "fire-off",
     ]);
     // Up means its liveliness token is visible on Zenoh.
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    runtime.block_on(async {
+    runtime().block_on(async {
         let observer = BusConfig {
             connect: vec![endpoint.clone()],
             mode: Some("client".to_owned()),

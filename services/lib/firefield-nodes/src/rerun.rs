@@ -383,23 +383,36 @@ impl Rerun {
         }
     }
 
-    fn run_field_step(
+    /// The inputs `step` names, for `taker`, as `convert` makes them (what the recording
+    /// lacks is counted, and the step runs without it).
+    fn inputs_of<T>(
         &mut self,
         step: &Step,
-        out: &mut Vec<KeyedPayload>,
-    ) -> Result<(), NodeError> {
+        taker: u8,
+        convert: impl Fn(&Msg) -> Option<T>,
+    ) -> Vec<T> {
         let mut inputs = Vec::with_capacity(step.inputs.len());
         for name in &step.inputs {
             match self
                 .pool
-                .take(name, FIELD, step.stamp_ns)
-                .and_then(|m| m.field())
+                .take(name, taker, step.stamp_ns)
+                .as_ref()
+                .and_then(&convert)
             {
                 Some(input) => inputs.push(input),
                 None => self.stats.missing_inputs += 1,
             }
         }
         self.stats.steps_followed += 1;
+        inputs
+    }
+
+    fn run_field_step(
+        &mut self,
+        step: &Step,
+        out: &mut Vec<KeyedPayload>,
+    ) -> Result<(), NodeError> {
+        let inputs = self.inputs_of(step, FIELD, Msg::field);
         let stepped = self.field.step(step.stamp_ns, inputs, step.flush);
         self.field_out(step.stamp_ns, &stepped, out)
     }
@@ -409,18 +422,7 @@ impl Rerun {
         step: &Step,
         out: &mut Vec<KeyedPayload>,
     ) -> Result<(), NodeError> {
-        let mut inputs = Vec::with_capacity(step.inputs.len());
-        for name in &step.inputs {
-            match self
-                .pool
-                .take(name, PLANNER, step.stamp_ns)
-                .and_then(|m| m.planner())
-            {
-                Some(input) => inputs.push(input),
-                None => self.stats.missing_inputs += 1,
-            }
-        }
-        self.stats.steps_followed += 1;
+        let inputs = self.inputs_of(step, PLANNER, Msg::planner);
         let stepped = self
             .planner
             .step(step.stamp_ns, inputs, step.grid_heard_ns, step.flush);
