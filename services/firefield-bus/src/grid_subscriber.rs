@@ -330,11 +330,14 @@ impl GridSubscriber {
         Some(self.on_full(newest))
     }
 
-    /// A full grid as received: `None` for the put of a grid a resync already returned.
+    /// A full grid as received: `None` for the put of a grid a resync already returned. That
+    /// put is bulk, so an update on the resynced grid may overtake it: it is then older than
+    /// the grid held, and returning it would take the grid back in time.
     fn on_full_received(&mut self, grid: Grid) -> Option<Grid> {
         if self.resynced.get(&grid.robot_id) == Some(&grid.stamp_ns) {
             self.resynced.remove(&grid.robot_id);
-            if self.grid(&grid.robot_id).is_some_and(|h| *h == grid) {
+            let held = self.grid(&grid.robot_id).map(|h| h.stamp_ns);
+            if held.is_some_and(|h| h >= grid.stamp_ns) {
                 return None;
             }
         }

@@ -307,6 +307,52 @@ async fn a_grid_subscriber_that_missed_an_update_asks_for_the_full_grid_at_once(
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_late_put_of_a_resynced_grid_does_not_take_the_grid_back() {
+    use firefield_proto::updates::Encoded;
+    let a = listener().await;
+    let (full, updates) = grid_publishers(&a).await;
+    let (b, mut grids, mut encoder) = subscribed_to_a_first_grid(&a, &full, &updates).await;
+    let mut plain = within("subscribe", b.subscribe(topic::OCCUPANCY, 8))
+        .await
+        .unwrap();
+    while plain.try_recv().is_some() {}
+
+    // g2's update is lost; g3's is refused, and g3 comes by resync.
+    let g2 = big_grid(STAMP_NS + 1, &[(7000, 254)]);
+    let Encoded::Update(_lost) = encoder.encode(g2) else {
+        panic!("one cell changed");
+    };
+    let g3 = big_grid(STAMP_NS + 2, &[(7000, 254), (9000, 100)]);
+    let Encoded::Update(u3) = encoder.encode(g3.clone()) else {
+        panic!("one cell changed");
+    };
+    full.set_latest(&g3).unwrap();
+    within("put", updates.put(&u3)).await.unwrap();
+    assert_eq!(within("g3 by resync", grids.recv()).await, Some(g3.clone()));
+
+    // The update on g3 overtakes g3's own put, which is bulk.
+    let g4 = big_grid(STAMP_NS + 3, &[(7000, 254), (9000, 100), (1, 3)]);
+    let Encoded::Update(u4) = encoder.encode(g4.clone()) else {
+        panic!("one cell changed");
+    };
+    within("put", updates.put(&u4)).await.unwrap();
+    assert_eq!(within("g4", grids.recv()).await, Some(g4.clone()));
+    within("put", full.put(&g3)).await.unwrap();
+    // Once another subscriber of the same session has g3, it waits for the grid subscriber too.
+    assert_eq!(within("g3, late", plain.recv()).await, Some(g3.clone()));
+
+    // The next grid is g5, on g4: g3 came too late to be returned.
+    let g5 = big_grid(STAMP_NS + 4, &[(7000, 254), (9000, 100), (1, 3), (2, 5)]);
+    let Encoded::Update(u5) = encoder.encode(g5.clone()) else {
+        panic!("one cell changed");
+    };
+    within("put", updates.put(&u5)).await.unwrap();
+    assert_eq!(within("g5", grids.recv()).await, Some(g5.clone()));
+    assert_eq!(grids.grid("spot1"), Some(&g5));
+    assert_eq!((grids.refused(), grids.resyncs()), (1, 1));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_lazy_latest_is_encoded_when_a_late_joiner_asks_and_answers_the_current_state() {
     use std::sync::{Arc, Mutex};
     let a = listener().await;
