@@ -8,10 +8,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use axum::http::StatusCode;
 use firefield_bus::{Bus, Clock, Publisher};
 use firefield_core::fire::q_danger_w_m2;
+use firefield_nodes::goal::GoalRefused;
 use firefield_proto::RobotId;
 use firefield_proto::keys::topic;
 use firefield_proto::msg::{
-    FieldConfig, FireSource, Goal, Grid, Header, OperatorFire, OperatorFireAction, PlanState, Stop,
+    FieldConfig, FireSource, Goal, Header, OperatorFire, OperatorFireAction, PlanState, Stop,
 };
 use serde_json::{Value, json};
 use tokio::sync::Mutex;
@@ -34,9 +35,6 @@ impl Reply {
         Self { status, body }
     }
 }
-
-/// Occupancy byte of a lethal cell (O = 1), which the planner never enters.
-const LETHAL: u8 = 254;
 
 /// One robot's command publishers.
 struct Publishers {
@@ -151,61 +149,19 @@ fn danger(robot: &Robot) -> (f64, f64) {
 
 /// Why `goal` may not be sent, given the current grid and heat field.
 fn check_goal(robot: &Robot, x: f64, y: f64) -> Result<(), ApiError> {
-    let Some(occupancy) = &robot.occupancy else {
-        return Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "no map yet: the field service has not published field/occupancy for this robot",
-        ));
-    };
-    let g: &Grid = &occupancy.value;
-    let res = g.resolution_m;
-    let (x0, y0) = (g.origin_x_m, g.origin_y_m);
-    let (x1, y1) = (
-        x0 + f64::from(g.width) * res,
-        y0 + f64::from(g.height) * res,
-    );
-    let mut beyond = Vec::new();
-    if x < x0 {
-        beyond.push(format!("{:.2} m west of its edge x = {x0:.2}", x0 - x));
-    } else if x >= x1 {
-        beyond.push(format!("{:.2} m east of its edge x = {x1:.2}", x - x1));
-    }
-    if y < y0 {
-        beyond.push(format!("{:.2} m south of its edge y = {y0:.2}", y0 - y));
-    } else if y >= y1 {
-        beyond.push(format!("{:.2} m north of its edge y = {y1:.2}", y - y1));
-    }
-    if !beyond.is_empty() {
-        return Err(unprocessable(format!(
-            "goal ({x:.2}, {y:.2}) is outside the map: {}",
-            beyond.join(" and ")
-        )));
-    }
-    let col = (((x - x0) / res).floor() as u64).min(u64::from(g.width) - 1);
-    let row = (((y - y0) / res).floor() as u64).min(u64::from(g.height) - 1);
-    let index = (row * u64::from(g.width) + col) as usize;
     let (caution, q_danger) = danger(robot);
-    let flux = robot
-        .heat_flux
-        .as_ref()
-        .filter(|h| h.value.spec() == g.spec())
-        .and_then(|h| h.value.data.get(index * 4..index * 4 + 4))
-        .map_or(0.0, |b| {
-            f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        });
-    if flux > q_danger {
-        return Err(unprocessable(format!(
-            "goal receives {:.1} kW/m², above the {:.1} kW/m² limit at caution {caution:.1}",
-            flux / 1000.0,
-            q_danger / 1000.0
-        )));
-    }
-    if g.data.get(index).is_some_and(|&o| o >= LETHAL && o != 255) {
-        return Err(unprocessable(format!(
-            "goal ({x:.2}, {y:.2}) is inside an obstacle (cell row {row}, col {col} is lethal)"
-        )));
-    }
-    Ok(())
+    firefield_nodes::goal::check_goal(
+        robot.occupancy.as_ref().map(|o| o.value.as_ref()),
+        robot.heat_flux.as_ref().map(|h| h.value.as_ref()),
+        caution,
+        q_danger,
+        x,
+        y,
+    )
+    .map_err(|refused| match refused {
+        GoalRefused::NoMap => ApiError::new(StatusCode::CONFLICT, refused.to_string()),
+        _ => unprocessable(refused.to_string()),
+    })
 }
 
 /// Sends a goal, after checking it against the current map.
