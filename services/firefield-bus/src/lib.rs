@@ -35,6 +35,7 @@ mod key_limits;
 mod limiter;
 mod process;
 mod raw;
+pub mod ros2;
 pub mod tls;
 
 pub use bus::{AliveToken, Bus, CBOR, Payload, Publisher, Subscriber};

@@ -12,5 +12,6 @@ mod history;
 mod invalid;
 mod liveliness;
 mod pubsub;
+mod ros2;
 mod signal;
 mod tls;
