@@ -841,3 +841,17 @@ fn services_take_per_topic_limits_from_a_file_and_refuse_a_bad_one() {
     field.extend_from_slice(&listen);
     firefield(&field).assert_error(1, "sensors/sonar");
 }
+
+#[test]
+fn ros2_settings_are_checked_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("ros2.toml");
+    std::fs::write(&bad, "[topics]\nocupancy = \"/map\"\n").unwrap();
+    let bad = common::path_str(&bad);
+    firefield(&["edge", "--ros2", "--ros2-config", bad]).assert_error(1, "ocupancy");
+    firefield(&["edge", "--ros2", "--ros2-domain", "233"]).assert_error(1, "0 to 232");
+    firefield(&["run", "field", "--ros2-domain", "3"]).assert_error(2, "--ros2");
+    // The robot side does not speak ROS 2 yet, and says so rather than starting without it.
+    firefield(&["robot", "--ros2"]).assert_error(1, "not available yet");
+    firefield(&["run", "perception", "--ros2"]).assert_error(1, "not available yet");
+}

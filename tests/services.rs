@@ -1317,3 +1317,217 @@ async fn put_and_wait_taken(
     })
     .await;
 }
+
+/// The edge's ROS 2 face, as RViz2 on rmw_zenoh uses it: the map (late, from the publisher's
+/// cache), the fires as markers, a "2D Goal Pose" planned around the wall into a
+/// `nav_msgs/Path`, and a goal in the wall refused in the planner's status.
+#[test]
+fn the_ros2_face_shows_rviz_the_map_and_fires_and_plans_its_goal() {
+    use firefield_ros2::msg::geometry_msgs::PoseStamped;
+    use firefield_ros2::msg::nav_msgs::{OccupancyGrid, Path as RosPath};
+    use firefield_ros2::msg::visualization_msgs::MarkerArray;
+    use firefield_ros2::rmw::Qos;
+    use firefield_services::{Ros2Options, run_ros2_edge};
+
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let Planner {
+            handle,
+            task,
+            mut paths,
+            mut statuses,
+            grids,
+            poses,
+            goals: _,
+        } = Planner::start(&hub, &client, PlannerOptions::default()).await;
+        let robot = hub.robot_id().clone();
+        let face_bus = within("the face's session", Bus::open(&client))
+            .await
+            .unwrap();
+        let face_handle = ShutdownHandle::new();
+        let face = tokio::spawn(run_ros2_edge(
+            face_bus,
+            Arc::new(SimClock::new(T0)),
+            Ros2Options::new(0),
+            face_handle.subscribe(),
+        ));
+
+        let (grid, fire_map) = wall_and_fire(&robot);
+        let fires_pub = hub.publisher(topic::FIRES, true).await.unwrap();
+
+        // RViz2, on a session of its own.
+        let rviz_bus = within("rviz's session", Bus::open(&client)).await.unwrap();
+        let rviz = within("rviz's node", rviz_bus.ros2_node(0, "/", "rviz"))
+            .await
+            .unwrap();
+        let mut markers = rviz
+            .subscriber::<MarkerArray>("/firefield/fires", Qos::map(), 4)
+            .await
+            .unwrap();
+        let mut plans = rviz
+            .subscriber::<RosPath>("/firefield/plan", Qos::map(), 8)
+            .await
+            .unwrap();
+        let goal_poses = rviz
+            .publisher::<PoseStamped>("/goal_pose", Qos::default_profile())
+            .await
+            .unwrap();
+        within("the face's subscriptions", fires_pub.wait_for_subscribers())
+            .await
+            .unwrap();
+        grids.put(&grid).await.unwrap();
+        fires_pub.put(&fire_map).await.unwrap();
+        poses
+            .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
+            .await
+            .unwrap();
+
+        let got = within("the markers", markers.recv()).await.unwrap().msg;
+        assert_fire_markers(&got);
+
+        // A late subscriber of the map (RViz2's map display opened now) gets it at once.
+        let mut maps = rviz
+            .subscriber::<OccupancyGrid>("/firefield/occupancy", Qos::map(), 2)
+            .await
+            .unwrap();
+        let map = within("the map", maps.recv()).await.unwrap().msg;
+        assert_wall_map(&map);
+
+        // "2D Goal Pose" beyond the wall: a path around it, in ROS.
+        let plan = within("a plan for the goal", async {
+            loop {
+                // Until the face has subscribed (Zenoh says nothing when it has).
+                goal_poses.put(&goal_pose(3.0, 0.0)).await.unwrap();
+                let wait = Duration::from_millis(500);
+                if let Ok(Some(plan)) = tokio::time::timeout(wait, plans.recv()).await {
+                    break plan.msg;
+                }
+            }
+        })
+        .await;
+        let ours = within("the planner's path", paths.recv()).await.unwrap();
+        assert!(ours.goal_id.starts_with("ros2-"), "{}", ours.goal_id);
+        assert_eq!(plan.poses.len(), ours.poses.len());
+        let last = &plan.poses.last().unwrap().pose.position;
+        assert_eq!((last.x, last.y), (3.0, 0.0));
+        assert!(ours.length_m > 6.5, "around the wall: {}", ours.length_m);
+
+        // A goal in the wall: refused, and the status says why.
+        goal_poses.put(&goal_pose(0.05, 0.0)).await.unwrap();
+        let refused = within("the refusal", async {
+            loop {
+                let s = statuses.recv().await.unwrap();
+                if s.message.starts_with("refused") {
+                    break s;
+                }
+            }
+        })
+        .await;
+        assert_eq!(refused.state, PlanState::GoalInHazard);
+        assert!(
+            refused.message.contains("inside an obstacle"),
+            "{}",
+            refused.message
+        );
+
+        face_handle.stop();
+        within("the face to stop", face).await.unwrap().unwrap();
+        stop_service(&handle, task, "the planner to stop").await;
+    });
+}
+
+/// The field's outputs for the ROS 2 face's test: a wall across the middle of a 10 m map, open
+/// at both ends, one unknown cell, and one 20 kW fire.
+fn wall_and_fire(robot: &RobotId) -> (Grid, firefield_proto::msg::Fires) {
+    use firefield_proto::msg::{Fire, FireSource, Fires};
+    let spec = firefield_proto::msg::GridSpec {
+        width: 100,
+        height: 100,
+        resolution_m: 0.1,
+        origin_x_m: -5.0,
+        origin_y_m: -5.0,
+    };
+    let mut occ = vec![0.0f32; 100 * 100];
+    for row in 20..80 {
+        occ[row * 100 + 50] = 1.0;
+    }
+    occ[0] = f32::NAN; // unknown
+    let grid = Grid::occupancy_from_f32(Header::map(T0, robot), spec, &occ).unwrap();
+    let fire = Fire {
+        id: 4,
+        x_m: -3.0,
+        y_m: 3.5,
+        radius_m: 0.3,
+        power_w: 20_000.0,
+        source: FireSource::Observed,
+        last_seen_ns: T0,
+    };
+    let h = Header::map(T0, robot);
+    let fire_map = Fires {
+        stamp_ns: h.stamp_ns,
+        frame_id: h.frame_id,
+        robot_id: h.robot_id,
+        fires: vec![fire],
+        caution: 1.0,
+        q_danger_w_m2: 2500.0,
+    };
+
+    (grid, fire_map)
+}
+
+/// The fire map as RViz2 gets it: everything old deleted, then the fire's cylinder, its ring at
+/// the safe distance and its power.
+fn assert_fire_markers(got: &firefield_ros2::msg::visualization_msgs::MarkerArray) {
+    use firefield_ros2::msg::visualization_msgs::Marker;
+    assert_eq!(got.markers[0].action, Marker::DELETEALL);
+    let kinds: Vec<(&str, i32, i32)> = got.markers[1..]
+        .iter()
+        .map(|m| (m.ns.as_str(), m.id, m.type_))
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            ("fires", 4, Marker::CYLINDER),
+            ("safe_distance", 4, Marker::LINE_STRIP),
+            ("power", 4, Marker::TEXT_VIEW_FACING)
+        ]
+    );
+    let ring = &got.markers[2];
+    let r = ring.points[0].x.hypot(ring.points[0].y);
+    let safe = firefield_core::fire::safe_distance_m(20_000.0, 2500.0);
+    assert!(
+        (r - safe).abs() < 1e-9,
+        "ring at {r} m, safe distance {safe} m"
+    );
+    assert_eq!(got.markers[3].text, "20.0 kW");
+}
+
+/// [`wall_and_fire`]'s grid as RViz2 gets it: its geometry, −1 unknown, 100 lethal.
+fn assert_wall_map(map: &firefield_ros2::msg::nav_msgs::OccupancyGrid) {
+    assert_eq!(map.header.frame_id, "map");
+    assert_eq!((map.info.width, map.info.height), (100, 100));
+    assert_eq!(
+        (map.info.origin.position.x, map.info.origin.position.y),
+        (-5.0, -5.0)
+    );
+    assert!((f64::from(map.info.resolution) - 0.1).abs() < 1e-7);
+    assert_eq!(map.data[0], -1);
+    assert_eq!(map.data[20 * 100 + 50], 100);
+    assert_eq!(map.data[20 * 100 + 51], 0);
+}
+
+/// RViz2's "2D Goal Pose" at `(x, y)` in the map frame.
+fn goal_pose(x: f64, y: f64) -> firefield_ros2::msg::geometry_msgs::PoseStamped {
+    use firefield_ros2::msg::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+    use firefield_ros2::msg::std_msgs::Header;
+    PoseStamped {
+        header: Header {
+            stamp: firefield_ros2::msg::builtin_interfaces::Time { sec: 1, nanosec: 0 },
+            frame_id: "map".into(),
+        },
+        pose: Pose {
+            position: Point { x, y, z: 0.0 },
+            orientation: Quaternion::default(),
+        },
+    }
+}

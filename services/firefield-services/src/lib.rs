@@ -9,11 +9,13 @@ mod edge;
 pub mod latency;
 pub mod persist;
 mod robot;
+mod ros2;
 mod shutdown;
 
 pub use demo::{Console, DemoOptions, DemoSummary, FireSummary, run_demo, run_demo_console};
 pub use edge::{FieldOptions, PlannerOptions, run_field, run_planner};
 pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
+pub use ros2::{Ros2Counts, Ros2Options, run_ros2_edge};
 pub use shutdown::{Shutdown, ShutdownHandle};
 
 /// Why a service stopped with an error.

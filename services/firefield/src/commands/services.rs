@@ -102,6 +102,63 @@ impl NetArgs {
     }
 }
 
+/// The ROS 2 face (docs/ros2.md): firefield's services as rmw_zenoh participants on the same
+/// Zenoh session, beside the firefield key space.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Ros2Args {
+    /// Also speak ROS 2 (rmw_zenoh_cpp, Jazzy): the maps, fires and plan as ROS topics,
+    /// RViz2's /goal_pose as a goal.
+    #[arg(long)]
+    ros2: bool,
+    /// The ROS 2 face's settings, a TOML file (topic names, frames, conversions; every field
+    /// optional, see docs/ros2.md).
+    #[arg(long, value_name = "FILE.toml", requires = "ros2")]
+    ros2_config: Option<PathBuf>,
+    /// The ROS domain (default: the file's, else ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N", requires = "ros2")]
+    ros2_domain: Option<u32>,
+}
+
+impl Ros2Args {
+    /// The face's options for the parts `maps` (the field's outputs) and `plan` (the planner's
+    /// side), as node `node_name`; `None` without `--ros2`.
+    fn options(
+        &self,
+        node_name: &str,
+        maps: bool,
+        plan: bool,
+    ) -> Result<Option<firefield_services::Ros2Options>> {
+        if !self.ros2 {
+            return Ok(None);
+        }
+        let config = match &self.ros2_config {
+            Some(path) => firefield_ros2::config::Ros2Config::load(path)?,
+            None => firefield_ros2::config::Ros2Config::default(),
+        };
+        let env = std::env::var("ROS_DOMAIN_ID").ok();
+        let domain = config.domain(self.ros2_domain, env.as_deref())?;
+        Ok(Some(firefield_services::Ros2Options {
+            config,
+            domain,
+            node_name: node_name.to_owned(),
+            maps,
+            plan,
+        }))
+    }
+
+    /// Refuses `--ros2` where the ROS 2 face has no part yet.
+    fn refuse(&self, command: &str) -> Result<()> {
+        if self.ros2 {
+            bail!(
+                "--ros2 on `{command}` is not available yet: the robot side (ROS 2 sensor \
+                 inputs and the simulator's ROS 2 topics) is still to be written; `firefield \
+                 edge --ros2` and `firefield run field|planner --ros2` speak ROS 2"
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Which scenario: a built-in name or a TOML file.
 fn scenario(name: &str) -> Result<Scenario> {
     if let Some(s) = Scenario::builtin(name) {
@@ -206,6 +263,8 @@ pub struct RunArgs {
     /// Keep the edge's state here across restarts (field: the fire map; planner: the goal).
     #[arg(long, value_name = "DIR")]
     state_dir: Option<PathBuf>,
+    #[command(flatten)]
+    ros2: Ros2Args,
 }
 
 #[derive(Debug, clap::Args)]
@@ -222,6 +281,8 @@ pub struct SplitArgs {
     /// (`firefield edge`; the robot keeps none).
     #[arg(long, value_name = "DIR")]
     state_dir: Option<PathBuf>,
+    #[command(flatten)]
+    ros2: Ros2Args,
 }
 
 #[derive(Debug, clap::Args)]
@@ -316,6 +377,7 @@ async fn run_until_stopped(
     send_goal: bool,
     gateway: Option<&HttpArgs>,
     state_dir: Option<&std::path::Path>,
+    ros2: Option<firefield_services::Ros2Options>,
 ) -> Result<()> {
     firefield_bus::init_tracing();
     let handle = ShutdownHandle::new();
@@ -335,6 +397,15 @@ async fn run_until_stopped(
     let mut tasks = tokio::task::JoinSet::new();
     for &s in services {
         spawn_service(s, &bus, &scenario, &handle, state_dir.as_ref(), &mut tasks)?;
+    }
+    if let Some(options) = ros2 {
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        tasks.spawn(firefield_services::run_ros2_edge(
+            bus.clone(),
+            clock,
+            options,
+            handle.subscribe(),
+        ));
     }
     if let Some((listener, options)) = http {
         let with_tokens = options.tokens.is_some();
@@ -398,6 +469,20 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
     };
     let config = a.net.config_as(&scenario.robot_id, role)?;
     let gateway = (a.service == ServiceName::Gateway).then_some(&a.http);
+    let ros2 = match a.service {
+        ServiceName::Field => a.ros2.options("firefield_field", true, false)?,
+        ServiceName::Planner => a.ros2.options("firefield_planner", false, true)?,
+        ServiceName::Perception => {
+            a.ros2.refuse("run perception")?;
+            None
+        }
+        ServiceName::Sim | ServiceName::Gateway => {
+            if a.ros2.ros2 {
+                bail!("--ros2 is for `run perception|field|planner`, `robot`, `edge` and `demo`");
+            }
+            None
+        }
+    };
     runtime()?.block_on(run_until_stopped(
         &[a.service],
         config,
@@ -405,6 +490,7 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
         false,
         gateway,
         a.state_dir.as_deref(),
+        ros2,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
@@ -413,6 +499,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
     if a.state_dir.is_some() {
         bail!("--state-dir is for `firefield edge`: the robot keeps no state on disk");
     }
+    a.ros2.refuse("robot")?;
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Robot)?;
     runtime()?.block_on(run_until_stopped(
@@ -422,6 +509,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         a.send_goal,
         None,
         None,
+        None,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
@@ -429,6 +517,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
 pub fn edge(a: &SplitArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Edge)?;
+    let ros2 = a.ros2.options("firefield_edge", true, true)?;
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Field, ServiceName::Planner],
         config,
@@ -436,6 +525,7 @@ pub fn edge(a: &SplitArgs) -> Result<Outcome> {
         a.send_goal,
         None,
         a.state_dir.as_deref(),
+        ros2,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
