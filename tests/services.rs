@@ -1531,3 +1531,213 @@ fn goal_pose(x: f64, y: f64) -> firefield_ros2::msg::geometry_msgs::PoseStamped 
         },
     }
 }
+
+/// A ROS 2 header at `stamp_ns` in `frame`.
+fn ros_header(stamp_ns: u64, frame: &str) -> firefield_ros2::msg::std_msgs::Header {
+    firefield_ros2::convert::header(stamp_ns, frame).unwrap()
+}
+
+/// `parent_from_child` as a ROS 2 transform at `stamp_ns`.
+fn ros_tf(
+    stamp_ns: u64,
+    parent: &str,
+    child: &str,
+    t: &firefield_proto::msg::Transform,
+) -> firefield_ros2::msg::geometry_msgs::TransformStamped {
+    use firefield_ros2::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+    let [x, y, z] = t.translation_m;
+    let [qx, qy, qz, qw] = t.rotation_xyzw;
+    TransformStamped {
+        header: ros_header(stamp_ns, parent),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 { x, y, z },
+            rotation: Quaternion {
+                x: qx,
+                y: qy,
+                z: qz,
+                w: qw,
+            },
+        },
+    }
+}
+
+/// A camera's `camera_info` (plumb_bob) from firefield's intrinsics.
+fn ros_camera_info(
+    stamp_ns: u64,
+    frame: &str,
+    (width, height): (u32, u32),
+    k: &firefield_proto::msg::Intrinsics,
+) -> firefield_ros2::msg::sensor_msgs::CameraInfo {
+    firefield_ros2::msg::sensor_msgs::CameraInfo {
+        header: ros_header(stamp_ns, frame),
+        width,
+        height,
+        distortion_model: "plumb_bob".into(),
+        d: k.distortion.to_vec(),
+        k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+        ..Default::default()
+    }
+}
+
+/// A `16UC1` image of little-endian u16 pixels.
+fn ros_image_u16(
+    stamp_ns: u64,
+    frame: &str,
+    (width, height): (u32, u32),
+    data: &[u8],
+) -> firefield_ros2::msg::sensor_msgs::Image {
+    firefield_ros2::msg::sensor_msgs::Image {
+        header: ros_header(stamp_ns, frame),
+        height,
+        width,
+        encoding: "16UC1".into(),
+        is_bigendian: 0,
+        step: width * 2,
+        data: data.to_vec(),
+    }
+}
+
+/// A Spot's ROS 2 driver as the robot side takes it: the simulated Spot's thermal and depth
+/// frames as `16UC1` images (decikelvin, millimetres) with their camera infos, the mounts on
+/// `/tf_static` and the body's pose on `/tf`. Perception, fed through the ROS 2 face, finds the
+/// fire at the device, as it does from firefield's own sensor messages.
+#[test]
+fn a_spots_ros2_sensors_and_tf_reach_perception_through_the_robot_side() {
+    use firefield_services::{Ros2Options, run_ros2_robot};
+
+    runtime().block_on(async {
+        let (hub, client) = network().await;
+        let handle = ShutdownHandle::new();
+        let bus = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
+        let options = Ros2Options {
+            node_name: "firefield_perception".into(),
+            ..Ros2Options::new(0)
+        };
+        let face = tokio::spawn(run_ros2_robot(bus.clone(), options, handle.subscribe()));
+        let task = tokio::spawn(run_perception(
+            bus,
+            PerceptionParams::default(),
+            handle.subscribe(),
+        ));
+        wait_alive(&hub, Service::Perception).await;
+        let mut clusters = hub.subscribe(topic::HOT_CLUSTERS, 4).await.unwrap();
+
+        let driver = SpotDriver::start(&client).await;
+
+        // The simulated Spot 3 m from the lit device, looking at it.
+        let mut scenario = Scenario::builtin("wide-margin").unwrap();
+        scenario.start = [-3.0, 0.0];
+        let sim = Sim::new(&scenario, T0).unwrap();
+        let now = T0 + 1_000_000_000;
+        let (t, d) = (sim.thermal(now), sim.depth(now));
+        assert_eq!(t.encoding, firefield_proto::msg::ThermalEncoding::CountsU16);
+        assert!((d.depth_scale_m - 0.001).abs() < 1e-12);
+        let hot = within("hot clusters through the ROS 2 face", async {
+            loop {
+                // Until every subscription is matched (Zenoh says nothing when it is).
+                driver.send(now, &t, &d).await;
+                let wait = Duration::from_millis(500);
+                if let Ok(Some(hot)) = tokio::time::timeout(wait, clusters.recv()).await {
+                    break hot;
+                }
+            }
+        })
+        .await;
+        let fire = hot.fire.expect("the device is in view and lit");
+        let c = hot.clusters.iter().find(|c| c.id == fire).unwrap();
+        let (cx, cy) = (0.5 * (c.min[0] + c.max[0]), 0.5 * (c.min[1] + c.max[1]));
+        assert!(
+            cx.hypot(cy) < 0.3,
+            "the fire is found at the device: ({cx}, {cy})"
+        );
+        handle.stop();
+        within("the face to stop", face).await.unwrap().unwrap();
+        within("perception to stop", task).await.unwrap().unwrap();
+    });
+}
+
+/// A Spot's ROS 2 driver: TF, the two cameras' infos and images, on a session of its own.
+struct SpotDriver {
+    _bus: Bus,
+    _node: firefield_bus::ros2::RosNode,
+    tf_static: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::tf2_msgs::TFMessage>,
+    tf: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::tf2_msgs::TFMessage>,
+    thermal_info: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::sensor_msgs::CameraInfo>,
+    depth_info: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::sensor_msgs::CameraInfo>,
+    thermal: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::sensor_msgs::Image>,
+    depth: firefield_bus::ros2::RosPublisher<firefield_ros2::msg::sensor_msgs::Image>,
+}
+
+impl SpotDriver {
+    async fn start(client: &BusConfig) -> Self {
+        use firefield_ros2::rmw::{Durability, Qos};
+        let bus = within("the driver's session", Bus::open(client))
+            .await
+            .unwrap();
+        let node = bus.ros2_node(0, "/", "spot_driver").await.unwrap();
+        let latched = Qos {
+            durability: Durability::TransientLocal,
+            depth: 100,
+            ..Qos::default_profile()
+        };
+        let sensor = Qos::sensor_data();
+        Self {
+            tf_static: node.publisher("/tf_static", latched).await.unwrap(),
+            tf: node.publisher("/tf", Qos::default_profile()).await.unwrap(),
+            thermal_info: node
+                .publisher("/firefield/thermal/camera_info", sensor)
+                .await
+                .unwrap(),
+            depth_info: node
+                .publisher("/firefield/depth/camera_info", sensor)
+                .await
+                .unwrap(),
+            thermal: node
+                .publisher("/firefield/thermal/image", sensor)
+                .await
+                .unwrap(),
+            depth: node
+                .publisher("/firefield/depth/image", sensor)
+                .await
+                .unwrap(),
+            _node: node,
+            _bus: bus,
+        }
+    }
+
+    /// The simulated Spot's frames at `now` as the driver sends them: `16UC1` images
+    /// (decikelvin, millimetres), camera infos, the mounts on `/tf_static`, the pose on `/tf`.
+    async fn send(
+        &self,
+        now: u64,
+        t: &firefield_proto::msg::ThermalImage,
+        d: &firefield_proto::msg::DepthImage,
+    ) {
+        use firefield_ros2::msg::tf2_msgs::TFMessage;
+        assert_eq!(t.encoding, firefield_proto::msg::ThermalEncoding::CountsU16);
+        assert!((d.depth_scale_m - 0.001).abs() < 1e-12);
+        let mounts = TFMessage {
+            transforms: vec![
+                ros_tf(now, "body", &t.frame_id, &t.robot_from_thermal),
+                ros_tf(now, "body", &d.frame_id, &d.robot_from_depth),
+            ],
+        };
+        let pose = TFMessage {
+            transforms: vec![ros_tf(now, "map", "body", &t.map_from_robot)],
+        };
+        let (ts, ds) = ((t.width, t.height), (d.width, d.height));
+        self.tf_static.put(&mounts).await.unwrap();
+        self.tf.put(&pose).await.unwrap();
+        let info = ros_camera_info(now, &t.frame_id, ts, &t.intrinsics);
+        self.thermal_info.put(&info).await.unwrap();
+        let info = ros_camera_info(now, &d.frame_id, ds, &d.intrinsics);
+        self.depth_info.put(&info).await.unwrap();
+        let image = ros_image_u16(now, &t.frame_id, ts, &t.data);
+        self.thermal.put(&image).await.unwrap();
+        let image = ros_image_u16(now, &d.frame_id, ds, &d.data);
+        self.depth.put(&image).await.unwrap();
+    }
+}

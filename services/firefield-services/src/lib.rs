@@ -10,12 +10,14 @@ pub mod latency;
 pub mod persist;
 mod robot;
 mod ros2;
+mod ros2_robot;
 mod shutdown;
 
 pub use demo::{Console, DemoOptions, DemoSummary, FireSummary, run_demo, run_demo_console};
 pub use edge::{FieldOptions, PlannerOptions, run_field, run_planner};
 pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
 pub use ros2::{Ros2Counts, Ros2Options, run_ros2_edge};
+pub use ros2_robot::run_ros2_robot;
 pub use shutdown::{Shutdown, ShutdownHandle};
 
 /// Why a service stopped with an error.

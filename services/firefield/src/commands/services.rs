@@ -150,13 +150,21 @@ impl Ros2Args {
     fn refuse(&self, command: &str) -> Result<()> {
         if self.ros2 {
             bail!(
-                "--ros2 on `{command}` is not available yet: the robot side (ROS 2 sensor \
-                 inputs and the simulator's ROS 2 topics) is still to be written; `firefield \
-                 edge --ros2` and `firefield run field|planner --ros2` speak ROS 2"
+                "--ros2 on `{command}` is not available yet: the simulator does not publish \
+                 ROS 2 topics yet; `firefield run perception --ros2` takes a real robot's \
+                 ROS 2 sensors, and `firefield edge --ros2` speaks ROS 2 to RViz2"
             );
         }
         Ok(())
     }
+}
+
+/// Which side of the ROS 2 face a process runs.
+enum Ros2Side {
+    /// The edge's: maps, fires and plan out, goals in.
+    Edge(firefield_services::Ros2Options),
+    /// The robot's: ROS 2 sensors and TF in.
+    Robot(firefield_services::Ros2Options),
 }
 
 /// Which scenario: a built-in name or a TOML file.
@@ -377,7 +385,7 @@ async fn run_until_stopped(
     send_goal: bool,
     gateway: Option<&HttpArgs>,
     state_dir: Option<&std::path::Path>,
-    ros2: Option<firefield_services::Ros2Options>,
+    ros2: Option<Ros2Side>,
 ) -> Result<()> {
     firefield_bus::init_tracing();
     let handle = ShutdownHandle::new();
@@ -398,14 +406,24 @@ async fn run_until_stopped(
     for &s in services {
         spawn_service(s, &bus, &scenario, &handle, state_dir.as_ref(), &mut tasks)?;
     }
-    if let Some(options) = ros2 {
-        let clock: Arc<dyn Clock> = Arc::new(WallClock);
-        tasks.spawn(firefield_services::run_ros2_edge(
-            bus.clone(),
-            clock,
-            options,
-            handle.subscribe(),
-        ));
+    match ros2 {
+        Some(Ros2Side::Edge(options)) => {
+            let clock: Arc<dyn Clock> = Arc::new(WallClock);
+            tasks.spawn(firefield_services::run_ros2_edge(
+                bus.clone(),
+                clock,
+                options,
+                handle.subscribe(),
+            ));
+        }
+        Some(Ros2Side::Robot(options)) => {
+            tasks.spawn(firefield_services::run_ros2_robot(
+                bus.clone(),
+                options,
+                handle.subscribe(),
+            ));
+        }
+        None => {}
     }
     if let Some((listener, options)) = http {
         let with_tokens = options.tokens.is_some();
@@ -470,12 +488,18 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
     let config = a.net.config_as(&scenario.robot_id, role)?;
     let gateway = (a.service == ServiceName::Gateway).then_some(&a.http);
     let ros2 = match a.service {
-        ServiceName::Field => a.ros2.options("firefield_field", true, false)?,
-        ServiceName::Planner => a.ros2.options("firefield_planner", false, true)?,
-        ServiceName::Perception => {
-            a.ros2.refuse("run perception")?;
-            None
-        }
+        ServiceName::Field => a
+            .ros2
+            .options("firefield_field", true, false)?
+            .map(Ros2Side::Edge),
+        ServiceName::Planner => a
+            .ros2
+            .options("firefield_planner", false, true)?
+            .map(Ros2Side::Edge),
+        ServiceName::Perception => a
+            .ros2
+            .options("firefield_perception", false, false)?
+            .map(Ros2Side::Robot),
         ServiceName::Sim | ServiceName::Gateway => {
             if a.ros2.ros2 {
                 bail!("--ros2 is for `run perception|field|planner`, `robot`, `edge` and `demo`");
@@ -517,7 +541,10 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
 pub fn edge(a: &SplitArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Edge)?;
-    let ros2 = a.ros2.options("firefield_edge", true, true)?;
+    let ros2 = a
+        .ros2
+        .options("firefield_edge", true, true)?
+        .map(Ros2Side::Edge);
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Field, ServiceName::Planner],
         config,

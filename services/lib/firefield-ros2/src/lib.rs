@@ -6,6 +6,7 @@
 pub mod cdr;
 pub mod config;
 pub mod convert;
+pub mod inputs;
 pub mod msg;
 pub mod rmw;
 pub mod tf;
