@@ -38,6 +38,21 @@ where
     .await
 }
 
+/// The keys of the liveliness tokens matching `pattern` that `bus` sees, sorted.
+pub async fn liveliness_keys(bus: &Bus, pattern: &str) -> Vec<String> {
+    let replies = within("liveliness get", bus.session().liveliness().get(pattern))
+        .await
+        .unwrap();
+    let mut found = Vec::new();
+    while let Ok(reply) = within("liveliness reply", replies.recv_async()).await {
+        if let Ok(sample) = reply.result() {
+            found.push(sample.key_expr().as_str().to_owned());
+        }
+    }
+    found.sort();
+    found
+}
+
 pub fn spot() -> RobotId {
     RobotId::new("spot1").unwrap()
 }

@@ -2,23 +2,10 @@
 
 use firefield_proto::keys::{self, Service};
 
-use crate::common::{eventually, pair, within};
+use crate::common::{eventually, liveliness_keys, pair, within};
 
 async fn alive_keys(bus: &firefield_bus::Bus) -> Vec<String> {
-    let replies = within(
-        "liveliness get",
-        bus.session().liveliness().get(keys::fleet_alive()),
-    )
-    .await
-    .unwrap();
-    let mut found = Vec::new();
-    while let Ok(reply) = within("liveliness reply", replies.recv_async()).await {
-        if let Ok(sample) = reply.result() {
-            found.push(sample.key_expr().as_str().to_owned());
-        }
-    }
-    found.sort();
-    found
+    liveliness_keys(bus, &keys::fleet_alive()).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

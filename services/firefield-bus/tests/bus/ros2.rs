@@ -10,7 +10,7 @@ use firefield_ros2::msg::std_msgs::Header;
 use firefield_ros2::msg::{self, RosMessage};
 use firefield_ros2::rmw::{Attachment, Qos};
 
-use crate::common::{connect_to, eventually, listener, within};
+use crate::common::{connect_to, eventually, listener, liveliness_keys, within};
 
 fn map(stamp_sec: i32) -> OccupancyGrid {
     OccupancyGrid {
@@ -49,20 +49,7 @@ async fn node(bus: &firefield_bus::Bus, name: &str) -> RosNode {
 }
 
 async fn tokens(bus: &firefield_bus::Bus) -> Vec<String> {
-    let replies = within(
-        "liveliness get",
-        bus.session().liveliness().get("@ros2_lv/0/**"),
-    )
-    .await
-    .unwrap();
-    let mut found = Vec::new();
-    while let Ok(reply) = within("liveliness reply", replies.recv_async()).await {
-        if let Ok(sample) = reply.result() {
-            found.push(sample.key_expr().as_str().to_owned());
-        }
-    }
-    found.sort();
-    found
+    liveliness_keys(bus, "@ros2_lv/0/**").await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -176,6 +176,30 @@ fn rows(image: &Image, pixel_bytes: usize) -> Result<impl Iterator<Item = &[u8]>
         .map(move |row| &row[..row_bytes]))
 }
 
+/// The pixels of an image without its row padding.
+fn packed(image: &Image, pixel_bytes: usize) -> Result<Vec<u8>, InputError> {
+    let mut data = Vec::with_capacity(image.width as usize * image.height as usize * pixel_bytes);
+    for row in rows(image, pixel_bytes)? {
+        data.extend_from_slice(row);
+    }
+    Ok(data)
+}
+
+/// `msg` if it validates as a firefield message.
+fn validated<T: firefield_proto::Validate>(msg: T) -> Result<T, InputError> {
+    msg.validate()
+        .map_err(|e| InputError::Proto(e.to_string()))?;
+    Ok(msg)
+}
+
+/// A frame placed in the world: its stamp, the robot's pose then, and its sensor's mount.
+struct Placed {
+    stamp_ns: u64,
+    map_from_body: Isometry3<f64>,
+    body_from_sensor: Isometry3<f64>,
+    pose: Pose,
+}
+
 impl RobotInputs {
     /// The robot side for `robot` with `config` (frames, topic names, thermal scaling).
     #[must_use]
@@ -274,6 +298,19 @@ impl RobotInputs {
         Ok((map_from_body, pose))
     }
 
+    /// The pose and the sensor's mount at the stamp of a frame with `header`.
+    fn place(&self, header: &crate::msg::std_msgs::Header) -> Result<Placed, InputError> {
+        let stamp_ns = convert::stamp_ns(header.stamp)?;
+        let (map_from_body, pose) = self.pose_at(stamp_ns)?;
+        let body_from_sensor = self.lookup(&self.config.body_frame, &header.frame_id, stamp_ns)?;
+        Ok(Placed {
+            stamp_ns,
+            map_from_body,
+            body_from_sensor,
+            pose,
+        })
+    }
+
     /// A thermal image: `32FC1` in kelvin, or `16UC1`/`mono16` as raw × `thermal_scale` +
     /// `thermal_offset` kelvin. Out: the pose at its stamp and a `sensors/thermal` frame.
     pub fn on_thermal(&mut self, image: &Image) -> Result<Outputs, InputError> {
@@ -286,26 +323,11 @@ impl RobotInputs {
             .thermal_info
             .as_ref()
             .ok_or(InputError::NoCameraInfo("the thermal camera"))?;
-        let stamp_ns = convert::stamp_ns(image.header.stamp)?;
-        let frame = image.header.frame_id.as_str();
-        let (map_from_body, pose) = self.pose_at(stamp_ns)?;
-        let body_from_thermal = self.lookup(&self.config.body_frame, frame, stamp_ns)?;
+        let placed = self.place(&image.header)?;
         let (scale, offset) = (self.config.thermal_scale, self.config.thermal_offset);
-        let (encoding, scale_k_per_count, data) = match image.encoding.as_str() {
-            "32FC1" => {
-                let mut data = Vec::with_capacity(image.width as usize * image.height as usize * 4);
-                for row in rows(image, 4)? {
-                    data.extend_from_slice(row);
-                }
-                (ThermalEncoding::KelvinF32, scale, data)
-            }
-            "16UC1" | "mono16" if offset == 0.0 => {
-                let mut data = Vec::with_capacity(image.width as usize * image.height as usize * 2);
-                for row in rows(image, 2)? {
-                    data.extend_from_slice(row);
-                }
-                (ThermalEncoding::CountsU16, scale, data)
-            }
+        let (encoding, data) = match image.encoding.as_str() {
+            "32FC1" => (ThermalEncoding::KelvinF32, packed(image, 4)?),
+            "16UC1" | "mono16" if offset == 0.0 => (ThermalEncoding::CountsU16, packed(image, 2)?),
             "16UC1" | "mono16" => {
                 let mut data = Vec::with_capacity(image.width as usize * image.height as usize * 4);
                 for row in rows(image, 2)? {
@@ -314,7 +336,7 @@ impl RobotInputs {
                         data.extend_from_slice(&((raw * scale + offset) as f32).to_le_bytes());
                     }
                 }
-                (ThermalEncoding::KelvinF32, scale, data)
+                (ThermalEncoding::KelvinF32, data)
             }
             other => {
                 return Err(InputError::Image(format!(
@@ -322,24 +344,22 @@ impl RobotInputs {
                 )));
             }
         };
-        let header = FfHeader::new(stamp_ns, frame, &self.robot);
-        let thermal = ThermalImage {
+        let header = FfHeader::new(placed.stamp_ns, &image.header.frame_id, &self.robot);
+        let thermal = validated(ThermalImage {
             stamp_ns: header.stamp_ns,
             frame_id: header.frame_id,
             robot_id: header.robot_id,
             width: image.width,
             height: image.height,
             encoding,
-            scale_k_per_count,
+            scale_k_per_count: scale,
             data,
             intrinsics: *k,
-            robot_from_thermal: transform_of(&body_from_thermal),
-            map_from_robot: transform_of(&map_from_body),
-        };
-        firefield_proto::Validate::validate(&thermal)
-            .map_err(|e| InputError::Proto(e.to_string()))?;
+            robot_from_thermal: transform_of(&placed.body_from_sensor),
+            map_from_robot: transform_of(&placed.map_from_body),
+        })?;
         Ok(Outputs {
-            poses: vec![pose],
+            poses: vec![placed.pose],
             thermal: Some(thermal),
             ..Outputs::default()
         })
@@ -362,20 +382,13 @@ impl RobotInputs {
             .thermal_info
             .as_ref()
             .ok_or(InputError::NoCameraInfo("the thermal camera"))?;
-        let stamp_ns = convert::stamp_ns(image.header.stamp)?;
+        let placed = self.place(&image.header)?;
         let frame = image.header.frame_id.as_str();
-        let (map_from_body, pose) = self.pose_at(stamp_ns)?;
-        let body_from_depth = self.lookup(&self.config.body_frame, frame, stamp_ns)?;
-        let thermal_from_depth = self.lookup(thermal_frame, frame, stamp_ns)?;
-        let pixels = image.width as usize * image.height as usize;
-        let mut data = Vec::with_capacity(pixels * 2);
-        match image.encoding.as_str() {
-            "16UC1" | "mono16" => {
-                for row in rows(image, 2)? {
-                    data.extend_from_slice(row);
-                }
-            }
+        let thermal_from_depth = self.lookup(thermal_frame, frame, placed.stamp_ns)?;
+        let data = match image.encoding.as_str() {
+            "16UC1" | "mono16" => packed(image, 2)?,
             "32FC1" => {
+                let mut data = Vec::with_capacity(image.width as usize * image.height as usize * 2);
                 for row in rows(image, 4)? {
                     for px in row.chunks_exact(4) {
                         let m = f32::from_le_bytes([px[0], px[1], px[2], px[3]]);
@@ -387,15 +400,16 @@ impl RobotInputs {
                         data.extend_from_slice(&mm.to_le_bytes());
                     }
                 }
+                data
             }
             other => {
                 return Err(InputError::Image(format!(
                     "depth encoding {other:?}: give 16UC1 (mm) or 32FC1 (m)"
                 )));
             }
-        }
-        let header = FfHeader::new(stamp_ns, frame, &self.robot);
-        let depth = DepthImage {
+        };
+        let header = FfHeader::new(placed.stamp_ns, frame, &self.robot);
+        let depth = validated(DepthImage {
             stamp_ns: header.stamp_ns,
             frame_id: header.frame_id,
             robot_id: header.robot_id,
@@ -405,13 +419,11 @@ impl RobotInputs {
             data,
             intrinsics: *k,
             thermal_from_depth: transform_of(&thermal_from_depth),
-            robot_from_depth: transform_of(&body_from_depth),
-            map_from_robot: transform_of(&map_from_body),
-        };
-        firefield_proto::Validate::validate(&depth)
-            .map_err(|e| InputError::Proto(e.to_string()))?;
+            robot_from_depth: transform_of(&placed.body_from_sensor),
+            map_from_robot: transform_of(&placed.map_from_body),
+        })?;
         Ok(Outputs {
-            poses: vec![pose],
+            poses: vec![placed.pose],
             depth: Some(depth),
             ..Outputs::default()
         })
