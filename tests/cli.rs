@@ -851,6 +851,4 @@ fn ros2_settings_are_checked_before_anything_starts() {
     firefield(&["edge", "--ros2", "--ros2-config", bad]).assert_error(1, "ocupancy");
     firefield(&["edge", "--ros2", "--ros2-domain", "233"]).assert_error(1, "0 to 232");
     firefield(&["run", "field", "--ros2-domain", "3"]).assert_error(2, "--ros2");
-    // The simulator does not speak ROS 2 yet, and says so rather than starting without it.
-    firefield(&["robot", "--ros2"]).assert_error(1, "not available yet");
 }

@@ -49,12 +49,20 @@ fn assert_safe_and_exposed(s: &DemoSummary) {
 }
 
 fn run_scenario(scenario: &Scenario) -> DemoSummary {
+    run_scenario_with(scenario, None)
+}
+
+fn run_scenario_with(
+    scenario: &Scenario,
+    ros2: Option<firefield_services::Ros2Options>,
+) -> DemoSummary {
     let name = scenario.name.clone();
     let options = DemoOptions {
         speedup: 5.0,
         timeout: Duration::from_secs(150),
         start_ns: 1_765_000_000_000_000_000,
-        record: None,
+        ros2,
+        ..DemoOptions::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -150,6 +158,18 @@ fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
         assert_eq!(flux[spec.index(cell)], 0.0, "heat at ({x}, {y})");
     }
     assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}
+
+/// `demo --ros2`: the whole loop through the ROS 2 face. The simulated Spot publishes its
+/// cameras, LiDAR and TF as ROS 2 messages only; perception and the field hear them through the
+/// robot side. The mission is as safe as on firefield's own keys, and the fire is found.
+#[test]
+fn wall_through_the_ros2_face_the_mission_is_as_safe() {
+    let scenario = Scenario::builtin("wall").unwrap();
+    let s = run_scenario_with(&scenario, Some(firefield_services::Ros2Options::new(0)));
+    assert_safe_and_exposed(&s);
+    assert_eq!(s.fires.len(), 1, "{:?}", s.fires);
+    assert!(s.replans >= 1, "the plan changes at ignition: {s:?}");
 }
 
 #[test]

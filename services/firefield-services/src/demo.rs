@@ -28,6 +28,13 @@ pub struct DemoOptions {
     pub start_ns: u64,
     /// Record every sample of the mission to this MCAP file.
     pub record: Option<std::path::PathBuf>,
+    /// Run the loop through the ROS 2 face (docs/ros2.md): the simulated Spot publishes ROS 2
+    /// sensors and TF, the robot side takes them, the edge's face publishes the maps, fires
+    /// and plan, and takes `/goal_pose`.
+    pub ros2: Option<crate::Ros2Options>,
+    /// Where the demo's router listens besides its own loopback port (e.g. `tcp/127.0.0.1:7447`
+    /// for RViz2 on rmw_zenoh).
+    pub listen: Vec<String>,
 }
 
 /// The operator console of an interactive demo: the gateway, serving on `listener`.
@@ -55,6 +62,8 @@ impl Default for DemoOptions {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)),
             record: None,
+            ros2: None,
+            listen: Vec::new(),
         }
     }
 }
@@ -272,6 +281,7 @@ struct Services<'a> {
     config: &'a BusConfig,
     clock: &'a SimClock,
     shutdown: &'a ShutdownHandle,
+    ros2: Option<&'a crate::Ros2Options>,
 }
 
 type ServiceTasks = tokio::task::JoinSet<Result<(), ServiceError>>;
@@ -288,6 +298,18 @@ impl Services<'_> {
         let shared: Arc<dyn Clock> = Arc::new(self.clock.clone());
         let mut tasks = tokio::task::JoinSet::new();
         let field_bus = Bus::open(self.config).await?;
+        if let Some(ros2) = self.ros2 {
+            let edge = crate::Ros2Options {
+                node_name: "firefield_edge".into(),
+                ..ros2.clone()
+            };
+            tasks.spawn(crate::run_ros2_edge(
+                field_bus.clone(),
+                shared.clone(),
+                edge,
+                self.shutdown.subscribe(),
+            ));
+        }
         tasks.spawn(run_field(
             field_bus,
             shared.clone(),
@@ -302,6 +324,17 @@ impl Services<'_> {
             self.shutdown.subscribe(),
         ));
         let perception_bus = Bus::open(self.config).await?;
+        if let Some(ros2) = self.ros2 {
+            let robot_side = crate::Ros2Options {
+                node_name: "firefield_perception".into(),
+                ..ros2.clone()
+            };
+            tasks.spawn(crate::run_ros2_robot(
+                perception_bus.clone(),
+                robot_side,
+                self.shutdown.subscribe(),
+            ));
+        }
         tasks.spawn(run_perception(
             perception_bus,
             PerceptionParams::default(),
@@ -313,6 +346,7 @@ impl Services<'_> {
             factor: speedup,
         });
         sim_options.trajectory = Some(trajectory.clone());
+        sim_options.ros2 = self.ros2.cloned();
         tasks.spawn(run_sim(
             sim_bus,
             shared,
@@ -400,11 +434,12 @@ async fn run_mission(
 
     // The demo's own session is a router on loopback; every service is a client of it, so
     // all traffic stays on 127.0.0.1 and goes through one place.
-    let hub = Bus::open(&BusConfig {
+    let mut hub_config = BusConfig {
         mode: Some("router".to_owned()),
         ..BusConfig::loopback_test(robot.clone())
-    })
-    .await?;
+    };
+    hub_config.listen.extend(options.listen.iter().cloned());
+    let hub = Bus::open(&hub_config).await?;
     let locators = hub.locators().await;
     let service_config = BusConfig {
         connect: locators,
@@ -430,6 +465,7 @@ async fn run_mission(
         config: &service_config,
         clock: &clock,
         shutdown: &handle,
+        ros2: options.ros2.as_ref(),
     };
     let mut tasks = services
         .spawn(

@@ -85,6 +85,9 @@ pub struct SimOptions {
     /// arrival of the last one (no clock agreement with the edge needed), or at once when the
     /// planner's liveliness token goes away. It walks again on the next path that arrives.
     pub stale_plan: Duration,
+    /// Publish the sensors and TF as a Spot's ROS 2 driver does (docs/ros2.md) instead of on
+    /// firefield's keys; the robot side of the ROS 2 face takes them from there.
+    pub ros2: Option<crate::Ros2Options>,
 }
 
 impl SimOptions {
@@ -98,6 +101,7 @@ impl SimOptions {
             lidar_period: Duration::from_millis(500),
             trajectory: None,
             stale_plan: Duration::from_secs(1),
+            ros2: None,
         }
     }
 }
@@ -124,10 +128,8 @@ pub async fn run_sim(
     let planner_alive = liveliness(&bus, Service::Planner).await?;
     let report = Reports::declare(&bus).await?;
     let mut watchdog = Watchdog::new(options.stale_plan);
-    let pose = bus.publisher(topic::POSE, true).await?;
-    let thermal = bus.publisher(topic::THERMAL, false).await?;
-    let depth = bus.publisher(topic::DEPTH, false).await?;
-    let lidar = bus.publisher(topic::LIDAR, false).await?;
+    let mut sensors = SensorsOut::declare(&bus, options.ros2.as_ref()).await?;
+
     let (tick, camera, scan) = (
         ns(options.tick),
         ns(options.camera_period),
@@ -188,7 +190,7 @@ pub async fn run_sim(
         }
         let now = clock.now_ns();
         sim.step(now);
-        pose.put(&sim.pose(now)).await?;
+        sensors.pose(&sim, now).await?;
         if let Some(trajectory) = &options.trajectory {
             let (x, y) = sim.xy();
             if let Ok(mut t) = trajectory.lock() {
@@ -203,16 +205,69 @@ pub async fn run_sim(
         }
         if now >= next_camera {
             next_camera = now + camera;
-            thermal.put(&sim.thermal(now)).await?;
-            depth.put(&sim.depth(now)).await?;
+            sensors.cameras(&sim, now).await?;
         }
         if now >= next_scan {
             next_scan = now + scan;
-            lidar.put(&sim.lidar(now)).await?;
+            sensors.lidar(&sim, now).await?;
         }
     }
     tracing::info!("simulated Spot stopped");
     Ok(())
+}
+
+/// Where the simulated Spot's sensors go: firefield's keys, or ROS 2 topics as a driver's.
+enum SensorsOut {
+    Firefield {
+        pose: firefield_bus::Publisher<firefield_proto::msg::Pose>,
+        thermal: firefield_bus::Publisher<firefield_proto::msg::ThermalImage>,
+        depth: firefield_bus::Publisher<firefield_proto::msg::DepthImage>,
+        lidar: firefield_bus::Publisher<firefield_proto::msg::PointCloud>,
+    },
+    Ros2(Box<crate::ros2_robot::RosDriver>),
+}
+
+impl SensorsOut {
+    async fn declare(bus: &Bus, ros2: Option<&crate::Ros2Options>) -> Result<Self, ServiceError> {
+        Ok(match ros2 {
+            Some(ros2) => Self::Ros2(Box::new(
+                crate::ros2_robot::RosDriver::declare(bus, ros2).await?,
+            )),
+            None => Self::Firefield {
+                pose: bus.publisher(topic::POSE, true).await?,
+                thermal: bus.publisher(topic::THERMAL, false).await?,
+                depth: bus.publisher(topic::DEPTH, false).await?,
+                lidar: bus.publisher(topic::LIDAR, false).await?,
+            },
+        })
+    }
+
+    async fn pose(&mut self, sim: &Sim, now: u64) -> Result<(), ServiceError> {
+        match self {
+            Self::Firefield { pose, .. } => pose.put(&sim.pose(now)).await?,
+            Self::Ros2(driver) => driver.pose(sim, now).await?,
+        }
+        Ok(())
+    }
+
+    async fn cameras(&mut self, sim: &Sim, now: u64) -> Result<(), ServiceError> {
+        match self {
+            Self::Firefield { thermal, depth, .. } => {
+                thermal.put(&sim.thermal(now)).await?;
+                depth.put(&sim.depth(now)).await?;
+            }
+            Self::Ros2(driver) => driver.cameras(sim, now).await?,
+        }
+        Ok(())
+    }
+
+    async fn lidar(&mut self, sim: &Sim, now: u64) -> Result<(), ServiceError> {
+        match self {
+            Self::Firefield { lidar, .. } => lidar.put(&sim.lidar(now)).await?,
+            Self::Ros2(driver) => driver.lidar(sim, now).await?,
+        }
+        Ok(())
+    }
 }
 
 /// The liveliness of `service` (its token's appearance and disappearance), current one first.

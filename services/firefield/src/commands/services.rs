@@ -145,18 +145,6 @@ impl Ros2Args {
             plan,
         }))
     }
-
-    /// Refuses `--ros2` where the ROS 2 face has no part yet.
-    fn refuse(&self, command: &str) -> Result<()> {
-        if self.ros2 {
-            bail!(
-                "--ros2 on `{command}` is not available yet: the simulator does not publish \
-                 ROS 2 topics yet; `firefield run perception --ros2` takes a real robot's \
-                 ROS 2 sensors, and `firefield edge --ros2` speaks ROS 2 to RViz2"
-            );
-        }
-        Ok(())
-    }
 }
 
 /// Which side of the ROS 2 face a process runs.
@@ -315,6 +303,12 @@ pub struct DemoArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    /// Where the demo's router also listens, e.g. tcp/127.0.0.1:7447 for RViz2 on rmw_zenoh
+    /// (repeatable; it always listens on a loopback port of its own).
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    #[command(flatten)]
+    ros2: Ros2Args,
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime> {
@@ -339,6 +333,7 @@ fn spawn_service(
     scenario: &Scenario,
     handle: &ShutdownHandle,
     state_dir: Option<&StateDir>,
+    ros2: Option<&Ros2Side>,
     tasks: &mut tokio::task::JoinSet<Result<(), firefield_services::ServiceError>>,
 ) -> Result<()> {
     let clock: Arc<dyn Clock> = Arc::new(WallClock);
@@ -364,13 +359,11 @@ fn spawn_service(
             tasks.spawn(run_planner(bus, clock, options, stop));
         }
         ServiceName::Sim => {
-            tasks.spawn(run_sim(
-                bus,
-                clock,
-                scenario.clone(),
-                SimOptions::new(Pace::RealTime),
-                stop,
-            ));
+            let mut options = SimOptions::new(Pace::RealTime);
+            if let Some(Ros2Side::Robot(ros2)) = ros2 {
+                options.ros2 = Some(ros2.clone());
+            }
+            tasks.spawn(run_sim(bus, clock, scenario.clone(), options, stop));
         }
         // Started by `run_until_stopped`, which binds its listener first.
         ServiceName::Gateway => {}
@@ -404,7 +397,15 @@ async fn run_until_stopped(
     tracing::info!(locators = ?bus.locators().await, "zenoh session open");
     let mut tasks = tokio::task::JoinSet::new();
     for &s in services {
-        spawn_service(s, &bus, &scenario, &handle, state_dir.as_ref(), &mut tasks)?;
+        spawn_service(
+            s,
+            &bus,
+            &scenario,
+            &handle,
+            state_dir.as_ref(),
+            ros2.as_ref(),
+            &mut tasks,
+        )?;
     }
     match ros2 {
         Some(Ros2Side::Edge(options)) => {
@@ -523,9 +524,14 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
     if a.state_dir.is_some() {
         bail!("--state-dir is for `firefield edge`: the robot keeps no state on disk");
     }
-    a.ros2.refuse("robot")?;
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Robot)?;
+    // With --ros2 the simulated Spot speaks ROS 2 as a driver would, and perception hears it
+    // through the robot side of the face.
+    let ros2 = a
+        .ros2
+        .options("firefield_perception", false, false)?
+        .map(Ros2Side::Robot);
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Sim, ServiceName::Perception],
         config,
@@ -533,7 +539,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         a.send_goal,
         None,
         None,
-        None,
+        ros2,
     ))?;
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
@@ -562,6 +568,8 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
     let options = DemoOptions {
         speedup: a.speedup.unwrap_or(if a.headless { 10.0 } else { 1.0 }),
         record: a.record.clone(),
+        ros2: a.ros2.options("firefield_edge", true, true)?,
+        listen: a.listen.clone(),
         ..DemoOptions::default()
     };
     let summary = if a.headless {

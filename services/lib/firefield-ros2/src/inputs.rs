@@ -228,12 +228,15 @@ impl RobotInputs {
     }
 
     /// `/tf` (`is_static` false) or `/tf_static`: every transform of the message that is valid
-    /// goes into the buffer; the invalid ones are counted (`bad_tf`) and the error of the first
-    /// returned.
-    pub fn on_tf(&mut self, msg: &TFMessage, is_static: bool) -> Result<(), InputError> {
+    /// goes into the buffer; the invalid ones are counted (`bad_tf`) and, if none was valid,
+    /// the error of the first returned. Out: the robot's pose at the stamp of each transform
+    /// of the body frame (the pose stream between frames).
+    pub fn on_tf(&mut self, msg: &TFMessage, is_static: bool) -> Result<Vec<Pose>, InputError> {
         let mut first = None;
+        let mut body_stamps = Vec::new();
+        let mut inserted = 0_usize;
         for t in &msg.transforms {
-            let stamped = convert::stamp_ns(t.header.stamp)
+            let one = convert::stamp_ns(t.header.stamp)
                 .map_err(InputError::from)
                 .and_then(|stamp| {
                     let tr = &t.transform;
@@ -246,14 +249,31 @@ impl RobotInputs {
                     };
                     self.tf
                         .insert(&s, is_static)
-                        .map_err(|e| InputError::Tf(e.to_string()))
+                        .map_err(|e| InputError::Tf(e.to_string()))?;
+                    Ok(stamp)
                 });
-            if let Err(e) = stamped {
-                *self.dropped.entry("bad_tf").or_default() += 1;
-                first.get_or_insert(e);
+            match one {
+                Ok(stamp) => {
+                    inserted += 1;
+                    if t.child_frame_id.trim_start_matches('/') == self.config.body_frame {
+                        body_stamps.push(stamp);
+                    }
+                }
+                Err(e) => {
+                    *self.dropped.entry("bad_tf").or_default() += 1;
+                    first.get_or_insert(e);
+                }
             }
         }
-        first.map_or(Ok(()), Err)
+        if let Some(e) = first {
+            if inserted == 0 {
+                return Err(e);
+            }
+        }
+        Ok(body_stamps
+            .into_iter()
+            .filter_map(|stamp| self.pose_at(stamp).ok().map(|(_, pose)| pose))
+            .collect())
     }
 
     /// A thermal `camera_info`.

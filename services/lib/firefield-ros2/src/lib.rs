@@ -9,4 +9,5 @@ pub mod convert;
 pub mod inputs;
 pub mod msg;
 pub mod rmw;
+pub mod sensors_out;
 pub mod tf;

@@ -212,7 +212,10 @@ impl Sim {
         Header::new(now_ns, frame_id, &self.robot)
     }
 
-    fn map_from_robot(&self) -> Transform {
+    /// The robot body's pose in the map (the state of the last [`Sim::step`]), as the sensor
+    /// messages carry it.
+    #[must_use]
+    pub fn map_from_robot(&self) -> Transform {
         Transform::from_translation_yaw([self.x_m, self.y_m, 0.0], self.yaw_rad)
     }
 
