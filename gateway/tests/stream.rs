@@ -177,6 +177,18 @@ async fn grids_are_throttled_to_the_rate_the_client_asks() {
         let (o, _) = common::grids(STAMP_NS + i);
         s.h.robot.occupancy.put(&o).await.unwrap();
     }
+    // Full grids are bulk and Zenoh drops a put its queue has no room for (the field's
+    // republish makes up for it): the newest is put again, as the republish would, until seen.
+    let republish = {
+        let occupancy = s.h.robot.occupancy.clone();
+        let (newest, _) = common::grids(last_stamp);
+        tokio::spawn(async move {
+            loop {
+                tokio::time::sleep(Duration::from_millis(500)).await;
+                occupancy.put(&newest).await.unwrap();
+            }
+        })
+    };
     let start = tokio::time::Instant::now();
     let mut stamps = Vec::new();
     loop {
@@ -186,6 +198,7 @@ async fn grids_are_throttled_to_the_rate_the_client_asks() {
             break;
         }
     }
+    republish.abort();
     let elapsed = start.elapsed();
     assert!(
         stamps.len() <= 2 + (elapsed.as_secs_f64() * 2.0) as usize,
