@@ -338,6 +338,26 @@ impl Planner {
     }
 }
 
+/// A 10 m map at T0 with a wall across the middle (column 50, rows 20 to 79), open at both
+/// ends; with `unknown`, its first cell unknown.
+fn wall_grid(robot: &RobotId, unknown: bool) -> Grid {
+    let spec = firefield_proto::msg::GridSpec {
+        width: 100,
+        height: 100,
+        resolution_m: 0.1,
+        origin_x_m: -5.0,
+        origin_y_m: -5.0,
+    };
+    let mut occ = vec![0.0f32; 100 * 100];
+    for row in 20..80 {
+        occ[row * 100 + 50] = 1.0;
+    }
+    if unknown {
+        occ[0] = f32::NAN;
+    }
+    Grid::occupancy_from_f32(Header::map(T0, robot), spec, &occ).unwrap()
+}
+
 /// A goal at T0.
 fn goal_at(robot: &RobotId, goal_id: &str, [x_m, y_m]: [f64; 2]) -> Goal {
     let h = Header::map(T0, robot);
@@ -470,21 +490,7 @@ fn planner_turns_a_goal_a_grid_and_a_pose_into_a_path() {
             goals,
         } = Planner::start(&hub, &client, PlannerOptions::default()).await;
         let robot = hub.robot_id().clone();
-        let spec = firefield_proto::msg::GridSpec {
-            width: 100,
-            height: 100,
-            resolution_m: 0.1,
-            origin_x_m: -5.0,
-            origin_y_m: -5.0,
-        };
-        let mut occ = vec![0.0f32; 100 * 100];
-        for row in 20..80 {
-            occ[row * 100 + 50] = 1.0; // a wall across the middle, open at both ends
-        }
-        grids
-            .put(&Grid::occupancy_from_f32(Header::map(T0, &robot), spec, &occ).unwrap())
-            .await
-            .unwrap();
+        grids.put(&wall_grid(&robot, false)).await.unwrap();
         poses
             .put(&Pose::new(Header::map(T0, &robot), -3.0, 0.0, 0.0, 0.0))
             .await
@@ -1440,19 +1446,7 @@ fn the_ros2_face_shows_rviz_the_map_and_fires_and_plans_its_goal() {
 /// at both ends, one unknown cell, and one 20 kW fire.
 fn wall_and_fire(robot: &RobotId) -> (Grid, firefield_proto::msg::Fires) {
     use firefield_proto::msg::{Fire, FireSource, Fires};
-    let spec = firefield_proto::msg::GridSpec {
-        width: 100,
-        height: 100,
-        resolution_m: 0.1,
-        origin_x_m: -5.0,
-        origin_y_m: -5.0,
-    };
-    let mut occ = vec![0.0f32; 100 * 100];
-    for row in 20..80 {
-        occ[row * 100 + 50] = 1.0;
-    }
-    occ[0] = f32::NAN; // unknown
-    let grid = Grid::occupancy_from_f32(Header::map(T0, robot), spec, &occ).unwrap();
+    let grid = wall_grid(robot, true);
     let fire = Fire {
         id: 4,
         x_m: -3.0,
