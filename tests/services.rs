@@ -1526,72 +1526,6 @@ fn goal_pose(x: f64, y: f64) -> firefield_ros2::msg::geometry_msgs::PoseStamped 
     }
 }
 
-/// A ROS 2 header at `stamp_ns` in `frame`.
-fn ros_header(stamp_ns: u64, frame: &str) -> firefield_ros2::msg::std_msgs::Header {
-    firefield_ros2::convert::header(stamp_ns, frame).unwrap()
-}
-
-/// `parent_from_child` as a ROS 2 transform at `stamp_ns`.
-fn ros_tf(
-    stamp_ns: u64,
-    parent: &str,
-    child: &str,
-    t: &firefield_proto::msg::Transform,
-) -> firefield_ros2::msg::geometry_msgs::TransformStamped {
-    use firefield_ros2::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-    let [x, y, z] = t.translation_m;
-    let [qx, qy, qz, qw] = t.rotation_xyzw;
-    TransformStamped {
-        header: ros_header(stamp_ns, parent),
-        child_frame_id: child.into(),
-        transform: Transform {
-            translation: Vector3 { x, y, z },
-            rotation: Quaternion {
-                x: qx,
-                y: qy,
-                z: qz,
-                w: qw,
-            },
-        },
-    }
-}
-
-/// A camera's `camera_info` (plumb_bob) from firefield's intrinsics.
-fn ros_camera_info(
-    stamp_ns: u64,
-    frame: &str,
-    (width, height): (u32, u32),
-    k: &firefield_proto::msg::Intrinsics,
-) -> firefield_ros2::msg::sensor_msgs::CameraInfo {
-    firefield_ros2::msg::sensor_msgs::CameraInfo {
-        header: ros_header(stamp_ns, frame),
-        width,
-        height,
-        distortion_model: "plumb_bob".into(),
-        d: k.distortion.to_vec(),
-        k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
-        ..Default::default()
-    }
-}
-
-/// A `16UC1` image of little-endian u16 pixels.
-fn ros_image_u16(
-    stamp_ns: u64,
-    frame: &str,
-    (width, height): (u32, u32),
-    data: &[u8],
-) -> firefield_ros2::msg::sensor_msgs::Image {
-    firefield_ros2::msg::sensor_msgs::Image {
-        header: ros_header(stamp_ns, frame),
-        height,
-        width,
-        encoding: "16UC1".into(),
-        is_bigendian: 0,
-        step: width * 2,
-        data: data.to_vec(),
-    }
-}
-
 /// A Spot's ROS 2 driver as the robot side takes it: the simulated Spot's thermal and depth
 /// frames as `16UC1` images (decikelvin, millimetres) with their camera infos, the mounts on
 /// `/tf_static` and the body's pose on `/tf`. Perception, fed through the ROS 2 face, finds the
@@ -1711,27 +1645,19 @@ impl SpotDriver {
         d: &firefield_proto::msg::DepthImage,
     ) {
         use firefield_ros2::msg::tf2_msgs::TFMessage;
-        assert_eq!(t.encoding, firefield_proto::msg::ThermalEncoding::CountsU16);
-        assert!((d.depth_scale_m - 0.001).abs() < 1e-12);
+        use firefield_ros2::sensors_out;
+        let (thermal, thermal_info, thermal_mount) = sensors_out::thermal(t, "body").unwrap();
+        let (depth, depth_info, depth_mount) = sensors_out::depth(d, "body").unwrap();
+        assert_eq!(thermal.encoding, "16UC1", "decikelvin counts");
         let mounts = TFMessage {
-            transforms: vec![
-                ros_tf(now, "body", &t.frame_id, &t.robot_from_thermal),
-                ros_tf(now, "body", &d.frame_id, &d.robot_from_depth),
-            ],
+            transforms: vec![thermal_mount, depth_mount],
         };
-        let pose = TFMessage {
-            transforms: vec![ros_tf(now, "map", "body", &t.map_from_robot)],
-        };
-        let (ts, ds) = ((t.width, t.height), (d.width, d.height));
         self.tf_static.put(&mounts).await.unwrap();
+        let pose = sensors_out::pose_tf(now, "map", "body", &t.map_from_robot).unwrap();
         self.tf.put(&pose).await.unwrap();
-        let info = ros_camera_info(now, &t.frame_id, ts, &t.intrinsics);
-        self.thermal_info.put(&info).await.unwrap();
-        let info = ros_camera_info(now, &d.frame_id, ds, &d.intrinsics);
-        self.depth_info.put(&info).await.unwrap();
-        let image = ros_image_u16(now, &t.frame_id, ts, &t.data);
-        self.thermal.put(&image).await.unwrap();
-        let image = ros_image_u16(now, &d.frame_id, ds, &d.data);
-        self.depth.put(&image).await.unwrap();
+        self.thermal_info.put(&thermal_info).await.unwrap();
+        self.depth_info.put(&depth_info).await.unwrap();
+        self.thermal.put(&thermal).await.unwrap();
+        self.depth.put(&depth).await.unwrap();
     }
 }
