@@ -1164,7 +1164,8 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
         .await
         .unwrap();
         let spec = GridSpec::square(20.0, 0.1, None).unwrap();
-        let (handle, task) = start_field(&hub, &client, spec).await;
+        let clock = SimClock::new(T0);
+        let (handle, task) = start_field_on(&hub, &client, spec, clock.clone()).await;
         let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 8).await.unwrap();
         let mut live_steps = hub.subscribe(topic::FIELD_STEPS, 256).await.unwrap();
         let (poses, lidar) = scan_publishers(&hub).await;
@@ -1193,9 +1194,14 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
         poses.put(&pose).await.unwrap();
         let grid = within("the occupancy after the six scans", async {
             loop {
-                let g = occupancy.recv().await.unwrap();
-                if g.stamp_ns == last {
-                    break g;
+                match tokio::time::timeout(Duration::from_secs(3), occupancy.recv()).await {
+                    Ok(g) if g.as_ref().unwrap().stamp_ns == last => break g.unwrap(),
+                    Ok(_) => {}
+                    // The grid is a bulk put, which Zenoh drops when its queue is full; on the
+                    // frozen clock nothing would come again. Time moves on, as it does on a
+                    // robot, and the field's republish brings the grid (the re-run follows that
+                    // step as it follows the others).
+                    Err(_) => clock.advance_ns(2_500_000_000),
                 }
             }
         })
