@@ -59,6 +59,8 @@ pub struct BusConfig {
     /// The router's access control by certificate role ([`crate::tls::access_control`]);
     /// needs [`BusConfig::tls`].
     pub access_control: bool,
+    /// The ROS 2 domains the access control opens (the ROS 2 face's, docs/ros2.md).
+    pub ros2_domains: Vec<u32>,
 }
 
 impl BusConfig {
@@ -76,6 +78,7 @@ impl BusConfig {
             history_timeout: DEFAULT_HISTORY_TIMEOUT,
             tls: None,
             access_control: false,
+            ros2_domains: Vec::new(),
         }
     }
 
@@ -172,7 +175,7 @@ impl BusConfig {
                         .to_owned(),
                 });
             }
-            let acl = crate::tls::access_control().to_string();
+            let acl = crate::tls::access_control(&self.ros2_domains).to_string();
             insert(&mut config, "access_control", &acl, "access control", "on")?;
         }
         let key = "scouting/multicast/enabled";

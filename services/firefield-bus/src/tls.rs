@@ -162,13 +162,43 @@ impl Tls {
     }
 }
 
+/// The key expressions of ROS 2 domain `domain` as rmw_zenoh uses them: the data keys
+/// (`<domain>/<topic>/<type>/<hash>`), zenoh-ext's `@adv` keys below them (the
+/// TRANSIENT_LOCAL caches, publisher and subscriber detection, heartbeats; a `@` chunk is
+/// matched only by name, not by `**`), and the graph's liveliness tokens (`@ros2_lv/<domain>/...`).
+#[must_use]
+pub fn ros2_keys(domain: u32) -> Vec<String> {
+    vec![
+        format!("{domain}/**"),
+        format!("{domain}/**/@adv/**"),
+        format!("@ros2_lv/{domain}/**"),
+    ]
+}
+
+/// Whether `role` may take part in a ROS 2 graph beside the firefield keys: the robot (its
+/// drivers' sensors and TF), the edge (the face's maps, fires and plan) and operators (RViz2's
+/// goals). A viewer watches only.
+#[must_use]
+pub const fn speaks_ros2(role: Role) -> bool {
+    !matches!(role, Role::Viewer)
+}
+
 /// The router's access control: deny by default; every role may subscribe, query and
 /// receive everything under `firefield/`, and publish (put, delete, answer queries, declare
 /// liveliness tokens) only on [`Role::publishes`]. Subjects are matched by the common name of
 /// their TLS certificate, so it applies to `tls/` links.
+///
+/// For each of `ros2_domains` (the ROS 2 face's), every role may also receive and subscribe
+/// the domain's keys ([`ros2_keys`]), and the roles that [`speaks_ros2`] may publish on them:
+/// ROS 2 topics are not split by role (a Spot driver's topics are its own to name).
 #[must_use]
-pub fn access_control() -> serde_json::Value {
-    let all = keys::fleet_all();
+pub fn access_control(ros2_domains: &[u32]) -> serde_json::Value {
+    let mut all = vec![keys::fleet_all()];
+    let mut ros2 = Vec::new();
+    for &domain in ros2_domains {
+        ros2.extend(ros2_keys(domain));
+    }
+    all.extend(ros2.iter().cloned());
     let mut rules = vec![
         serde_json::json!({
             "id": "receive",
@@ -178,7 +208,7 @@ pub fn access_control() -> serde_json::Value {
                 "put", "delete", "query", "reply", "declare_subscriber", "declare_queryable",
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"
             ],
-            "key_exprs": [all],
+            "key_exprs": all,
         }),
         serde_json::json!({
             "id": "subscribe",
@@ -187,7 +217,7 @@ pub fn access_control() -> serde_json::Value {
             "messages": [
                 "declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"
             ],
-            "key_exprs": [all],
+            "key_exprs": all,
         }),
     ];
     let mut subjects = Vec::new();
@@ -198,9 +228,12 @@ pub fn access_control() -> serde_json::Value {
             "cert_common_names": [role.as_str()],
         }));
         let mut granted = vec!["receive".to_owned(), "subscribe".to_owned()];
-        if !role.publishes().is_empty() {
+        let mut keys = role.publishes();
+        if speaks_ros2(role) {
+            keys.extend(ros2.iter().cloned());
+        }
+        if !keys.is_empty() {
             let id = format!("publish as {role}");
-            let keys = role.publishes();
             rules.push(serde_json::json!({
                 "id": id,
                 "permission": "allow",

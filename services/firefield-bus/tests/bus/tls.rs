@@ -283,3 +283,136 @@ async fn roles_publish_only_their_own_keys_and_strangers_cannot_connect() {
         within("close", bus.close()).await;
     }
 }
+
+/// A ROS 2 goal from RViz2 (`/goal_pose`).
+fn goal_pose() -> firefield_ros2::msg::geometry_msgs::PoseStamped {
+    let mut g = firefield_ros2::msg::geometry_msgs::PoseStamped::default();
+    g.header.frame_id = "map".into();
+    g.pose.position.x = 3.0;
+    g.pose.orientation.w = 1.0;
+    g
+}
+
+// The ROS 2 face behind the router's access control: the edge's latched map reaches a viewer
+// that subscribes late (through zenoh-ext's `@adv` keys), an operator's RViz2 may send a goal,
+// a viewer may not.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_acl_opens_the_ros2_domain_of_the_face_to_the_roles_that_speak_it() {
+    use firefield_ros2::msg::geometry_msgs::PoseStamped;
+    use firefield_ros2::msg::nav_msgs::OccupancyGrid;
+    use firefield_ros2::rmw::Qos;
+
+    let tmp = tempfile::tempdir().unwrap();
+    make_certs(tmp.path(), &[], false).unwrap();
+    let router_config = BusConfig {
+        ros2_domains: vec![7],
+        ..router_config(tmp.path())
+    };
+    let router = within("the router", Bus::open(&router_config))
+        .await
+        .unwrap();
+    let locators = within("locators", router.locators()).await;
+    let config = router.publisher(topic::FIELD_CONFIG, true).await.unwrap();
+    config.put(&field_config()).await.unwrap();
+    let probe = within("the router's node", router.ros2_node(7, "/", "probe"))
+        .await
+        .unwrap();
+    let mut goals = probe
+        .subscriber::<PoseStamped>("/goal_pose", Qos::default_profile(), 8)
+        .await
+        .unwrap();
+
+    // The edge's face, a client of the router here, publishes the map (TRANSIENT_LOCAL).
+    let edge = within(
+        "the edge's session",
+        Bus::open(&client_config(tmp.path(), Role::Edge, &locators)),
+    )
+    .await
+    .unwrap();
+    let face = within("the face's node", edge.ros2_node(7, "/", "firefield_edge"))
+        .await
+        .unwrap();
+    let maps = face
+        .publisher::<OccupancyGrid>("/firefield/occupancy", Qos::map())
+        .await
+        .unwrap();
+    let mut map = OccupancyGrid::default();
+    map.header.frame_id = "map".into();
+    map.info.width = 2;
+    map.info.height = 1;
+    map.info.resolution = 0.5;
+    map.data = vec![0, 100];
+    maps.put(&map).await.unwrap();
+    barrier(&edge).await;
+
+    // A viewer (RViz2 for watching) started after it gets the map from the edge's cache.
+    let viewer = within(
+        "the viewer's session",
+        Bus::open(&client_config(tmp.path(), Role::Viewer, &locators)),
+    )
+    .await
+    .unwrap();
+    let rviz = within("the viewer's node", viewer.ros2_node(7, "/", "rviz"))
+        .await
+        .unwrap();
+    let mut late = rviz
+        .subscriber::<OccupancyGrid>("/firefield/occupancy", Qos::map(), 2)
+        .await
+        .unwrap();
+    let got = within("the latched map through the ACL", late.recv())
+        .await
+        .unwrap();
+    assert_eq!(got.msg, map);
+
+    // The viewer's goal is refused at the router; the operator's passes.
+    let viewer_goals = rviz
+        .publisher::<PoseStamped>("/goal_pose", Qos::default_profile())
+        .await
+        .unwrap();
+    viewer_goals.put(&goal_pose()).await.unwrap();
+    barrier(&viewer).await;
+    assert!(goals.try_recv().is_none(), "a viewer published /goal_pose");
+    let operator = within(
+        "the operator's session",
+        Bus::open(&client_config(tmp.path(), Role::Operator, &locators)),
+    )
+    .await
+    .unwrap();
+    let operator_rviz = within("the operator's node", operator.ros2_node(7, "/", "rviz"))
+        .await
+        .unwrap();
+    let operator_goals = operator_rviz
+        .publisher::<PoseStamped>("/goal_pose", Qos::default_profile())
+        .await
+        .unwrap();
+    let got = within("the operator's goal", async {
+        loop {
+            // Until the router's subscription has reached the operator's session.
+            operator_goals.put(&goal_pose()).await.unwrap();
+            let wait = std::time::Duration::from_millis(500);
+            if let Ok(Some(g)) = tokio::time::timeout(wait, goals.recv()).await {
+                break g;
+            }
+        }
+    })
+    .await;
+    assert_eq!(got.msg, goal_pose());
+}
+
+#[test]
+fn the_acl_names_the_ros2_keys_only_of_the_domains_it_is_given() {
+    let closed = firefield_bus::tls::access_control(&[]).to_string();
+    assert!(!closed.contains("@ros2_lv"), "{closed}");
+    let open = firefield_bus::tls::access_control(&[3]).to_string();
+    for key in firefield_bus::tls::ros2_keys(3) {
+        assert!(open.contains(&format!("\"{key}\"")), "{key}: {open}");
+    }
+    // Every key expression in it is one Zenoh accepts.
+    let acl: serde_json::Value = serde_json::from_str(&open).unwrap();
+    for rule in acl["rules"].as_array().unwrap() {
+        for key in rule["key_exprs"].as_array().unwrap() {
+            let key = key.as_str().unwrap();
+            assert!(zenoh::key_expr::KeyExpr::try_from(key).is_ok(), "{key}");
+        }
+    }
+}

@@ -155,6 +155,23 @@ enum Ros2Side {
     Robot(firefield_services::Ros2Options),
 }
 
+impl Ros2Side {
+    fn domain(&self) -> u32 {
+        match self {
+            Self::Edge(o) | Self::Robot(o) => o.domain,
+        }
+    }
+}
+
+/// The session's configuration with the ROS 2 face's domain opened in the access control (an
+/// edge with --tls-dir enforces it).
+fn with_ros2_acl(mut config: BusConfig, ros2: Option<&Ros2Side>) -> BusConfig {
+    if let Some(side) = ros2 {
+        config.ros2_domains.push(side.domain());
+    }
+    config
+}
+
 /// Which scenario: a built-in name or a TOML file.
 fn scenario(name: &str) -> Result<Scenario> {
     if let Some(s) = Scenario::builtin(name) {
@@ -508,6 +525,7 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
             None
         }
     };
+    let config = with_ros2_acl(config, ros2.as_ref());
     runtime()?.block_on(run_until_stopped(
         &[a.service],
         config,
@@ -532,6 +550,7 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
         .ros2
         .options("firefield_perception", false, false)?
         .map(Ros2Side::Robot);
+    let config = with_ros2_acl(config, ros2.as_ref());
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Sim, ServiceName::Perception],
         config,
@@ -551,6 +570,7 @@ pub fn edge(a: &SplitArgs) -> Result<Outcome> {
         .ros2
         .options("firefield_edge", true, true)?
         .map(Ros2Side::Edge);
+    let config = with_ros2_acl(config, ros2.as_ref());
     runtime()?.block_on(run_until_stopped(
         &[ServiceName::Field, ServiceName::Planner],
         config,
