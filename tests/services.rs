@@ -1442,10 +1442,149 @@ fn the_ros2_face_shows_rviz_the_map_and_fires_and_plans_its_goal() {
             refused.message
         );
 
+        record_the_outputs_late(&client, &map, &plan).await;
+
         face_handle.stop();
         within("the face to stop", face).await.unwrap().unwrap();
         stop_service(&handle, task, "the planner to stop").await;
     });
+}
+
+/// `record --ros2` started after the face published still gets the map, the fires and the plan
+/// (they are TRANSIENT_LOCAL), into a bag that rosbags and the mcap ROS 2 reader open.
+async fn record_the_outputs_late(
+    client: &BusConfig,
+    map: &firefield_ros2::msg::nav_msgs::OccupancyGrid,
+    plan: &firefield_ros2::msg::nav_msgs::Path,
+) {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = tmp.path().join("outputs.mcap");
+    let recorder_bus = within("the recorder's session", Bus::open(client))
+        .await
+        .unwrap();
+    let options = firefield_record::BagRecordOptions {
+        domain: 0,
+        config: firefield_ros2::config::Ros2Config::default(),
+        node_name: "firefield_recorder".into(),
+    };
+    let recorder = within(
+        "the recorder",
+        firefield_record::BagRecorder::start(&recorder_bus, &bag, options),
+    )
+    .await
+    .unwrap();
+    within("the latched outputs in the bag", async {
+        let wanted = [
+            "/firefield/occupancy",
+            "/firefield/fires",
+            "/firefield/plan",
+        ];
+        while !wanted.iter().all(|t| recorder.counts().contains_key(*t)) {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let stats = within("the bag to finish", recorder.stop()).await.unwrap();
+    assert!(stats.messages >= 3, "{stats:?}");
+    assert_bag_holds(&bag, map, plan);
+}
+
+/// The bag of `record --ros2`: ros2msg schemas and cdr channels, the map and the plan as the
+/// face sent them; and what rosbags and mcap-ros2-support read in it
+/// (`tests/python/read_bag.py`).
+fn assert_bag_holds(
+    bag: &std::path::Path,
+    map: &firefield_ros2::msg::nav_msgs::OccupancyGrid,
+    plan: &firefield_ros2::msg::nav_msgs::Path,
+) {
+    use firefield_ros2::msg::nav_msgs::{OccupancyGrid, Path as RosPath};
+    let info = firefield_record::info(bag).unwrap();
+    assert!(firefield_record::ros2bag::is_rosbag2(&info), "{info:?}");
+    for c in &info.channels {
+        assert_eq!(c.message_encoding, "cdr", "{c:?}");
+        assert_eq!(c.schema_encoding.as_deref(), Some("ros2msg"), "{c:?}");
+    }
+    let schema = |topic: &str| {
+        info.channels
+            .iter()
+            .find(|c| c.topic == topic)
+            .and_then(|c| c.schema_name.clone())
+    };
+    assert_eq!(
+        schema("/firefield/occupancy").as_deref(),
+        Some("nav_msgs/msg/OccupancyGrid")
+    );
+    assert_eq!(
+        schema("/firefield/plan").as_deref(),
+        Some("nav_msgs/msg/Path")
+    );
+    let messages: Vec<_> = firefield_record::messages(bag)
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    let last = |topic: &str| {
+        messages
+            .iter()
+            .rev()
+            .find(|m| m.topic == topic)
+            .unwrap_or_else(|| panic!("no {topic} in the bag"))
+    };
+    let got_map: OccupancyGrid =
+        firefield_ros2::msg::decode(&last("/firefield/occupancy").data).unwrap();
+    assert_eq!(&got_map, map);
+    let got_plan: RosPath = firefield_ros2::msg::decode(&last("/firefield/plan").data).unwrap();
+    assert_eq!(&got_plan, plan);
+
+    let python = std::env::var("FIREFIELD_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/read_bag.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(bag)
+        .output()
+        .unwrap_or_else(|e| panic!("{python}: {e}"));
+    assert!(
+        out.status.success(),
+        "{python} {}: {} (pip install rosbags==0.11.9 mcap-ros2-support==0.6.0, as .ci/run does)",
+        script.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for reader in ["rosbags", "mcap_ros2"] {
+        let occupancy = &read[reader]["/firefield/occupancy"]["last"];
+        assert_eq!(occupancy["width"], map.info.width, "{reader}: {read}");
+        assert_eq!(occupancy["height"], map.info.height, "{reader}: {read}");
+        assert_eq!(occupancy["frame_id"], "map", "{reader}: {read}");
+        let path = &read[reader]["/firefield/plan"]["last"];
+        assert_eq!(path["poses"], plan.poses.len(), "{reader}: {read}");
+        let fires = &read[reader]["/firefield/fires"]["last"];
+        assert!(fires["markers"].as_u64().unwrap() >= 3, "{reader}: {read}");
+    }
+    let occupancy = &read["rosbags"]["/firefield/occupancy"];
+    assert_eq!(occupancy["type"], "nav_msgs/msg/OccupancyGrid", "{read}");
+    assert_eq!(occupancy["durability"], "transient_local", "{read}");
+    assert_eq!(occupancy["reliability"], "reliable", "{read}");
+    // What `ros2 bag info` reads of a single-file bag: the profile, the channels' type hashes
+    // and the `rosbag2` metadata record.
+    let hash = firefield_ros2::msg::type_hash::<OccupancyGrid>();
+    assert_eq!(read["profile"], "ros2", "{read}");
+    assert_eq!(
+        read["topic_type_hash"]["/firefield/occupancy"], hash,
+        "{read}"
+    );
+    let meta = &read["rosbag2"];
+    assert_eq!(meta["version"], 9, "{read}");
+    assert_eq!(meta["storage_identifier"], "mcap", "{read}");
+    assert_eq!(meta["message_count"], read["message_count"], "{read}");
+    let topic = &meta["topics"]["/firefield/occupancy"];
+    assert_eq!(topic["type"], "nav_msgs/msg/OccupancyGrid", "{read}");
+    assert_eq!(topic["hash"], hash, "{read}");
+    assert_eq!(
+        topic["count"], read["rosbags"]["/firefield/occupancy"]["count"],
+        "{read}"
+    );
+    assert_eq!(topic["qos"][0]["durability"], "transient_local", "{read}");
+    assert_eq!(topic["qos"][0]["depth"], 1, "{read}");
 }
 
 /// The field's outputs for the ROS 2 face's test: a wall across the middle of a 10 m map, open

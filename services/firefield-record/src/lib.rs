@@ -12,6 +12,8 @@
 //!   no plugin (grids, fires, path, robot, thermal cloud, the robot's transform).
 //! - [`messages`] reads a recording back in order (for replay); [`McapWriter`] writes one the
 //!   way the recorder does, on a clock of the caller's.
+//! - [`ros2bag`]: rosbag2 recordings in MCAP storage (`ros2 bag record -s mcap`), written by
+//!   `firefield record --ros2` and replayed by `firefield replay`.
 //!
 //! ```no_run
 //! # async fn demo(bus: &firefield_bus::Bus) -> Result<(), firefield_record::RecordError> {
@@ -26,13 +28,16 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+mod bag_recorder;
 mod error;
 pub mod foxglove;
 mod info;
 mod read;
 mod recorder;
+pub mod ros2bag;
 pub mod schema;
 
+pub use bag_recorder::{BagRecordOptions, BagRecorder};
 pub use error::RecordError;
 pub use info::{ChannelInfo, Info, RecoverStats, info, recover, recover_with_progress};
 pub use read::{Messages, Recorded, RecordedSchema, messages};

@@ -19,8 +19,19 @@ pub struct RecordArgs {
     #[command(flatten)]
     net: NetArgs,
     /// The key expression to record.
-    #[arg(long, default_value = "firefield/**")]
+    #[arg(long, default_value = "firefield/**", conflicts_with = "ros2")]
     keys: String,
+    /// Record the ROS 2 face's outputs (occupancy, heat flux, fires, plan) instead, as a
+    /// rosbag2 MCAP (ros2msg schemas, cdr) that `ros2 bag info` and the mcap ROS 2 readers
+    /// open.
+    #[arg(long)]
+    ros2: bool,
+    /// With --ros2: the face's topic names and namespace, a TOML file (docs/ros2.md).
+    #[arg(long, value_name = "FILE.toml", requires = "ros2")]
+    ros2_config: Option<PathBuf>,
+    /// With --ros2: the ROS domain (default: the file's, else ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N", requires = "ros2")]
+    ros2_domain: Option<u32>,
     /// Stop after this many seconds (default: at SIGINT/SIGTERM).
     #[arg(long, value_parser = crate::args::positive)]
     duration_s: Option<f64>,
@@ -48,7 +59,61 @@ pub enum McapCommand {
     },
 }
 
+/// Until `--duration-s` or SIGINT/SIGTERM.
+async fn until_stopped(duration_s: Option<f64>) {
+    match duration_s {
+        Some(s) => {
+            tokio::select! {
+                () = tokio::time::sleep(Duration::from_secs_f64(s)) => {}
+                () = firefield_bus::shutdown_signal() => {}
+            }
+        }
+        None => firefield_bus::shutdown_signal().await,
+    }
+}
+
+/// `record --ros2`: the ROS 2 outputs into a rosbag2 MCAP.
+fn record_ros2(a: &RecordArgs) -> Result<Outcome> {
+    let ros2 = match &a.ros2_config {
+        Some(path) => firefield_ros2::config::Ros2Config::load(path)?,
+        None => firefield_ros2::config::Ros2Config::default(),
+    };
+    let env = std::env::var("ROS_DOMAIN_ID").ok();
+    let domain = ros2.domain(a.ros2_domain, env.as_deref())?;
+    let config = a.net.config("spot1")?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let stats = runtime.block_on(async {
+        firefield_bus::init_tracing();
+        let bus = Bus::open(&config).await?;
+        let options = firefield_record::BagRecordOptions {
+            domain,
+            config: ros2,
+            node_name: "firefield_recorder".into(),
+        };
+        let recorder = firefield_record::BagRecorder::start(&bus, &a.out, options).await?;
+        until_stopped(a.duration_s).await;
+        let stats = recorder.stop().await;
+        bus.close().await;
+        anyhow::Ok(stats?)
+    })?;
+    Outcome::new(
+        &json!({
+            "out": stats.path,
+            "format": "rosbag2",
+            "domain": domain,
+            "messages": stats.messages,
+            "topics": stats.topics,
+        }),
+        a.json,
+    )
+}
+
 pub fn record(a: &RecordArgs) -> Result<Outcome> {
+    if a.ros2 {
+        return record_ros2(a);
+    }
     let config = a.net.config("spot1")?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -62,15 +127,7 @@ pub fn record(a: &RecordArgs) -> Result<Outcome> {
         };
         let recorder = Recorder::start(&bus, &a.out, options).await?;
         tracing::info!(file = %a.out.display(), keys = %a.keys, "recording");
-        match a.duration_s {
-            Some(s) => {
-                tokio::select! {
-                    () = tokio::time::sleep(Duration::from_secs_f64(s)) => {}
-                    () = firefield_bus::shutdown_signal() => {}
-                }
-            }
-            None => firefield_bus::shutdown_signal().await,
-        }
+        until_stopped(a.duration_s).await;
         let stats = recorder.stop().await?;
         bus.close().await;
         anyhow::Ok(stats)
