@@ -1,5 +1,9 @@
 //! `firefield replay`: a recorded mission's inputs back onto Zenoh with their original timing,
-//! and (`--run-edge`) the field and planner re-run on them, deterministically.
+//! and (`--run-edge`) the field and planner re-run on them, deterministically. A rosbag2
+//! recording of a robot's ROS 2 sensors ([`bag`]) runs through the robot side, perception,
+//! field and planner.
+
+mod bag;
 
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -23,9 +27,10 @@ use firefield_record::{McapWriter, Recorded, foxglove};
 use super::services::NetArgs;
 use crate::output::Outcome;
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
-    /// The recording (an MCAP file written by `firefield record` or `demo --record`).
+    /// The recording: an MCAP file written by `firefield record` or `demo --record`, or a
+    /// rosbag2 recording in MCAP storage (the .mcap file, or the bag's directory).
     file: PathBuf,
     /// Times faster than recorded (default 1: the original timing).
     #[arg(long, value_parser = crate::args::positive, conflicts_with = "max_speed")]
@@ -39,9 +44,28 @@ pub struct ReplayArgs {
     /// produce (deterministic: see the README's MCAP section).
     #[arg(long)]
     run_edge: bool,
-    /// With --run-edge: record the replayed inputs and the edge's outputs to this MCAP file.
-    #[arg(long, requires = "run_edge", value_name = "OUT.mcap")]
+    /// With --run-edge (or a rosbag2 bag): record the replayed inputs and the edge's outputs
+    /// to this MCAP file.
+    #[arg(long, value_name = "OUT.mcap")]
     record: Option<PathBuf>,
+    /// A rosbag2 bag: its topic names, frames and thermal scaling (docs/ros2.md); the
+    /// defaults otherwise.
+    #[arg(long, value_name = "FILE.toml")]
+    ros2_config: Option<PathBuf>,
+    /// A rosbag2 bag: a goal X,Y (map frame) for the planner from the bag's start (beside any
+    /// `/goal_pose` in it).
+    #[arg(long, value_name = "X,Y", value_parser = crate::args::xy, allow_hyphen_values = true)]
+    goal: Option<(f64, f64)>,
+    /// A rosbag2 bag: the side of the square map, m (a firefield recording carries its map).
+    #[arg(long, default_value_t = 20.0, value_parser = crate::args::positive)]
+    size_m: f64,
+    /// A rosbag2 bag: the cell size, m.
+    #[arg(long, default_value_t = 0.1, value_parser = crate::args::positive)]
+    resolution_m: f64,
+    /// A rosbag2 bag: map coordinates X,Y of the outer corner of cell (0, 0); by default the
+    /// map is centred on the origin of the map frame.
+    #[arg(long, value_name = "X,Y", value_parser = crate::args::xy, allow_hyphen_values = true)]
+    origin: Option<(f64, f64)>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -171,6 +195,9 @@ struct ReplayStats {
     /// With --run-edge: recorded inputs the nodes refused (as the live services did).
     #[serde(skip_serializing_if = "Option::is_none")]
     node_refused: Option<u64>,
+    /// A rosbag2 bag: what the robot side, perception and the goals made of it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ros2: Option<bag::BagStats>,
 }
 
 impl Followed {
@@ -201,18 +228,53 @@ struct Followed {
     missing_inputs: u64,
 }
 
+/// The MCAP file of `path`: the path itself, or the single `.mcap` file of a bag directory.
+fn bag_file(path: &Path) -> Result<PathBuf> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let mut found = Vec::new();
+    for entry in
+        std::fs::read_dir(path).with_context(|| format!("cannot read {}", path.display()))?
+    {
+        let p = entry?.path();
+        if p.extension().is_some_and(|e| e == "mcap") {
+            found.push(p);
+        }
+    }
+    match found.as_slice() {
+        [one] => Ok(one.clone()),
+        [] => bail!("{} holds no .mcap file to replay", path.display()),
+        _ => bail!(
+            "{} holds {} .mcap files: give the one to replay",
+            path.display(),
+            found.len()
+        ),
+    }
+}
+
 pub fn run(a: &ReplayArgs) -> Result<Outcome> {
     let speed = if a.max_speed {
         None
     } else {
         Some(a.speed.unwrap_or(1.0))
     };
+    let file = bag_file(&a.file)?;
+    let a = &ReplayArgs { file, ..a.clone() };
     // Fails with the reason when the file is missing or not MCAP, before any network.
     let info = firefield_record::info(&a.file)?;
     if info.message_count == 0 {
         if let Some(reason) = &info.truncated {
             bail!("cannot read {}: {reason}", a.file.display());
         }
+    }
+    if firefield_record::ros2bag::is_rosbag2(&info) {
+        return run_bag(a, speed);
+    }
+    if a.record.is_some() && !a.run_edge {
+        bail!(
+            "--record needs --run-edge on a firefield recording (the edge's outputs are what it records)"
+        );
     }
     let first = survey(&a.file, None)?;
     let first_robot = first
@@ -245,13 +307,51 @@ pub fn run(a: &ReplayArgs) -> Result<Outcome> {
     Outcome::new(&stats, a.json)
 }
 
+/// A rosbag2 bag: the robot side, perception, field and planner on its ROS 2 inputs.
+fn run_bag(a: &ReplayArgs, speed: Option<f64>) -> Result<Outcome> {
+    let config = match &a.ros2_config {
+        Some(path) => firefield_ros2::config::Ros2Config::load(path)?,
+        None => firefield_ros2::config::Ros2Config::default(),
+    };
+    let (ox, oy) = a.origin.unwrap_or((-0.5 * a.size_m, -0.5 * a.size_m));
+    let cells = (a.size_m / a.resolution_m).round();
+    if !(1.0..=20_000.0).contains(&cells) {
+        bail!(
+            "a {} m map at {} m is {cells} cells a side: give from 1 to 20000",
+            a.size_m,
+            a.resolution_m
+        );
+    }
+    let spec = GridSpec::new(cells as usize, cells as usize, a.resolution_m, ox, oy)?;
+    let bus_config = a.net.config("spot1")?;
+    let robot = bus_config.robot_id.clone();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let stats = runtime.block_on(async {
+        firefield_bus::init_tracing();
+        let bus = Bus::open(&bus_config).await?;
+        let result = bag::replay_bag(a, &bus, &robot, config, spec, speed).await;
+        bus.close().await;
+        result
+    })?;
+    Outcome::new(&stats, a.json)
+}
+
 /// Raw publishers, one per key, putting the recorded bytes as they were.
 struct Raw<'a> {
     bus: &'a Bus,
     publishers: HashMap<String, RawPublisher>,
 }
 
-impl Raw<'_> {
+impl<'a> Raw<'a> {
+    fn new(bus: &'a Bus) -> Self {
+        Self {
+            bus,
+            publishers: HashMap::new(),
+        }
+    }
+
     async fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<()> {
         if !self.publishers.contains_key(key) {
             let publisher = self.bus.raw_publisher(key).await?;
@@ -304,10 +404,7 @@ async fn replay(
     follow: Follow,
     speed: Option<f64>,
 ) -> Result<ReplayStats> {
-    let mut raw = Raw {
-        bus,
-        publishers: HashMap::new(),
-    };
+    let mut raw = Raw::new(bus);
     if !a.run_edge {
         wait_for_the_edge(bus, robot).await?;
     }
