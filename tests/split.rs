@@ -281,6 +281,75 @@ fn an_operator_tool_with_only_connect_sees_the_robot_through_the_edge() {
             "the recording lacks {key}: {topics:?}"
         );
     }
+    // And `firefield foxglove` so started shows the edge's map to the Foxglove app.
+    foxglove_with_only_connect(&endpoint);
+}
+
+/// `firefield foxglove --connect endpoint`: a WebSocket client speaking the Foxglove protocol
+/// lists the channels, subscribes to the occupancy grid and decodes one.
+fn foxglove_with_only_connect(endpoint: &str) {
+    use futures_util::{SinkExt as _, StreamExt as _};
+    use tokio_tungstenite::tungstenite::Message;
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest as _;
+
+    let addr = format!("127.0.0.1:{}", free_port());
+    let _server = spawn(&[
+        "foxglove",
+        "--listen",
+        &addr,
+        "--connect",
+        endpoint,
+        "--zenoh-listen",
+        "tcp/127.0.0.1:0",
+    ]);
+    runtime().block_on(async {
+        let grid = tokio::time::timeout(Duration::from_secs(60), async {
+            let mut socket = loop {
+                let mut request = format!("ws://{addr}/").into_client_request().unwrap();
+                request.headers_mut().insert(
+                    "sec-websocket-protocol",
+                    "foxglove.websocket.v1".parse().unwrap(),
+                );
+                match tokio_tungstenite::connect_async(request).await {
+                    Ok((socket, _)) => break socket,
+                    // Not listening yet.
+                    Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                }
+            };
+            loop {
+                match socket.next().await.unwrap().unwrap() {
+                    Message::Text(t) => {
+                        let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+                        if v["op"] != "advertise" {
+                            continue;
+                        }
+                        for c in v["channels"].as_array().unwrap() {
+                            if c["topic"] == "/foxglove/spot1/occupancy" {
+                                assert_eq!(c["schemaName"], "foxglove.Grid");
+                                let sub = serde_json::json!({
+                                    "op": "subscribe",
+                                    "subscriptions": [{"id": 1, "channelId": c["id"]}],
+                                });
+                                socket
+                                    .send(Message::Text(sub.to_string().into()))
+                                    .await
+                                    .unwrap();
+                            }
+                        }
+                    }
+                    Message::Binary(b) if b.len() > 13 && b[0] == 1 => {
+                        assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 1);
+                        break serde_json::from_slice::<serde_json::Value>(&b[13..]).unwrap();
+                    }
+                    _ => {}
+                }
+            }
+        })
+        .await
+        .expect("the edge's map reaches the Foxglove client within 60 s");
+        assert_eq!(grid["frame_id"], "map", "{grid}");
+        assert!(grid["column_count"].as_u64().unwrap() > 0, "{grid}");
+    });
 }
 
 /// The keys `firefield record --connect endpoint` (and a loopback listener) records in 4 s.

@@ -35,6 +35,8 @@ pub struct DemoOptions {
     /// Where the demo's router listens besides its own loopback port (e.g. `tcp/127.0.0.1:7447`
     /// for RViz2 on rmw_zenoh).
     pub listen: Vec<String>,
+    /// Serve the mission to the Foxglove app on this address (docs/foxglove.md).
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// The operator console of an interactive demo: the gateway, serving on `listener`.
@@ -64,6 +66,7 @@ impl Default for DemoOptions {
             record: None,
             ros2: None,
             listen: Vec::new(),
+            foxglove: None,
         }
     }
 }
@@ -255,6 +258,40 @@ impl Observer {
 fn flux_at((spec, flux): &(GridSpec, Vec<f32>), sample: &TrajectorySample) -> Option<f64> {
     let cell = spec.cell_of(sample.x_m, sample.y_m)?;
     flux.get(spec.index(cell)).map(|&q| f64::from(q))
+}
+
+/// Stops the Foxglove server and finishes the recording, where there are.
+async fn stop_outputs(
+    foxglove: Option<firefield_foxglove::FoxgloveServer>,
+    recorder: Option<firefield_record::Recorder>,
+) -> Result<(), ServiceError> {
+    if let Some(foxglove) = foxglove {
+        foxglove.stop().await;
+    }
+    if let Some(recorder) = recorder {
+        let stats = recorder
+            .stop()
+            .await
+            .map_err(|e| ServiceError::Setup(e.to_string()))?;
+        tracing::info!(file = %stats.path.display(), messages = stats.messages, "mission recorded");
+    }
+    Ok(())
+}
+
+/// Starts the Foxglove server on `addr`, if given.
+async fn start_foxglove(
+    hub: &Bus,
+    addr: Option<std::net::SocketAddr>,
+) -> Result<Option<firefield_foxglove::FoxgloveServer>, ServiceError> {
+    let Some(addr) = addr else {
+        return Ok(None);
+    };
+    let options = firefield_foxglove::FoxgloveOptions::default();
+    let server = firefield_foxglove::FoxgloveServer::start(hub, addr, options)
+        .await
+        .map_err(|e| ServiceError::Setup(e.to_string()))?;
+    tracing::info!("Foxglove: open ws://{} in the app", server.local_addr());
+    Ok(Some(server))
 }
 
 /// Starts recording the whole key space to `path`, if given.
@@ -452,6 +489,7 @@ async fn run_mission(
     // The observer (and the recorder) first, so that nothing the services say is missed.
     let mut observer = Observer::new(&hub, trajectory.clone()).await?;
     let recorder = start_recorder(&hub, options.record.as_deref(), shared.clone()).await?;
+    let foxglove = start_foxglove(&hub, options.foxglove).await?;
     let config = hub.publisher(topic::FIELD_CONFIG, true).await?;
     config
         .put(&scenario.field_config(clock.now_ns()).map_err(setup)?)
@@ -520,13 +558,7 @@ async fn run_mission(
     while let Some(f) = observer.fires.try_recv() {
         observer.last_fires = Some(f);
     }
-    if let Some(recorder) = recorder {
-        let stats = recorder
-            .stop()
-            .await
-            .map_err(|e| ServiceError::Setup(e.to_string()))?;
-        tracing::info!(file = %stats.path.display(), messages = stats.messages, "mission recorded");
-    }
+    stop_outputs(foxglove, recorder).await?;
     hub.close().await;
 
     let samples = trajectory.lock().map(|t| t.clone()).unwrap_or_default();

@@ -53,6 +53,8 @@ enum Command {
     Record(commands::mcap::RecordArgs),
     /// Publishes a recording's inputs back onto Zenoh (and re-runs the edge on them).
     Replay(commands::replay::ReplayArgs),
+    /// Serves the running mission to the Foxglove app (a Foxglove WebSocket server).
+    Foxglove(commands::foxglove::FoxgloveArgs),
     /// Reads and repairs MCAP recordings.
     #[command(subcommand)]
     Mcap(commands::mcap::McapCommand),
@@ -114,6 +116,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => commands::bench::run(&a),
         Command::Record(a) => commands::mcap::record(&a),
         Command::Replay(a) => commands::replay::run(&a),
+        Command::Foxglove(a) => commands::foxglove::run(&a),
         Command::Mcap(c) => commands::mcap::mcap(&c),
         Command::Token(c) => commands::token::run(&c),
         Command::Certs(c) => commands::certs::run(&c),

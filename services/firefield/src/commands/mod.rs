@@ -6,6 +6,7 @@ pub mod certs;
 pub mod cluster;
 pub mod example;
 pub mod field;
+pub mod foxglove;
 pub mod fuse;
 pub mod mcap;
 pub mod model;

@@ -55,11 +55,30 @@ pub struct NetArgs {
     limits: Option<PathBuf>,
 }
 
-fn parse_role(s: &str) -> Result<Role, String> {
+pub(crate) fn parse_role(s: &str) -> Result<Role, String> {
     s.parse()
 }
 
 impl NetArgs {
+    /// The flags of a tool that only connects (no Zenoh listen endpoints of its own).
+    pub(crate) fn connecting(
+        robot_id: Option<String>,
+        zenoh: Option<PathBuf>,
+        connect: Vec<String>,
+        tls_dir: Option<PathBuf>,
+        role: Option<Role>,
+    ) -> Self {
+        Self {
+            robot_id,
+            zenoh,
+            listen: Vec::new(),
+            connect,
+            tls_dir,
+            role,
+            limits: None,
+        }
+    }
+
     /// The session's configuration; with --tls-dir, --role must be given.
     pub(crate) fn config(&self, default_robot: &str) -> Result<BusConfig> {
         self.build(default_robot, None)
@@ -326,6 +345,10 @@ pub struct DemoArgs {
     listen: Vec<String>,
     #[command(flatten)]
     ros2: Ros2Args,
+    /// Serve the mission to the Foxglove app on this address, e.g. 127.0.0.1:8765 (a Foxglove
+    /// WebSocket server, docs/foxglove.md).
+    #[arg(long, value_name = "ADDR")]
+    foxglove: Option<std::net::SocketAddr>,
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime> {
@@ -590,6 +613,7 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
         record: a.record.clone(),
         ros2: a.ros2.options("firefield_edge", true, true)?,
         listen: a.listen.clone(),
+        foxglove: a.foxglove,
         ..DemoOptions::default()
     };
     let summary = if a.headless {
