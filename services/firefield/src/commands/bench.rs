@@ -6,14 +6,14 @@ use std::time::Instant;
 use anyhow::Result;
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, dbscan};
-use firefield_core::field::{Field, FieldParams, FieldWorkspace, LineOfSight};
+use firefield_core::field::{Field, FieldParams, FieldWorkspace, HeightGrid, LineOfSight};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::IncrementalField;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
-use firefield_core::workload::{three_fires, walled_ground};
+use firefield_core::workload::{self, three_fires, walled_ground};
 use firefield_services::latency::{self, EndToEndOptions};
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
@@ -167,6 +167,7 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
         ms,
         20.0,
     ));
+    results.extend(cluster_shapes(runs, &mut rng)?);
 
     // Field: 2000 × 2000 cells, 3 fires, walls, line of sight; the full update as a service
     // repeats it (the field service's, when the local ground moves): into the buffers of the
@@ -196,6 +197,8 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
         30.0,
     ));
 
+    results.extend(from_a_cloud(runs, big, &fires, field_params, &mut rng));
+
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
     let field = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
@@ -204,7 +207,7 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
         "planning",
         "A* on 2000×2000, opposite corners, heat field",
         ms,
-        150.0,
+        100.0,
     ));
     let small = GridSpec::square(20.0, 0.1, None)?;
     let small_grid = walled_ground(small, 20.0, &mut rng);
@@ -222,6 +225,71 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
 
     results.extend(incremental(runs, grid, &fires, field_params, &mut rng)?);
     Ok(results)
+}
+
+/// DBSCAN on the shapes a real fire gives, 200k points each, eps 0.5: dense blobs seen at close
+/// range (at min_samples 2 and 10), a long thin line of hot pipe, one cluster holding every
+/// point, and sparse scatter.
+fn cluster_shapes(runs: u32, rng: &mut SplitMix64) -> Result<Vec<Row>> {
+    let blobs = workload::fire_blobs(60, 3_000, 0.6, rng);
+    let lines = workload::thin_lines(50, 4_000, rng);
+    let giant = workload::one_cluster(200_000, rng);
+    let sparse: Vec<Point3<f64>> = (0..200_000)
+        .map(|_| Point3::new(rng.range(-500.0, 500.0), rng.range(-500.0, 500.0), rng.range(0.0, 3.0)))
+        .collect();
+    let paper = DbscanParams::default();
+    let dense = DbscanParams::new(0.5, 10)?;
+    let shapes: [(&'static str, &[Point3<f64>], DbscanParams); 5] = [
+        ("DBSCAN, dense fire blobs (60 × 3000, σ 0.6 m, 10 % noise), min_samples 2", &blobs, paper),
+        ("DBSCAN, dense fire blobs, min_samples 10", &blobs, dense),
+        ("DBSCAN, 50 thin lines of 4000 points 5 cm apart", &lines, paper),
+        ("DBSCAN, 200k points in one cluster", &giant, paper),
+        ("DBSCAN, 200k points of sparse scatter", &sparse, paper),
+    ];
+    Ok(shapes
+        .into_iter()
+        .map(|(name, points, params)| {
+            row("clustering", name, median_ms(runs, || dbscan(points, params)), 20.0)
+        })
+        .collect())
+}
+
+/// The height grid of a whole LiDAR cloud (2.16 M points in random order, floor and 40 walls)
+/// on the 2000 × 2000 map, and the full update from it: height grid and field with 3 fires.
+fn from_a_cloud(
+    runs: u32,
+    spec: GridSpec,
+    fires: &[Fire],
+    params: FieldParams,
+    rng: &mut SplitMix64,
+) -> Vec<Row> {
+    let cloud = workload::lidar_cloud(200.0, 2_160_000, 40, rng);
+    let ms = median_ms_from(runs, || HeightGrid::new(spec), |mut grid| grid.insert(&cloud));
+    let mut rows = vec![row(
+        "height grid",
+        "a whole LiDAR cloud: 2.16M points (floor, 40 walls) into 2000×2000",
+        ms,
+        25.0,
+    )];
+    let mut grid = HeightGrid::new(spec);
+    grid.insert(&cloud);
+    let mut field = Field::compute(&grid, (0.0, 0.0), fires, params, LineOfSight::Linear);
+    let mut workspace = FieldWorkspace::default();
+    let ms = median_ms_from(
+        runs,
+        || HeightGrid::new(spec),
+        |mut grid| {
+            grid.insert(&cloud);
+            field.compute_into(&mut workspace, &grid, (0.0, 0.0), fires, params, LineOfSight::Linear);
+        },
+    );
+    rows.push(row(
+        "field",
+        "2.16M-point cloud → height grid + field, 3 fires, 40 walls (full update)",
+        ms,
+        60.0,
+    ));
+    rows
 }
 
 /// The incremental field at 2000 × 2000 (the state is copied outside the timing): one LiDAR

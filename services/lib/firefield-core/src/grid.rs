@@ -144,9 +144,12 @@ impl GridSpec {
     /// The cell containing map point `(x, y)`, or `None` outside the grid (or not finite).
     #[must_use]
     pub fn cell_of(&self, x_m: f64, y_m: f64) -> Option<Cell> {
-        let col = ((x_m - self.origin_x_m) / self.resolution_m).floor();
-        let row = ((y_m - self.origin_y_m) / self.resolution_m).floor();
-        // NaN fails both comparisons.
+        let col = (x_m - self.origin_x_m) / self.resolution_m;
+        let row = (y_m - self.origin_y_m) / self.resolution_m;
+        // For a quotient q ≥ 0, floor(q) ≥ 0 and floor(q) < n (an integer) exactly when q ≥ 0
+        // and q < n, and floor(q) is the truncation `q as usize`, which costs no call to
+        // `floor` (without SSE4.1 it is a library call, on the hot path of every LiDAR point).
+        // NaN fails the comparisons.
         if col >= 0.0 && row >= 0.0 && col < self.width as f64 && row < self.height as f64 {
             Some((row as usize, col as usize))
         } else {

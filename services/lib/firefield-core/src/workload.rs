@@ -48,3 +48,108 @@ pub fn three_fires() -> Result<[Fire; 3], FireError> {
         Fire::from_power(60.0, -50.0, 50_000.0)?,
     ])
 }
+
+/// A whole LiDAR cloud of a burning building's floor, as registered scans pile it up: `n`
+/// points in random order over a square map of side `size_m` centred on the origin, 70 % on the
+/// floor (±2 cm) and 30 % on `walls` walls 2.5 m high, each a tenth of the map long,
+/// alternately along x and y.
+#[must_use]
+pub fn lidar_cloud(size_m: f64, n: usize, walls: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+    let half = size_m / 2.0;
+    let wall_lines: Vec<(f64, f64, bool)> = (0..walls)
+        .map(|k| (rng.range(-half, half), rng.range(-half, half), k % 2 == 0))
+        .collect();
+    (0..n)
+        .map(|_| {
+            if wall_lines.is_empty() || rng.range(0.0, 1.0) < 0.7 {
+                return Point3::new(
+                    rng.range(-half, half),
+                    rng.range(-half, half),
+                    rng.range(-0.02, 0.02),
+                );
+            }
+            let k = (rng.range(0.0, wall_lines.len() as f64) as usize).min(wall_lines.len() - 1);
+            let (x0, y0, horizontal) = wall_lines[k];
+            let t = rng.range(0.0, size_m / 10.0);
+            let (x, y) = if horizontal { (x0 + t, y0) } else { (x0, y0 + t) };
+            Point3::new(x, y, rng.range(0.0, 2.5))
+        })
+        .collect()
+}
+
+/// The hot points of a fire seen at close range by a 640 × 512 thermal camera: `blobs` dense
+/// Gaussian blobs (σ = `sigma_m`) of `per_blob` points, centres uniform over 60 × 60 × 3 m, plus
+/// a tenth as many points scattered uniformly over the same box.
+#[must_use]
+pub fn fire_blobs(blobs: usize, per_blob: usize, sigma_m: f64, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+    let mut gauss = || {
+        // Box–Muller.
+        let u = rng.range(f64::MIN_POSITIVE, 1.0);
+        let v = rng.range(0.0, 1.0);
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    };
+    let mut points = Vec::with_capacity(blobs * per_blob * 11 / 10);
+    // The centres and the scatter from a stream of their own (`gauss` holds `rng`).
+    let mut rng2 = SplitMix64::new(0x0f1e);
+    let centres: Vec<(f64, f64, f64)> = (0..blobs)
+        .map(|_| {
+            (
+                rng2.range(-30.0, 30.0),
+                rng2.range(-30.0, 30.0),
+                rng2.range(0.0, 3.0),
+            )
+        })
+        .collect();
+    for &(cx, cy, cz) in &centres {
+        for _ in 0..per_blob {
+            let (dx, dy, dz) = (gauss(), gauss(), gauss());
+            points.push(Point3::new(
+                cx + sigma_m * dx,
+                cy + sigma_m * dy,
+                cz + sigma_m * dz,
+            ));
+        }
+    }
+    for _ in 0..blobs * per_blob / 10 {
+        points.push(Point3::new(
+            rng2.range(-30.0, 30.0),
+            rng2.range(-30.0, 30.0),
+            rng2.range(0.0, 3.0),
+        ));
+    }
+    points
+}
+
+/// `lines` long thin lines of `per_line` points 5 cm apart (±1 cm), in random directions over a
+/// 100 m square: a hot pipe, a burning cable tray.
+#[must_use]
+pub fn thin_lines(lines: usize, per_line: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+    let mut points = Vec::with_capacity(lines * per_line);
+    for _ in 0..lines {
+        let (x0, y0, z0) = (rng.range(-50.0, 50.0), rng.range(-50.0, 50.0), rng.range(0.0, 3.0));
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        let (dx, dy) = (a.cos() * 0.05, a.sin() * 0.05);
+        for k in 0..per_line {
+            let t = k as f64;
+            points.push(Point3::new(
+                x0 + t * dx + rng.range(-0.01, 0.01),
+                y0 + t * dy + rng.range(-0.01, 0.01),
+                z0 + rng.range(-0.01, 0.01),
+            ));
+        }
+    }
+    points
+}
+
+/// `n` points in one dense cluster: a ball of radius 3 m, uniform.
+#[must_use]
+pub fn one_cluster(n: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+    let mut points = Vec::with_capacity(n);
+    while points.len() < n {
+        let p = Point3::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+        if p.coords.norm() <= 3.0 {
+            points.push(p);
+        }
+    }
+    points
+}

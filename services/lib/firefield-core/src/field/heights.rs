@@ -10,6 +10,15 @@ use crate::grid::GridSpec;
 use crate::ground::{self, Returns};
 use crate::los;
 
+/// Cells from which [`HeightGrid::insert`] buckets its points (a grid beyond the L2 cache).
+const BUCKETED_MIN_CELLS: usize = 1 << 19;
+/// Cells up to which it does (row-major indices fit a `u32`).
+const BUCKETED_MAX_CELLS: usize = u32::MAX as usize;
+/// Points from which [`HeightGrid::insert`] buckets them.
+const BUCKETED_MIN_POINTS: usize = 1 << 16;
+/// Cells per bucket: 64 KiB of heights.
+const BLOCK_CELLS: usize = 1 << 14;
+
 /// What happened to the points given to [`HeightGrid::insert`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InsertStats {
@@ -130,7 +139,18 @@ impl HeightGrid {
 
     /// Raises each point's cell to the point's height (map frame); the points [`lidar_cell`]
     /// drops are only counted.
+    ///
+    /// A large batch into a large grid that keeps no returns (the paper's, a whole LiDAR cloud)
+    /// goes through [`Self::insert_bucketed`]: the same heights, bit for bit, without a cache
+    /// miss per point.
     pub fn insert<'a>(&mut self, points: impl IntoIterator<Item = &'a Point3<f64>>) -> InsertStats {
+        let points = points.into_iter();
+        if self.returns.is_none()
+            && (BUCKETED_MIN_CELLS..=BUCKETED_MAX_CELLS).contains(&self.spec.len())
+            && points.size_hint().0 >= BUCKETED_MIN_POINTS
+        {
+            return self.insert_bucketed(points);
+        }
         let mut stats = InsertStats::default();
         for p in points {
             let Some(i) = stats.admit(&self.spec, p) else {
@@ -141,6 +161,46 @@ impl HeightGrid {
             if let Some(returns) = self.returns.as_mut() {
                 returns.add(i, p.z);
             }
+        }
+        stats
+    }
+
+    /// [`Self::insert`] of many points into a grid without returns, in three passes over
+    /// memory that stays in the cache: each admitted point's cell and height, in order; a
+    /// counting sort of them by block of [`BLOCK_CELLS`] cells (stable, so each cell still sees
+    /// its points in their order, and `max` gives the same bits); then the maxima block by
+    /// block. Random points into a 2000 × 2000 grid otherwise miss the cache (and the TLB) on
+    /// nearly every one.
+    fn insert_bucketed<'a>(&mut self, points: impl Iterator<Item = &'a Point3<f64>>) -> InsertStats {
+        let mut stats = InsertStats::default();
+        let n_blocks = self.spec.len().div_ceil(BLOCK_CELLS);
+        let mut counts = vec![0usize; n_blocks];
+        let mut cells: Vec<(u32, f32)> = Vec::with_capacity(points.size_hint().0);
+        for p in points {
+            if let Some(i) = stats.admit(&self.spec, p) {
+                counts[i / BLOCK_CELLS] += 1;
+                // Below 2^32: the callers' grids are checked (`BUCKETED_MAX_CELLS`).
+                cells.push((i as u32, p.z as f32));
+            }
+        }
+        // Where each block's points go: an exclusive prefix sum of the counts. Stable, so each
+        // cell sees its points in their order.
+        let mut total = 0;
+        for at in &mut counts {
+            let n = *at;
+            *at = total;
+            total += n;
+        }
+        let mut sorted = vec![(0u32, 0f32); cells.len()];
+        for &(i, z) in &cells {
+            let at = &mut counts[i as usize / BLOCK_CELLS];
+            sorted[*at] = (i, z);
+            *at += 1;
+        }
+        drop(cells);
+        for &(i, z) in &sorted {
+            let h = &mut self.height_m[i as usize];
+            *h = h.max(z);
         }
         stats
     }
@@ -392,4 +452,55 @@ pub fn percentile_linear(values: &mut [f64], q: f64) -> Option<f64> {
     } else {
         lo_value + diff * frac
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// The heights one point at a time, as `insert` takes them for a small batch.
+    fn one_by_one(spec: GridSpec, points: &[Point3<f64>]) -> (Vec<f32>, InsertStats) {
+        let mut grid = HeightGrid::new(spec);
+        let mut stats = InsertStats::default();
+        for chunk in points.chunks(1) {
+            stats += grid.insert(chunk);
+        }
+        (grid.height_m, stats)
+    }
+
+    #[test]
+    fn bucketed_inserts_give_the_same_bits_as_one_point_at_a_time() {
+        let spec = GridSpec::new(1000, 700, 0.1, -50.0, -35.0).unwrap();
+        let mut rng = SplitMix64::new(7);
+        let mut points: Vec<Point3<f64>> = (0..200_000)
+            .map(|_| {
+                Point3::new(
+                    rng.range(-55.0, 55.0),
+                    rng.range(-40.0, 40.0),
+                    rng.range(-1.0, 3.0),
+                )
+            })
+            .collect();
+        // Many points in one cell, signed zeros, and points that are dropped.
+        for k in 0..2000 {
+            let z = if k % 2 == 0 { 0.0 } else { -0.0 };
+            points.push(Point3::new(1.01, 2.02, z));
+        }
+        points.push(Point3::new(f64::NAN, 0.0, 1.0));
+        points.push(Point3::new(0.0, 0.0, f64::INFINITY));
+        points.push(Point3::new(1e9, 0.0, 1.0));
+        let mut bucketed = HeightGrid::new(spec);
+        let stats = bucketed.insert(&points);
+        let (plain, plain_stats) = one_by_one(spec, &points);
+        assert_eq!(stats, plain_stats);
+        assert_eq!(stats.n_invalid, 2);
+        assert!(stats.n_outside > 0);
+        let same = bucketed
+            .height_m
+            .iter()
+            .zip(&plain)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "the bucketed heights differ from one-at-a-time's");
+    }
 }
