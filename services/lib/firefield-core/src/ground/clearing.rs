@@ -1,0 +1,122 @@
+//! Free-space clearing: the cells a beam passed through before its return.
+
+use super::{CLEAR_ABOVE_FLOOR_M, MAX_CLEAR_RANGE_M, Returns, Slot, clear, floor, height_of};
+use crate::grid::GridSpec;
+use crate::los;
+use nalgebra::Point3;
+
+/// The signed cell `(row, col)` of a map point (outside the grid too).
+pub(super) fn signed_cell(spec: &GridSpec, x_m: f64, y_m: f64) -> Option<(i64, i64)> {
+    let col = ((x_m - spec.origin_x_m()) / spec.resolution_m()).floor();
+    let row = ((y_m - spec.origin_y_m()) / spec.resolution_m()).floor();
+    // 2^40 cells: far beyond any grid, and exact as an i64.
+    let limit = 2f64.powi(40);
+    (col.abs() < limit && row.abs() < limit).then_some((row as i64, col as i64))
+}
+
+/// Free-space clearing of the beams from `origin` to each of `points` (the module's
+/// description); pushes each cell it changed onto `cleared`, once, with its returns before.
+pub(crate) fn clear_beams<'a>(
+    spec: &GridSpec,
+    returns: &mut Returns,
+    origin: Point3<f64>,
+    points: impl IntoIterator<Item = &'a Point3<f64>> + Clone,
+    max_obstacle_height_m: f64,
+    cleared: &mut Vec<(usize, Slot)>,
+) {
+    if !(origin.x.is_finite() && origin.y.is_finite() && origin.z.is_finite()) {
+        return;
+    }
+    let Some(from) = signed_cell(spec, origin.x, origin.y) else {
+        return;
+    };
+    let (w, h) = (spec.width() as i64, spec.height() as i64);
+    let protected = protected_cells(spec, returns, points.clone());
+    let is_protected = |i: usize| {
+        protected
+            .get(i / 64)
+            .is_some_and(|word| word & (1u64 << (i % 64)) != 0)
+    };
+    for p in points {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            continue;
+        }
+        let (dx, dy) = (p.x - origin.x, p.y - origin.y);
+        let len2 = dx * dx + dy * dy;
+        if !(len2 > 0.0) {
+            continue;
+        }
+        // Out to the clearing range only.
+        let scale = (MAX_CLEAR_RANGE_M / len2.sqrt()).min(1.0);
+        let Some(to) = signed_cell(spec, origin.x + dx * scale, origin.y + dy * scale) else {
+            continue;
+        };
+        los::bresenham(from, to, |row, col| {
+            if (row, col) == from || (row, col) == to || row < 0 || col < 0 || row >= h || col >= w
+            {
+                return true;
+            }
+            let (row, col) = (row as usize, col as usize);
+            let i = spec.index((row, col));
+            if is_protected(i) {
+                return true;
+            }
+            let Some(slot) = returns.slot_mut(i) else {
+                return true;
+            };
+            let Some(floor_q) = floor(slot) else {
+                return true;
+            };
+            // The beam's height over the cell centre's projection onto it.
+            let (x, y) = spec.centre((row, col));
+            let t = (((x - origin.x) * dx + (y - origin.y) * dy) / len2).clamp(0.0, 1.0);
+            let z = origin.z + t * (p.z - origin.z);
+            let above = z - height_of(floor_q);
+            if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {
+                let before = *slot;
+                // Once cleared, a cell has nothing more to drop: each is pushed once.
+                if clear(slot) {
+                    cleared.push((i, before));
+                }
+            }
+            true
+        });
+    }
+}
+
+/// The cells no beam of a scan may clear (the module's description), a bit per cell: those
+/// within one cell of a return of the scan standing [`CLEAR_ABOVE_FLOOR_M`] or more above its
+/// cell's floor before the scan, or in a cell with no floor yet.
+fn protected_cells<'a>(
+    spec: &GridSpec,
+    returns: &Returns,
+    points: impl IntoIterator<Item = &'a Point3<f64>>,
+) -> Vec<u64> {
+    let mut bits = vec![0u64; spec.len().div_ceil(64)];
+    let (w, h) = (spec.width(), spec.height());
+    for p in points {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            continue;
+        }
+        let Some((row, col)) = spec.cell_of(p.x, p.y) else {
+            continue;
+        };
+        // A return in a cell not seen before may stand on anything: it protects too.
+        let floor_m = returns
+            .slot(spec.index((row, col)))
+            .and_then(floor)
+            .map(height_of);
+        if floor_m.is_some_and(|f| p.z - f < CLEAR_ABOVE_FLOOR_M) {
+            continue;
+        }
+        for r in row.saturating_sub(1)..=(row + 1).min(h - 1) {
+            for c in col.saturating_sub(1)..=(col + 1).min(w - 1) {
+                let i = r * w + c;
+                if let Some(word) = bits.get_mut(i / 64) {
+                    *word |= 1u64 << (i % 64);
+                }
+            }
+        }
+    }
+    bits
+}
