@@ -17,11 +17,15 @@
 //! ```
 
 use std::fmt;
-use std::marker::PhantomData;
 use std::str::FromStr;
 
 use crate::robot_id::is_segment_byte;
 use crate::{ProtoError, RobotId};
+
+pub mod topic;
+mod typed;
+
+pub use typed::Typed;
 
 /// First segment of every key.
 pub const ROOT: &str = "firefield";
@@ -314,186 +318,6 @@ impl FromStr for Service {
                     "unknown service {s:?} (perception, field, planner, gateway, sim, recorder)"
                 ),
             })
-    }
-}
-
-/// A [`Topic`] tied to the type of its payload, so that a publisher or a subscriber of the wrong
-/// type does not compile: `bus.subscribe(topic::LIDAR, 8)` receives
-/// [`crate::msg::PointCloud`]s, and `bus.subscribe::<Pose>(topic::LIDAR, 8)` is a type error.
-/// The typed topics are the constants of [`topic`].
-///
-/// ```
-/// use firefield_proto::keys::{Typed, topic};
-/// use firefield_proto::msg::PointCloud;
-/// fn subscribe<T>(topic: Typed<T>) -> Typed<T> {
-///     topic
-/// }
-/// let lidar: Typed<PointCloud> = subscribe(topic::LIDAR);
-/// assert_eq!(lidar.topic().suffix(), "sensors/lidar");
-/// ```
-///
-/// ```compile_fail
-/// use firefield_proto::keys::{Typed, topic};
-/// use firefield_proto::msg::Pose;
-/// fn subscribe<T>(topic: Typed<T>) -> Typed<T> {
-///     topic
-/// }
-/// // The LiDAR carries point clouds, not poses: a type error.
-/// subscribe::<Pose>(topic::LIDAR);
-/// ```
-pub struct Typed<T> {
-    topic: Topic,
-    payload: PhantomData<fn() -> T>,
-}
-
-impl<T> Typed<T> {
-    const fn new(topic: Topic) -> Self {
-        Self {
-            topic,
-            payload: PhantomData,
-        }
-    }
-
-    /// The topic, untyped.
-    #[must_use]
-    pub const fn topic(self) -> Topic {
-        self.topic
-    }
-
-    /// The full key for `robot` ([`Topic::key`]).
-    #[must_use]
-    pub fn key(self, robot: &RobotId) -> String {
-        self.topic.key(robot)
-    }
-
-    /// The key of every robot: `firefield/*/{group}/{name}` ([`Topic::fleet_key`]).
-    #[must_use]
-    pub fn fleet_key(self) -> String {
-        self.topic.fleet_key()
-    }
-}
-
-impl<T> Clone for Typed<T> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-
-impl<T> Copy for Typed<T> {}
-
-impl<T> PartialEq for Typed<T> {
-    fn eq(&self, other: &Self) -> bool {
-        self.topic == other.topic
-    }
-}
-
-impl<T> Eq for Typed<T> {}
-
-impl<T> fmt::Debug for Typed<T> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:?}: {}", self.topic, self.topic.payload())
-    }
-}
-
-impl<T> fmt::Display for Typed<T> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Display::fmt(&self.topic, f)
-    }
-}
-
-/// Every topic with its payload type ([`Typed`]), named as [`Topic`]'s variants.
-pub mod topic {
-    use super::{Topic, Typed};
-    use crate::msg::{
-        DepthImage, FieldConfig, Fires, Goal, Grid, GridUpdate, HotClusters, OperatorFire, Path,
-        PointCloud, Pose, Status, Step, Stop, ThermalImage,
-    };
-
-    /// `{group}/{name}` of [`Topic::Pose`]: [`Pose`].
-    pub const POSE: Typed<Pose> = Typed::new(Topic::Pose);
-    /// `{group}/{name}` of [`Topic::RobotStatus`]: [`Status`].
-    pub const ROBOT_STATUS: Typed<Status> = Typed::new(Topic::RobotStatus);
-    /// `{group}/{name}` of [`Topic::Thermal`]: [`ThermalImage`].
-    pub const THERMAL: Typed<ThermalImage> = Typed::new(Topic::Thermal);
-    /// `{group}/{name}` of [`Topic::Depth`]: [`DepthImage`].
-    pub const DEPTH: Typed<DepthImage> = Typed::new(Topic::Depth);
-    /// `{group}/{name}` of [`Topic::Lidar`]: [`PointCloud`].
-    pub const LIDAR: Typed<PointCloud> = Typed::new(Topic::Lidar);
-    /// `{group}/{name}` of [`Topic::HotClusters`]: [`HotClusters`].
-    pub const HOT_CLUSTERS: Typed<HotClusters> = Typed::new(Topic::HotClusters);
-    /// `{group}/{name}` of [`Topic::ThermalCloud`]: [`PointCloud`].
-    pub const THERMAL_CLOUD: Typed<PointCloud> = Typed::new(Topic::ThermalCloud);
-    /// `{group}/{name}` of [`Topic::Occupancy`]: [`Grid`].
-    pub const OCCUPANCY: Typed<Grid> = Typed::new(Topic::Occupancy);
-    /// `{group}/{name}` of [`Topic::HeatFlux`]: [`Grid`].
-    pub const HEAT_FLUX: Typed<Grid> = Typed::new(Topic::HeatFlux);
-    /// `{group}/{name}` of [`Topic::Obstacles`]: [`Grid`].
-    pub const OBSTACLES: Typed<Grid> = Typed::new(Topic::Obstacles);
-    /// `{group}/{name}` of [`Topic::OccupancyUpdate`]: [`GridUpdate`].
-    pub const OCCUPANCY_UPDATE: Typed<GridUpdate> = Typed::new(Topic::OccupancyUpdate);
-    /// `{group}/{name}` of [`Topic::HeatFluxUpdate`]: [`GridUpdate`].
-    pub const HEAT_FLUX_UPDATE: Typed<GridUpdate> = Typed::new(Topic::HeatFluxUpdate);
-    /// `{group}/{name}` of [`Topic::ObstaclesUpdate`]: [`GridUpdate`].
-    pub const OBSTACLES_UPDATE: Typed<GridUpdate> = Typed::new(Topic::ObstaclesUpdate);
-    /// `{group}/{name}` of [`Topic::Fires`]: [`Fires`].
-    pub const FIRES: Typed<Fires> = Typed::new(Topic::Fires);
-    /// `{group}/{name}` of [`Topic::OperatorFires`]: [`OperatorFire`].
-    pub const OPERATOR_FIRES: Typed<OperatorFire> = Typed::new(Topic::OperatorFires);
-    /// `{group}/{name}` of [`Topic::Goal`]: [`Goal`].
-    pub const GOAL: Typed<Goal> = Typed::new(Topic::Goal);
-    /// `{group}/{name}` of [`Topic::Path`]: [`Path`].
-    pub const PATH: Typed<Path> = Typed::new(Topic::Path);
-    /// `{group}/{name}` of [`Topic::Status`]: [`Status`].
-    pub const STATUS: Typed<Status> = Typed::new(Topic::Status);
-    /// `{group}/{name}` of [`Topic::Stop`]: [`Stop`].
-    pub const STOP: Typed<Stop> = Typed::new(Topic::Stop);
-    /// `{group}/{name}` of [`Topic::FieldConfig`]: [`FieldConfig`].
-    pub const FIELD_CONFIG: Typed<FieldConfig> = Typed::new(Topic::FieldConfig);
-    /// `{group}/{name}` of [`Topic::FieldSteps`]: [`Step`].
-    pub const FIELD_STEPS: Typed<Step> = Typed::new(Topic::FieldSteps);
-    /// `{group}/{name}` of [`Topic::PlanSteps`]: [`Step`].
-    pub const PLAN_STEPS: Typed<Step> = Typed::new(Topic::PlanSteps);
-
-    #[cfg(test)]
-    mod tests {
-        use super::*;
-
-        fn payload<T>(_: Typed<T>) -> &'static str {
-            std::any::type_name::<T>().rsplit("::").next().unwrap_or("")
-        }
-
-        #[test]
-        fn each_typed_topic_carries_the_payload_its_topic_documents() {
-            let all = [
-                (payload(POSE), POSE.topic()),
-                (payload(ROBOT_STATUS), ROBOT_STATUS.topic()),
-                (payload(THERMAL), THERMAL.topic()),
-                (payload(DEPTH), DEPTH.topic()),
-                (payload(LIDAR), LIDAR.topic()),
-                (payload(HOT_CLUSTERS), HOT_CLUSTERS.topic()),
-                (payload(THERMAL_CLOUD), THERMAL_CLOUD.topic()),
-                (payload(OCCUPANCY), OCCUPANCY.topic()),
-                (payload(HEAT_FLUX), HEAT_FLUX.topic()),
-                (payload(OBSTACLES), OBSTACLES.topic()),
-                (payload(OCCUPANCY_UPDATE), OCCUPANCY_UPDATE.topic()),
-                (payload(HEAT_FLUX_UPDATE), HEAT_FLUX_UPDATE.topic()),
-                (payload(OBSTACLES_UPDATE), OBSTACLES_UPDATE.topic()),
-                (payload(FIRES), FIRES.topic()),
-                (payload(OPERATOR_FIRES), OPERATOR_FIRES.topic()),
-                (payload(GOAL), GOAL.topic()),
-                (payload(PATH), PATH.topic()),
-                (payload(STATUS), STATUS.topic()),
-                (payload(STOP), STOP.topic()),
-                (payload(FIELD_CONFIG), FIELD_CONFIG.topic()),
-                (payload(FIELD_STEPS), FIELD_STEPS.topic()),
-                (payload(PLAN_STEPS), PLAN_STEPS.topic()),
-            ];
-            assert_eq!(all.len(), Topic::ALL.len());
-            for (i, (name, topic)) in all.into_iter().enumerate() {
-                assert_eq!(name, topic.payload(), "{topic:?}");
-                assert_eq!(topic, Topic::ALL[i]);
-            }
-        }
     }
 }
 
