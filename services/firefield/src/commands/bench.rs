@@ -235,21 +235,40 @@ fn cluster_shapes(runs: u32, rng: &mut SplitMix64) -> Result<Vec<Row>> {
     let lines = workload::thin_lines(50, 4_000, rng);
     let giant = workload::one_cluster(200_000, rng);
     let sparse: Vec<Point3<f64>> = (0..200_000)
-        .map(|_| Point3::new(rng.range(-500.0, 500.0), rng.range(-500.0, 500.0), rng.range(0.0, 3.0)))
+        .map(|_| {
+            Point3::new(
+                rng.range(-500.0, 500.0),
+                rng.range(-500.0, 500.0),
+                rng.range(0.0, 3.0),
+            )
+        })
         .collect();
     let paper = DbscanParams::default();
     let dense = DbscanParams::new(0.5, 10)?;
     let shapes: [(&'static str, &[Point3<f64>], DbscanParams); 5] = [
-        ("DBSCAN, dense fire blobs (60 × 3000, σ 0.6 m, 10 % noise), min_samples 2", &blobs, paper),
+        (
+            "DBSCAN, dense fire blobs (60 × 3000, σ 0.6 m, 10 % noise), min_samples 2",
+            &blobs,
+            paper,
+        ),
         ("DBSCAN, dense fire blobs, min_samples 10", &blobs, dense),
-        ("DBSCAN, 50 thin lines of 4000 points 5 cm apart", &lines, paper),
+        (
+            "DBSCAN, 50 thin lines of 4000 points 5 cm apart",
+            &lines,
+            paper,
+        ),
         ("DBSCAN, 200k points in one cluster", &giant, paper),
         ("DBSCAN, 200k points of sparse scatter", &sparse, paper),
     ];
     Ok(shapes
         .into_iter()
         .map(|(name, points, params)| {
-            row("clustering", name, median_ms(runs, || dbscan(points, params)), 20.0)
+            row(
+                "clustering",
+                name,
+                median_ms(runs, || dbscan(points, params)),
+                20.0,
+            )
         })
         .collect())
 }
@@ -264,7 +283,11 @@ fn from_a_cloud(
     rng: &mut SplitMix64,
 ) -> Vec<Row> {
     let cloud = workload::lidar_cloud(200.0, 2_160_000, 40, rng);
-    let ms = median_ms_from(runs, || HeightGrid::new(spec), |mut grid| grid.insert(&cloud));
+    let ms = median_ms_from(
+        runs,
+        || HeightGrid::new(spec),
+        |mut grid| grid.insert(&cloud),
+    );
     let mut rows = vec![row(
         "height grid",
         "a whole LiDAR cloud: 2.16M points (floor, 40 walls) into 2000×2000",
@@ -280,7 +303,14 @@ fn from_a_cloud(
         || HeightGrid::new(spec),
         |mut grid| {
             grid.insert(&cloud);
-            field.compute_into(&mut workspace, &grid, (0.0, 0.0), fires, params, LineOfSight::Linear);
+            field.compute_into(
+                &mut workspace,
+                &grid,
+                (0.0, 0.0),
+                fires,
+                params,
+                LineOfSight::Linear,
+            );
         },
     );
     rows.push(row(

@@ -71,7 +71,11 @@ pub fn lidar_cloud(size_m: f64, n: usize, walls: usize, rng: &mut SplitMix64) ->
             let k = (rng.range(0.0, wall_lines.len() as f64) as usize).min(wall_lines.len() - 1);
             let (x0, y0, horizontal) = wall_lines[k];
             let t = rng.range(0.0, size_m / 10.0);
-            let (x, y) = if horizontal { (x0 + t, y0) } else { (x0, y0 + t) };
+            let (x, y) = if horizontal {
+                (x0 + t, y0)
+            } else {
+                (x0, y0 + t)
+            };
             Point3::new(x, y, rng.range(0.0, 2.5))
         })
         .collect()
@@ -81,7 +85,12 @@ pub fn lidar_cloud(size_m: f64, n: usize, walls: usize, rng: &mut SplitMix64) ->
 /// Gaussian blobs (σ = `sigma_m`) of `per_blob` points, centres uniform over 60 × 60 × 3 m, plus
 /// a tenth as many points scattered uniformly over the same box.
 #[must_use]
-pub fn fire_blobs(blobs: usize, per_blob: usize, sigma_m: f64, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+pub fn fire_blobs(
+    blobs: usize,
+    per_blob: usize,
+    sigma_m: f64,
+    rng: &mut SplitMix64,
+) -> Vec<Point3<f64>> {
     let mut gauss = || {
         // Box–Muller.
         let u = rng.range(f64::MIN_POSITIVE, 1.0);
@@ -126,7 +135,11 @@ pub fn fire_blobs(blobs: usize, per_blob: usize, sigma_m: f64, rng: &mut SplitMi
 pub fn thin_lines(lines: usize, per_line: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
     let mut points = Vec::with_capacity(lines * per_line);
     for _ in 0..lines {
-        let (x0, y0, z0) = (rng.range(-50.0, 50.0), rng.range(-50.0, 50.0), rng.range(0.0, 3.0));
+        let (x0, y0, z0) = (
+            rng.range(-50.0, 50.0),
+            rng.range(-50.0, 50.0),
+            rng.range(0.0, 3.0),
+        );
         let a = rng.range(0.0, std::f64::consts::TAU);
         let (dx, dy) = (a.cos() * 0.05, a.sin() * 0.05);
         for k in 0..per_line {
@@ -146,7 +159,11 @@ pub fn thin_lines(lines: usize, per_line: usize, rng: &mut SplitMix64) -> Vec<Po
 pub fn one_cluster(n: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
     let mut points = Vec::with_capacity(n);
     while points.len() < n {
-        let p = Point3::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+        let p = Point3::new(
+            rng.range(-3.0, 3.0),
+            rng.range(-3.0, 3.0),
+            rng.range(-3.0, 3.0),
+        );
         if p.coords.norm() <= 3.0 {
             points.push(p);
         }

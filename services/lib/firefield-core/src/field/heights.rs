@@ -171,7 +171,10 @@ impl HeightGrid {
     /// its points in their order, and `max` gives the same bits); then the maxima block by
     /// block. Random points into a 2000 × 2000 grid otherwise miss the cache (and the TLB) on
     /// nearly every one.
-    fn insert_bucketed<'a>(&mut self, points: impl Iterator<Item = &'a Point3<f64>>) -> InsertStats {
+    fn insert_bucketed<'a>(
+        &mut self,
+        points: impl Iterator<Item = &'a Point3<f64>>,
+    ) -> InsertStats {
         let mut stats = InsertStats::default();
         let n_blocks = self.spec.len().div_ceil(BLOCK_CELLS);
         let mut counts = vec![0usize; n_blocks];
