@@ -227,22 +227,11 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     Ok(results)
 }
 
-/// DBSCAN on the shapes a real fire gives, 200k points each, eps 0.5: dense blobs seen at close
-/// range (at min_samples 2 and 10), a long thin line of hot pipe, one cluster holding every
-/// point, and sparse scatter.
+/// DBSCAN on the shapes a real fire gives, 200k points each in a random order, eps 0.5
+/// ([`workload::dbscan_shapes`]): dense blobs seen at close range (at min_samples 2 and 10), long
+/// thin lines of hot pipe, one cluster holding every point, and sparse scatter.
 fn cluster_shapes(runs: u32, rng: &mut SplitMix64) -> Result<Vec<Row>> {
-    let blobs = workload::fire_blobs(60, 3_000, 0.6, rng);
-    let lines = workload::thin_lines(50, 4_000, rng);
-    let giant = workload::one_cluster(200_000, rng);
-    let sparse: Vec<Point3<f64>> = (0..200_000)
-        .map(|_| {
-            Point3::new(
-                rng.range(-500.0, 500.0),
-                rng.range(-500.0, 500.0),
-                rng.range(0.0, 3.0),
-            )
-        })
-        .collect();
+    let [blobs, lines, giant, sparse] = workload::dbscan_shapes(rng).map(|(_, points)| points);
     let paper = DbscanParams::default();
     let dense = DbscanParams::new(0.5, 10)?;
     let shapes: [(&'static str, &[Point3<f64>], DbscanParams); 5] = [

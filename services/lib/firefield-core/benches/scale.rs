@@ -1,7 +1,9 @@
 //! The workloads of the performance issue, at scale, on generated (deterministic) data:
-//! registration of 500k depth points, DBSCAN on 200k hot points, the field on 2000 × 2000 cells
-//! with 3 fires and walls (each stage, and both line-of-sight modes), and A* corner to corner on
-//! that field. The generators are those of `firefield bench`.
+//! registration of 500k depth points, DBSCAN on 200k hot points (and on 200k points of each shape
+//! of issue 20: dense blobs with noise, a sparse scatter, long lines, one big blob, at
+//! min_samples 2, 5 and 10), the field on 2000 × 2000 cells with 3 fires and walls (each stage,
+//! and both line-of-sight modes), and A* corner to corner on that field. The generators are those
+//! of `firefield bench`.
 //!
 //! Run: `cargo bench -p firefield-core --bench scale` (a filter after `--` selects workloads).
 
@@ -24,7 +26,7 @@ use firefield_core::los;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
-use firefield_core::workload::{three_fires, walled_ground};
+use firefield_core::workload::{self, three_fires, walled_ground};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 fn bench_field(c: &mut Criterion) {
@@ -220,6 +222,22 @@ fn bench_dbscan(c: &mut Criterion) {
     g.finish();
 }
 
+/// Issue 20: every shape at 200k points, at the paper's min_samples 2 and the larger 5 and 10.
+fn bench_dbscan_shapes(c: &mut Criterion) {
+    let shapes = workload::dbscan_shapes(&mut SplitMix64::new(20));
+    let mut g = c.benchmark_group("dbscan shapes 200k");
+    g.sample_size(15).measurement_time(Duration::from_secs(4));
+    for (name, points) in &shapes {
+        for min_samples in [2, 5, 10] {
+            let params = DbscanParams::new(0.5, min_samples).expect("valid");
+            g.bench_function(format!("{name}, eps 0.5, min_samples {min_samples}"), |b| {
+                b.iter(|| dbscan(black_box(points), params).expect("valid"));
+            });
+        }
+    }
+    g.finish();
+}
+
 fn bench_register(c: &mut Criterion) {
     let mut rng = SplitMix64::new(2026);
     let camera = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).expect("camera");
@@ -295,6 +313,7 @@ criterion_group!(
     bench_incremental,
     bench_plan,
     bench_dbscan,
+    bench_dbscan_shapes,
     bench_register
 );
 criterion_main!(benches);

@@ -170,3 +170,44 @@ pub fn one_cluster(n: usize, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
     }
     points
 }
+
+/// `n` points scattered uniformly over a `side_m` square, 0–3 m high: hot embers, or a sparse
+/// cloud with few neighbours within eps.
+#[must_use]
+pub fn sparse_scatter(n: usize, side_m: f64, rng: &mut SplitMix64) -> Vec<Point3<f64>> {
+    let half = side_m / 2.0;
+    (0..n)
+        .map(|_| {
+            Point3::new(
+                rng.range(-half, half),
+                rng.range(-half, half),
+                rng.range(0.0, 3.0),
+            )
+        })
+        .collect()
+}
+
+/// The points in a random order (Fisher–Yates), as no sensor delivers them sorted by cluster.
+pub fn shuffle(points: &mut [Point3<f64>], rng: &mut SplitMix64) {
+    for i in (1..points.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        points.swap(i, j);
+    }
+}
+
+/// The four shapes of issue 20 at 200k points each, shuffled: dense fire blobs (60 × 3000,
+/// σ 0.6 m, 10 % scatter), long thin lines (50 × 4000, 5 cm apart), one cluster, and a sparse
+/// scatter over 1 km.
+#[must_use]
+pub fn dbscan_shapes(rng: &mut SplitMix64) -> [(&'static str, Vec<Point3<f64>>); 4] {
+    let mut shapes = [
+        ("dense fire blobs", fire_blobs(60, 3_000, 0.6, rng)),
+        ("thin lines", thin_lines(50, 4_000, rng)),
+        ("one cluster", one_cluster(200_000, rng)),
+        ("sparse scatter", sparse_scatter(200_000, 1000.0, rng)),
+    ];
+    for (_, points) in &mut shapes {
+        shuffle(points, rng);
+    }
+    shapes
+}

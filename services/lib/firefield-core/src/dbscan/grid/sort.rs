@@ -1,0 +1,381 @@
+//! Sorting the points into their blocks and fine cells.
+
+use nalgebra::Point3;
+
+use super::{Geometry, Grid, RowFinder, half_in_block, half_in_block32, sub_cell, sub_cell32};
+
+/// LSD radix sort of `keys` (their low `bits` bits): the sorted keys and the permutation.
+fn radix_sort(mut keys: Vec<u64>, bits: u32) -> (Vec<u64>, Vec<u32>) {
+    let n = keys.len();
+    let mut idx: Vec<u32> = (0..n as u32).collect();
+    if bits == 0 || n < 2 {
+        return (keys, idx);
+    }
+    let passes = bits.div_ceil(11);
+    let width = bits.div_ceil(passes);
+    let mask = (1u64 << width) - 1;
+    let mut keys2 = vec![0u64; n];
+    let mut idx2 = vec![0u32; n];
+    let mut count = vec![0u32; 1 << width];
+    for pass in 0..passes {
+        let shift = pass * width;
+        count.fill(0);
+        for &k in &keys {
+            count[((k >> shift) & mask) as usize] += 1;
+        }
+        if count[((keys[0] >> shift) & mask) as usize] as usize == n {
+            continue;
+        }
+        let mut total = 0u32;
+        for c in &mut count {
+            let here = *c;
+            *c = total;
+            total += here;
+        }
+        for (&k, &i) in keys.iter().zip(&idx) {
+            let at = &mut count[((k >> shift) & mask) as usize];
+            keys2[*at as usize] = k;
+            idx2[*at as usize] = i;
+            *at += 1;
+        }
+        std::mem::swap(&mut keys, &mut keys2);
+        std::mem::swap(&mut idx, &mut idx2);
+    }
+    (keys, idx)
+}
+
+/// The points in sorted order, as the sort goes: coordinates, index in the input, a tag (for a
+/// while the key, block cell × 8 + fine cell, then the slot) and half cell in the block.
+struct Sorted {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    order: Vec<u32>,
+    tag: Vec<u32>,
+    half: Vec<u8>,
+}
+
+impl Sorted {
+    fn new(n: usize) -> Self {
+        Self {
+            x: vec![0.0; n],
+            y: vec![0.0; n],
+            z: vec![0.0; n],
+            order: vec![0; n],
+            tag: vec![0; n],
+            half: vec![0; n],
+        }
+    }
+
+    #[inline]
+    fn put(&mut self, pos: usize, (x, y, z, order, tag, half): (f64, f64, f64, u32, u32, u8)) {
+        self.x[pos] = x;
+        self.y[pos] = y;
+        self.z[pos] = z;
+        self.order[pos] = order;
+        self.tag[pos] = tag;
+        self.half[pos] = half;
+    }
+
+    #[inline]
+    fn get(&self, pos: usize) -> (f64, f64, f64, u32, u32, u8) {
+        (
+            self.x[pos],
+            self.y[pos],
+            self.z[pos],
+            self.order[pos],
+            self.tag[pos],
+            self.half[pos],
+        )
+    }
+}
+
+/// The slots and blocks of the points sorted by key (block × 8 + fine cell): the starts of the
+/// slots and their fine cells, of the blocks in slots and in points, and the blocks' keys.
+#[derive(Default)]
+struct Runs {
+    slot_start: Vec<u32>,
+    slot_sub: Vec<u8>,
+    block_slot: Vec<u32>,
+    block_start: Vec<u32>,
+    block_keys: Vec<u128>,
+}
+
+impl Runs {
+    fn of(keys: impl Iterator<Item = u128>, n: usize) -> Self {
+        let mut runs = Self::default();
+        let mut previous = u128::MAX;
+        for (pos, key) in keys.enumerate() {
+            if key != previous {
+                if previous == u128::MAX || key >> 3 != previous >> 3 {
+                    runs.block_slot.push(runs.slot_start.len() as u32);
+                    runs.block_start.push(pos as u32);
+                    runs.block_keys.push(key >> 3);
+                }
+                runs.slot_start.push(pos as u32);
+                runs.slot_sub.push((key & 7) as u8);
+                previous = key;
+            }
+        }
+        runs.slot_start.push(n as u32);
+        runs.block_slot.push((runs.slot_start.len() - 1) as u32);
+        runs.block_start.push(n as u32);
+        runs
+    }
+}
+
+impl Grid {
+    /// Few blocks in the bounding box: a counting sort by block, whose counts become the dense
+    /// row index, then each block's points sorted by fine cell. The counting sort in two steps,
+    /// each writing to few places at once: the points by slab of blocks (same x), then each
+    /// slab by block (through a copy of it).
+    pub(super) fn counting_sorted(points: &[Point3<f64>], geometry: &Geometry) -> Self {
+        let (slab_start, mut sorted) = by_slab(points, geometry);
+        let (prefix, cell, block_start) = by_block(&mut sorted, geometry, &slab_start);
+        let (slot_start, slot_sub, block_slot) = by_fine_cell(&mut sorted, &block_start);
+        let strides = geometry.strides();
+        Self {
+            x: sorted.x,
+            y: sorted.y,
+            z: sorted.z,
+            order: sorted.order,
+            slot_start,
+            slot_sub,
+            block_slot,
+            block_start,
+            slot_of: sorted.tag,
+            half: sorted.half,
+            finder: RowFinder::Dense {
+                prefix,
+                cell,
+                strides: [strides[0] as isize, strides[1] as isize],
+            },
+        }
+    }
+
+    /// Many blocks in the bounding box: the points radix-sorted by key (block's linear index,
+    /// fine cell), the rows found by cursors over the occupied blocks' keys.
+    pub(super) fn radix_sorted(points: &[Point3<f64>], geometry: &Geometry) -> Self {
+        let n = points.len();
+        let strides = geometry.strides();
+        let bits = 128 - (geometry.n_cells() * 8 - 1).leading_zeros();
+        let mut halves = vec![0u8; n];
+        let narrow = geometry.dims.iter().all(|&d| d * 4 <= u128::from(u32::MAX));
+        let (order, mut runs) = if bits <= 64 && narrow {
+            let (s0, s1) = (strides[0] as u64, strides[1] as u64);
+            let keys: Vec<u64> = points
+                .iter()
+                .zip(halves.iter_mut())
+                .map(|(p, half)| {
+                    let h = geometry.half32(p);
+                    *half = half_in_block32(h);
+                    let b = h.map(|v| u64::from(v >> 2) + 1);
+                    ((b[0] * s0 + b[1] * s1 + b[2]) << 3) | u64::from(sub_cell32(h))
+                })
+                .collect();
+            let (keys, order) = radix_sort(keys, bits);
+            (order, Runs::of(keys.iter().map(|&k| u128::from(k)), n))
+        } else {
+            // Only for clouds millions of eps across in every direction.
+            let mut pairs: Vec<(u128, u32)> = points
+                .iter()
+                .zip(halves.iter_mut())
+                .enumerate()
+                .map(|(i, (p, half))| {
+                    let h = geometry.half(p);
+                    *half = half_in_block(h);
+                    let b = h.map(|v| u128::from(v >> 2) + 1);
+                    let block = b[0] * strides[0] + b[1] * strides[1] + b[2];
+                    ((block << 3) | u128::from(sub_cell(h)), i as u32)
+                })
+                .collect();
+            pairs.sort_unstable();
+            let runs = Runs::of(pairs.iter().map(|&(k, _)| k), n);
+            (pairs.into_iter().map(|(_, i)| i).collect(), runs)
+        };
+        // All the keys, with the rows' offsets, are below 2^61 when the cells' keys fit in u64.
+        let finder = if bits <= 64 {
+            let mut keys: Vec<u64> = runs.block_keys.iter().map(|&k| k as u64).collect();
+            keys.push(u64::MAX);
+            RowFinder::Sorted64 {
+                keys,
+                strides: strides.map(|s| s as u64),
+            }
+        } else {
+            let mut keys = std::mem::take(&mut runs.block_keys);
+            keys.push(u128::MAX);
+            RowFinder::Sorted128 { keys, strides }
+        };
+        let mut slot_of = vec![0u32; n];
+        for (k, w) in runs.slot_start.windows(2).enumerate() {
+            slot_of[w[0] as usize..w[1] as usize].fill(k as u32);
+        }
+        let (mut x, mut y, mut z) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        let mut half = Vec::with_capacity(n);
+        for &i in &order {
+            let p = &points[i as usize];
+            x.push(p.x);
+            y.push(p.y);
+            z.push(p.z);
+            half.push(halves[i as usize]);
+        }
+        Self {
+            x,
+            y,
+            z,
+            order,
+            slot_start: runs.slot_start,
+            slot_sub: runs.slot_sub,
+            block_slot: runs.block_slot,
+            block_start: runs.block_start,
+            slot_of,
+            half,
+            finder,
+        }
+    }
+}
+
+/// The points by slab of blocks (the same block x), each tagged with its key: the slabs' starts
+/// and the points. (The half cells fit in u32 with the dense index: the cells do, eight times
+/// over.)
+fn by_slab(points: &[Point3<f64>], geometry: &Geometry) -> (Vec<u32>, Sorted) {
+    let n = points.len();
+    let n_slabs = geometry.dims[0] as usize;
+    let strides = geometry.strides().map(|s| s as u32);
+    let mut slab_start = vec![0u32; n_slabs + 1];
+    for p in points {
+        slab_start[geometry.half32(p)[0] as usize >> 2] += 1;
+    }
+    let mut total = 0;
+    for s in &mut slab_start {
+        let count = *s;
+        *s = total;
+        total += count;
+    }
+    let mut fill = slab_start.clone();
+    let mut sorted = Sorted::new(n);
+    for (i, p) in points.iter().enumerate() {
+        let h = geometry.half32(p);
+        let slab = (h[0] >> 2) as usize;
+        // The first slab of the grid is padding.
+        let block =
+            (slab as u32 + 1) * strides[0] + ((h[1] >> 2) + 1) * strides[1] + (h[2] >> 2) + 1;
+        let at = &mut fill[slab];
+        let key = (block << 3) | sub_cell32(h);
+        sorted.put(
+            *at as usize,
+            (p.x, p.y, p.z, i as u32, key, half_in_block32(h)),
+        );
+        *at += 1;
+    }
+    (slab_start, sorted)
+}
+
+/// Each slab's points by block: counts per cell, then, without a branch (the cells are occupied
+/// at random), the numbers of occupied cells (for an occupied cell, its block index) and of
+/// points before each cell, then the points in their blocks (through a copy of the slab). The
+/// dense row index, the occupied cells and the blocks' starts; the tags become the fine cells.
+fn by_block(
+    sorted: &mut Sorted,
+    geometry: &Geometry,
+    slab_start: &[u32],
+) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>) {
+    let n = sorted.x.len();
+    let n_cells = geometry.n_cells() as usize;
+    let n_slabs = geometry.dims[0] as usize;
+    let slab_cells = (geometry.dims[1] * geometry.dims[2]) as usize;
+    let mut prefix = vec![[0u32; 2]; n_cells + 1];
+    let cap = n.min(n_cells) + 1;
+    let mut cell = vec![0u32; cap + 1];
+    let mut block_start = vec![0u32; cap + 1];
+    let mut fill = vec![0u32; cap + 1];
+    let mut count = vec![0u32; slab_cells];
+    let mut copy = Vec::new();
+    let (mut n_blocks, mut total) = (0usize, 0u32);
+    // (The padding slabs, first and last, have no points.)
+    for s in 0..n_slabs - 1 {
+        let (r0, r1) = (slab_start[s] as usize, slab_start[s + 1] as usize);
+        let base = (s + 1) * slab_cells;
+        for &k in &sorted.tag[r0..r1] {
+            count[(k >> 3) as usize - base] += 1;
+        }
+        for (c, (k, pair)) in count
+            .iter_mut()
+            .zip(&mut prefix[base..base + slab_cells])
+            .enumerate()
+        {
+            *pair = [n_blocks as u32, total];
+            cell[n_blocks] = (base + c) as u32;
+            block_start[n_blocks] = total;
+            fill[n_blocks] = total;
+            total += *k;
+            n_blocks += usize::from(*k > 0);
+            *k = 0;
+        }
+        copy.clear();
+        copy.extend((r0..r1).map(|i| sorted.get(i)));
+        for &(x, y, z, o, k, h) in &copy {
+            let at = &mut fill[prefix[(k >> 3) as usize][0] as usize];
+            sorted.put(*at as usize, (x, y, z, o, k & 7, h));
+            *at += 1;
+        }
+    }
+    prefix[(n_slabs - 1) * slab_cells..].fill([n_blocks as u32, total]);
+    cell.truncate(n_blocks);
+    block_start[n_blocks] = total;
+    block_start.truncate(n_blocks + 1);
+    (prefix, cell, block_start)
+}
+
+/// Each block's points by fine cell (their tags), and the slots: their starts, their fine
+/// cells, the blocks' first slots; the tags become the slots.
+fn by_fine_cell(sorted: &mut Sorted, block_start: &[u32]) -> (Vec<u32>, Vec<u8>, Vec<u32>) {
+    let n = sorted.x.len();
+    let n_blocks = block_start.len() - 1;
+    let mut slot_start = Vec::with_capacity(n_blocks * 2);
+    let mut slot_sub = Vec::with_capacity(n_blocks * 2);
+    let mut block_slot = Vec::with_capacity(n_blocks + 1);
+    let mut copy = Vec::new();
+    for w in block_start.windows(2) {
+        block_slot.push(slot_start.len() as u32);
+        let (b0, b1) = (w[0] as usize, w[1] as usize);
+        let first = sorted.tag[b0];
+        if sorted.tag[b0 + 1..b1].iter().all(|&s| s == first) {
+            sorted.tag[b0..b1].fill(slot_start.len() as u32);
+            slot_start.push(b0 as u32);
+            slot_sub.push(first as u8);
+            continue;
+        }
+        let mut count = [0u32; 8];
+        for &s in &sorted.tag[b0..b1] {
+            count[s as usize] += 1;
+        }
+        // Where the next point of each fine cell goes, and its slot.
+        let mut at = [0u32; 8];
+        let mut slot = [0u32; 8];
+        let mut running = b0 as u32;
+        for s in 0..8 {
+            at[s] = running;
+            if count[s] > 0 {
+                slot[s] = slot_start.len() as u32;
+                slot_start.push(running);
+                slot_sub.push(s as u8);
+            }
+            running += count[s];
+        }
+        copy.clear();
+        copy.extend((b0..b1).map(|i| sorted.get(i)));
+        for &(x, y, z, o, s, h) in &copy {
+            let s = s as usize;
+            sorted.put(at[s] as usize, (x, y, z, o, slot[s], h));
+            at[s] += 1;
+        }
+    }
+    block_slot.push(slot_start.len() as u32);
+    slot_start.push(n as u32);
+    (slot_start, slot_sub, block_slot)
+}
