@@ -51,6 +51,9 @@ impl RobotId {
         if !id.bytes().all(is_segment_byte) {
             return refuse("only ASCII letters, digits, '_' and '-' are allowed");
         }
+        if id == crate::keys::FLEET {
+            return refuse("\"fleet\" is reserved for the fleet's keys (firefield/fleet/...)");
+        }
         Ok(())
     }
 

@@ -30,6 +30,10 @@ pub use typed::Typed;
 /// First segment of every key.
 pub const ROOT: &str = "firefield";
 
+/// Second segment of the keys that belong to the whole fleet rather than to one robot
+/// (`firefield/fleet/...`); no robot may take it as its id.
+pub const FLEET: &str = "fleet";
+
 /// Group of the liveliness tokens, `firefield/{robot_id}/alive/{service}`.
 pub const ALIVE_GROUP: &str = "alive";
 
@@ -85,11 +89,14 @@ pub enum Topic {
     FieldSteps,
     /// `plan/steps`: [`crate::msg::Step`], the planner's calls into its state machine.
     PlanSteps,
+    /// `field/fleet_fires`: [`crate::msg::FleetFires`], the fires of the fleet's map
+    /// ([`fleet_fires`]) that the robot's field models besides its own fire map.
+    FleetFires,
 }
 
 impl Topic {
     /// Every topic, in the order docs/protocol.md lists them.
-    pub const ALL: [Self; 22] = [
+    pub const ALL: [Self; 23] = [
         Self::Pose,
         Self::RobotStatus,
         Self::Thermal,
@@ -112,6 +119,7 @@ impl Topic {
         Self::FieldConfig,
         Self::FieldSteps,
         Self::PlanSteps,
+        Self::FleetFires,
     ];
 
     /// `(group, name)` of the key.
@@ -140,6 +148,7 @@ impl Topic {
             Self::FieldConfig => ("config", "field"),
             Self::FieldSteps => ("field", "steps"),
             Self::PlanSteps => ("plan", "steps"),
+            Self::FleetFires => ("field", "fleet_fires"),
         }
     }
 
@@ -195,6 +204,7 @@ impl Topic {
             Self::Stop => "Stop",
             Self::FieldConfig => "FieldConfig",
             Self::FieldSteps | Self::PlanSteps => "Step",
+            Self::FleetFires => "FleetFires",
         }
     }
 
@@ -477,10 +487,17 @@ pub fn robot_alive(robot: &RobotId) -> String {
     format!("{ROOT}/{robot}/{ALIVE_GROUP}/*")
 }
 
-/// `firefield/**`: everything of every robot (the recorder).
+/// `firefield/**`: everything of every robot, and the fleet's own keys (the recorder).
 #[must_use]
 pub fn fleet_all() -> String {
     format!("{ROOT}/**")
+}
+
+/// `firefield/fleet/fires`: [`crate::msg::FleetFires`], the fleet's fire map, every fire any
+/// robot of the edge saw or an operator injected (latched: late joiners get the latest).
+#[must_use]
+pub fn fleet_fires() -> String {
+    format!("{ROOT}/{FLEET}/fires")
 }
 
 /// `firefield/*/{group}/**`: one group of keys (`sensors`, `state`) of every robot.

@@ -2,8 +2,8 @@
 
 use super::{Topic, Typed};
 use crate::msg::{
-    DepthImage, FieldConfig, Fires, Goal, Grid, GridUpdate, HotClusters, OperatorFire, Path,
-    PointCloud, Pose, Status, Step, Stop, ThermalImage,
+    DepthImage, FieldConfig, Fires, FleetFires, Goal, Grid, GridUpdate, HotClusters, OperatorFire,
+    Path, PointCloud, Pose, Status, Step, Stop, ThermalImage,
 };
 
 /// `{group}/{name}` of [`Topic::Pose`]: [`Pose`].
@@ -50,6 +50,8 @@ pub const FIELD_CONFIG: Typed<FieldConfig> = Typed::new(Topic::FieldConfig);
 pub const FIELD_STEPS: Typed<Step> = Typed::new(Topic::FieldSteps);
 /// `{group}/{name}` of [`Topic::PlanSteps`]: [`Step`].
 pub const PLAN_STEPS: Typed<Step> = Typed::new(Topic::PlanSteps);
+/// `{group}/{name}` of [`Topic::FleetFires`]: [`FleetFires`].
+pub const FLEET_FIRES: Typed<FleetFires> = Typed::new(Topic::FleetFires);
 
 #[cfg(test)]
 mod tests {
@@ -84,6 +86,7 @@ mod tests {
             (payload(FIELD_CONFIG), FIELD_CONFIG.topic()),
             (payload(FIELD_STEPS), FIELD_STEPS.topic()),
             (payload(PLAN_STEPS), PLAN_STEPS.topic()),
+            (payload(FLEET_FIRES), FLEET_FIRES.topic()),
         ];
         assert_eq!(all.len(), Topic::ALL.len());
         for (i, (name, topic)) in all.into_iter().enumerate() {

@@ -12,6 +12,7 @@
 //! without breaking older readers.
 
 mod field;
+mod fleet;
 mod grid;
 mod grid_update;
 mod plan;
@@ -22,6 +23,7 @@ pub use field::{
     FieldConfig, Fire, FireSource, Fires, HotCluster, HotClusters, OperatorFire,
     OperatorFireAction, ThermalView,
 };
+pub use fleet::{FleetFire, FleetFires};
 pub use grid::{Grid, GridEncoding, GridSpec, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN, occupancy_byte};
 pub use grid_update::{GridUpdate, Window, WindowBounds};
 pub use plan::{Goal, Path, PlanState, Status, Stop};

@@ -14,7 +14,12 @@ pub const MESSAGE_ENCODING: &str = "cbor";
 /// The payload type name and its JSON Schema for a concrete key, if the key is a known topic.
 #[must_use]
 pub fn for_key(key: &str) -> Option<(&'static str, Vec<u8>)> {
-    let topic = keys::parse(key)?.topic()?;
+    // The fleet's map carries the payload of each robot's view of it.
+    let topic = if key == keys::fleet_fires() {
+        Topic::FleetFires
+    } else {
+        keys::parse(key)?.topic()?
+    };
     Some((topic.payload(), for_topic(topic).to_string().into_bytes()))
 }
 
@@ -55,9 +60,8 @@ pub fn for_topic(topic: Topic) -> Value {
 fn fields(name: &str) -> Vec<(&'static str, Value)> {
     match name {
         "Pose" | "ThermalImage" | "DepthImage" | "PointCloud" => sensor_fields(name),
-        "HotClusters" | "Grid" | "GridUpdate" | "Fires" | "OperatorFire" | "FieldConfig" => {
-            field_fields(name)
-        }
+        "HotClusters" | "Grid" | "GridUpdate" | "Fires" | "OperatorFire" | "FieldConfig"
+        | "FleetFires" => field_fields(name),
         _ => plan_fields(name),
     }
 }
@@ -165,6 +169,21 @@ fn field_fields(name: &str) -> Vec<(&'static str, Value)> {
             ("caution", number()),
             ("q_danger_w_m2", number()),
         ],
+        "FleetFires" => vec![(
+            "fires",
+            array(&object(&[
+                ("id", uint()),
+                ("x_m", number()),
+                ("y_m", number()),
+                ("radius_m", number()),
+                ("power_w", number()),
+                ("source", one_of(&["observed", "operator"])),
+                ("robot_id", string()),
+                ("fire_id", uint()),
+                ("last_seen_ns", uint()),
+                ("seen_by", array(&string())),
+            ])),
+        )],
         "OperatorFire" => vec![("action", json!({"type": "object"}))],
         "FieldConfig" => vec![
             ("caution", number()),
@@ -299,6 +318,8 @@ mod tests {
         let schema: Value = serde_json::from_slice(&data).unwrap();
         assert_eq!(schema["properties"]["encoding"]["enum"][1], "f32_le");
         assert!(for_key("firefield/spot1/misc/thing").is_none());
+        let (name, _) = for_key("firefield/fleet/fires").unwrap();
+        assert_eq!(name, "FleetFires");
         let (name, data) = for_key("firefield/spot1/field/occupancy_update").unwrap();
         assert_eq!(name, "GridUpdate");
         let schema: Value = serde_json::from_slice(&data).unwrap();
