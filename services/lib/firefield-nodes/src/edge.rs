@@ -176,6 +176,7 @@ impl Keyed for FieldInput {
             Self::Pose(_) => Topic::Pose,
             Self::Lidar(_) => Topic::Lidar,
             Self::HotClusters(_) => Topic::HotClusters,
+            Self::FleetFires(_) => Topic::FleetFires,
         }
     }
     fn stamp(&self) -> u64 {
@@ -440,6 +441,7 @@ impl FieldMachine {
                 FieldInput::Pose(_) => "pose dropped",
                 FieldInput::Lidar(_) => "lidar dropped",
                 FieldInput::HotClusters(_) => "hot clusters dropped",
+                FieldInput::FleetFires(_) => "fleet fires dropped",
             };
             if let Err(e) = self.node.apply(&input) {
                 stepped.refused.push((what, e));

@@ -18,8 +18,8 @@ use firefield_core::incremental::{Changed, IncrementalField};
 use firefield_core::los;
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
-    self, FieldConfig, Fires, GridEncoding, Header, HotClusters, OperatorFire, OperatorFireAction,
-    PointCloud, Pose,
+    self, FieldConfig, Fires, FleetFire, FleetFires, GridEncoding, Header, HotClusters,
+    OperatorFire, OperatorFireAction, PointCloud, Pose,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -53,18 +53,21 @@ pub enum FieldInput {
     Pose(Pose),
     Lidar(PointCloud),
     HotClusters(HotClusters),
+    /// The fleet's fires this robot does not report itself (`field/fleet_fires`).
+    FleetFires(FleetFires),
 }
 
 impl Sequenced for FieldInput {
     /// The streams in rank order (at equal stamps: config, operator fires, pose, LiDAR, hot
-    /// clusters): the robot's pose and sensors and perception's clusters are periodic, the
-    /// operator's commands sporadic.
+    /// clusters, the fleet's fires): the robot's pose and sensors and perception's clusters are
+    /// periodic, the operator's commands and the fleet's map sporadic.
     const CADENCE: &'static [Cadence] = &[
         Cadence::Sporadic,
         Cadence::Sporadic,
         Cadence::Periodic,
         Cadence::Periodic,
         Cadence::Periodic,
+        Cadence::Sporadic,
     ];
     const CAPACITY: usize = 512;
 
@@ -75,6 +78,7 @@ impl Sequenced for FieldInput {
             Self::Pose(_) => 2,
             Self::Lidar(_) => 3,
             Self::HotClusters(_) => 4,
+            Self::FleetFires(_) => 5,
         }
     }
 
@@ -85,6 +89,7 @@ impl Sequenced for FieldInput {
             Self::Pose(m) => m.stamp_ns,
             Self::Lidar(m) => m.stamp_ns,
             Self::HotClusters(m) => m.stamp_ns,
+            Self::FleetFires(m) => m.stamp_ns,
         }
     }
 }
@@ -132,6 +137,9 @@ pub struct FieldNode {
     pending: Vec<PendingScan>,
     robot_xy: (f64, f64),
     fire_map: FireMap,
+    /// The fleet's fires this robot does not report itself, modelled besides `fire_map`
+    /// ([`crate::fleet::modelled_fires`]).
+    fleet: Vec<FleetFire>,
     /// The field of the last update and what it was computed from (`None` before the first):
     /// its obstacles judge occlusion in clearing.
     field: Option<IncrementalField>,
@@ -165,6 +173,7 @@ impl FieldNode {
                 follow_m: 0.5 * spec.resolution_m(),
                 ..FireMapParams::default()
             }),
+            fleet: Vec::new(),
             field: None,
             configured: false,
             // Nothing to publish before the first input that changes the map: the first map does
@@ -371,6 +380,22 @@ impl FieldNode {
         Ok(id)
     }
 
+    /// The fleet's fires this robot does not report itself (its `field/fleet_fires`): modelled
+    /// besides its own fire map from the next update on. They are not in its `field/fires`, which
+    /// stays its own map, and only the fleet's map adds or clears them.
+    pub fn on_fleet_fires(&mut self, msg: &FleetFires) {
+        if self.fleet != msg.fires {
+            self.fleet.clone_from(&msg.fires);
+            self.dirty = true;
+        }
+    }
+
+    /// The fleet's fires the node holds.
+    #[must_use]
+    pub fn fleet_fires(&self) -> &[FleetFire] {
+        &self.fleet
+    }
+
     /// Takes one input at its own stamp (the fire map's times are the inputs' stamps, never a
     /// clock); the field is recomputed by the next [`FieldNode::update`].
     pub fn apply(&mut self, input: &FieldInput) -> Result<(), NodeError> {
@@ -384,6 +409,10 @@ impl FieldNode {
             }
             FieldInput::Lidar(m) => self.on_lidar(m).map(|_| ()),
             FieldInput::HotClusters(m) => self.on_hot_clusters(stamp, m).map(|_| ()),
+            FieldInput::FleetFires(m) => {
+                self.on_fleet_fires(m);
+                Ok(())
+            }
         }
     }
 
@@ -462,7 +491,11 @@ impl FieldNode {
     /// into the incremental field (built in full the first time; new parameters recompute it
     /// in its buffers); returns the cells whose flux or occupancy may have changed.
     fn refresh_field(&mut self) -> Changed {
-        let fires = self.fire_map.active();
+        let fires = crate::fleet::modelled_fires(
+            &self.fire_map.active(),
+            &self.fleet,
+            crate::fleet::DEFAULT_GATE_M,
+        );
         let scans = std::mem::take(&mut self.pending);
         let local = self.params.ground_mode() != GroundMode::Paper;
         let state = if let Some(mut state) = self.field.take() {

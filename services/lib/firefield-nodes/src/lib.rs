@@ -5,6 +5,7 @@
 pub mod convert;
 pub mod edge;
 pub mod field;
+pub mod fleet;
 pub mod goal;
 pub mod perception;
 pub mod planner;

@@ -15,7 +15,8 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 
 use firefield_proto::keys::Topic;
 use firefield_proto::msg::{
-    FieldConfig, Goal, Grid, HotClusters, OperatorFire, PointCloud, Pose, Step, StepInput, Stop,
+    FieldConfig, FleetFires, Goal, Grid, HotClusters, OperatorFire, PointCloud, Pose, Step,
+    StepInput, Stop,
 };
 
 use crate::NodeError;
@@ -59,6 +60,7 @@ enum Msg {
     Pose(Pose),
     Lidar(PointCloud),
     HotClusters(HotClusters),
+    FleetFires(FleetFires),
     OperatorFire(OperatorFire),
     Config(FieldConfig),
     Goal(Goal),
@@ -75,6 +77,7 @@ impl Msg {
             Topic::Pose => Self::Pose(d(payload)?),
             Topic::Lidar => Self::Lidar(d(payload)?),
             Topic::HotClusters => Self::HotClusters(d(payload)?),
+            Topic::FleetFires => Self::FleetFires(d(payload)?),
             Topic::OperatorFires => Self::OperatorFire(d(payload)?),
             Topic::FieldConfig => Self::Config(d(payload)?),
             Topic::Goal => Self::Goal(d(payload)?),
@@ -88,6 +91,7 @@ impl Msg {
             Self::Pose(m) => m.stamp_ns,
             Self::Lidar(m) => m.stamp_ns,
             Self::HotClusters(m) => m.stamp_ns,
+            Self::FleetFires(m) => m.stamp_ns,
             Self::OperatorFire(m) => m.stamp_ns,
             Self::Config(m) => m.stamp_ns,
             Self::Goal(m) => m.stamp_ns,
@@ -101,6 +105,7 @@ impl Msg {
             Self::Pose(m) => FieldInput::Pose(m.clone()),
             Self::Lidar(m) => FieldInput::Lidar(m.clone()),
             Self::HotClusters(m) => FieldInput::HotClusters(m.clone()),
+            Self::FleetFires(m) => FieldInput::FleetFires(m.clone()),
             Self::OperatorFire(m) => FieldInput::OperatorFire(m.clone()),
             Self::Config(m) => FieldInput::Config(m.clone()),
             _ => return None,
