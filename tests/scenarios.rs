@@ -257,3 +257,48 @@ fn with_spot_s_footprint_every_mission_keeps_its_body_out_of_the_danger() {
         }
     }
 }
+
+/// The robot of a fleet's summary.
+fn robot<'a>(s: &'a DemoSummary, id: &str) -> &'a firefield_services::RobotSummary {
+    s.robots.iter().find(|r| r.robot_id == id).unwrap()
+}
+
+#[test]
+fn fleet_a_robot_without_a_thermal_camera_goes_around_a_fire_another_saw() {
+    let scenario = Scenario::builtin("fleet").unwrap();
+    let s = run_scenario(&scenario);
+    let ids: Vec<&str> = s.robots.iter().map(|r| r.robot_id.as_str()).collect();
+    assert_eq!(ids, ["spot1", "spot2", "spot3", "spot4"], "{s:?}");
+    assert!(s.reached_goal, "every robot with a goal reached it: {s:?}");
+    let safe = s.fires.first().map(|f| f.safe_distance_m).unwrap();
+    let blind = robot(&s, "spot1");
+    assert!(!blind.thermal_camera);
+    assert_eq!(blind.own_fires, 0, "it saw nothing itself: {blind:?}");
+    assert!(blind.reached_goal, "{blind:?}");
+    assert!(
+        blind.max_heat_flux_w_m2 > 0.0,
+        "its field models the fleet's fire: {blind:?}"
+    );
+    assert!(
+        blind.min_fire_distance_m.unwrap() > safe,
+        "{blind:?} passed within the safe distance {safe} m"
+    );
+    assert!(blind.max_true_heat_flux_w_m2 < s.q_danger_w_m2, "{blind:?}");
+    let spotter = robot(&s, "spot2");
+    assert_eq!(
+        spotter.own_fires, 1,
+        "the spotter saw the fire: {spotter:?}"
+    );
+    for r in &s.robots {
+        assert!(r.max_true_heat_flux_w_m2 < s.q_danger_w_m2, "{r:?}");
+    }
+
+    // Alone, nobody sees the fire: the same robot walks straight at it. (What the fleet's map
+    // is for: a robot without a camera is blind to a fire nobody reports.)
+    let mut alone = scenario;
+    alone.robots.retain(|r| r.robot_id == "spot1");
+    let s = run_scenario(&alone);
+    let blind = robot(&s, "spot1");
+    assert_eq!(blind.max_heat_flux_w_m2, 0.0, "{blind:?}");
+    assert!(blind.min_fire_distance_m.unwrap() < 1.0, "{blind:?}");
+}

@@ -71,9 +71,13 @@ impl Role {
                     Topic::PlanSteps,
                     // The field service announces its start-up parameters when nobody has.
                     Topic::FieldConfig,
+                    // The fleet service's view of the fleet's fires for each robot.
+                    Topic::FleetFires,
                 ]
                 .map(Topic::fleet_key)
                 .into();
+                // And the fleet's map itself.
+                keys.push(keys::fleet_fires());
                 keys.extend([Service::Field, Service::Planner].map(keys::fleet_alive_of));
                 keys
             }

@@ -105,6 +105,10 @@ pub struct DemoSummary {
     pub replans: usize,
     pub q_danger_w_m2: f64,
     pub fires: Vec<FireSummary>,
+    /// A fleet's mission: each robot's own summary (the fields above are then the fleet's:
+    /// every robot reached its goal, the closest approach and peaks of all, the sums of all).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub robots: Vec<crate::fleet_demo::RobotSummary>,
     #[serde(skip)]
     pub trajectory: Vec<(f64, f64)>,
     #[serde(skip)]
@@ -115,13 +119,13 @@ pub struct DemoSummary {
     pub heat_flux: Option<(GridSpec, Vec<f32>)>,
 }
 
-struct Timed<T> {
+pub(crate) struct Timed<T> {
     stamp_ns: u64,
     value: T,
 }
 
 /// The demo's view of the mission, as an operator tool would watch it.
-struct Observer {
+pub(crate) struct Observer {
     statuses: Subscriber<Status>,
     paths: Subscriber<Path>,
     /// Full grids and their windowed updates, assembled.
@@ -143,7 +147,7 @@ struct Observer {
 }
 
 impl Observer {
-    async fn new(
+    pub(crate) async fn new(
         hub: &Bus,
         trajectory: Arc<Mutex<Vec<TrajectorySample>>>,
     ) -> Result<Self, ServiceError> {
@@ -167,7 +171,7 @@ impl Observer {
     /// Watches until the goal is reached or refused, the simulated time is over, the real
     /// time runs out, or `until` completes. Without a goal it follows every goal's status and
     /// stops only on `until` or the times.
-    async fn watch(
+    pub(crate) async fn watch(
         &mut self,
         goal_id: Option<&str>,
         clock: &SimClock,
@@ -214,6 +218,13 @@ impl Observer {
 }
 
 impl Observer {
+    /// Takes the fire maps that arrived while stopping.
+    pub(crate) fn drain_fires(&mut self) {
+        while let Some(f) = self.fires.try_recv() {
+            self.last_fires = Some(f);
+        }
+    }
+
     /// A heat-flux grid. The field's grids come in the order of their stamps, so a later one
     /// settles which grid was in effect for every sample before it: those are judged now, and
     /// only the newest grid is kept (the memory of a long mission stays flat). Two grids may
@@ -261,7 +272,7 @@ fn flux_at((spec, flux): &(GridSpec, Vec<f32>), sample: &TrajectorySample) -> Op
 }
 
 /// Stops the Foxglove server and finishes the recording, where there are.
-async fn stop_outputs(
+pub(crate) async fn stop_outputs(
     foxglove: Option<firefield_foxglove::FoxgloveServer>,
     recorder: Option<firefield_record::Recorder>,
 ) -> Result<(), ServiceError> {
@@ -279,7 +290,7 @@ async fn stop_outputs(
 }
 
 /// Starts the Foxglove server on `addr`, if given.
-async fn start_foxglove(
+pub(crate) async fn start_foxglove(
     hub: &Bus,
     addr: Option<std::net::SocketAddr>,
 ) -> Result<Option<firefield_foxglove::FoxgloveServer>, ServiceError> {
@@ -295,7 +306,7 @@ async fn start_foxglove(
 }
 
 /// Starts recording the whole key space to `path`, if given.
-async fn start_recorder(
+pub(crate) async fn start_recorder(
     hub: &Bus,
     path: Option<&std::path::Path>,
     clock: Arc<dyn Clock>,
@@ -321,7 +332,7 @@ struct Services<'a> {
     ros2: Option<&'a crate::Ros2Options>,
 }
 
-type ServiceTasks = tokio::task::JoinSet<Result<(), ServiceError>>;
+pub(crate) type ServiceTasks = tokio::task::JoinSet<Result<(), ServiceError>>;
 
 impl Services<'_> {
     /// Field, planner, perception and the simulated Spot, each on its own session.
@@ -396,7 +407,7 @@ impl Services<'_> {
 }
 
 /// Stops the gateway (already told to), then the services, and waits for them all.
-async fn stop_all(
+pub(crate) async fn stop_all(
     gateway: Option<GatewayTask>,
     services: &ShutdownHandle,
     tasks: &mut ServiceTasks,
@@ -418,10 +429,10 @@ async fn stop_all(
     }
 }
 
-type GatewayTask = tokio::task::JoinHandle<Result<(), firefield_gateway::GatewayError>>;
+pub(crate) type GatewayTask = tokio::task::JoinHandle<Result<(), firefield_gateway::GatewayError>>;
 
 /// Starts the gateway of `console` on `hub`, serving until `stop`.
-async fn start_console(
+pub(crate) async fn start_console(
     hub: &Bus,
     clock: Arc<dyn Clock>,
     console: Console,
@@ -462,6 +473,9 @@ async fn run_mission(
     console: Option<Console>,
     until: impl std::future::Future<Output = ()> + Send,
 ) -> Result<DemoSummary, ServiceError> {
+    if scenario.is_fleet() {
+        return crate::fleet_demo::run(scenario, options, console, until).await;
+    }
     let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
     let robot = scenario.robot().map_err(setup)?;
     let spec = scenario.map.spec().map_err(setup)?;
@@ -554,10 +568,7 @@ async fn run_mission(
         .await;
     gateway_stop.stop();
     stop_all(gateway_task, &handle, &mut tasks).await;
-    // Whatever arrived while stopping.
-    while let Some(f) = observer.fires.try_recv() {
-        observer.last_fires = Some(f);
-    }
+    observer.drain_fires();
     stop_outputs(foxglove, recorder).await?;
     hub.close().await;
 
@@ -570,7 +581,7 @@ async fn run_mission(
     ))
 }
 
-fn summarise(
+pub(crate) fn summarise(
     scenario: &Scenario,
     samples: &[TrajectorySample],
     observed: Observer,
@@ -622,6 +633,7 @@ fn summarise(
                     .collect()
             })
             .unwrap_or_default(),
+        robots: Vec::new(),
         trajectory: samples.iter().map(|s| (s.x_m, s.y_m)).collect(),
         last_path,
         occupancy,

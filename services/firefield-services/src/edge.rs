@@ -96,6 +96,8 @@ pub async fn run_field(
     let mut pose = bus.subscribe(topic::POSE, 64).await?;
     let mut operator = bus.subscribe(topic::OPERATOR_FIRES, 32).await?;
     let mut config = bus.subscribe(topic::FIELD_CONFIG, 4).await?;
+    // The fleet's fires this robot does not see (from the edge's fleet service, if it runs).
+    let mut fleet = bus.subscribe(topic::FLEET_FIRES, 4).await?;
     let to = FieldPublishers {
         occupancy: bus.publisher(topic::OCCUPANCY, true).await?,
         heat_flux: bus.publisher(topic::HEAT_FLUX, true).await?,
@@ -130,6 +132,7 @@ pub async fn run_field(
                 Some(m) = pose.recv() => arrived.push(FieldInput::Pose(m)),
                 Some(m) = operator.recv() => arrived.push(FieldInput::OperatorFire(m)),
                 Some(m) = config.recv() => arrived.push(FieldInput::Config(m)),
+                Some(m) = fleet.recv() => arrived.push(FieldInput::FleetFires(m)),
             }
         }
         // Everything else waiting goes in the same step.

@@ -6,6 +6,8 @@
 
 mod demo;
 mod edge;
+mod fleet;
+mod fleet_demo;
 pub mod latency;
 pub mod persist;
 mod robot;
@@ -15,6 +17,8 @@ mod shutdown;
 
 pub use demo::{Console, DemoOptions, DemoSummary, FireSummary, run_demo, run_demo_console};
 pub use edge::{FieldOptions, PlannerOptions, run_field, run_planner};
+pub use fleet::{EdgeOptions, Robots, run_edge, run_fleet};
+pub use fleet_demo::RobotSummary;
 pub use robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
 pub use ros2::{Ros2Counts, Ros2Options, run_ros2_edge};
 pub use ros2_robot::run_ros2_robot;

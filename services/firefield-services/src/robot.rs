@@ -88,6 +88,10 @@ pub struct SimOptions {
     /// Publish the sensors and TF as a Spot's ROS 2 driver does (docs/ros2.md) instead of on
     /// firefield's keys; the robot side of the ROS 2 face takes them from there.
     pub ros2: Option<crate::Ros2Options>,
+    /// With [`Pace::Accelerated`]: whether this simulator advances the shared clock each tick
+    /// (default true). Of a fleet's simulators sharing one clock, one drives it; the others
+    /// step to wherever it is at their own ticks.
+    pub drives_clock: bool,
 }
 
 impl SimOptions {
@@ -102,6 +106,7 @@ impl SimOptions {
             trajectory: None,
             stale_plan: Duration::from_secs(1),
             ros2: None,
+            drives_clock: true,
         }
     }
 }
@@ -185,7 +190,7 @@ pub async fn run_sim(
                 ))
                 .await?;
         }
-        if let Pace::Accelerated { clock, .. } = &options.pace {
+        if let (Pace::Accelerated { clock, .. }, true) = (&options.pace, options.drives_clock) {
             clock.advance_ns(tick);
         }
         let now = clock.now_ns();
@@ -203,7 +208,7 @@ pub async fn run_sim(
                 });
             }
         }
-        if now >= next_camera {
+        if now >= next_camera && scenario.thermal_camera {
             next_camera = now + camera;
             sensors.cameras(&sim, now).await?;
         }

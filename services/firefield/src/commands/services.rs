@@ -15,8 +15,9 @@ use firefield_proto::msg::FieldConfig;
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
 use firefield_services::persist::StateDir;
 use firefield_services::{
-    Console, DemoOptions, FieldOptions, Pace, PlannerOptions, ShutdownHandle, SimOptions, run_demo,
-    run_demo_console, run_field, run_perception, run_planner, run_sim,
+    Console, DemoOptions, EdgeOptions, FieldOptions, Pace, PlannerOptions, Robots, ShutdownHandle,
+    SimOptions, run_demo, run_demo_console, run_edge, run_field, run_perception, run_planner,
+    run_sim,
 };
 use firefield_sim::Scenario;
 
@@ -313,6 +314,11 @@ pub struct SplitArgs {
     /// (`firefield edge`; the robot keeps none).
     #[arg(long, value_name = "DIR")]
     state_dir: Option<PathBuf>,
+    /// `firefield edge`: serve a fleet, a field and a planner for each of these robots
+    /// (comma-separated ids), or `'*'` for every robot that announces itself, with the fleet's
+    /// fire map (`firefield/fleet/fires`) shared between them.
+    #[arg(long, value_name = "ID,...|*")]
+    robots: Option<String>,
     #[command(flatten)]
     ros2: Ros2Args,
 }
@@ -499,6 +505,51 @@ async fn run_until_stopped(
     first_error.map_or(Ok(()), Err)
 }
 
+/// `firefield edge --robots`: the fleet's edge ([`firefield_services::run_edge`]) until a
+/// signal.
+async fn run_fleet_edge(
+    config: BusConfig,
+    scenario: Scenario,
+    robots: Robots,
+    send_goal: bool,
+    state_dir: Option<&std::path::Path>,
+) -> Result<()> {
+    firefield_bus::init_tracing();
+    let handle = ShutdownHandle::new();
+    stop_on_signal(&handle);
+    let state_dir = state_dir
+        .map(StateDir::open)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    let bus = Bus::open(&config).await?;
+    tracing::info!(locators = ?bus.locators().await, "zenoh session open");
+    let options = EdgeOptions {
+        field: FieldOptions {
+            spec: scenario.map.spec()?,
+            params: scenario.field.params()?,
+            state_dir: state_dir.clone(),
+        },
+        planner: PlannerOptions {
+            state_dir,
+            ..PlannerOptions::default()
+        },
+    };
+    let edge = tokio::spawn(run_edge(
+        bus.clone(),
+        Arc::new(WallClock),
+        robots,
+        options,
+        handle.subscribe(),
+    ));
+    let _mission = if send_goal {
+        Some(send_mission(&bus, &scenario).await?)
+    } else {
+        None
+    };
+    edge.await??;
+    Ok(())
+}
+
 /// Publishes the scenario's field parameters and, once a planner listens, its goal; returns the
 /// config publisher, which keeps serving the parameters to late joiners while it is kept.
 async fn send_mission(
@@ -527,6 +578,7 @@ pub fn run(a: &RunArgs) -> Result<Outcome> {
         ServiceName::Gateway => Role::Operator,
     };
     let config = a.net.config_as(&scenario.robot_id, role)?;
+    let scenario = scenario.for_robot(config.robot_id.as_str())?;
     let gateway = (a.service == ServiceName::Gateway).then_some(&a.http);
     let ros2 = match a.service {
         ServiceName::Field => a
@@ -565,8 +617,13 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
     if a.state_dir.is_some() {
         bail!("--state-dir is for `firefield edge`: the robot keeps no state on disk");
     }
+    if a.robots.is_some() {
+        bail!("--robots is for `firefield edge`: a robot is one robot (its id: --robot-id)");
+    }
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Robot)?;
+    // A fleet's robot takes its own start, goal and camera; one robot takes the id asked for.
+    let scenario = scenario.for_robot(config.robot_id.as_str())?;
     // With --ros2 the simulated Spot speaks ROS 2 as a driver would, and perception hears it
     // through the robot side of the face.
     let ros2 = a
@@ -586,9 +643,39 @@ pub fn robot(a: &SplitArgs) -> Result<Outcome> {
     Outcome::new(&serde_json::json!({"stopped": true}), false)
 }
 
+/// The robots of `--robots`: `*` for every robot, else comma-separated ids.
+fn parse_robots(list: &str) -> Result<Robots> {
+    if list.trim() == "*" {
+        return Ok(Robots::Every);
+    }
+    let mut ids = Vec::new();
+    for id in list.split(',').map(str::trim) {
+        let id = RobotId::new(id).with_context(|| format!("--robots {list:?}"))?;
+        if !ids.contains(&id) {
+            ids.push(id);
+        }
+    }
+    Ok(Robots::Only(ids))
+}
+
 pub fn edge(a: &SplitArgs) -> Result<Outcome> {
     let scenario = scenario(&a.scenario)?;
     let config = a.net.config_as(&scenario.robot_id, Role::Edge)?;
+    let scenario = scenario.for_robot(config.robot_id.as_str())?;
+    if let Some(list) = &a.robots {
+        let robots = parse_robots(list)?;
+        if a.ros2.ros2 {
+            bail!("--ros2 serves one robot: leave out --robots");
+        }
+        runtime()?.block_on(run_fleet_edge(
+            config,
+            scenario,
+            robots,
+            a.send_goal,
+            a.state_dir.as_deref(),
+        ))?;
+        return Outcome::new(&serde_json::json!({"stopped": true}), false);
+    }
     let ros2 = a
         .ros2
         .options("firefield_edge", true, true)?

@@ -264,10 +264,44 @@ pub struct Scenario {
     /// Seed of the sensor noise (default 0). Same seed and times: the same messages.
     #[serde(default)]
     pub seed: u64,
+    /// Whether the robot carries a thermal camera (default true). Without one it sees no fire
+    /// itself: only the fleet's fire map protects it.
+    #[serde(default = "default_true")]
+    pub thermal_camera: bool,
+    /// A fleet: the robots of the mission, in one shared world and map frame (empty: the one
+    /// robot above). Each robot's own fields replace the top level's for it.
+    #[serde(default)]
+    pub robots: Vec<FleetRobot>,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One robot of a fleet scenario ([`Scenario::robots`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetRobot {
+    /// Its id in every key and message.
+    pub robot_id: String,
+    /// Start position `[x_m, y_m]`, map frame.
+    pub start: [f64; 2],
+    /// Start heading, rad (default 0).
+    #[serde(default)]
+    pub start_yaw_rad: f64,
+    /// Its goal, if it has one.
+    #[serde(default)]
+    pub goal: Option<[f64; 2]>,
+    /// When it is released, s (default: the scenario's `walk_from_s`).
+    #[serde(default)]
+    pub walk_from_s: Option<f64>,
+    /// Whether it carries a thermal camera (default true).
+    #[serde(default = "default_true")]
+    pub thermal_camera: bool,
 }
 
 /// The built-in scenarios: name and TOML text.
-const BUILTINS: [(&str, &str); 7] = [
+const BUILTINS: [(&str, &str); 8] = [
     (
         "fire-off",
         include_str!("../../../../deploy/scenarios/fire-off.toml"),
@@ -296,9 +330,13 @@ const BUILTINS: [(&str, &str); 7] = [
         "burning-box",
         include_str!("../../../../deploy/scenarios/burning-box.toml"),
     ),
+    (
+        "fleet",
+        include_str!("../../../../deploy/scenarios/fleet.toml"),
+    ),
 ];
 
-const BUILTIN_NAMES: [&str; 7] = [
+const BUILTIN_NAMES: [&str; 8] = [
     BUILTINS[0].0,
     BUILTINS[1].0,
     BUILTINS[2].0,
@@ -306,6 +344,7 @@ const BUILTIN_NAMES: [&str; 7] = [
     BUILTINS[4].0,
     BUILTINS[5].0,
     BUILTINS[6].0,
+    BUILTINS[7].0,
 ];
 
 impl Scenario {
@@ -338,9 +377,77 @@ impl Scenario {
         BUILTINS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
     }
 
+    /// Whether the scenario is a fleet's ([`Scenario::robots`] not empty).
+    #[must_use]
+    pub fn is_fleet(&self) -> bool {
+        !self.robots.is_empty()
+    }
+
+    /// The mission of each robot: the scenario itself for one robot; for a fleet, one scenario
+    /// per robot of [`Scenario::robots`], in their order, with the same world, map and settings
+    /// and that robot's id, start, goal, release time and camera (and no `robots`).
+    #[must_use]
+    pub fn per_robot(&self) -> Vec<Self> {
+        if self.robots.is_empty() {
+            return vec![self.clone()];
+        }
+        self.robots
+            .iter()
+            .map(|r| Self {
+                robot_id: r.robot_id.clone(),
+                start: r.start,
+                start_yaw_rad: r.start_yaw_rad,
+                goal: r.goal,
+                walk_from_s: r.walk_from_s.unwrap_or(self.walk_from_s),
+                thermal_camera: r.thermal_camera,
+                robots: Vec::new(),
+                ..self.clone()
+            })
+            .collect()
+    }
+
+    /// The mission of robot `id`: for a fleet, that robot's of [`Scenario::per_robot`] (an
+    /// error if the fleet has no such robot); for one robot, the scenario with that id.
+    pub fn for_robot(&self, id: &str) -> Result<Self, ScenarioError> {
+        if self.robots.is_empty() {
+            let robot = Self {
+                robot_id: id.to_owned(),
+                ..self.clone()
+            };
+            robot.robot()?;
+            return Ok(robot);
+        }
+        self.per_robot()
+            .into_iter()
+            .find(|r| r.robot_id == id)
+            .ok_or_else(|| {
+                let ids: Vec<&str> = self.robots.iter().map(|r| r.robot_id.as_str()).collect();
+                invalid(
+                    "robot_id",
+                    format!("{id:?} is not a robot of the fleet ({})", ids.join(", ")),
+                )
+            })
+    }
+
     /// Checks every number: finite, speeds and sizes positive, schedules ordered, robot id
-    /// valid, start and goal inside the map.
+    /// valid, start and goal inside the map; for a fleet, each robot's too, and their ids
+    /// distinct.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        if !self.robots.is_empty() {
+            let mut ids: Vec<&str> = self.robots.iter().map(|r| r.robot_id.as_str()).collect();
+            ids.sort_unstable();
+            if let Some(twice) = ids.windows(2).find(|w| w[0] == w[1]).map(|w| w[0]) {
+                return Err(invalid(
+                    "robots",
+                    format!("robot {twice:?} is listed twice"),
+                ));
+            }
+            for (i, robot) in self.per_robot().iter().enumerate() {
+                robot
+                    .validate()
+                    .map_err(|e| invalid(format!("robots[{i}]"), e.to_string()))?;
+            }
+        }
         if self.name.trim().is_empty() {
             return Err(invalid("name", "must not be empty"));
         }

@@ -24,15 +24,17 @@ fn every_builtin_parses_and_validates() {
             "wall",
             "wall-approach",
             "two-fires",
-            "burning-box"
+            "burning-box",
+            "fleet"
         ]
     );
     for name in names {
         let s = Scenario::builtin(name).unwrap_or_else(|| panic!("{name}"));
         assert_eq!(s.name, *name);
         s.validate().unwrap();
-        assert_eq!(s.robot_id, "spot1");
-        assert!(s.goal.is_some_and(|g| g[0] > 4.0), "{name}");
+        let first = &s.per_robot()[0];
+        assert_eq!(first.robot_id, "spot1");
+        assert!(first.goal.is_some_and(|g| g[0] > 4.0), "{name}");
         assert!(
             s.devices.iter().any(|d| d.x_m == 0.0 && d.y_m == 0.0),
             "{name}"
@@ -41,6 +43,43 @@ fn every_builtin_parses_and_validates() {
         assert_eq!(s.devices[0].flux_w_m2_at_0_45_m, 6400.0);
     }
     assert!(Scenario::builtin("nope").is_none());
+}
+
+#[test]
+fn a_fleet_gives_each_robot_its_own_mission_in_one_world() {
+    let fleet = Scenario::builtin("fleet").unwrap();
+    assert!(fleet.is_fleet());
+    let robots = fleet.per_robot();
+    let ids: Vec<&str> = robots.iter().map(|r| r.robot_id.as_str()).collect();
+    assert_eq!(ids, ["spot1", "spot2", "spot3", "spot4"]);
+    for r in &robots {
+        assert!(!r.is_fleet());
+        assert_eq!(
+            (&r.devices, &r.walls, &r.map),
+            (&fleet.devices, &fleet.walls, &fleet.map)
+        );
+        assert_eq!(r.walk_from_s, fleet.walk_from_s);
+    }
+    assert!(!robots[0].thermal_camera && robots[1].thermal_camera);
+    assert_eq!((robots[1].goal, robots[1].start), (None, [-4.0, -4.0]));
+    assert_eq!(fleet.for_robot("spot3").unwrap(), robots[2]);
+    let err = fleet.for_robot("spot9").unwrap_err().to_string();
+    assert!(
+        err.contains("spot9") && err.contains("spot1, spot2"),
+        "{err}"
+    );
+    // One robot takes the id asked for.
+    let wall = Scenario::builtin("wall").unwrap();
+    assert_eq!(wall.for_robot("spot7").unwrap().robot_id, "spot7");
+    assert!(wall.for_robot("spot/7").is_err());
+
+    let text = Scenario::builtin_toml("fleet").unwrap();
+    let twice = format!("{text}\n[[robots]]\nrobot_id = \"spot2\"\nstart = [0.0, 5.0]\n");
+    let err = Scenario::from_toml(&twice).unwrap_err().to_string();
+    assert!(err.contains("listed twice"), "{err}");
+    let outside = format!("{text}\n[[robots]]\nrobot_id = \"spot5\"\nstart = [50.0, 0.0]\n");
+    let err = Scenario::from_toml(&outside).unwrap_err().to_string();
+    assert!(err.contains("robots[4]") && err.contains("start"), "{err}");
 }
 
 #[test]
