@@ -1,6 +1,8 @@
 //! The operator console in a real headless browser (Debian's chromium + chromedriver, which
 //! `.ci/run` installs), against a running `firefield demo`: load the console, click a goal on
-//! the map, see the path drawn and the status reach `reached`.
+//! the map, see the path drawn and the status reach `reached`; and against a gateway watching a
+//! fleet of two robots: pick the other robot, see the console switch to it, with the first
+//! one drawn beside it.
 
 #![allow(
     clippy::unwrap_used,
@@ -11,6 +13,7 @@
 
 use std::io::{BufRead as _, BufReader};
 use std::process::{Command, Stdio};
+use std::sync::Arc;
 use std::time::Duration;
 
 mod common;
@@ -18,6 +21,11 @@ mod common;
 use common::{Reaped, free_port};
 use fantoccini::actions::{InputSource as _, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
 use fantoccini::{Client, ClientBuilder, Locator};
+use firefield_bus::{Bus, BusConfig, WallClock};
+use firefield_gateway::{Gateway, GatewayOptions};
+use firefield_proto::RobotId;
+use firefield_proto::keys::{self, topic};
+use firefield_proto::msg::{FireSource, FleetFire, FleetFires, Header, Pose};
 use serde_json::{Value, json};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
@@ -63,6 +71,24 @@ fn start_demo() -> (Reaped, String) {
     // Keep reading (the summary comes at the end) so the pipe never fills.
     std::thread::spawn(move || while rx.recv().is_ok() {});
     (Reaped(child), url)
+}
+
+/// Starts chromedriver on a free loopback port; returns it and the port.
+fn start_driver() -> (Reaped, u16) {
+    assert!(
+        std::path::Path::new(CHROMEDRIVER).exists() && std::path::Path::new(CHROMIUM).exists(),
+        "this test needs Debian's chromium and chromium-driver: apt-get install chromium chromium-driver (.ci/run does)"
+    );
+    let port = free_port();
+    let driver = Reaped(
+        Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    (driver, port)
 }
 
 async fn browser(port: u16) -> Client {
@@ -127,20 +153,8 @@ async fn text(client: &Client, id: &str) -> Option<String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_operator_clicks_a_goal_and_the_robot_reaches_it() {
-    assert!(
-        std::path::Path::new(CHROMEDRIVER).exists() && std::path::Path::new(CHROMIUM).exists(),
-        "this test needs Debian's chromium and chromium-driver: apt-get install chromium chromium-driver (.ci/run does)"
-    );
     let (mut demo, url) = start_demo();
-    let port = free_port();
-    let _driver = Reaped(
-        Command::new(CHROMEDRIVER)
-            .arg(format!("--port={port}"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let (_driver, port) = start_driver();
     let client = browser(port).await;
     client.goto(&url).await.unwrap();
 
@@ -284,4 +298,197 @@ async fn an_operator_clicks_a_goal_and_the_robot_reaches_it() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     assert!(status.success(), "{status}");
+}
+
+/// Runs `f` within [`WAIT`].
+async fn within<T>(what: &str, f: impl std::future::Future<Output = T>) -> T {
+    tokio::time::timeout(WAIT, f)
+        .await
+        .unwrap_or_else(|_| panic!("timed out: {what}"))
+}
+
+/// The value of `canvas.dataset[name]` of the map, as a number.
+async fn map_count(client: &Client, name: &str) -> Option<u32> {
+    let script = format!("return document.getElementById('map').dataset.{name} ?? null;");
+    let v = client.execute(&script, vec![]).await.ok()?;
+    v.as_str()?.parse().ok()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_picker_switches_the_console_between_the_robots_of_a_fleet() {
+    let (_driver, port) = start_driver();
+    // An edge with two robots (one Zenoh session plays both) and a gateway watching it, in
+    // this process.
+    let (spot1, spot2) = (
+        RobotId::new("spot1").unwrap(),
+        RobotId::new("spot2").unwrap(),
+    );
+    let edge = within(
+        "edge session",
+        Bus::open(&BusConfig::loopback_test(spot1.clone())),
+    )
+    .await
+    .unwrap();
+    // Each robot stands somewhere; the fleet's map has a fire only spot1 saw. All latched: the
+    // gateway, started next, gets them when it subscribes.
+    let stamp_ns = 1_700_000_000_000_000_000;
+    let pose1 = edge.publisher(topic::POSE, true).await.unwrap();
+    let pose2 = edge
+        .with_robot(spot2.clone())
+        .publisher(topic::POSE, true)
+        .await
+        .unwrap();
+    let fleet_fires = edge
+        .publisher_key::<FleetFires>(keys::fleet_fires(), true)
+        .await
+        .unwrap();
+    let fire = FleetFire {
+        id: 1,
+        x_m: 2.0,
+        y_m: 5.0,
+        radius_m: 0.4,
+        power_w: 60_000.0,
+        source: FireSource::Observed,
+        robot_id: "spot1".to_owned(),
+        fire_id: 4,
+        last_seen_ns: stamp_ns,
+        seen_by: vec!["spot1".to_owned()],
+    };
+    let map = FleetFires {
+        stamp_ns,
+        frame_id: "map".to_owned(),
+        robot_id: String::new(),
+        fires: vec![fire],
+    };
+    within("fleet fires", fleet_fires.put(&map)).await.unwrap();
+    within(
+        "pose 1",
+        pose1.put(&Pose::new(
+            Header::map(stamp_ns, &spot1),
+            -4.0,
+            -3.0,
+            0.0,
+            0.0,
+        )),
+    )
+    .await
+    .unwrap();
+    within(
+        "pose 2",
+        pose2.put(&Pose::new(
+            Header::map(stamp_ns, &spot2),
+            4.0,
+            3.0,
+            0.0,
+            1.5,
+        )),
+    )
+    .await
+    .unwrap();
+    let bus = within(
+        "gateway session",
+        Bus::open(&BusConfig {
+            listen: Vec::new(),
+            connect: edge.locators().await,
+            ..BusConfig::loopback_test(spot1.clone())
+        }),
+    )
+    .await
+    .unwrap();
+    let edge_zid = edge.session().zid();
+    until("the gateway's session to reach the edge", || async {
+        let peers: Vec<_> = bus.session().info().peers_zid().await.collect();
+        peers.contains(&edge_zid).then_some(())
+    })
+    .await;
+    let gateway = within(
+        "gateway",
+        Gateway::start(bus, Arc::new(WallClock), GatewayOptions::default()),
+    )
+    .await
+    .unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(gateway.clone().serve(listener, async move {
+        let _ = stopped.await;
+    }));
+
+    let client = browser(port).await;
+    client.goto(&format!("http://{addr}/")).await.unwrap();
+
+    // The picker lists both robots; the console shows the first, with the other drawn beside it.
+    until("the picker to list both robots", || async {
+        let ids = client
+            .execute(
+                "return Array.from(document.getElementById('robot-picker').options, (o) => o.value);",
+                vec![],
+            )
+            .await
+            .ok()?;
+        (ids == json!(["spot1", "spot2"])).then_some(())
+    })
+    .await;
+    until("spot1 shown, spot2 drawn beside it", || async {
+        let shown = text(&client, "robot-id").await?;
+        let robot = attr(&client, "map", "data-robot-drawn").await?;
+        let others = map_count(&client, "othersDrawn").await?;
+        (shown == "spot1" && robot == "1" && others == 1).then_some(())
+    })
+    .await;
+    assert_eq!(
+        map_count(&client, "fleetFiresDrawn").await,
+        Some(0),
+        "spot1's own fire map holds the fleet's fire"
+    );
+
+    // Choosing spot2 switches the console to it.
+    let picker = client.find(Locator::Id("robot-picker")).await.unwrap();
+    picker.select_by_value("spot2").await.unwrap();
+    until("the console to show spot2", || async {
+        let shown = text(&client, "robot-id").await?;
+        let state_of = client
+            .execute(
+                "const s = window.firefield.state; return s.pose ? s.robot_id : null;",
+                vec![],
+            )
+            .await
+            .ok()?;
+        (shown == "spot2" && state_of == "spot2").then_some(())
+    })
+    .await;
+    let search: Value = client
+        .execute("return location.search;", vec![])
+        .await
+        .unwrap();
+    assert_eq!(search, "?robot=spot2");
+    let pose: Value = client
+        .execute("return window.firefield.state.pose;", vec![])
+        .await
+        .unwrap();
+    assert_eq!(
+        (pose["x_m"].as_f64(), pose["y_m"].as_f64()),
+        (Some(4.0), Some(3.0)),
+        "{pose}"
+    );
+    until(
+        "spot1 drawn as the other robot, its fire as the fleet's",
+        || async {
+            let robot = attr(&client, "map", "data-robot-drawn").await?;
+            let others = map_count(&client, "othersDrawn").await?;
+            let fires = map_count(&client, "fleetFiresDrawn").await?;
+            (robot == "1" && others >= 1 && fires == 1).then_some(())
+        },
+    )
+    .await;
+    assert_eq!(
+        text(&client, "connection").await.as_deref(),
+        Some("connected")
+    );
+    client.close().await.unwrap();
+    stop.send(()).unwrap();
+    within("the gateway to stop", server)
+        .await
+        .unwrap()
+        .unwrap();
 }

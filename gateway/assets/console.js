@@ -47,6 +47,9 @@
   let role = null;
   // Decoded grid: {meta, occ: Uint8Array, heat: Float32Array|null, heatMax, stamp, canvas}
   let grid = null;
+  // The whole fleet, from the stream's `fleet` messages: {robots: [...], fires: [...]}.
+  let fleet = null;
+  let pickerIds = [];                // robot ids the picker lists, in the gateway's order
   let pendingGoal = null;            // {x_m, y_m, request_id, goal_id|null}: shown before the server's goal
   const cancelledGoals = new Set();  // goal ids cancelled from here: not drawn any more
   const pending = new Map();         // request_id -> {kind, timer, ...}
@@ -286,8 +289,10 @@
     ctx.strokeRect(v.ox - 0.5, v.oy - 0.5, v.wm * v.s + 1, v.hm * v.s + 1);
 
     drawFires(v);
+    const fleetFiresDrawn = drawFleetFires(v);
     const pathPoints = drawPath(v);
     drawGoals(v);
+    const othersDrawn = drawOthers(v);
     const robotDrawn = drawRobot(v);
     drawScaleBar(v);
     if (!ws || ws.readyState !== WebSocket.OPEN) {   // stale picture while disconnected
@@ -299,6 +304,8 @@
     canvas.dataset.pathPoints = String(pathPoints);
     canvas.dataset.gridStamp = grid && grid.canvas ? grid.stamp : '';
     canvas.dataset.robotDrawn = robotDrawn ? '1' : '0';
+    canvas.dataset.othersDrawn = String(othersDrawn);
+    canvas.dataset.fleetFiresDrawn = String(fleetFiresDrawn);
     drawLegend();
   }
 
@@ -327,6 +334,78 @@
       ctx.lineWidth = 1.5; ctx.strokeStyle = op ? '#4db8ff' : '#fff'; ctx.stroke();
       outlinedText(`fire ${fire.id == null ? '?' : fire.id} · ${fmtPower(fire.power_w)} kW`, p.x + r + 5, p.y);
     }
+  }
+
+  // The other robots of the fleet, each at its pose: a cyan arrow with its id.
+  function otherRobots() {
+    const list = isObj(fleet) && Array.isArray(fleet.robots) ? fleet.robots : [];
+    return list.filter((r) => isObj(r) && typeof r.robot_id === 'string' && r.robot_id !== robotId);
+  }
+
+  function drawOthers(v) {
+    let n = 0;
+    const L = Math.max(8, Math.min(26, 0.28 * v.s));
+    ctx.font = 'bold 12px system-ui, sans-serif';
+    ctx.textAlign = 'left';
+    ctx.textBaseline = 'middle';
+    for (const r of otherRobots()) {
+      const p = r.pose;
+      if (!isObj(p) || !fin(p.x_m) || !fin(p.y_m)) continue;
+      const c = worldToClient(p.x_m, p.y_m, v);
+      ctx.save();
+      ctx.translate(c.x, c.y);
+      ctx.rotate(-(fin(p.yaw_rad) ? p.yaw_rad : 0));
+      ctx.beginPath();
+      ctx.moveTo(L, 0); ctx.lineTo(-0.7 * L, 0.6 * L); ctx.lineTo(-0.7 * L, -0.6 * L);
+      ctx.closePath();
+      ctx.lineJoin = 'round';
+      ctx.lineWidth = 3.5; ctx.strokeStyle = '#000'; ctx.stroke();
+      ctx.fillStyle = '#35e0ff'; ctx.fill();
+      ctx.lineWidth = 1.2; ctx.strokeStyle = '#fff'; ctx.stroke();
+      ctx.restore();
+      const st = typeof r.state === 'string' && r.state ? ` · ${r.state}` : '';
+      outlinedText(`${r.robot_id}${st}`, c.x + L + 4, c.y);
+      n++;
+    }
+    return n;
+  }
+
+  // A fleet fire the selected robot's own fire map already holds is drawn as its own fire: the
+  // fleet map says which robots hold each fire (seen_by), and whose estimate it is (robot_id,
+  // fire_id: that robot's id of it).
+  function fleetOnlyFires() {
+    const list = isObj(fleet) && Array.isArray(fleet.fires) ? fleet.fires : [];
+    const own = isObj(state.fires) && Array.isArray(state.fires.fires) ? state.fires.fires : [];
+    const ownIds = new Set(own.filter(isObj).map((f) => f.id));
+    return list.filter((f) => {
+      if (!isObj(f)) return false;
+      const seenBy = Array.isArray(f.seen_by) ? f.seen_by : [];
+      const listed = seenBy.includes(robotId) || (f.robot_id === robotId && ownIds.has(f.fire_id));
+      return !listed;
+    });
+  }
+
+  function drawFleetFires(v) {
+    let n = 0;
+    ctx.font = '12px system-ui, sans-serif';
+    ctx.textAlign = 'left';
+    ctx.textBaseline = 'middle';
+    for (const fire of fleetOnlyFires()) {
+      if (!fin(fire.x_m) || !fin(fire.y_m)) continue;
+      const p = worldToClient(fire.x_m, fire.y_m, v);
+      const r = Math.max(5, (fin(fire.radius_m) ? fire.radius_m : 0) * v.s);
+      ctx.setLineDash([4, 3]);
+      ctx.beginPath(); ctx.arc(p.x, p.y, r, 0, 2 * Math.PI);
+      ctx.fillStyle = 'rgba(255,154,61,0.25)';
+      ctx.fill();
+      ctx.lineWidth = 3.5; ctx.strokeStyle = 'rgba(0,0,0,0.8)'; ctx.stroke();
+      ctx.lineWidth = 1.8; ctx.strokeStyle = '#ff9a3d'; ctx.stroke();
+      ctx.setLineDash([]);
+      const by = typeof fire.robot_id === 'string' ? fire.robot_id : '?';
+      outlinedText(`fleet fire ${fire.id ?? '?'} · ${fmtPower(fire.power_w)} kW · seen by ${by}`, p.x + r + 5, p.y);
+      n++;
+    }
+    return n;
   }
 
   function drawPath(v) {
@@ -524,6 +603,91 @@
     }
   }
 
+  function updateFleet() {
+    const ul = $('fleet');
+    ul.replaceChildren();
+    const add = (cls, text) => {
+      const li = document.createElement('li');
+      li.className = cls; li.textContent = text;
+      ul.append(li);
+    };
+    for (const r of otherRobots()) {
+      const p = r.pose;
+      const pos = isObj(p) && fin(p.x_m) && fin(p.y_m) ? ` (${p.x_m.toFixed(1)}, ${p.y_m.toFixed(1)})` : ' (no pose)';
+      add('robot', `${r.robot_id}${pos}${typeof r.state === 'string' ? ' · ' + r.state : ''}`);
+    }
+    for (const f of fleetOnlyFires()) {
+      const pos = fin(f.x_m) && fin(f.y_m) ? ` (${f.x_m.toFixed(1)}, ${f.y_m.toFixed(1)})` : '';
+      add('fire', `fire ${f.id ?? '?'} ${fmtPower(f.power_w)} kW${pos} · seen by ${f.robot_id ?? '?'}`);
+    }
+    if (!ul.children.length) add('none', 'no other robot');
+  }
+
+  // The picker lists every robot the gateway knows (and the one shown, even before it is).
+  const picker = $('robot-picker');
+  function updatePicker(ids) {
+    if (Array.isArray(ids)) pickerIds = ids.filter((id) => typeof id === 'string' && id);
+    const all = pickerIds.slice();
+    if (robotId && !all.includes(robotId)) all.unshift(robotId);
+    const have = Array.from(picker.options, (o) => o.value);
+    if (have.length !== all.length || have.some((id, i) => id !== all[i])) {
+      picker.replaceChildren(...all.map((id) => {
+        const o = document.createElement('option');
+        o.value = id; o.textContent = id;
+        return o;
+      }));
+    }
+    if (robotId && picker.value !== robotId) picker.value = robotId;
+    picker.disabled = all.length === 0;
+  }
+
+  function robotIdsOf(j) {
+    const list = isObj(j) && Array.isArray(j.robots) ? j.robots : [];
+    return list.filter((x) => isObj(x) && typeof x.robot_id === 'string' && x.robot_id).map((x) => x.robot_id);
+  }
+
+  // Every couple of seconds, whatever the stream does (it may be down, or for a robot gone).
+  async function refreshRobots() {
+    try {
+      const r = await apiFetch('/api/v1/robots');
+      if (r.ok) updatePicker(robotIdsOf(await r.json()));
+    } catch (e) { /* gateway unreachable: the connection's own note says so */ }
+  }
+
+  // Show robot `id` instead: a new stream, the URL's ?robot=, nothing kept of the last robot.
+  function switchRobot(id) {
+    if (typeof id !== 'string' || !id || id === robotId) return;
+    robotId = id;
+    try {
+      const q = new URLSearchParams(location.search);
+      q.set('robot', id);
+      history.replaceState(null, '', `${location.pathname}?${q.toString()}${location.hash}`);
+    } catch (e) { /* an opaque origin: the URL stays */ }
+    const old = ws;
+    ws = null;                       // its close and late frames are ignored from here on
+    if (old) { try { old.close(1000, 'switching robot'); } catch (e) { /* already closed */ } }
+    clearTimeout(reconnectTimer);
+    failAllPending(`switched to robot ${id} before the reply`);
+    state = emptyState();
+    state.robot_id = id;
+    grid = null;
+    pendingGoal = null;
+    cancelledGoals.clear();
+    sliderHoldUntil = 0;
+    role = null;
+    setText('goal-id', '—');
+    showMessage('', '', '');
+    setConnected(false);
+    updateAll();
+    updateRole();
+    updatePicker();
+    backoffMs = 500;
+    setNote('connecting…');
+    connect();
+    scheduleRedraw();
+  }
+  picker.addEventListener('change', () => switchRobot(picker.value));
+
   const SERVICE_ORDER = ['perception', 'field', 'planner', 'sim', 'gateway', 'recorder'];
   function updateServices() {
     const s = state.services;
@@ -578,6 +742,7 @@
 
   function updateAll() {
     updateStatus(); updatePath(); updateGoal(); updateConfig(); updateFires(); updateServices();
+    updateFleet();
     setText('robot-id', state.robot_id || robotId || '—');
   }
 
@@ -679,6 +844,12 @@
       case 'reply':
         onReply(m);
         break;
+      case 'fleet':
+        if (!isObj(m.fleet)) return;
+        fleet = m.fleet;
+        updatePicker(robotIdsOf(m.fleet));
+        updateFleet();
+        break;
       default: {
         if (!PIECES.includes(m.type) || !(m.type in m)) return;   // unknown: ignore
         const prevQd = qDanger();
@@ -690,6 +861,7 @@
         else if (m.type === 'services') updateServices();
         else if (m.type === 'fires') {
           updateFires();
+          updateFleet();
           if (qDanger() !== prevQd) renderGridImage();   // the colour scale moved
         }
       }
@@ -794,9 +966,10 @@
       if (r.status === 401) { askToken(); return; }
       if (!r.ok) throw new Error(`HTTP ${r.status}`);
       const j = await r.json();
-      const robots = isObj(j) && Array.isArray(j.robots) ? j.robots.filter((x) => isObj(x) && x.robot_id) : [];
+      const robots = robotIdsOf(j);
       if (!robots.length) { setNote('waiting for a robot…'); setTimeout(findRobot, 1000); return; }
-      robotId = String(robots[0].robot_id);
+      robotId = robots[0];
+      updatePicker(robots);
       setNote('');
       connect();
     } catch (e) {
@@ -880,6 +1053,8 @@
     worldToClient: (x_m, y_m) => worldToClient(x_m, y_m),
     clientToWorld: (x, y) => clientToWorld(x, y),
     get state() { return state; },
+    get fleet() { return fleet; },
+    get robotId() { return robotId; },
     get ws() { return ws; },
     // For tests: a frame as if the server sent it, and the grid held.
     receive: (text) => onFrame(text),
@@ -889,8 +1064,10 @@
 
   setConnected(false);
   updateAll();
+  updatePicker();
   updateBanner();
   redrawQueued = true;
   draw();
   start();
+  setInterval(refreshRobots, 2000);
 })();

@@ -21,6 +21,7 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("GET", "/healthz"),
     ("GET", "/api/v1/openapi.json"),
     ("GET", "/api/v1/robots"),
+    ("GET", "/api/v1/fleet"),
     ("GET", "/api/v1/robots/{id}/state"),
     ("GET", "/api/v1/robots/{id}/map.png"),
     ("POST", "/api/v1/robots/{id}/goal"),
@@ -233,6 +234,7 @@ pub(crate) fn router(app: App) -> Router {
         .route("/healthz", get(healthz))
         .route("/api/v1/openapi.json", get(openapi))
         .route("/api/v1/robots", get(robots))
+        .route("/api/v1/fleet", get(fleet))
         .route("/api/v1/robots/{id}/state", get(robot_state))
         .route("/api/v1/robots/{id}/map.png", get(map_png))
         .route(
@@ -317,6 +319,11 @@ async fn robots(State(app): State<App>, caller: Caller) -> axum::Json<Value> {
         })
     });
     axum::Json(json!({"robots": robots}))
+}
+
+async fn fleet(State(app): State<App>, caller: Caller) -> axum::Json<Value> {
+    let _ = caller;
+    axum::Json(app.fleet.fleet_view())
 }
 
 async fn robot_state(

@@ -1,10 +1,13 @@
-//! The Zenoh side: every robot's state keys and liveliness tokens into the [`Fleet`].
+//! The Zenoh side: every robot's state keys and liveliness tokens, and the fleet's fire map,
+//! into the [`Fleet`].
 
 use std::sync::Arc;
 
 use firefield_bus::{Bus, BusError, GridSubscriber, Subscriber};
 use firefield_proto::keys::{self, topic};
-use firefield_proto::msg::{FieldConfig, Fires, Goal, GridEncoding, Path, Pose, Status};
+use firefield_proto::msg::{
+    FieldConfig, Fires, FleetFires, Goal, GridEncoding, Path, Pose, Status,
+};
 use zenoh::sample::SampleKind;
 
 use crate::state::{Fleet, Kind, Layer, Timed};
@@ -22,12 +25,14 @@ pub(crate) struct Inputs {
     /// Full grids and their windowed updates, assembled per robot.
     occupancy: GridSubscriber,
     heat_flux: GridSubscriber,
+    /// `firefield/fleet/fires`, the edge's fleet map (latched: the latest comes at once).
+    fleet_fires: Subscriber<FleetFires>,
     alive: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
 impl Inputs {
-    /// Subscribes `firefield/*/...` for every key an operator watches, and the liveliness of
-    /// every service (with the tokens already there).
+    /// Subscribes `firefield/*/...` for every key an operator watches, the fleet's fire map,
+    /// and the liveliness of every service (with the tokens already there).
     pub async fn open(bus: &Bus) -> Result<Self, BusError> {
         let alive_keys = format!("{}/*/{}/*", keys::ROOT, keys::ALIVE_GROUP);
         let alive = bus
@@ -51,6 +56,7 @@ impl Inputs {
             config: bus.subscribe_fleet(topic::FIELD_CONFIG, 16).await?,
             occupancy: bus.subscribe_grid_fleet(topic::OCCUPANCY, 2).await?,
             heat_flux: bus.subscribe_grid_fleet(topic::HEAT_FLUX, 2).await?,
+            fleet_fires: bus.subscribe_key(keys::fleet_fires(), 4).await?,
             alive,
         })
     }
@@ -101,6 +107,13 @@ impl Inputs {
                         fleet.update_grid(&id, Layer::HeatFlux, g);
                     } else {
                         tracing::warn!(robot = %g.robot_id, encoding = %g.encoding, "field/heat_flux must be f32_le: dropped");
+                    }
+                }
+                Some(m) = self.fleet_fires.recv() => {
+                    if m.robot_id.is_empty() {
+                        fleet.update_fleet_fires(m);
+                    } else {
+                        tracing::warn!(robot = %m.robot_id, "firefield/fleet/fires must have an empty robot_id (it is no robot's view): dropped");
                     }
                 }
                 Ok(sample) = self.alive.recv_async() => {

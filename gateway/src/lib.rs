@@ -1,7 +1,7 @@
 //! The gateway: the command post's door into firefield's Zenoh key space.
 //!
 //! An HTTP + WebSocket service (axum on tokio) that watches every robot's keys
-//! (`firefield/*/...`), validates operator commands against what it sees (a goal is checked
+//! (`firefield/*/...`) and the fleet's fire map (`firefield/fleet/fires`), validates operator commands against what it sees (a goal is checked
 //! against the current grid and heat field before it goes out) and publishes them, and serves
 //! the operator console. The API is in `gateway/PROTOCOL.md` and, as OpenAPI, at
 //! `/api/v1/openapi.json`.

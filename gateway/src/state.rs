@@ -8,7 +8,7 @@ use base64::Engine as _;
 use firefield_core::fire::safe_distance_m;
 use firefield_proto::keys::Service;
 use firefield_proto::msg::{
-    FieldConfig, FireSource, Fires, Goal, Grid, GridEncoding, Path, Pose, Status,
+    FieldConfig, FireSource, Fires, FleetFires, Goal, Grid, GridEncoding, Path, Pose, Status,
 };
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -92,19 +92,25 @@ pub(crate) enum Kind {
     Config,
     Grid,
     Services,
+    /// The fleet's fire map (`firefield/fleet/fires`): no robot's own.
+    FleetFires,
 }
 
 /// A change, announced to every stream.
 #[derive(Debug, Clone)]
 pub(crate) struct Update {
+    /// The robot changed; empty for the fleet's own keys ([`Kind::FleetFires`]), which no
+    /// robot id can be.
     pub robot_id: String,
     pub kind: Kind,
 }
 
-/// Every robot seen, and the announcements of their changes.
+/// Every robot seen, the fleet's fire map, and the announcements of their changes.
 #[derive(Debug)]
 pub(crate) struct Fleet {
     robots: RwLock<BTreeMap<String, Robot>>,
+    /// The last `firefield/fleet/fires`.
+    fires: RwLock<Option<Timed<FleetFires>>>,
     updates: broadcast::Sender<Update>,
 }
 
@@ -116,6 +122,7 @@ impl Fleet {
     pub fn new() -> Self {
         Self {
             robots: RwLock::new(BTreeMap::new()),
+            fires: RwLock::new(None),
             updates: broadcast::channel(UPDATES).0,
         }
     }
@@ -166,11 +173,88 @@ impl Fleet {
         robots.get(robot_id).map(f)
     }
 
-    /// Reads every robot.
+    /// Reads every robot, in robot id order.
     pub fn read_all<R>(&self, mut f: impl FnMut(&str, &Robot) -> R) -> Vec<R> {
         let robots = self.robots.read().unwrap_or_else(PoisonError::into_inner);
         robots.iter().map(|(id, r)| f(id, r)).collect()
     }
+
+    /// Keeps the fleet's fire map as received, and announces it.
+    pub fn update_fleet_fires(&self, fires: FleetFires) {
+        *self.fires.write().unwrap_or_else(PoisonError::into_inner) = Some(Timed::now(fires));
+        // No stream listening is not an error.
+        let _ = self.updates.send(Update {
+            robot_id: String::new(),
+            kind: Kind::FleetFires,
+        });
+    }
+
+    /// The whole fleet (PROTOCOL.md, `GET /api/v1/fleet`): every robot in robot id order, with
+    /// where it is and where it goes, and the fleet's fire map.
+    pub fn fleet_view(&self) -> Value {
+        let robots = self.read_all(fleet_robot_view);
+        let held = self.fires.read().unwrap_or_else(PoisonError::into_inner);
+        let map = held.as_ref().map(|t| &t.value);
+        let fires: Vec<Value> = map
+            .map(|m| m.fires.iter().map(fleet_fire_view).collect())
+            .unwrap_or_default();
+        json!({
+            "robots": robots,
+            "fires": fires,
+            "fires_stamp_ns": map.map(|m| m.stamp_ns),
+        })
+    }
+}
+
+fn source_name(source: FireSource) -> &'static str {
+    match source {
+        FireSource::Observed => "observed",
+        FireSource::Operator => "operator",
+    }
+}
+
+/// One robot of [`Fleet::fleet_view`].
+fn fleet_robot_view(robot_id: &str, robot: &Robot) -> Value {
+    let pose = robot
+        .pose
+        .as_ref()
+        .map(|t| json!({"x_m": t.value.x_m, "y_m": t.value.y_m, "yaw_rad": t.value.yaw_rad}));
+    let goal = robot
+        .goal
+        .as_ref()
+        .map(|t| json!({"goal_id": t.value.goal_id, "x_m": t.value.x_m, "y_m": t.value.y_m}));
+    json!({
+        "robot_id": robot_id,
+        "services": services_view(robot),
+        "age_s": robot.last_seen.map(|t| t.elapsed().as_secs_f64()),
+        "pose": pose,
+        "goal": goal,
+        "state": robot.status.as_ref().map(|t| t.value.state.as_str()),
+    })
+}
+
+/// One fire of the fleet's map, with the field names of [`firefield_proto::msg::FleetFire`].
+fn fleet_fire_view(fire: &firefield_proto::msg::FleetFire) -> Value {
+    json!({
+        "id": fire.id, "x_m": fire.x_m, "y_m": fire.y_m, "radius_m": fire.radius_m,
+        "power_w": fire.power_w, "source": source_name(fire.source),
+        "robot_id": fire.robot_id, "fire_id": fire.fire_id,
+        "last_seen_ns": fire.last_seen_ns, "seen_by": fire.seen_by,
+    })
+}
+
+/// A fleet view without its ages (each robot's `age_s`): two views that differ only in time
+/// tell a client nothing new.
+pub(crate) fn fleet_without_ages(view: &Value) -> Value {
+    let mut v = view.clone();
+    if let Some(robots) = v.get_mut("robots").and_then(Value::as_array_mut) {
+        for robot in robots {
+            if let Some(map) = robot.as_object_mut() {
+                map.remove("age_s");
+            }
+        }
+    }
+    v
 }
 
 /// `{service: alive}` for every service.
@@ -245,7 +329,7 @@ pub(crate) fn fires_view(robot: &Robot) -> Value {
                 json!({
                     "id": fire.id, "x_m": fire.x_m, "y_m": fire.y_m, "radius_m": fire.radius_m,
                     "power_w": fire.power_w,
-                    "source": match fire.source { FireSource::Observed => "observed", FireSource::Operator => "operator" },
+                    "source": source_name(fire.source),
                     "last_seen_ns": fire.last_seen_ns,
                     "safe_distance_m": safe_distance_m(fire.power_w, f.q_danger_w_m2),
                 })

@@ -1,4 +1,5 @@
-//! `GET /api/v1/robots/{id}/stream`: every update of one robot as it happens, and commands.
+//! `GET /api/v1/robots/{id}/stream`: every update of one robot as it happens, the fleet around
+//! it, and commands.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -22,6 +23,43 @@ use firefield_proto::msg::Grid;
 
 /// Commands of one connection running at once.
 const MAX_IN_FLIGHT: usize = 8;
+
+/// `fleet` messages a second at most: the other robots move on the map about this often.
+const FLEET_HZ: f64 = 2.0;
+
+/// A message sent at most `hz` times a second, and only after a change: the grids, the fleet.
+#[derive(Debug)]
+struct Throttle {
+    /// Something changed since the last send.
+    dirty: bool,
+    /// The earliest the next send may go.
+    next: Instant,
+}
+
+impl Throttle {
+    /// A throttle whose first send may go at once (when `dirty`).
+    fn new(dirty: bool) -> Self {
+        Self {
+            dirty,
+            next: Instant::now(),
+        }
+    }
+
+    fn mark(&mut self) {
+        self.dirty = true;
+    }
+
+    /// Whether a send waits for its time (nothing does at 0 Hz).
+    fn armed(&self, hz: f64) -> bool {
+        self.dirty && hz > 0.0
+    }
+
+    /// A send goes now: the next one no sooner than `1 / hz` from now.
+    fn fired(&mut self, hz: f64) {
+        self.dirty = false;
+        self.next = Instant::now() + Duration::from_secs_f64(1.0 / hz);
+    }
+}
 
 fn grid_hz(requested: Option<f64>) -> Result<f64, ApiError> {
     parse::grid_hz(requested).map_err(ApiError::from)
@@ -80,6 +118,7 @@ pub(crate) async fn upgrade(
                 grid_hz: hz,
                 grid_updates: query.grid_updates.unwrap_or(false),
                 sent: None,
+                fleet_sent: None,
                 socket,
             }
             .run()
@@ -105,6 +144,8 @@ struct Stream {
     grid_updates: bool,
     /// The occupancy and heat flux the client was last sent: the base of the next update.
     sent: Option<(Arc<Grid>, Option<Arc<Grid>>)>,
+    /// The fleet last sent, without its ages ([`state::fleet_without_ages`]).
+    fleet_sent: Option<Value>,
     socket: WebSocket,
 }
 
@@ -128,7 +169,7 @@ impl Stream {
             Kind::Fires => ("fires", state::fires_view),
             Kind::Config => ("config", state::config_view),
             Kind::Services => ("services", state::services_view),
-            Kind::Grid => return None,
+            Kind::Grid | Kind::FleetFires => return None,
         };
         let value = self.app.fleet.read(&self.robot_id, view)?;
         Some(json!({"type": name, name: value}))
@@ -152,6 +193,17 @@ impl Stream {
         let v = state::grid_cells_json(&g, flux.as_deref());
         self.sent = Some((g, flux));
         Some(json!({"type": "grid", "grid": v}))
+    }
+
+    /// The next `fleet` message: `None` when the fleet is as last sent but for its ages.
+    fn fleet_piece(&mut self) -> Option<Value> {
+        let view = self.app.fleet.fleet_view();
+        let seen = state::fleet_without_ages(&view);
+        if self.fleet_sent.as_ref() == Some(&seen) {
+            return None;
+        }
+        self.fleet_sent = Some(seen);
+        Some(json!({"type": "fleet", "fleet": view}))
     }
 
     fn snapshot(&self) -> Option<Value> {
@@ -179,14 +231,17 @@ impl Stream {
                 return;
             }
         }
-        let mut grid_dirty = self
-            .app
-            .fleet
-            .read(&self.robot_id, |r| r.occupancy.is_some())
-            .unwrap_or(false);
-        let mut next_grid = Instant::now();
+        let mut grids = Throttle::new(
+            self.app
+                .fleet
+                .read(&self.robot_id, |r| r.occupancy.is_some())
+                .unwrap_or(false),
+        );
+        // The fleet as it is goes first, then as it changes.
+        let mut fleet = Throttle::new(true);
         loop {
-            let grids_on = grid_dirty && self.grid_hz > 0.0;
+            let grids_on = grids.armed(self.grid_hz);
+            let fleet_on = fleet.armed(FLEET_HZ);
             tokio::select! {
                 _ = closing.changed() => {
                     let _ = self.socket.send(Message::Close(None)).await;
@@ -207,28 +262,39 @@ impl Stream {
                     if !self.send(&reply).await { break; }
                 }
                 update = updates.recv() => match update {
-                    Ok(u) if u.robot_id == self.robot_id => {
+                    Ok(u) => {
+                        // Any change may be the fleet's: a new robot, one that moved, the
+                        // fleet's fires. The fleet view tells, when it is next due.
+                        fleet.mark();
+                        if u.robot_id != self.robot_id {
+                            continue;
+                        }
                         if u.kind == Kind::Grid {
-                            grid_dirty = true;
+                            grids.mark();
                         } else if let Some(v) = self.piece(u.kind) {
                             if !self.send(&v).await { break; }
                         }
                     }
-                    Ok(_) => {}
                     Err(broadcast::error::RecvError::Lagged(missed)) => {
                         // Too slow: the newest whole state replaces what was missed.
                         tracing::debug!(robot = %self.robot_id, missed, "stream lagged; sending the state again");
-                        grid_dirty = true;
+                        grids.mark();
+                        fleet.mark();
                         if let Some(s) = self.snapshot() {
                             if !self.send(&s).await { break; }
                         }
                     }
                     Err(broadcast::error::RecvError::Closed) => break,
                 },
-                () = tokio::time::sleep_until(next_grid), if grids_on => {
-                    grid_dirty = false;
-                    next_grid = Instant::now() + Duration::from_secs_f64(1.0 / self.grid_hz);
+                () = tokio::time::sleep_until(grids.next), if grids_on => {
+                    grids.fired(self.grid_hz);
                     if let Some(v) = self.grid_piece() {
+                        if !self.send(&v).await { break; }
+                    }
+                }
+                () = tokio::time::sleep_until(fleet.next), if fleet_on => {
+                    fleet.fired(FLEET_HZ);
+                    if let Some(v) = self.fleet_piece() {
                         if !self.send(&v).await { break; }
                     }
                 }

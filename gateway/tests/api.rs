@@ -11,16 +11,19 @@
 mod common;
 
 use std::collections::BTreeSet;
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::http::{Method, StatusCode};
 use common::{
     Harness, OPERATOR, STAMP_NS, VIEWER, fires_message, observed_fire, recv, status_message,
 };
-use firefield_gateway::{GatewayOptions, ROUTES};
+use firefield_bus::{Bus, BusConfig, SimClock};
+use firefield_gateway::{Gateway, GatewayOptions, ROUTES};
 use firefield_proto::keys::topic;
-use firefield_proto::msg::{Fire, FireSource, OperatorFireAction, PlanState};
-use serde_json::Value;
+use firefield_proto::msg::{Fire, FireSource, Goal, Header, OperatorFireAction, PlanState};
+use http_body_util::BodyExt as _;
+use serde_json::{Value, json};
 
 fn secured() -> GatewayOptions {
     GatewayOptions {
@@ -777,4 +780,152 @@ async fn the_robots_own_reports_show_beside_the_planners_status() {
     .await;
     assert_eq!(s["robot_status"]["goal_id"], "g1");
     assert_eq!(s["robot_status"]["stamp_ns"], STAMP_NS + 7);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_fleet_lists_every_robot_with_its_pose_and_the_fleets_fires() {
+    let h = Harness::start(secured()).await;
+    let (status, _) = h.get("/api/v1/fleet", None).await;
+    assert_eq!(status, StatusCode::UNAUTHORIZED);
+    // Before anything is published: the robot known by its services, no fleet map yet.
+    let (status, v) = h.get("/api/v1/fleet", Some(VIEWER)).await;
+    assert_eq!(status, StatusCode::OK, "{v}");
+    assert_eq!(v["robots"][0]["robot_id"], "spot1", "{v}");
+    assert_eq!(v["robots"][0]["pose"], Value::Null, "{v}");
+    assert_eq!(v["robots"][0]["services"]["field"], true, "{v}");
+    assert_eq!(
+        (&v["fires"], &v["fires_stamp_ns"]),
+        (&json!([]), &Value::Null)
+    );
+
+    // Two robots on one edge: spot1 with a goal it follows, spot2 only where it stands.
+    let spot2 = h.robot.bus.with_robot(common::spot2());
+    let spot2_pose = spot2.publisher(topic::POSE, true).await.unwrap();
+    let goals = h.robot.bus.publisher(topic::GOAL, false).await.unwrap();
+    let fleet_fires = common::fleet_publisher(&h.robot.bus).await;
+    h.robot
+        .pose
+        .put(&common::pose_of(&common::spot(), STAMP_NS, -5.0, 1.0, 0.5))
+        .await
+        .unwrap();
+    spot2_pose
+        .put(&common::pose_of(&common::spot2(), STAMP_NS, 3.0, -2.0, 1.5))
+        .await
+        .unwrap();
+    let header = Header::map(STAMP_NS, &common::spot());
+    goals
+        .put(&Goal {
+            stamp_ns: header.stamp_ns,
+            frame_id: header.frame_id,
+            robot_id: header.robot_id,
+            goal_id: "g1".into(),
+            x_m: 5.0,
+            y_m: 1.6,
+        })
+        .await
+        .unwrap();
+    h.robot
+        .status
+        .put(&status_message(STAMP_NS, "g1", PlanState::Following))
+        .await
+        .unwrap();
+    let map = common::fleet_map(STAMP_NS + 9);
+    fleet_fires.put(&map).await.unwrap();
+
+    let v = common::eventually("both robots and the fleet's fire", || async {
+        let (_, v) = h.get("/api/v1/fleet", Some(VIEWER)).await;
+        let robots = v["robots"].as_array()?;
+        let complete = robots.len() == 2
+            && robots.iter().all(|r| !r["pose"].is_null())
+            && !robots[0]["goal"].is_null()
+            && !robots[0]["state"].is_null()
+            && !v["fires"].as_array()?.is_empty();
+        complete.then_some(v)
+    })
+    .await;
+    let robots = v["robots"].as_array().unwrap();
+    assert_eq!(
+        (&robots[0]["robot_id"], &robots[1]["robot_id"]),
+        (&json!("spot1"), &json!("spot2")),
+        "in robot id order: {v}"
+    );
+    assert_eq!(
+        robots[0]["pose"],
+        json!({"x_m": -5.0, "y_m": 1.0, "yaw_rad": 0.5})
+    );
+    assert_eq!(
+        robots[0]["goal"],
+        json!({"goal_id": "g1", "x_m": 5.0, "y_m": 1.6})
+    );
+    assert_eq!(robots[0]["state"], "following");
+    assert!(robots[0]["age_s"].as_f64().unwrap() >= 0.0, "{v}");
+    assert_eq!(
+        robots[1]["pose"],
+        json!({"x_m": 3.0, "y_m": -2.0, "yaw_rad": 1.5})
+    );
+    assert_eq!(
+        (&robots[1]["goal"], &robots[1]["state"]),
+        (&Value::Null, &Value::Null)
+    );
+    assert!(robots[1]["services"].is_object(), "{v}");
+    // The fires with exactly the fields of the fleet map's fires.
+    assert_eq!(v["fires"], serde_json::to_value(&map.fires).unwrap());
+    assert_eq!(v["fires"][0]["seen_by"], json!(["spot1", "spot2"]));
+    assert_eq!(v["fires_stamp_ns"], STAMP_NS + 9);
+    // The robots' own routes are unchanged by the fleet.
+    let (_, robots) = h.get("/api/v1/robots", Some(VIEWER)).await;
+    assert_eq!(robots["robots"][1]["robot_id"], "spot2", "{robots}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_gateway_started_after_the_fleet_map_was_put_still_has_it() {
+    use tower::ServiceExt as _;
+    // The edge's fleet service put its map before any gateway ran.
+    let edge = Bus::open(&BusConfig::loopback_test(common::spot()))
+        .await
+        .unwrap();
+    let fleet_fires = common::fleet_publisher(&edge).await;
+    let map = common::fleet_map(STAMP_NS + 1);
+    tokio::time::timeout(common::WAIT, fleet_fires.put(&map))
+        .await
+        .unwrap()
+        .unwrap();
+    let bus = Bus::open(&BusConfig {
+        listen: Vec::new(),
+        connect: edge.locators().await,
+        ..BusConfig::loopback_test(common::spot())
+    })
+    .await
+    .unwrap();
+    let edge_zid = edge.session().zid();
+    common::eventually("the gateway's session to reach the edge", || async {
+        let peers: Vec<_> = bus.session().info().peers_zid().await.collect();
+        peers.contains(&edge_zid).then_some(())
+    })
+    .await;
+    let gateway = tokio::time::timeout(
+        common::WAIT,
+        Gateway::start(
+            bus,
+            Arc::new(SimClock::new(STAMP_NS)),
+            GatewayOptions::default(),
+        ),
+    )
+    .await
+    .unwrap()
+    .unwrap();
+    // Nothing is put again: the map comes from the publisher's latched value.
+    let v = common::eventually("the latched fleet map", || async {
+        let req = axum::http::Request::get("/api/v1/fleet")
+            .body(axum::body::Body::empty())
+            .unwrap();
+        let response = gateway.router().oneshot(req).await.unwrap();
+        assert_eq!(response.status(), StatusCode::OK);
+        let bytes = response.into_body().collect().await.unwrap().to_bytes();
+        let v: Value = serde_json::from_slice(&bytes).unwrap();
+        (!v["fires_stamp_ns"].is_null()).then_some(v)
+    })
+    .await;
+    assert_eq!(v["fires_stamp_ns"], STAMP_NS + 1);
+    assert_eq!(v["fires"], serde_json::to_value(&map.fires).unwrap());
 }

@@ -16,6 +16,7 @@ use std::time::Duration;
 use base64::Engine as _;
 use common::{Harness, OPERATOR, STAMP_NS, VIEWER, WAIT, recv};
 use firefield_gateway::GatewayOptions;
+use firefield_proto::keys::topic;
 use firefield_proto::msg::{Grid, GridSpec, Header, Pose};
 use futures_util::{SinkExt as _, StreamExt as _};
 use serde_json::{Value, json};
@@ -548,4 +549,93 @@ async fn grid_updates_send_the_changed_window_on_the_grid_the_client_holds() {
         }
     }
     assert_eq!(held.occupancy, o3.data);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_stream_sends_the_fleet_when_it_changes_at_most_twice_a_second() {
+    let s = serve(GatewayOptions::default()).await;
+    let mut ws = connect(s.addr, "", None).await.unwrap();
+    // The fleet as it is comes once the state is there: spot1 alone, no fleet map.
+    let first = next_of(&mut ws, "fleet").await;
+    let robots = first["fleet"]["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 1, "{first}");
+    assert_eq!(robots[0]["robot_id"], "spot1");
+    assert_eq!(first["fleet"]["fires"], json!([]));
+    assert_eq!(first["fleet"]["fires_stamp_ns"], Value::Null);
+
+    // Another robot comes and walks; the fleet's fire map arrives.
+    let spot2 = s.h.robot.bus.with_robot(common::spot2());
+    let poses = spot2.publisher(topic::POSE, true).await.unwrap();
+    let fleet_fires = common::fleet_publisher(&s.h.robot.bus).await;
+    let map = common::fleet_map(STAMP_NS + 3);
+    fleet_fires.put(&map).await.unwrap();
+    let started = tokio::time::Instant::now();
+    let steps = 40_u32;
+    for i in 0..=steps {
+        let x_m = f64::from(i) / 10.0;
+        poses
+            .put(&common::pose_of(
+                &common::spot2(),
+                STAMP_NS + u64::from(i),
+                x_m,
+                -2.0,
+                0.0,
+            ))
+            .await
+            .unwrap();
+    }
+    // Fleet messages until the one with spot2 at its last pose and the fleet's fire.
+    let mut fleets = 0_u32;
+    let last = loop {
+        let v = next_of(&mut ws, "fleet").await;
+        fleets += 1;
+        let fleet = &v["fleet"];
+        let at_end = fleet["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["robot_id"] == "spot2" && r["pose"]["x_m"] == 4.0);
+        if at_end && !fleet["fires"].as_array().unwrap().is_empty() {
+            break v;
+        }
+    };
+    let elapsed_s = started.elapsed().as_secs_f64();
+    // 41 poses and a fire map, but the fleet goes at most twice a second.
+    assert!(
+        f64::from(fleets) <= 2.0 * elapsed_s + 2.0,
+        "{fleets} fleet messages in {elapsed_s} s"
+    );
+    let fleet = &last["fleet"];
+    let robots = fleet["robots"].as_array().unwrap();
+    assert_eq!(
+        robots
+            .iter()
+            .map(|r| r["robot_id"].clone())
+            .collect::<Vec<_>>(),
+        [json!("spot1"), json!("spot2")]
+    );
+    assert_eq!(
+        robots[1]["pose"],
+        json!({"x_m": 4.0, "y_m": -2.0, "yaw_rad": 0.0})
+    );
+    assert_eq!(fleet["fires"], serde_json::to_value(&map.fires).unwrap());
+    assert_eq!(fleet["fires_stamp_ns"], STAMP_NS + 3);
+    // The same body as the route's.
+    let (_, route) = s.h.get("/api/v1/fleet", None).await;
+    assert_eq!(
+        (&route["fires"], &route["robots"][1]["pose"]),
+        (&fleet["fires"], &robots[1]["pose"])
+    );
+
+    // The fleet's fire map changes: a new fleet message says so.
+    let mut moved = common::fleet_map(STAMP_NS + 4);
+    moved.fires[0].x_m = -3.0;
+    fleet_fires.put(&moved).await.unwrap();
+    let v = loop {
+        let v = next_of(&mut ws, "fleet").await;
+        if v["fleet"]["fires_stamp_ns"] == STAMP_NS + 4 {
+            break v;
+        }
+    };
+    assert_eq!(v["fleet"]["fires"][0]["x_m"], -3.0);
 }

@@ -10,10 +10,10 @@ use axum::body::Body;
 use axum::http::{Method, Request, StatusCode};
 use firefield_bus::{AliveToken, Bus, BusConfig, Publisher, SimClock, Subscriber};
 use firefield_gateway::{Gateway, GatewayOptions, Role, Tokens, tokens};
-use firefield_proto::keys::{Service, topic};
+use firefield_proto::keys::{self, Service, topic};
 use firefield_proto::msg::{
-    FieldConfig, Fire, FireSource, Fires, Goal, Grid, GridSpec, Header, OperatorFire, PlanState,
-    Pose, Status, Stop,
+    FieldConfig, Fire, FireSource, Fires, FleetFire, FleetFires, Goal, Grid, GridSpec, Header,
+    OperatorFire, PlanState, Pose, Status, Stop,
 };
 use firefield_proto::{Message, RobotId};
 use http_body_util::BodyExt as _;
@@ -27,6 +27,43 @@ pub const STAMP_NS: u64 = 1_700_000_000_000_000_000;
 
 pub fn spot() -> RobotId {
     RobotId::new("spot1").unwrap()
+}
+
+/// The second robot of a fleet.
+pub fn spot2() -> RobotId {
+    RobotId::new("spot2").unwrap()
+}
+
+/// A pose of `robot` at `(x_m, y_m)` facing `yaw_rad`.
+pub fn pose_of(robot: &RobotId, stamp_ns: u64, x_m: f64, y_m: f64, yaw_rad: f64) -> Pose {
+    Pose::new(Header::map(stamp_ns, robot), x_m, y_m, 0.0, yaw_rad)
+}
+
+/// The fleet's fire map as the edge's fleet service puts it on `firefield/fleet/fires`: one
+/// fire both robots hold, spot2's estimate (its fire 3).
+pub fn fleet_map(stamp_ns: u64) -> FleetFires {
+    FleetFires {
+        stamp_ns,
+        frame_id: "map".to_owned(),
+        robot_id: String::new(),
+        fires: vec![FleetFire {
+            id: 7,
+            x_m: 1.5,
+            y_m: -2.25,
+            radius_m: 0.5,
+            power_w: 78_539.8,
+            source: FireSource::Observed,
+            robot_id: "spot2".to_owned(),
+            fire_id: 3,
+            last_seen_ns: stamp_ns - 5,
+            seen_by: vec!["spot1".to_owned(), "spot2".to_owned()],
+        }],
+    }
+}
+
+/// A latched publisher of the fleet's fire map on `bus`, as the fleet service's.
+pub async fn fleet_publisher(bus: &Bus) -> Publisher<FleetFires> {
+    bus.publisher_key(keys::fleet_fires(), true).await.unwrap()
 }
 
 /// A tokens file with one operator and one viewer.
