@@ -161,3 +161,34 @@ fn an_edge_for_listed_robots_shares_the_fleets_fires() {
 fn an_edge_for_every_robot_that_announces_itself_shares_the_fleets_fires() {
     a_fleet_edge_shares_the_fire_one_robot_sees("*");
 }
+
+/// The load workload of `firefield bench --fleet` measures what it says: every robot's frames
+/// give paths (two in three change the plan), with latencies and a CPU figure.
+#[test]
+fn the_fleet_load_workload_gives_each_robots_paths() {
+    use firefield_services::fleet_load::{FleetLoadOptions, fleet_load};
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let options = FleetLoadOptions {
+        robots: 2,
+        frames: 30,
+        ..FleetLoadOptions::default()
+    };
+    let load = runtime.block_on(fleet_load(options)).unwrap();
+    assert_eq!((load.robots, load.frames), (2, 30));
+    // 20 frames of 30 change each robot's plan; the last ones may still be on their way.
+    assert!(
+        load.path_ms.len() + load.missing_paths == 40,
+        "{} paths, {} missing",
+        load.path_ms.len(),
+        load.missing_paths
+    );
+    assert!(load.missing_paths <= 4, "{load:?}");
+    // Generous: on a loaded 2-core machine a frame waits up to a LiDAR period (0.5 s) and more.
+    let p50 = load.path_quantile_ms(0.5).unwrap();
+    assert!(p50 > 0.0 && p50 < 5_000.0, "{p50}");
+    assert!(load.cpu_s > 0.0 && load.wall_s > 2.0, "{load:?}");
+}

@@ -8,6 +8,7 @@ mod demo;
 mod edge;
 mod fleet;
 mod fleet_demo;
+pub mod fleet_load;
 pub mod latency;
 pub mod persist;
 mod robot;

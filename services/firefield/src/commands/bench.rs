@@ -35,6 +35,27 @@ pub struct Args {
     /// Leave out the end-to-end run (perception, field and planner on in-process Zenoh).
     #[arg(long)]
     no_end_to_end: bool,
+    /// Also load one edge with fleets of these sizes (comma-separated, e.g. 1,2,4,8): each robot
+    /// at 10 frames and 2 LiDAR scans a second on the paper's 200 × 200 map; reported in `fleet`.
+    #[arg(long, value_name = "N,...", value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=64))]
+    fleet: Vec<u32>,
+}
+
+/// One fleet size on one edge ([`firefield_services::fleet_load`]).
+#[derive(Debug, Serialize)]
+struct FleetRow {
+    robots: usize,
+    /// Frames sent to each robot (10 a second).
+    frames: usize,
+    /// Frames that gave a path, all robots.
+    paths: usize,
+    /// Frames that should have changed a plan and gave none.
+    missing_paths: usize,
+    path_p50_ms: Option<f64>,
+    path_p99_ms: Option<f64>,
+    /// The process (edge, router, the frames' puts), percent of one core.
+    cpu_percent: f64,
+    cpu_percent_per_robot: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -52,6 +73,8 @@ struct Summary {
     /// Worker threads (`--threads`; 1 by default, as the targets are stated).
     threads: u32,
     results: Vec<Row>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    fleet: Vec<FleetRow>,
 }
 
 /// Median wall time of `runs` calls, ms.
@@ -111,11 +134,17 @@ pub fn run(a: &Args) -> Result<Outcome> {
     if !a.no_end_to_end {
         results.extend(end_to_end(a.runs)?);
     }
+    let fleet = a
+        .fleet
+        .iter()
+        .map(|&n| fleet_load(n as usize))
+        .collect::<Result<Vec<_>>>()?;
     Outcome::new(
         &Summary {
             runs: a.runs,
             threads: a.threads,
             results,
+            fleet,
         },
         a.json,
     )
@@ -411,4 +440,28 @@ fn end_to_end(runs: u32) -> Result<Vec<Row>> {
             10.0,
         ),
     ])
+}
+
+/// `robots` robots on one edge for 9 s of frames (see [`firefield_services::fleet_load`]), on a
+/// tokio runtime of two workers.
+fn fleet_load(robots: usize) -> Result<FleetRow> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let options = firefield_services::fleet_load::FleetLoadOptions {
+        robots,
+        ..Default::default()
+    };
+    let load = runtime.block_on(firefield_services::fleet_load::fleet_load(options))?;
+    Ok(FleetRow {
+        robots: load.robots,
+        frames: load.frames,
+        paths: load.path_ms.len(),
+        missing_paths: load.missing_paths,
+        path_p50_ms: load.path_quantile_ms(0.5),
+        path_p99_ms: load.path_quantile_ms(0.99),
+        cpu_percent: load.cpu_percent(),
+        cpu_percent_per_robot: load.cpu_percent_per_robot(),
+    })
 }
