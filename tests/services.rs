@@ -1259,9 +1259,21 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
                 .filter(|(t, _)| *t == topic)
                 .map(|(_, p)| p.clone())
                 .collect();
-            assert_eq!(outputs(&topic.suffix()), rerun, "{topic:?}");
+            assert_same_outputs(topic, &outputs(&topic.suffix()), &rerun);
         }
     });
+}
+
+/// The recorded and the re-run outputs of `topic` are the same; if not, says how many each has
+/// and where they first differ (rather than dump megabytes of grids).
+fn assert_same_outputs(topic: Topic, live: &[Vec<u8>], rerun: &[Vec<u8>]) {
+    let first = live.iter().zip(rerun).position(|(a, b)| a != b);
+    assert!(
+        live == rerun,
+        "{topic:?}: {} recorded, {} re-run, first difference at {first:?}",
+        live.len(),
+        rerun.len()
+    );
 }
 
 /// The field re-run on a recording, as `firefield replay --run-edge` makes it: what it

@@ -803,6 +803,15 @@ async fn the_fleet_lists_every_robot_with_its_pose_and_the_fleets_fires() {
     let spot2_pose = spot2.publisher(topic::POSE, true).await.unwrap();
     let goals = h.robot.bus.publisher(topic::GOAL, false).await.unwrap();
     let fleet_fires = common::fleet_publisher(&h.robot.bus).await;
+    // A put on a publisher declared a moment ago goes nowhere until the session knows the
+    // gateway subscribes: wait for that, as a real publisher that needs it does.
+    tokio::time::timeout(Duration::from_secs(10), async {
+        spot2_pose.wait_for_subscribers().await.unwrap();
+        goals.wait_for_subscribers().await.unwrap();
+        fleet_fires.wait_for_subscribers().await.unwrap();
+    })
+    .await
+    .expect("the gateway subscribes within 10 s");
     h.robot
         .pose
         .put(&common::pose_of(&common::spot(), STAMP_NS, -5.0, 1.0, 0.5))

@@ -567,6 +567,13 @@ async fn the_stream_sends_the_fleet_when_it_changes_at_most_twice_a_second() {
     let spot2 = s.h.robot.bus.with_robot(common::spot2());
     let poses = spot2.publisher(topic::POSE, true).await.unwrap();
     let fleet_fires = common::fleet_publisher(&s.h.robot.bus).await;
+    // Puts on fresh publishers go nowhere until the session knows the gateway subscribes.
+    tokio::time::timeout(common::WAIT, async {
+        poses.wait_for_subscribers().await.unwrap();
+        fleet_fires.wait_for_subscribers().await.unwrap();
+    })
+    .await
+    .expect("the gateway subscribes");
     let map = common::fleet_map(STAMP_NS + 3);
     fleet_fires.put(&map).await.unwrap();
     let started = tokio::time::Instant::now();

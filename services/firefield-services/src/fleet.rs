@@ -30,6 +30,9 @@ impl Robots {
     }
 }
 
+/// How long the fleet service waits for a new robot's field to match its view's publisher.
+const NEW_VIEW_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// The fleet service: subscribes `firefield/*/field/fires`, merges them ([`FleetMap`]) and
 /// publishes `firefield/fleet/fires` and each robot's `field/fleet_fires` (both latched) when
 /// they change. Runs on the edge, beside the robots' field services.
@@ -60,6 +63,11 @@ pub async fn run_fleet(
                 .with_robot(robot.clone())
                 .publisher(topic::FLEET_FIRES, true)
                 .await?;
+            // A put on a publisher declared a moment ago goes nowhere until the session knows
+            // who subscribes: the robot's field has subscribed since it started (it published
+            // the fires that made the robot known), so this is a short wait. A robot whose field
+            // is not there gets its view as a late joiner.
+            let _ = tokio::time::timeout(NEW_VIEW_WAIT, publisher.wait_for_subscribers()).await;
             views.insert(robot.clone(), publisher);
         }
         if change.map {
