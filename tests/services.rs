@@ -105,11 +105,24 @@ async fn start_field_on(
     ShutdownHandle,
     tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
 ) {
-    let handle = ShutdownHandle::new();
-    let clock: Arc<dyn Clock> = Arc::new(clock);
     let bus = within("the service session", Bus::open(client))
         .await
         .unwrap();
+    start_field_with(hub, bus, spec, clock).await
+}
+
+/// [`start_field_on`] on a session already open (one a recorder shares, say).
+async fn start_field_with(
+    hub: &Bus,
+    bus: Bus,
+    spec: GridSpec,
+    clock: SimClock,
+) -> (
+    ShutdownHandle,
+    tokio::task::JoinHandle<Result<(), firefield_services::ServiceError>>,
+) {
+    let handle = ShutdownHandle::new();
+    let clock: Arc<dyn Clock> = Arc::new(clock);
     let options = FieldOptions {
         spec,
         params: FieldParams::default(),
@@ -1157,15 +1170,21 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
         let robot = hub.robot_id().clone();
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("behind.mcap");
+        // The recorder shares the field service's session: it gets every output the service
+        // puts, as the re-run gives them. (On the hub it would miss the bulk grids Zenoh drops
+        // on a loaded link, and the comparison below would fail for it.)
+        let service = within("the service session", Bus::open(&client))
+            .await
+            .unwrap();
         let recorder = within(
             "the recorder",
-            Recorder::start(&hub, &file, RecordOptions::default()),
+            Recorder::start(&service, &file, RecordOptions::default()),
         )
         .await
         .unwrap();
         let spec = GridSpec::square(20.0, 0.1, None).unwrap();
         let clock = SimClock::new(T0);
-        let (handle, task) = start_field_on(&hub, &client, spec, clock.clone()).await;
+        let (handle, task) = start_field_with(&hub, service, spec, clock.clone()).await;
         let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 8).await.unwrap();
         let mut live_steps = hub.subscribe(topic::FIELD_STEPS, 256).await.unwrap();
         let (poses, lidar) = scan_publishers(&hub).await;
@@ -1211,7 +1230,7 @@ fn a_field_service_behind_is_rerun_from_its_recording_byte_for_byte() {
         assert!(lethal >= 6 * 10, "{lethal} lethal cells");
         stop_service(&handle, task, "the field service").await;
         // Every step and output is in before the recorder stops: the flush step is the last
-        // thing the service publishes, and the recorder shares the session that sees it.
+        // thing the service publishes, and the recorder, on its session, has it before the hub.
         within("the field's last step", async {
             while !live_steps.recv().await.unwrap().flush {}
         })
