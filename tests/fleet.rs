@@ -192,3 +192,182 @@ fn the_fleet_load_workload_gives_each_robots_paths() {
     assert!(p50 > 0.0 && p50 < 5_000.0, "{p50}");
     assert!(load.cpu_s > 0.0 && load.wall_s > 2.0, "{load:?}");
 }
+
+/// Whether a liveliness token `key` is alive, as `bus` sees it.
+async fn token_alive(bus: &Bus, key: &str) -> bool {
+    let Ok(replies) = bus.session().liveliness().get(key).await else {
+        return false;
+    };
+    replies.recv_async().await.is_ok()
+}
+
+/// Until the token `key` is alive (for 60 s at most).
+async fn until_alive(bus: &Bus, key: &str, what: &str) {
+    tokio::time::timeout(Duration::from_secs(60), async {
+        while !token_alive(bus, key).await {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("{what} within 60 s"));
+}
+
+/// Now on the wall clock, ns since the Unix epoch (the edges' clock).
+fn now_ns() -> u64 {
+    u64::try_from(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_nanos(),
+    )
+    .unwrap()
+}
+
+/// An operator's goal for `robot` (latched: whoever subscribes later asks for it).
+async fn operator_goal(
+    bus: &Bus,
+    robot: &RobotId,
+    goal_id: &str,
+) -> firefield_bus::Publisher<firefield_proto::msg::Goal> {
+    let goals = bus.publisher(topic::GOAL, true).await.unwrap();
+    let header = firefield_proto::msg::Header::map(now_ns(), robot);
+    goals
+        .put(&firefield_proto::msg::Goal {
+            stamp_ns: header.stamp_ns,
+            frame_id: header.frame_id,
+            robot_id: header.robot_id,
+            goal_id: goal_id.into(),
+            x_m: 5.0,
+            y_m: 0.0,
+        })
+        .await
+        .unwrap();
+    goals
+}
+
+/// The first message of `sub` stamped after `after_ns` (30 s at most).
+async fn first_after<T: firefield_proto::Message + Send + 'static>(
+    sub: &mut firefield_bus::Subscriber<T>,
+    after_ns: u64,
+    what: &str,
+) -> T {
+    tokio::time::timeout(Duration::from_secs(30), async {
+        loop {
+            let m = sub.recv().await.unwrap();
+            if m.stamp_ns() > after_ns {
+                break m;
+            }
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("{what} within 30 s"))
+}
+
+/// Two command posts, their routers connected: edge `a` serves spot1, which is connected to edge
+/// `b` only; an operator on `b` gives it a goal and sees a's path for it. Edge `a` is killed: `b`
+/// takes spot1 over, with its fire map and its goal, and the paths go on.
+#[test]
+fn a_second_command_post_takes_over_the_robots_of_one_that_dies() {
+    let (port_a, port_b) = (free_port(), free_port());
+    let (at_a, at_b) = (
+        format!("tcp/127.0.0.1:{port_a}"),
+        format!("tcp/127.0.0.1:{port_b}"),
+    );
+    let edge_config = data("../../deploy").join("zenoh/edge.json5");
+    let edge = |id: &str, listen: &str, connect: Option<&str>| {
+        let mut args = vec![
+            "edge",
+            "--zenoh",
+            path_str(&edge_config),
+            "--listen",
+            listen,
+            "--scenario",
+            "wide-margin",
+            "--robots",
+            "*",
+            "--edge-id",
+            id,
+        ];
+        if let Some(other) = connect {
+            args.extend(["--connect", other]);
+        }
+        spawn(&args)
+    };
+    let edge_a = edge("a", &at_a, None);
+    let _edge_b = edge("b", &at_b, Some(&at_a));
+    let _spot1 = spawn(&[
+        "robot",
+        "--connect",
+        &at_b,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--scenario",
+        "wide-margin",
+    ]);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let bus = operator(&at_b).await;
+        let spot1 = RobotId::new("spot1").unwrap();
+        let mut paths = bus.subscribe(topic::PATH, 64).await.unwrap();
+        let mut fires = bus.subscribe(topic::FIRES, 16).await.unwrap();
+        // Both claim spot1; a, the lowest id, serves it.
+        until_alive(&bus, &keys::claim(&spot1, "b").unwrap(), "b's claim").await;
+        until_alive(
+            &bus,
+            &keys::serving(&spot1, "a").unwrap(),
+            "a serving spot1",
+        )
+        .await;
+        assert!(!token_alive(&bus, &keys::serving(&spot1, "b").unwrap()).await);
+        // The operator on b commands spot1, which a serves: the goal crosses the mesh.
+        until_alive(
+            &bus,
+            &keys::alive(&spot1, keys::Service::Planner),
+            "a's planner",
+        )
+        .await;
+        let goals = operator_goal(&bus, &spot1, "from-b").await;
+        let first = tokio::time::timeout(Duration::from_secs(60), async {
+            loop {
+                let p = paths.recv().await.unwrap();
+                if p.goal_id == "from-b" {
+                    break p;
+                }
+            }
+        })
+        .await
+        .expect("a's path for b's goal within 60 s");
+        // The goal is a's now, and the operator's publisher goes: whoever gives it to a later
+        // planner, it is not this one.
+        drop(goals);
+        tokio::time::timeout(Duration::from_secs(60), async {
+            while fires.recv().await.unwrap().fires.is_empty() {}
+        })
+        .await
+        .expect("a's field sees the fire within 60 s");
+
+        let killed_ns = now_ns();
+        drop(edge_a);
+        until_alive(
+            &bus,
+            &keys::serving(&spot1, "b").unwrap(),
+            "b serving spot1",
+        )
+        .await;
+        // b's first fire map (stamped on its clock after a died) starts from the one a
+        // published: the fire is there at once.
+        let taken = first_after(&mut fires, killed_ns, "b's fire map").await;
+        assert!(
+            !taken.fires.is_empty(),
+            "b took the fire map over: {taken:?}"
+        );
+        // And b's planner plans for the goal spot1 had.
+        let next = first_after(&mut paths, killed_ns, "b's path").await;
+        assert_eq!(next.goal_id, first.goal_id);
+        bus.close().await;
+    });
+}

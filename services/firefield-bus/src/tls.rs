@@ -73,11 +73,17 @@ impl Role {
                     Topic::FieldConfig,
                     // The fleet service's view of the fleet's fires for each robot.
                     Topic::FleetFires,
+                    // A command post taking a robot over announces its goal again.
+                    Topic::Goal,
                 ]
                 .map(Topic::fleet_key)
                 .into();
-                // And the fleet's map itself.
-                keys.push(keys::fleet_fires());
+                // And the fleet's map itself, and the command posts' claims on the robots.
+                keys.extend([
+                    keys::fleet_fires(),
+                    keys::fleet_claims(),
+                    keys::fleet_serving(),
+                ]);
                 keys.extend([Service::Field, Service::Planner].map(keys::fleet_alive_of));
                 keys
             }

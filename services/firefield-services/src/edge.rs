@@ -87,6 +87,19 @@ pub async fn run_field(
     bus: Bus,
     clock: Arc<dyn Clock>,
     options: FieldOptions,
+    shutdown: Shutdown,
+) -> Result<(), ServiceError> {
+    run_field_seeded(bus, clock, options, None, shutdown).await
+}
+
+/// [`run_field`], its fire map seeded with `seed` (the robot's last `field/fires`, as the edge
+/// that served it before published it) when no saved map is restored: an edge taking a robot
+/// over (docs/protocol.md, "Several command posts").
+pub(crate) async fn run_field_seeded(
+    bus: Bus,
+    clock: Arc<dyn Clock>,
+    options: FieldOptions,
+    seed: Option<Fires>,
     mut shutdown: Shutdown,
 ) -> Result<(), ServiceError> {
     let _alive = bus.alive(Service::Field).await?;
@@ -116,6 +129,10 @@ pub async fn run_field(
         .state_dir
         .as_ref()
         .map(|state| restore_fire_map(state, &robot, machine.node_mut()));
+    if let Some(seed) = seed.filter(|_| machine.node().fire_map().fires().is_empty()) {
+        tracing::info!(robot = %robot, fires = seed.fires.len(), "fire map taken over");
+        machine.node_mut().seed_fire_map(&seed);
+    }
     let mut saved: Option<Fires> = None;
     let mut arrived: Vec<FieldInput> = Vec::new();
     let _start_config =

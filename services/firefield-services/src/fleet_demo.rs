@@ -190,6 +190,7 @@ async fn spawn_services(
                 state_dir: None,
             },
             planner: PlannerOptions::default(),
+            edge_id: None,
         },
         handle.subscribe(),
     ));

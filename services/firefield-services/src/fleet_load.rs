@@ -246,6 +246,7 @@ pub async fn fleet_load(options: FleetLoadOptions) -> Result<FleetLoad, ServiceE
                 state_dir: None,
             },
             planner: PlannerOptions::default(),
+            edge_id: None,
         },
         stop.subscribe(),
     ));

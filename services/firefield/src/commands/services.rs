@@ -10,7 +10,7 @@ use firefield_bus::tls::{Role, Tls};
 use firefield_bus::{Bus, BusConfig, Clock, KeyLimits, WallClock};
 use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::RobotId;
-use firefield_proto::keys::topic;
+use firefield_proto::keys::{Service, topic};
 use firefield_proto::msg::FieldConfig;
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
 use firefield_services::persist::StateDir;
@@ -319,6 +319,11 @@ pub struct SplitArgs {
     /// fire map (`firefield/fleet/fires`) shared between them.
     #[arg(long, value_name = "ID,...|*")]
     robots: Option<String>,
+    /// `firefield edge --robots`: this command post's id when several serve one fleet (their
+    /// routers connected): of the edges that can serve a robot the lowest id does, and the next
+    /// takes it over when that one goes (default: the Zenoh session's id).
+    #[arg(long, value_name = "ID", requires = "robots")]
+    edge_id: Option<String>,
     #[command(flatten)]
     ros2: Ros2Args,
 }
@@ -511,6 +516,7 @@ async fn run_fleet_edge(
     config: BusConfig,
     scenario: Scenario,
     robots: Robots,
+    edge_id: Option<String>,
     send_goal: bool,
     state_dir: Option<&std::path::Path>,
 ) -> Result<()> {
@@ -533,6 +539,7 @@ async fn run_fleet_edge(
             state_dir,
             ..PlannerOptions::default()
         },
+        edge_id,
     };
     let edge = tokio::spawn(run_edge(
         bus.clone(),
@@ -550,24 +557,48 @@ async fn run_fleet_edge(
     Ok(())
 }
 
-/// Publishes the scenario's field parameters and, once a planner listens, its goal; returns the
-/// config publisher, which keeps serving the parameters to late joiners while it is kept.
-async fn send_mission(
-    bus: &Bus,
-    scenario: &Scenario,
-) -> Result<firefield_bus::Publisher<FieldConfig>> {
+/// What `--send-goal` keeps publishing while the process runs.
+struct Mission {
+    /// Serves the parameters to late joiners.
+    _config: firefield_bus::Publisher<FieldConfig>,
+    /// Serves the goal to a planner that starts (or is matched) late.
+    _goal: Option<firefield_bus::Publisher<firefield_proto::msg::Goal>>,
+}
+
+/// Publishes the scenario's field parameters and, once the robot's planner is alive, its goal,
+/// both latched: the goal reaches a planner whose subscription this session learns of only after
+/// the put (a planner behind another router, say), by its start-up query. Other subscribers of
+/// goals (a gateway, a standby command post) do not count as the planner.
+async fn send_mission(bus: &Bus, scenario: &Scenario) -> Result<Mission> {
     let clock = WallClock;
     let config = bus.publisher(topic::FIELD_CONFIG, true).await?;
     config.put(&scenario.field_config(clock.now_ns())?).await?;
+    let mut kept = None;
     if let Some(goal) = scenario.goal_message(clock.now_ns())? {
-        let goals = bus.publisher(topic::GOAL, false).await?;
-        tokio::time::timeout(Duration::from_secs(60), goals.wait_for_subscribers())
-            .await
-            .context("no planner subscribed to goals within 60 s")??;
+        let planner = firefield_proto::keys::alive(bus.robot_id(), Service::Planner);
+        tokio::time::timeout(Duration::from_secs(60), async {
+            loop {
+                if let Ok(replies) = bus.session().liveliness().get(&planner).await {
+                    if replies.recv_async().await.is_ok() {
+                        return;
+                    }
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        })
+        .await
+        .context("no planner alive for the robot within 60 s")?;
+        let goals = bus.publisher(topic::GOAL, true).await?;
+        // (A subscriber matched now gets the put; one matched later asks.)
+        let _ = tokio::time::timeout(Duration::from_secs(5), goals.wait_for_subscribers()).await;
         goals.put(&goal).await?;
         tracing::info!(goal = %goal.goal_id, x_m = goal.x_m, y_m = goal.y_m, "goal sent");
+        kept = Some(goals);
     }
-    Ok(config)
+    Ok(Mission {
+        _config: config,
+        _goal: kept,
+    })
 }
 
 pub fn run(a: &RunArgs) -> Result<Outcome> {
@@ -667,10 +698,14 @@ pub fn edge(a: &SplitArgs) -> Result<Outcome> {
         if a.ros2.ros2 {
             bail!("--ros2 serves one robot: leave out --robots");
         }
+        if let Some(id) = &a.edge_id {
+            RobotId::check(id).with_context(|| format!("--edge-id {id:?}"))?;
+        }
         runtime()?.block_on(run_fleet_edge(
             config,
             scenario,
             robots,
+            a.edge_id.clone(),
             a.send_goal,
             a.state_dir.as_deref(),
         ))?;

@@ -258,6 +258,27 @@ impl FireMap {
         }
     }
 
+    /// A map holding `fires` (ids unique), as another edge kept them: new ids follow theirs.
+    #[must_use]
+    pub fn with_fires(params: FireMapParams, fires: Vec<TrackedFire>) -> Self {
+        let next_id = fires
+            .iter()
+            .map(|f| f.id.wrapping_add(1))
+            .max()
+            .unwrap_or(0);
+        Self {
+            params,
+            fires,
+            next_id,
+        }
+    }
+
+    /// How the map associates, smooths and clears.
+    #[must_use]
+    pub fn params(&self) -> FireMapParams {
+        self.params
+    }
+
     #[must_use]
     pub fn fires(&self) -> &[TrackedFire] {
         &self.fires

@@ -232,6 +232,40 @@ impl FieldNode {
         &self.fire_map
     }
 
+    /// Takes the fire map another edge published for this robot (its last `field/fires`), when
+    /// this edge takes the robot over: the fires as that edge modelled them, with their ids and
+    /// sources. Their height is not on the wire: 0.3 m, a flame's centroid above the floor.
+    pub fn seed_fire_map(&mut self, fires: &Fires) {
+        let tracked = fires
+            .fires
+            .iter()
+            .filter_map(|f| {
+                let fire = if f.power_w > 0.0 {
+                    firefield_core::fire::Fire::from_power(f.x_m, f.y_m, f.power_w)
+                } else {
+                    firefield_core::fire::Fire::from_radius(f.x_m, f.y_m, f.radius_m)
+                }
+                .ok()?;
+                Some(firefield_core::firemap::TrackedFire {
+                    id: f.id,
+                    fire,
+                    estimate: None,
+                    z_m: 0.3,
+                    source: match f.source {
+                        msg::FireSource::Observed => FireSource::Observed,
+                        msg::FireSource::Operator => FireSource::Operator,
+                    },
+                    first_seen_ns: f.last_seen_ns,
+                    last_seen_ns: f.last_seen_ns,
+                    n_observations: 1,
+                    cold_frames: 0,
+                })
+            })
+            .collect();
+        self.fire_map = FireMap::with_fires(self.fire_map.params(), tracked);
+        self.dirty = true;
+    }
+
     /// Replaces the fire map: the edge's saved state, after a restart.
     pub fn restore_fire_map(&mut self, map: FireMap) {
         self.fire_map = map;

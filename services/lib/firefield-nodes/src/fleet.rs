@@ -216,13 +216,33 @@ impl FleetMap {
             ));
         }
         fires.sort_by_key(|(f, _)| f.id);
-        if fires == self.fires {
+        if fires == self.fires || only_seen_again(&self.fires, &fires) {
             return false;
         }
         self.fires = fires;
         self.stamp_ns = stamp_ns;
         true
     }
+}
+
+/// A fire seen again where it was is not news for [`SEEN_AGAIN_NS`]: otherwise the fleet's map,
+/// and every robot's view, would go out again at every camera frame of every robot.
+pub const SEEN_AGAIN_NS: u64 = 1_000_000_000;
+
+/// Whether `new` differs from `old` only in `last_seen_ns`, each by less than [`SEEN_AGAIN_NS`].
+fn only_seen_again(
+    old: &[(FleetFire, Vec<(RobotId, u32)>)],
+    new: &[(FleetFire, Vec<(RobotId, u32)>)],
+) -> bool {
+    old.len() == new.len()
+        && old.iter().zip(new).all(|((a, ma), (b, mb))| {
+            ma == mb
+                && a.last_seen_ns.abs_diff(b.last_seen_ns) < SEEN_AGAIN_NS
+                && FleetFire {
+                    last_seen_ns: b.last_seen_ns,
+                    ..a.clone()
+                } == *b
+        })
 }
 
 /// The fires a robot's field models: its own, and those of the fleet's view that no own fire
@@ -334,6 +354,31 @@ mod tests {
         assert!(fleet.on_fires(&map("spot1", 40, vec![])).map);
         assert!(fleet.message().fires.is_empty());
         assert_eq!(fleet.message().stamp_ns, 40);
+    }
+
+    #[test]
+    fn a_fire_seen_again_in_place_is_news_only_once_a_second() {
+        let mut fleet = FleetMap::default();
+        fleet.on_fires(&map("spot1", 10, vec![fire(0, 3.0, 10)]));
+        let s = 1_000_000_000;
+        // Seen again 0.2 s later, in place: the map stays as it was.
+        assert!(
+            !fleet
+                .on_fires(&map("spot1", 11, vec![fire(0, 3.0, 10 + s / 5)]))
+                .map
+        );
+        assert_eq!(fleet.message().fires[0].last_seen_ns, 10);
+        // A second later it is news; so is a move, at once.
+        assert!(
+            fleet
+                .on_fires(&map("spot1", 12, vec![fire(0, 3.0, 10 + s)]))
+                .map
+        );
+        assert!(
+            fleet
+                .on_fires(&map("spot1", 13, vec![fire(0, 3.1, 10 + s)]))
+                .map
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@ pub mod fleet;
 pub mod goal;
 pub mod perception;
 pub mod planner;
+pub mod posts;
 pub mod rerun;
 pub mod sequence;
 pub mod wire_grid;
