@@ -14,12 +14,11 @@ mod common;
 
 use std::io::{Read as _, Write as _};
 use std::net::{Shutdown, TcpListener, TcpStream};
-use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{Reaped, data, free_port, path_str};
+use common::{data, free_port, now_ns, path_str, spawn};
 use firefield_bus::{Bus, BusConfig, Subscriber};
 use firefield_proto::RobotId;
 use firefield_proto::keys::{Service, topic};
@@ -50,24 +49,6 @@ const BACK_WITHIN: Duration = Duration::from_secs(15);
 /// Poses watched to see the robot hold: ticks of its 20 Hz loop, so at least 1.5 s of its own
 /// time whatever the machine's speed (a loaded machine's ticks come late, not fewer).
 const HOLD_POSES: usize = 30;
-
-/// The robot's wall clock, which stamps its reports: the test runs on the same machine.
-fn now_ns() -> u64 {
-    firefield_bus::Clock::now_ns(&firefield_bus::WallClock)
-}
-
-fn spawn(args: &[&str]) -> Reaped {
-    Reaped(
-        Command::new(env!("CARGO_BIN_EXE_firefield"))
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start firefield"),
-    )
-}
 
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()

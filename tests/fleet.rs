@@ -7,27 +7,13 @@
 
 mod common;
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{Reaped, data, free_port, path_str};
+use common::{Reaped, data, free_port, now_ns, path_str, spawn};
 use firefield_bus::{Bus, BusConfig};
 use firefield_proto::RobotId;
 use firefield_proto::keys::{self, topic};
 use firefield_proto::msg::FleetFires;
-
-fn spawn(args: &[&str]) -> Reaped {
-    Reaped(
-        Command::new(env!("CARGO_BIN_EXE_firefield"))
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start firefield"),
-    )
-}
 
 fn robot(endpoint: &str, id: &str, send_goal: bool) -> Reaped {
     let mut args = vec![
@@ -210,17 +196,6 @@ async fn until_alive(bus: &Bus, key: &str, what: &str) {
     })
     .await
     .unwrap_or_else(|_| panic!("{what} within 60 s"));
-}
-
-/// Now on the wall clock, ns since the Unix epoch (the edges' clock).
-fn now_ns() -> u64 {
-    u64::try_from(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap()
-            .as_nanos(),
-    )
-    .unwrap()
 }
 
 /// An operator's goal for `robot` (latched: whoever subscribes later asks for it).

@@ -7,10 +7,10 @@
 
 mod common;
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
-use common::{Reaped, data, free_port, path_str};
+use common::{data, free_port, path_str, spawn};
 use firefield_bus::{Bus, BusConfig};
 use firefield_proto::RobotId;
 use firefield_proto::keys::topic;
@@ -18,19 +18,6 @@ use firefield_proto::msg::PlanState;
 
 fn deploy(name: &str) -> std::path::PathBuf {
     data("../../deploy").join(name)
-}
-
-fn spawn(args: &[&str]) -> Reaped {
-    Reaped(
-        Command::new(env!("CARGO_BIN_EXE_firefield"))
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start firefield"),
-    )
 }
 
 fn runtime() -> tokio::runtime::Runtime {

@@ -205,6 +205,27 @@ impl Drop for Reaped {
     }
 }
 
+/// The binary started as a service process (`RUST_LOG=warn`, stdout dropped, stderr shown),
+/// killed and reaped when the value drops.
+pub fn spawn(args: &[&str]) -> Reaped {
+    Reaped(
+        Command::new(env!("CARGO_BIN_EXE_firefield"))
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+            .expect("start firefield"),
+    )
+}
+
+/// Now on the wall clock, ns since the Unix epoch: the services' clock across processes, which
+/// stamps a robot's reports (the tests run on one machine).
+pub fn now_ns() -> u64 {
+    firefield_bus::Clock::now_ns(&firefield_bus::WallClock)
+}
+
 /// A loopback port free a moment ago.
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
