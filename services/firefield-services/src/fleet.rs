@@ -130,6 +130,30 @@ pub struct EdgeOptions {
     pub edge_id: Option<String>,
 }
 
+impl EdgeOptions {
+    /// The edge of `scenario`'s map and field settings, keeping `state_dir` (the fire maps and
+    /// goals across restarts) if given, with the default planner timing.
+    pub fn for_scenario(
+        scenario: &firefield_sim::Scenario,
+        state_dir: Option<crate::persist::StateDir>,
+        edge_id: Option<String>,
+    ) -> Result<Self, ServiceError> {
+        let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
+        Ok(Self {
+            field: FieldOptions {
+                spec: scenario.map.spec().map_err(setup)?,
+                params: scenario.field.params().map_err(setup)?,
+                state_dir: state_dir.clone(),
+            },
+            planner: PlannerOptions {
+                state_dir,
+                ..PlannerOptions::default()
+            },
+            edge_id,
+        })
+    }
+}
+
 /// The services that announce a robot: a robot is known once one of them is alive.
 const ROBOT_SERVICES: [Service; 2] = [Service::Perception, Service::Sim];
 

@@ -17,8 +17,7 @@ use crate::demo::{
 };
 use crate::robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
 use crate::{
-    Console, DemoOptions, DemoSummary, EdgeOptions, FieldOptions, PlannerOptions, Robots,
-    ServiceError, ShutdownHandle, run_edge,
+    Console, DemoOptions, DemoSummary, EdgeOptions, Robots, ServiceError, ShutdownHandle, run_edge,
 };
 
 /// One robot's part of a fleet's summary (`robots` in `demo --json`).
@@ -183,15 +182,7 @@ async fn spawn_services(
         Bus::open(config).await?,
         shared.clone(),
         Robots::Only(ids.to_vec()),
-        EdgeOptions {
-            field: FieldOptions {
-                spec: scenario.map.spec().map_err(setup)?,
-                params: scenario.field.params().map_err(setup)?,
-                state_dir: None,
-            },
-            planner: PlannerOptions::default(),
-            edge_id: None,
-        },
+        EdgeOptions::for_scenario(scenario, None, None)?,
         handle.subscribe(),
     ));
     for (i, (m, id)) in members.iter().zip(ids).enumerate() {

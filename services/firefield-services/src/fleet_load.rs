@@ -30,9 +30,7 @@ use firefield_proto::msg::{HotClusters, Path, PointCloud, Pose};
 use firefield_sim::{Scenario, Sim};
 use tokio::time::Instant;
 
-use crate::{
-    EdgeOptions, FieldOptions, PlannerOptions, Robots, ServiceError, ShutdownHandle, run_edge,
-};
+use crate::{EdgeOptions, Robots, ServiceError, ShutdownHandle, run_edge};
 
 /// The stamp the run starts at (2025-12-06, ns since the Unix epoch).
 const START_NS: u64 = 1_765_000_000_000_000_000;
@@ -239,15 +237,7 @@ pub async fn fleet_load(options: FleetLoadOptions) -> Result<FleetLoad, ServiceE
         Bus::open(&service_config).await?,
         Arc::new(clock.clone()) as Arc<dyn Clock>,
         Robots::Only(ids.clone()),
-        EdgeOptions {
-            field: FieldOptions {
-                spec: scenario.map.spec().map_err(setup)?,
-                params: scenario.field.params().map_err(setup)?,
-                state_dir: None,
-            },
-            planner: PlannerOptions::default(),
-            edge_id: None,
-        },
+        EdgeOptions::for_scenario(&scenario, None, None)?,
         stop.subscribe(),
     ));
     let mut members = Vec::with_capacity(ids.len());

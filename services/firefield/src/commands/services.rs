@@ -529,18 +529,7 @@ async fn run_fleet_edge(
         .map_err(anyhow::Error::msg)?;
     let bus = Bus::open(&config).await?;
     tracing::info!(locators = ?bus.locators().await, "zenoh session open");
-    let options = EdgeOptions {
-        field: FieldOptions {
-            spec: scenario.map.spec()?,
-            params: scenario.field.params()?,
-            state_dir: state_dir.clone(),
-        },
-        planner: PlannerOptions {
-            state_dir,
-            ..PlannerOptions::default()
-        },
-        edge_id,
-    };
+    let options = EdgeOptions::for_scenario(&scenario, state_dir, edge_id)?;
     let edge = tokio::spawn(run_edge(
         bus.clone(),
         Arc::new(WallClock),
