@@ -5,19 +5,10 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{GROUND_PERCENTILE, GROUND_RADIUS_M};
+use super::{GROUND_PERCENTILE, GROUND_RADIUS_M, bucketed};
 use crate::grid::GridSpec;
 use crate::ground::{self, Returns};
 use crate::los;
-
-/// Cells from which [`HeightGrid::insert`] buckets its points (a grid beyond the L2 cache).
-const BUCKETED_MIN_CELLS: usize = 1 << 19;
-/// Cells up to which it does (row-major indices fit a `u32`).
-const BUCKETED_MAX_CELLS: usize = u32::MAX as usize;
-/// Points from which [`HeightGrid::insert`] buckets them.
-const BUCKETED_MIN_POINTS: usize = 1 << 16;
-/// Cells per bucket: 64 KiB of heights.
-const BLOCK_CELLS: usize = 1 << 14;
 
 /// What happened to the points given to [`HeightGrid::insert`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -141,69 +132,24 @@ impl HeightGrid {
     /// drops are only counted.
     ///
     /// A large batch into a large grid that keeps no returns (the paper's, a whole LiDAR cloud)
-    /// goes through [`Self::insert_bucketed`]: the same heights, bit for bit, without a cache
-    /// miss per point.
-    pub fn insert<'a>(&mut self, points: impl IntoIterator<Item = &'a Point3<f64>>) -> InsertStats {
-        let points = points.into_iter();
-        if self.returns.is_none()
-            && (BUCKETED_MIN_CELLS..=BUCKETED_MAX_CELLS).contains(&self.spec.len())
-            && points.size_hint().0 >= BUCKETED_MIN_POINTS
-        {
-            return self.insert_bucketed(points);
+    /// is partitioned by block of cells first ([`bucketed`](super::bucketed)): the same heights,
+    /// bit for bit, without a cache miss per point.
+    pub fn insert(&mut self, points: &[Point3<f64>]) -> InsertStats {
+        if self.returns.is_none() && bucketed::pays(self.spec.len(), points.len()) {
+            return bucketed::insert(&self.spec, &mut self.height_m, points);
         }
         let mut stats = InsertStats::default();
         for p in points {
             let Some(i) = stats.admit(&self.spec, p) else {
                 continue;
             };
-            let h = &mut self.height_m[i];
+            let Some(h) = self.height_m.get_mut(i) else {
+                continue;
+            };
             *h = h.max(p.z as f32);
             if let Some(returns) = self.returns.as_mut() {
                 returns.add(i, p.z);
             }
-        }
-        stats
-    }
-
-    /// [`Self::insert`] of many points into a grid without returns, in three passes over
-    /// memory that stays in the cache: each admitted point's cell and height, in order; a
-    /// counting sort of them by block of [`BLOCK_CELLS`] cells (stable, so each cell still sees
-    /// its points in their order, and `max` gives the same bits); then the maxima block by
-    /// block. Random points into a 2000 × 2000 grid otherwise miss the cache (and the TLB) on
-    /// nearly every one.
-    fn insert_bucketed<'a>(
-        &mut self,
-        points: impl Iterator<Item = &'a Point3<f64>>,
-    ) -> InsertStats {
-        let mut stats = InsertStats::default();
-        let n_blocks = self.spec.len().div_ceil(BLOCK_CELLS);
-        let mut counts = vec![0usize; n_blocks];
-        let mut cells: Vec<(u32, f32)> = Vec::with_capacity(points.size_hint().0);
-        for p in points {
-            if let Some(i) = stats.admit(&self.spec, p) {
-                counts[i / BLOCK_CELLS] += 1;
-                // Below 2^32: the callers' grids are checked (`BUCKETED_MAX_CELLS`).
-                cells.push((i as u32, p.z as f32));
-            }
-        }
-        // Where each block's points go: an exclusive prefix sum of the counts. Stable, so each
-        // cell sees its points in their order.
-        let mut total = 0;
-        for at in &mut counts {
-            let n = *at;
-            *at = total;
-            total += n;
-        }
-        let mut sorted = vec![(0u32, 0f32); cells.len()];
-        for &(i, z) in &cells {
-            let at = &mut counts[i as usize / BLOCK_CELLS];
-            sorted[*at] = (i, z);
-            *at += 1;
-        }
-        drop(cells);
-        for &(i, z) in &sorted {
-            let h = &mut self.height_m[i as usize];
-            *h = h.max(z);
         }
         stats
     }
@@ -493,13 +439,17 @@ mod tests {
         points.push(Point3::new(f64::NAN, 0.0, 1.0));
         points.push(Point3::new(0.0, 0.0, f64::INFINITY));
         points.push(Point3::new(1e9, 0.0, 1.0));
-        let mut bucketed = HeightGrid::new(spec);
-        let stats = bucketed.insert(&points);
+        assert!(
+            bucketed::pays(spec.len(), points.len()),
+            "the test must take the partition"
+        );
+        let mut partitioned = HeightGrid::new(spec);
+        let stats = partitioned.insert(&points);
         let (plain, plain_stats) = one_by_one(spec, &points);
         assert_eq!(stats, plain_stats);
         assert_eq!(stats.n_invalid, 2);
         assert!(stats.n_outside > 0);
-        let same = bucketed
+        let same = partitioned
             .height_m
             .iter()
             .zip(&plain)

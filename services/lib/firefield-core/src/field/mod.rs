@@ -7,6 +7,7 @@ use crate::fire::Fire;
 use crate::grid::{Cell, GridError, GridSpec};
 use crate::ground::{self, GroundMode, LocalGround};
 
+mod bucketed;
 mod flux;
 mod heights;
 mod inflate;
