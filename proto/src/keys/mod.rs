@@ -17,14 +17,18 @@
 //! ```
 
 use std::fmt;
-use std::str::FromStr;
 
-use crate::robot_id::is_segment_byte;
-use crate::{ProtoError, RobotId};
+use crate::RobotId;
 
+mod fleet;
+mod parse;
+mod service;
 pub mod topic;
 mod typed;
 
+pub use fleet::*;
+pub use parse::{ParsedKey, parse};
+pub use service::Service;
 pub use typed::Typed;
 
 /// First segment of every key.
@@ -267,70 +271,6 @@ impl fmt::Display for Topic {
     }
 }
 
-/// A firefield service (docs/protocol.md, "Key expressions"); each declares the liveliness token
-/// [`alive`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Service {
-    /// Thermal–depth fusion and fire detection, on the robot.
-    Perception,
-    /// Fire model, fire memory, occupancy and heat flux, on the edge.
-    Field,
-    /// A* planning, on the edge.
-    Planner,
-    /// Operator gateway.
-    Gateway,
-    /// The simulated robot.
-    Sim,
-    /// MCAP recorder.
-    Recorder,
-}
-
-impl Service {
-    /// Every service.
-    pub const ALL: [Self; 6] = [
-        Self::Perception,
-        Self::Field,
-        Self::Planner,
-        Self::Gateway,
-        Self::Sim,
-        Self::Recorder,
-    ];
-
-    /// The key segment, e.g. `planner`.
-    #[must_use]
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Self::Perception => "perception",
-            Self::Field => "field",
-            Self::Planner => "planner",
-            Self::Gateway => "gateway",
-            Self::Sim => "sim",
-            Self::Recorder => "recorder",
-        }
-    }
-}
-
-impl fmt::Display for Service {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for Service {
-    type Err = ProtoError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|service| service.as_str() == s)
-            .ok_or_else(|| ProtoError::Invalid {
-                field: "service".to_owned(),
-                reason: format!(
-                    "unknown service {s:?} (perception, field, planner, gateway, sim, recorder)"
-                ),
-            })
-    }
-}
-
 /// `firefield/{robot_id}/{group}/{name}` for a robot id already read off a key (a subscriber of
 /// a fleet's keys knows each robot by the id in its keys).
 #[must_use]
@@ -485,136 +425,4 @@ pub fn all(robot: &RobotId) -> String {
 #[must_use]
 pub fn robot_alive(robot: &RobotId) -> String {
     format!("{ROOT}/{robot}/{ALIVE_GROUP}/*")
-}
-
-/// Group of the command posts' liveliness tokens for a robot: `claim/{edge_id}` while an edge
-/// can serve it, `serving/{edge_id}` while one does (docs/protocol.md, "Several command posts").
-pub const CLAIM_GROUP: &str = "claim";
-/// See [`CLAIM_GROUP`].
-pub const SERVING_GROUP: &str = "serving";
-
-/// `firefield/{robot}/claim/{edge}`: edge `edge` can serve `robot` (a liveliness token). Of the
-/// live claims, the lowest edge id serves. `edge` is checked as a robot id is.
-pub fn claim(robot: &RobotId, edge: &str) -> Result<String, ProtoError> {
-    RobotId::check(edge)?;
-    Ok(format!("{ROOT}/{robot}/{CLAIM_GROUP}/{edge}"))
-}
-
-/// `firefield/{robot}/serving/{edge}`: edge `edge` serves `robot` (a liveliness token).
-pub fn serving(robot: &RobotId, edge: &str) -> Result<String, ProtoError> {
-    RobotId::check(edge)?;
-    Ok(format!("{ROOT}/{robot}/{SERVING_GROUP}/{edge}"))
-}
-
-/// `firefield/*/claim/*`: every claim of every command post.
-#[must_use]
-pub fn fleet_claims() -> String {
-    format!("{ROOT}/*/{CLAIM_GROUP}/*")
-}
-
-/// `firefield/*/serving/*`: which command post serves each robot.
-#[must_use]
-pub fn fleet_serving() -> String {
-    format!("{ROOT}/*/{SERVING_GROUP}/*")
-}
-
-/// `firefield/**`: everything of every robot, and the fleet's own keys (the recorder).
-#[must_use]
-pub fn fleet_all() -> String {
-    format!("{ROOT}/**")
-}
-
-/// `firefield/fleet/fires`: [`crate::msg::FleetFires`], the fleet's fire map, every fire any
-/// robot of the edge saw or an operator injected (latched: late joiners get the latest).
-#[must_use]
-pub fn fleet_fires() -> String {
-    format!("{ROOT}/{FLEET}/fires")
-}
-
-/// `firefield/*/{group}/**`: one group of keys (`sensors`, `state`) of every robot.
-#[must_use]
-pub fn fleet_group(group: &str) -> String {
-    format!("{ROOT}/*/{group}/**")
-}
-
-/// `firefield/*/alive/{service}`: one service's liveliness token on every robot.
-#[must_use]
-pub fn fleet_alive_of(service: Service) -> String {
-    format!("{ROOT}/*/{ALIVE_GROUP}/{service}")
-}
-
-/// `firefield/*/field/**`: the field outputs of a whole fleet.
-#[must_use]
-pub fn fleet_field() -> String {
-    format!("{ROOT}/*/field/**")
-}
-
-/// `firefield/*/alive/*`: every liveliness token of a whole fleet.
-#[must_use]
-pub fn fleet_alive() -> String {
-    format!("{ROOT}/*/{ALIVE_GROUP}/*")
-}
-
-/// A concrete key split into its parts (see [`parse`]).
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
-pub struct ParsedKey {
-    /// The robot segment.
-    pub robot_id: RobotId,
-    /// The group segment (`field`, `alive`, ...).
-    pub group: String,
-    /// The name segment (`occupancy`, `planner`, ...).
-    pub name: String,
-}
-
-impl ParsedKey {
-    /// The data topic of this key, if it is one of docs/protocol.md's.
-    #[must_use]
-    pub fn topic(&self) -> Option<Topic> {
-        Topic::from_parts(&self.group, &self.name)
-    }
-
-    /// The service of a liveliness key (`firefield/{robot}/alive/{service}`).
-    #[must_use]
-    pub fn service(&self) -> Option<Service> {
-        if self.group == ALIVE_GROUP {
-            self.name.parse().ok()
-        } else {
-            None
-        }
-    }
-
-    /// Rebuilds the key.
-    #[must_use]
-    pub fn key(&self) -> String {
-        format!("{ROOT}/{}/{}/{}", self.robot_id, self.group, self.name)
-    }
-}
-
-/// Splits a concrete key `firefield/{robot_id}/{group}/{name}`.
-///
-/// Returns `None` for anything else: another root, wildcards, a different number of
-/// segments, an invalid robot id, or segments with characters other than `A-Z a-z 0-9 _ -`.
-/// Unknown groups and names are accepted (see [`ParsedKey::topic`]), so that a newer
-/// service's keys can still be recorded and routed.
-#[must_use]
-pub fn parse(key: &str) -> Option<ParsedKey> {
-    let mut segments = key.split('/');
-    let (Some(root), Some(robot), Some(group), Some(name), None) = (
-        segments.next(),
-        segments.next(),
-        segments.next(),
-        segments.next(),
-        segments.next(),
-    ) else {
-        return None;
-    };
-    let segment_ok = |s: &str| !s.is_empty() && s.bytes().all(is_segment_byte);
-    if root != ROOT || !segment_ok(group) || !segment_ok(name) {
-        return None;
-    }
-    Some(ParsedKey {
-        robot_id: RobotId::new(robot).ok()?,
-        group: group.to_owned(),
-        name: name.to_owned(),
-    })
 }

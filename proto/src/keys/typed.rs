@@ -9,7 +9,7 @@ use crate::RobotId;
 /// A [`Topic`] tied to the type of its payload, so that a publisher or a subscriber of the wrong
 /// type does not compile: `bus.subscribe(topic::LIDAR, 8)` receives
 /// [`crate::msg::PointCloud`]s, and `bus.subscribe::<Pose>(topic::LIDAR, 8)` is a type error.
-/// The typed topics are the constants of [`topic`].
+/// The typed topics are the constants of [`topic`](super::topic).
 ///
 /// ```
 /// use firefield_proto::keys::{Typed, topic};
