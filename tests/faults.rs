@@ -32,7 +32,7 @@ use firefield_proto::msg::{
 /// otherwise at its watchdog's `stale_plan` (1 s) after the last path arrived, plus one 50 ms
 /// tick (`SimOptions::stale_plan`). That timing is tested exactly nowhere: the watchdog is
 /// private to the robot's shell, on tokio's clock, with no virtual-time test;
-/// `the_robot_holds_without_fresh_plans_and_after_a_stop` (tests/services.rs) sees it fire.
+/// `the_robot_holds_without_fresh_plans_and_after_a_stop` (tests/services/planner.rs) sees it fire.
 /// It is the limit of the wait for the report: past it the test fails, "nothing within".
 const LINK_LOST_WITHIN: Duration = Duration::from_secs(10);
 
