@@ -8,19 +8,19 @@ fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_fram
     runtime().block_on(async {
         let options = EndToEndOptions {
             cycles: 3,
-            // Still a bound on the machine's speed, whose cause is outside this file:
-            // `latency::drive` sends its frames open loop, on a schedule, and each frame has
-            // outputs of its own only while the pipeline keeps up with it (perception keeps the
-            // latest two frames, the field folds more than four inputs due at once into one
-            // update, and stops waiting for clusters more than 1 s of stamps behind). At 400 ms,
-            // with this binary's other tests on the same two cores, it did not now and then (a
-            // frame without its own clusters or path). Sending each frame once the last one's
-            // outputs came, in `drive`, would make the test independent of the machine's speed.
-            frame_period: Duration::from_secs(1),
+            frame_period: Duration::from_millis(400),
             start_timeout: Duration::from_secs(60),
+            // Each frame once the last one's outputs came: sent on a schedule, a frame had no
+            // clusters or path of its own now and then while this binary's other tests loaded
+            // the two cores (perception keeps the latest two frames, the field folds more than
+            // four inputs due at once into one update).
+            closed_loop: true,
         };
-        let measured = within("the end-to-end run", end_to_end(options))
+        // A frame whose outputs do not come is waited for 10 s, then the next one goes: the
+        // assertions below then say which output is missing.
+        let measured = tokio::time::timeout(Duration::from_secs(300), end_to_end(options))
             .await
+            .expect("the end-to-end run did not end in 300 s")
             .unwrap();
         assert_eq!(measured.frames.len(), 9);
         for (i, frame) in measured.frames.iter().enumerate() {

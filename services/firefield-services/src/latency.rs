@@ -10,7 +10,9 @@
 //! around it), then dark twice (the second dark frame clears it, `clear_after_cold_frames`,
 //! and the path goes straight again). A frame's latency is from the first put of its sensor
 //! messages to the arrival of the last path stamped with its instant (the field updates after
-//! the scan and again after the clusters; both give a path at the frame's stamp).
+//! the scan and again after the clusters; both give a path at the frame's stamp). With
+//! [`EndToEndOptions::closed_loop`] each frame goes once the last one's outputs came instead of
+//! on the schedule: what a test on a loaded machine needs, as every frame then has its own.
 //!
 //! Not in this figure: the wait the field's input order adds when the sensors are not
 //! triggered together (a camera frame waits for the next LiDAR scan stamped at least as late,
@@ -40,10 +42,16 @@ const START_NS: u64 = 1_765_000_000_000_000_000;
 pub struct EndToEndOptions {
     /// Measured cycles of three frames (lit, dark, dark): two paths each.
     pub cycles: u32,
-    /// Time between frames (the sensors' rate).
+    /// Time between frames (the sensors' rate): the spacing of their stamps, and of their puts
+    /// unless `closed_loop`.
     pub frame_period: Duration,
-    /// Most time to wait for the services to come up and plan a first path.
+    /// Most time to wait for the services to come up and plan a first path around the fire.
     pub start_timeout: Duration,
+    /// Send each frame once the last one's outputs came (its clusters, and the path it should
+    /// give; at most 10 s), not on the schedule: every frame then has outputs of its own however slow the
+    /// machine, which is what a test asserts; the latencies are then those of a pipeline with
+    /// nothing queued.
+    pub closed_loop: bool,
 }
 
 impl Default for EndToEndOptions {
@@ -53,6 +61,7 @@ impl Default for EndToEndOptions {
             cycles: 10,
             frame_period: Duration::from_millis(100),
             start_timeout: Duration::from_secs(30),
+            closed_loop: false,
         }
     }
 }
@@ -247,19 +256,15 @@ async fn drive(
 ) -> Result<EndToEnd, ServiceError> {
     let setup = |e: firefield_sim::ScenarioError| ServiceError::Setup(e.to_string());
     let start_ns = clock.now_ns();
-    let period_ns = u64::try_from(options.frame_period.as_nanos()).unwrap_or(u64::MAX);
-    let mut frame_ns = start_ns;
-    // The stamp of the next frame; the services' clock stands just past it, so that the
-    // planner's periodic resend of its path never carries a frame's stamp.
-    let mut next_stamp = || {
-        frame_ns = frame_ns.saturating_add(period_ns);
-        clock.set(frame_ns + 1);
-        frame_ns
+    let mut stamps = Stamps {
+        clock: clock.clone(),
+        frame_ns: start_ns,
+        period_ns: u64::try_from(options.frame_period.as_nanos()).unwrap_or(u64::MAX),
     };
     let lit = Sim::new(lit_scenario, start_ns).map_err(setup)?;
     let dark = Sim::new(&scenario(false)?, start_ns).map_err(setup)?;
     let mut hot = hub.subscribe(topic::HOT_CLUSTERS, 64).await?;
-    let mut occupancy = hub.subscribe_grid(topic::OCCUPANCY, 64).await?;
+    let occupancy = hub.subscribe_grid(topic::OCCUPANCY, 64).await?;
     let mut paths = hub.subscribe(topic::PATH, 64).await?;
     let sensors = Sensors::declare(hub).await?;
     let config = hub.publisher(topic::FIELD_CONFIG, true).await?;
@@ -272,60 +277,182 @@ async fn drive(
     }
     sensors.wait_for_services(options.start_timeout).await?;
 
-    // Until the first path: every service is up and has the config and the goal.
+    // Until the first path around the fire: every service is up, has the config and the goal,
+    // and the field holds the fire the first dark frames then put out. In a closed loop each
+    // frame goes once its clusters came, so no backlog of frames is left to fold into the
+    // measured ones.
     let started = Instant::now();
-    loop {
+    let mut warmed = false;
+    while !warmed {
         if started.elapsed() > options.start_timeout {
             return Err(ServiceError::Setup(
-                "no path from the pipeline in time".into(),
+                "no path around the fire from the pipeline in time".into(),
             ));
         }
-        sensors.put(&frame(&lit, next_stamp())).await?;
-        if let Ok(Some(_)) = tokio::time::timeout(options.frame_period, paths.recv()).await {
-            break;
+        let stamp = stamps.next();
+        sensors.put(&frame(&lit, stamp)).await?;
+        let wait = if options.closed_loop {
+            FRAME_TIMEOUT
+        } else {
+            options.frame_period
+        };
+        let until = Instant::now() + wait;
+        let mut clock_steps = tokio::time::interval_at(Instant::now() + CLOCK_STEP, CLOCK_STEP);
+        loop {
+            tokio::select! {
+                () = tokio::time::sleep_until(until) => break,
+                _ = clock_steps.tick(), if options.closed_loop => stamps.pass(CLOCK_STEP),
+                Some(path) = paths.recv() => {
+                    warmed |= detours(&path);
+                    if warmed && !options.closed_loop {
+                        break;
+                    }
+                }
+                Some(clusters) = hot.recv(), if options.closed_loop => {
+                    if clusters.stamp_ns == stamp {
+                        break;
+                    }
+                }
+            }
         }
     }
 
+    let rig = Rig {
+        hot,
+        occupancy,
+        paths,
+        sensors,
+        lit,
+        dark,
+    };
+    Box::pin(measure(rig, &mut stamps, options)).await
+}
+
+/// The sensors' publishers, the outputs' subscribers and the two worlds of [`drive`].
+struct Rig {
+    hot: firefield_bus::Subscriber<firefield_proto::msg::HotClusters>,
+    occupancy: firefield_bus::GridSubscriber,
+    paths: firefield_bus::Subscriber<firefield_proto::msg::Path>,
+    sensors: Sensors,
+    lit: Sim,
+    dark: Sim,
+}
+
+/// Whether a path goes around the device: leaves the straight line by more than 0.3 m.
+fn detours(path: &firefield_proto::msg::Path) -> bool {
+    path.poses.iter().any(|[_, y]| y.abs() > 0.3)
+}
+
+/// In a closed loop, the longest wait for one frame's outputs before the next frame goes.
+const FRAME_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The frames' stamps and the services' clock.
+#[derive(Debug)]
+struct Stamps {
+    clock: SimClock,
+    frame_ns: u64,
+    period_ns: u64,
+}
+
+impl Stamps {
+    /// The stamp of the next frame, a period after the last one and after anything the clock
+    /// has stamped since; the services' clock then stands just past it, so that the planner's
+    /// periodic resend of its path never carries a frame's stamp.
+    fn next(&mut self) -> u64 {
+        self.frame_ns = self
+            .frame_ns
+            .saturating_add(self.period_ns)
+            .max(self.clock.now_ns().saturating_add(1));
+        self.clock.set(self.frame_ns.saturating_add(1));
+        self.frame_ns
+    }
+
+    /// While a closed loop waits for a frame's outputs, time passes for the services as it
+    /// would on the wall clock: what they hold for a while is released as it is live.
+    fn pass(&self, wait: Duration) {
+        self.clock.advance(wait);
+    }
+}
+
+/// How often a closed loop moves the services' clock on while it waits.
+const CLOCK_STEP: Duration = Duration::from_millis(100);
+
+/// The measured frames of [`drive`].
+async fn measure(
+    mut rig: Rig,
+    stamps: &mut Stamps,
+    options: EndToEndOptions,
+) -> Result<EndToEnd, ServiceError> {
     let mut put_at: Vec<(u64, bool, Instant)> = Vec::new();
     let mut seen: BTreeMap<u64, Seen> = BTreeMap::new();
     let mut last_grid: Option<Vec<u8>> = None;
     let mut ticks = tokio::time::interval(options.frame_period);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut clock_steps = tokio::time::interval(CLOCK_STEP);
+    clock_steps.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     // The lit frames start the cycles: the fire the warm-up found goes out first.
     let pattern = [false, false, true];
+    // The path each frame should give: none for the first dark frame (the fire is kept), a
+    // straight one for the second (it is cleared), one around the fire for a lit frame.
+    let path_of = |k: usize| [None, Some(false), Some(true)][k % 3];
     let frames = 3 * options.cycles as usize;
     let mut next = 0;
-    // After the last frame, one more period for its outputs.
+    // After the last frame, one more period for its outputs (open loop).
     let mut draining = false;
+    // Closed loop: the frame whose outputs are awaited, and until when.
+    let mut awaited: Option<(u64, Option<bool>)> = None;
+    let mut deadline = Instant::now();
+    let done = |seen: &BTreeMap<u64, Seen>, awaited: Option<(u64, Option<bool>)>| {
+        awaited.is_none_or(|(stamp, path)| {
+            seen.get(&stamp).is_some_and(|s| {
+                s.hot.is_some() && (path.is_none() || s.path.map(|(_, d)| d) == path)
+            })
+        })
+    };
     loop {
         tokio::select! {
-            _ = ticks.tick() => {
+            _ = ticks.tick(), if !options.closed_loop => {
                 if next == frames {
                     if draining { break; }
                     draining = true;
                     continue;
                 }
-                let is_lit = pattern[next % 3];
-                let now_ns = next_stamp();
-                let sim = if is_lit { &lit } else { &dark };
-                let messages = frame(sim, now_ns);
-                put_at.push((now_ns, is_lit, sensors.put(&messages).await?));
+                let (now_ns, is_lit) = (stamps.next(), pattern[next % 3]);
+                let at = rig.sensors.put(&frame(if is_lit { &rig.lit } else { &rig.dark }, now_ns)).await?;
+                put_at.push((now_ns, is_lit, at));
                 next += 1;
             }
-            Some(m) = hot.recv() => {
+            () = tokio::time::sleep_until(deadline), if options.closed_loop => {
+                // The awaited frame's outputs came (or it timed out: the next frame goes, and
+                // the missing output shows in the figures).
+                if next == frames {
+                    break;
+                }
+                let (now_ns, is_lit) = (stamps.next(), pattern[next % 3]);
+                let at = rig.sensors.put(&frame(if is_lit { &rig.lit } else { &rig.dark }, now_ns)).await?;
+                put_at.push((now_ns, is_lit, at));
+                awaited = Some((now_ns, path_of(next)));
+                deadline = Instant::now() + FRAME_TIMEOUT;
+                next += 1;
+            }
+            _ = clock_steps.tick(), if options.closed_loop => stamps.pass(CLOCK_STEP),
+            Some(m) = rig.hot.recv() => {
                 seen.entry(m.stamp_ns).or_default().hot = Some((Instant::now(), m.fire.is_some()));
             }
-            Some(g) = occupancy.recv() => {
+            Some(g) = rig.occupancy.recv() => {
                 // The field's periodic republish (the same cells again) is no output of a frame.
                 if last_grid.as_ref() != Some(&g.data) {
                     seen.entry(g.stamp_ns).or_default().occupancy = Some(Instant::now());
                     last_grid = Some(g.data);
                 }
             }
-            Some(p) = paths.recv() => {
-                let detours = p.poses.iter().any(|[_, y]| y.abs() > 0.3);
-                seen.entry(p.stamp_ns).or_default().path = Some((Instant::now(), detours));
+            Some(p) = rig.paths.recv() => {
+                seen.entry(p.stamp_ns).or_default().path = Some((Instant::now(), detours(&p)));
             }
+        }
+        if options.closed_loop && awaited.is_some() && done(&seen, awaited) {
+            awaited = None;
+            deadline = Instant::now();
         }
     }
     let ms = |from: Instant, at: Option<Instant>| {
