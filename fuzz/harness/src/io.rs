@@ -6,7 +6,7 @@ use firefield_io::camera_info::parse_camera_info;
 use firefield_io::image::{MAX_PIXELS, decode_png_u16, encode_png_u16};
 use firefield_io::npy::{NpyArray, NpyData, encode_npy, parse_npy};
 use firefield_io::ply::{PlyCloud, PlyFormat, Precision, encode_ply, parse_ply};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 use crate::{Outcome, Verdict, Violation, ensure};
 
@@ -183,7 +183,7 @@ pub fn camera_info(data: &[u8]) -> Outcome {
         // The optical axis has x' = y' = 0, which every distortion leaves alone: it lands
         // exactly on the principal point (compared as numbers, so that -0 equals 0).
         let axis = camera.project(&Point3::new(0.0, 0.0, 1.0));
-        let principal = (camera.cx(), camera.cy());
+        let principal = Point2::new(camera.cx(), camera.cy());
         #[allow(clippy::float_cmp)]
         let on_principal = axis == Some(principal);
         ensure(on_principal, || {

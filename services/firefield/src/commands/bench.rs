@@ -15,7 +15,7 @@ use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
 use firefield_services::latency::{self, EndToEndOptions};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 use serde::Serialize;
 
 use crate::output::Outcome;
@@ -206,13 +206,15 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     let grid = walled_ground(big, 200.0, &mut rng);
     let fires = three_fires()?;
     let field_params = FieldParams::default();
-    let mut steady = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
+    // The robot (for the local ground) at the origin.
+    let robot = Point2::origin();
+    let mut steady = Field::compute(&grid, robot, &fires, field_params, LineOfSight::Linear);
     let mut workspace = FieldWorkspace::default();
     let ms = median_ms(runs, || {
         steady.compute_into(
             &mut workspace,
             &grid,
-            (0.0, 0.0),
+            robot,
             &fires,
             field_params,
             LineOfSight::Linear,
@@ -229,9 +231,11 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     results.extend(from_a_cloud(runs, big, &fires, field_params, &mut rng));
 
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
-    let field = Field::compute(&grid, (0.0, 0.0), &fires, field_params, LineOfSight::Linear);
+    let field = Field::compute(&grid, robot, &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
-    let ms = median_ms(runs, || map.plan((-99.95, -99.95), (99.95, 99.95)));
+    let ms = median_ms(runs, || {
+        map.plan(Point2::new(-99.95, -99.95), Point2::new(99.95, 99.95))
+    });
     results.push(row(
         "planning",
         "A* on 2000×2000, opposite corners, heat field",
@@ -243,13 +247,15 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     let small_fires = [Fire::from_power(0.0, 0.0, 78_500.0)?];
     let small_field = Field::compute(
         &small_grid,
-        (0.0, 0.0),
+        robot,
         &small_fires,
         field_params,
         LineOfSight::Linear,
     );
     let small_map = CostMap::new(small, small_field.occupancy, DEFAULT_BETA)?;
-    let ms = median_ms(runs, || small_map.plan((-9.95, -9.95), (9.95, 9.95)));
+    let ms = median_ms(runs, || {
+        small_map.plan(Point2::new(-9.95, -9.95), Point2::new(9.95, 9.95))
+    });
     results.push(row("planning", "A* on the paper's 200×200", ms, 2.0));
 
     results.extend(incremental(runs, grid, &fires, field_params, &mut rng)?);
@@ -314,7 +320,7 @@ fn from_a_cloud(
     )];
     let mut grid = HeightGrid::new(spec);
     grid.insert(&cloud);
-    let mut field = Field::compute(&grid, (0.0, 0.0), fires, params, LineOfSight::Linear);
+    let mut field = Field::compute(&grid, Point2::origin(), fires, params, LineOfSight::Linear);
     let mut workspace = FieldWorkspace::default();
     let ms = median_ms_from(
         runs,
@@ -324,7 +330,7 @@ fn from_a_cloud(
             field.compute_into(
                 &mut workspace,
                 &grid,
-                (0.0, 0.0),
+                Point2::origin(),
                 fires,
                 params,
                 LineOfSight::Linear,
@@ -351,7 +357,13 @@ fn incremental(
     rng: &mut SplitMix64,
 ) -> Result<Vec<Row>> {
     let mut results = Vec::new();
-    let state = IncrementalField::new(grid, (0.0, 0.0), fires, field_params, LineOfSight::Linear);
+    let state = IncrementalField::new(
+        grid,
+        Point2::origin(),
+        fires,
+        field_params,
+        LineOfSight::Linear,
+    );
     let scan: Vec<Point3<f64>> = (0..600)
         .map(|_| {
             Point3::new(

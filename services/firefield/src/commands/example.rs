@@ -15,7 +15,7 @@ use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::rng::SplitMix64;
 use firefield_io::{PlyCloud, PlyFormat, Precision};
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 use serde::Serialize;
 
 use crate::args;
@@ -154,13 +154,15 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let mut heights = HeightGrid::new(spec);
     heights.insert(&lidar);
     let params = FieldParams::new(Caution::new(a.caution)?, 0.5, 0.0)?;
-    let field = Field::compute(&heights, START, &fires, params, LineOfSight::Bresenham);
+    let (start, goal) = (Point2::new(START.0, START.1), Point2::new(GOAL.0, GOAL.1));
+    let field = Field::compute(&heights, start, &fires, params, LineOfSight::Bresenham);
     super::field::write_grids(&a.out, &spec, &heights, &field)?;
 
     let map = CostMap::new(spec, field.occupancy.clone(), DEFAULT_BETA)?;
-    let plan = map.plan(START, GOAL)?;
+    let plan = map.plan(start, goal)?;
     let poses = plan.poses(&spec);
     let exposure = exposure::along_poses(&spec, &field.heat_flux_w_m2, &poses, NOMINAL_SPEED_M_S);
+    let poses: Vec<(f64, f64)> = poses.iter().map(|p| (p.x, p.y)).collect();
     files::write(
         &a.out.join("plan.json"),
         &serde_json::to_vec_pretty(&serde_json::json!({

@@ -8,7 +8,7 @@ use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfS
 use firefield_core::fire::{Caution, Fire};
 use firefield_core::grid::GridSpec;
 use firefield_core::ground::{DEFAULT_MAX_OBSTACLE_HEIGHT_M, GroundMode};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 use serde::{Deserialize, Serialize};
 
 use super::cluster::DetectArgs;
@@ -246,7 +246,8 @@ fn ground_mode(a: &Args) -> Result<GroundMode> {
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
-    let spec = GridSpec::square(a.size_m, a.resolution_m, a.origin)?;
+    let origin = a.origin.map(|(x, y)| Point2::new(x, y));
+    let spec = GridSpec::square(a.size_m, a.resolution_m, origin)?;
     let ground = ground_mode(a)?;
     if !a.lidar_origins.is_empty() && a.lidar_origins.len() != a.lidar.len() {
         anyhow::bail!(
@@ -283,7 +284,13 @@ pub fn run(a: &Args) -> Result<Outcome> {
     };
     let models: Vec<Fire> = fires.iter().map(|(f, _)| *f).collect();
     let field = timing.time("field", || {
-        Field::compute(&heights, a.robot, &models, params, mode)
+        Field::compute(
+            &heights,
+            Point2::new(a.robot.0, a.robot.1),
+            &models,
+            params,
+            mode,
+        )
     });
 
     write_grids(&a.out, &spec, &heights, &field)?;

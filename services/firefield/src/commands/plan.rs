@@ -7,6 +7,7 @@ use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
 use firefield_core::grid::{Cell, GridSpec};
 use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
 use firefield_io::NpyData;
+use nalgebra::Point2;
 use serde::Serialize;
 
 use crate::args;
@@ -160,11 +161,16 @@ pub fn run(a: &Args) -> Result<Outcome> {
         heat_dose_j_m2: None,
         timing_ms: Timing::default(),
     };
-    let planned = timing.time("astar", || map.plan(a.start, a.goal));
+    let (start, goal) = (
+        Point2::new(a.start.0, a.start.1),
+        Point2::new(a.goal.0, a.goal.1),
+    );
+    let planned = timing.time("astar", || map.plan(start, goal));
     match planned {
         Ok(plan) => {
             summary.status = if plan.escape { "start_in_hazard" } else { "ok" };
-            summary.poses = plan.poses(&spec);
+            let poses = plan.poses(&spec);
+            summary.poses = poses.iter().map(|p| (p.x, p.y)).collect();
             summary.cost = Some(plan.cost);
             summary.length_m = Some(plan.length_m);
             summary.max_occupancy = Some(plan.max_occupancy(&spec, map.occupancy()));
@@ -175,7 +181,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             summary.escape_rises = plan.escape_rises;
             if let Some(flux) = &heat_flux {
                 let e = timing.time("exposure", || {
-                    exposure::along_poses(&spec, flux, &summary.poses, a.speed_m_s)
+                    exposure::along_poses(&spec, flux, &poses, a.speed_m_s)
                 });
                 summary.max_heat_flux_w_m2 = Some(e.max_heat_flux_w_m2);
                 summary.heat_dose_j_m2 = Some(e.heat_dose_j_m2);

@@ -18,7 +18,7 @@ use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 
 /// Ground everywhere, three walls, as a LiDAR would see them.
 fn scene_heights(spec: GridSpec) -> HeightGrid {
@@ -59,7 +59,7 @@ fn bench_grid(c: &mut Criterion) {
         b.iter(|| {
             Field::compute(
                 black_box(&heights),
-                (-9.0, -9.0),
+                Point2::new(-9.0, -9.0),
                 &fires,
                 params,
                 LineOfSight::Bresenham,
@@ -68,7 +68,7 @@ fn bench_grid(c: &mut Criterion) {
     });
     let field = Field::compute(
         &heights,
-        (-9.0, -9.0),
+        Point2::new(-9.0, -9.0),
         &fires,
         params,
         LineOfSight::Bresenham,
@@ -76,21 +76,25 @@ fn bench_grid(c: &mut Criterion) {
     let map = CostMap::new(spec, field.occupancy.clone(), DEFAULT_BETA).expect("valid cost map");
     c.bench_function("A* 200x200 corner to corner, heat field", |b| {
         b.iter(|| {
-            map.plan(black_box((-9.95, -9.95)), (9.95, 9.95))
-                .expect("a path")
+            map.plan(
+                black_box(Point2::new(-9.95, -9.95)),
+                Point2::new(9.95, 9.95),
+            )
+            .expect("a path")
         });
     });
     c.bench_function("field + A* 200x200 (the paper's grid)", |b| {
         b.iter(|| {
             let field = Field::compute(
                 &heights,
-                (-9.0, -9.0),
+                Point2::new(-9.0, -9.0),
                 &fires,
                 params,
                 LineOfSight::Bresenham,
             );
             let map = CostMap::new(spec, field.occupancy, DEFAULT_BETA).expect("valid cost map");
-            map.plan((-9.95, -9.95), (9.95, 9.95)).expect("a path")
+            map.plan(Point2::new(-9.95, -9.95), Point2::new(9.95, 9.95))
+                .expect("a path")
         });
     });
 }

@@ -27,7 +27,7 @@ use firefield_core::plan::{CostMap, DEFAULT_BETA};
 use firefield_core::registration::{ThermalImage, register};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion};
 
 fn bench_field(c: &mut Criterion) {
     let spec = GridSpec::square(200.0, 0.1, None).expect("valid grid");
@@ -40,7 +40,7 @@ fn bench_field(c: &mut Criterion) {
         b.iter(|| {
             Field::compute(
                 black_box(&grid),
-                (0.0, 0.0),
+                Point2::origin(),
                 &fires,
                 params,
                 LineOfSight::Linear,
@@ -48,7 +48,7 @@ fn bench_field(c: &mut Criterion) {
         });
     });
     // The same, as a service repeats it: into the buffers of the last update.
-    let mut steady = Field::compute(&grid, (0.0, 0.0), &fires, params, LineOfSight::Linear);
+    let mut steady = Field::compute(&grid, Point2::origin(), &fires, params, LineOfSight::Linear);
     let mut workspace = FieldWorkspace::default();
     g.bench_function(
         "full update into reused buffers, 3 fires, linear LoS",
@@ -57,7 +57,7 @@ fn bench_field(c: &mut Criterion) {
                 steady.compute_into(
                     &mut workspace,
                     black_box(&grid),
-                    (0.0, 0.0),
+                    Point2::origin(),
                     &fires,
                     params,
                     LineOfSight::Linear,
@@ -79,7 +79,7 @@ fn bench_field(c: &mut Criterion) {
         b.iter(|| inflate(&spec, black_box(&obstacle), 0.3));
     });
     g.bench_function("stage: visibility of 1 fire, linear", |b| {
-        b.iter(|| los::visibility(&spec, black_box(&obstacle), (10.0, 5.0)));
+        b.iter(|| los::visibility(&spec, black_box(&obstacle), Point2::new(10.0, 5.0)));
     });
     g.bench_function("stage: heat flux, 3 fires, linear LoS", |b| {
         b.iter(|| heat_flux(&spec, black_box(&obstacle), &fires, LineOfSight::Linear));
@@ -96,7 +96,7 @@ fn bench_field(c: &mut Criterion) {
         b.iter(|| {
             Field::compute(
                 black_box(&grid),
-                (0.0, 0.0),
+                Point2::origin(),
                 &fires,
                 params,
                 LineOfSight::Bresenham,
@@ -114,7 +114,7 @@ fn bench_incremental(c: &mut Criterion) {
     let fires = three_fires().expect("valid fires");
     let state = IncrementalField::new(
         grid,
-        (0.0, 0.0),
+        Point2::origin(),
         &fires,
         FieldParams::default(),
         LineOfSight::Linear,
@@ -166,7 +166,7 @@ fn bench_plan(c: &mut Criterion) {
     let grid = walled_ground(spec, 200.0, &mut SplitMix64::new(2026));
     let field = Field::compute(
         &grid,
-        (0.0, 0.0),
+        Point2::origin(),
         &three_fires().expect("valid fires"),
         FieldParams::default(),
         LineOfSight::Linear,
@@ -176,8 +176,11 @@ fn bench_plan(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.bench_function("A* 2000x2000 corner to corner, heat field", |b| {
         b.iter(|| {
-            map.plan(black_box((-99.95, -99.95)), (99.95, 99.95))
-                .expect("a path")
+            map.plan(
+                black_box(Point2::new(-99.95, -99.95)),
+                Point2::new(99.95, 99.95),
+            )
+            .expect("a path")
         });
     });
     g.finish();

@@ -105,13 +105,13 @@ mod tests {
     use super::*;
     use crate::field::{Field, FieldParams, HeightGrid, LineOfSight};
     use crate::fire::{Caution, Fire};
-    use nalgebra::Point3;
+    use nalgebra::{Point2, Point3};
 
     fn flat(spec: GridSpec) -> HeightGrid {
         let floor: Vec<Point3<f64>> = (0..spec.len())
             .map(|i| {
-                let (x, y) = spec.centre(spec.cell(i));
-                Point3::new(x, y, 0.0)
+                let centre = spec.centre(spec.cell(i));
+                Point3::new(centre.x, centre.y, 0.0)
             })
             .collect();
         let mut heights = HeightGrid::new(spec);
@@ -128,26 +128,26 @@ mod tests {
         let d_safe = fire.safe_distance_m(q_danger);
         for radius_m in [0.0, 0.3, 0.6] {
             let params = FieldParams::new(Caution::default(), 0.5, radius_m).unwrap();
-            let field = Field::compute(&heights, (0.0, 0.0), &[fire], params, LineOfSight::Linear);
+            let field = Field::compute(
+                &heights,
+                Point2::origin(),
+                &[fire],
+                params,
+                LineOfSight::Linear,
+            );
             for i in 0..spec.len() {
-                let (x, y) = spec.centre(spec.cell(i));
-                let r = x.hypot(y);
+                let p = spec.centre(spec.cell(i));
+                let r = p.x.hypot(p.y);
                 let lethal = field.occupancy[i] >= 1.0;
                 // Cells whose centre is within the radius of a cell in danger are lethal; a
                 // tenth of a cell of slack for the danger zone's cell boundary.
                 if r < d_safe + radius_m - 0.15 {
-                    assert!(
-                        lethal,
-                        "ρ {radius_m}: ({x:.2}, {y:.2}) at {r:.2} m is not lethal"
-                    );
+                    assert!(lethal, "ρ {radius_m}: {p:.2} at {r:.2} m is not lethal");
                 }
                 if r > d_safe + radius_m + 0.15 {
-                    assert!(
-                        !lethal,
-                        "ρ {radius_m}: ({x:.2}, {y:.2}) at {r:.2} m is lethal"
-                    );
+                    assert!(!lethal, "ρ {radius_m}: {p:.2} at {r:.2} m is lethal");
                 }
-                assert_eq!(field.heat_inflated[i], lethal, "({x:.2}, {y:.2})");
+                assert_eq!(field.heat_inflated[i], lethal, "{p:.2}");
             }
         }
     }

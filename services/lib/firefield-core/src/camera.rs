@@ -2,7 +2,7 @@
 //! docs/method.md ("Frames, units and numbers"): optical frame (z forward, x right, y down), pixel
 //! centres at integer `(u, v)`, a point takes the pixel at column `round(u)`, row `round(v)`.
 
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 use serde::{Deserialize, Serialize};
 
 /// Why a camera model could not be built.
@@ -36,15 +36,15 @@ pub struct PlumbBob {
 }
 
 impl PlumbBob {
-    /// Applies the distortion to normalised image coordinates `(x', y')`.
+    /// Applies the distortion to normalised image coordinates `(x', y')`: the distorted point.
     #[must_use]
     #[inline]
-    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+    pub fn distort(&self, x: f64, y: f64) -> Point2<f64> {
         let r2 = x * x + y * y;
         let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
         let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
         let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
-        (xd, yd)
+        Point2::new(xd, yd)
     }
 
     /// The largest squared normalised radius up to which the radial polynomial is monotonic.
@@ -252,12 +252,12 @@ impl CameraModel {
         self.distortion
     }
 
-    /// Continuous pixel coordinates `(u, v)` of a point in the optical frame, or `None` when the
-    /// point is not in front of the camera (`z ≤ 0`), not finite, or beyond the radius where the
-    /// distortion model is valid.
+    /// Continuous pixel coordinates `(u, v)` (as `x`, `y`) of a point in the optical frame, or
+    /// `None` when the point is not in front of the camera (`z ≤ 0`), not finite, or beyond the
+    /// radius where the distortion model is valid.
     #[must_use]
     #[inline]
-    pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
+    pub fn project(&self, p: &Point3<f64>) -> Option<Point2<f64>> {
         if !(p.z > 0.0) || !p.x.is_finite() || !p.y.is_finite() || !p.z.is_finite() {
             return None;
         }
@@ -266,10 +266,10 @@ impl CameraModel {
         if x * x + y * y > self.max_r2 {
             return None;
         }
-        let (xd, yd) = self.distortion.distort(x, y);
-        let u = self.fx * xd + self.skew * yd + self.cx;
-        let v = self.fy * yd + self.cy;
-        Some((u, v))
+        let d = self.distortion.distort(x, y);
+        let u = self.fx * d.x + self.skew * d.y + self.cx;
+        let v = self.fy * d.y + self.cy;
+        Some(Point2::new(u, v))
     }
 
     /// The pixel `(col, row)` a point lands on (`round(u)`, `round(v)`, ties to even as NumPy
@@ -277,9 +277,9 @@ impl CameraModel {
     #[must_use]
     #[inline]
     pub fn pixel(&self, p: &Point3<f64>) -> Option<(u32, u32)> {
-        let (u, v) = self.project(p)?;
-        let col = round_ties_even(u);
-        let row = round_ties_even(v);
+        let uv = self.project(p)?;
+        let col = round_ties_even(uv.x);
+        let row = round_ties_even(uv.y);
         if col >= 0.0 && row >= 0.0 && col < f64::from(self.width) && row < f64::from(self.height) {
             Some((col as u32, row as u32))
         } else {
@@ -305,9 +305,9 @@ impl CameraModel {
         let x = px / pz;
         let y = py / pz;
         let in_model = !(x * x + y * y > self.max_r2);
-        let (xd, yd) = self.distortion.distort(x, y);
-        let u = self.fx * xd + self.skew * yd + self.cx;
-        let v = self.fy * yd + self.cy;
+        let d = self.distortion.distort(x, y);
+        let u = self.fx * d.x + self.skew * d.y + self.cx;
+        let v = self.fy * d.y + self.cy;
         let col = round_to_integer(u);
         let row = round_to_integer(v);
         // NaN fails every comparison.
@@ -452,8 +452,8 @@ mod tests {
     #[test]
     fn optical_axis_hits_the_principal_point() {
         let c = camera();
-        let (u, v) = c.project(&Point3::new(0.0, 0.0, 2.0)).unwrap();
-        assert!((u - 79.5).abs() < 1e-12 && (v - 59.5).abs() < 1e-12);
+        let uv = c.project(&Point3::new(0.0, 0.0, 2.0)).unwrap();
+        assert!((uv.x - 79.5).abs() < 1e-12 && (uv.y - 59.5).abs() < 1e-12);
         // 79.5 and 59.5 round to even: column 80, row 60.
         assert_eq!(c.pixel(&Point3::new(0.0, 0.0, 2.0)), Some((80, 60)));
     }
@@ -481,8 +481,8 @@ mod tests {
         let radial = 1.0 + 0.1 * r2 + 0.01 * r2 * r2 + 0.001 * r2 * r2 * r2;
         let xd = x * radial + 2.0 * 0.002 * x * y + 0.003 * (r2 + 2.0 * x * x);
         let yd = y * radial + 0.002 * (r2 + 2.0 * y * y) + 2.0 * 0.003 * x * y;
-        let (ax, ay) = d.distort(x, y);
-        assert!((ax - xd).abs() < 1e-15 && (ay - yd).abs() < 1e-15);
+        let a = d.distort(x, y);
+        assert!((a.x - xd).abs() < 1e-15 && (a.y - yd).abs() < 1e-15);
     }
 
     #[test]
@@ -525,8 +525,8 @@ mod tests {
     fn rectified_unprojection_inverts_projection() {
         let c = CameraModel::pinhole(640, 480, 380.0, 381.0, 320.5, 239.5).unwrap();
         let p = Point3::new(0.4, -0.3, 2.5);
-        let (u, v) = c.project(&p).unwrap();
-        let q = c.unproject_rectified(u, v, p.z);
+        let uv = c.project(&p).unwrap();
+        let q = c.unproject_rectified(uv.x, uv.y, p.z);
         assert!((p - q).norm() < 1e-12);
     }
 }

@@ -1,6 +1,7 @@
 //! The exposure report of a path (docs/method.md, "Exposure report"): its length, the peak heat
 //! flux along it and the heat dose `∫ q dt` received walking it at a nominal speed.
 
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use crate::grid::GridSpec;
@@ -25,23 +26,23 @@ pub struct Exposure {
 pub fn along_poses(
     spec: &GridSpec,
     heat_flux_w_m2: &[f32],
-    poses: &[(f64, f64)],
+    poses: &[Point2<f64>],
     speed_m_s: f64,
 ) -> Exposure {
-    let flux_at = |x: f64, y: f64| {
-        spec.cell_of(x, y)
+    let flux_at = |p: Point2<f64>| {
+        spec.cell_of(p.x, p.y)
             .and_then(|c| heat_flux_w_m2.get(spec.index(c)))
             .map_or(0.0, |&q| f64::from(q))
     };
     let mut e = Exposure::default();
-    let Some(&(x0, y0)) = poses.first() else {
+    let Some(&first) = poses.first() else {
         return e;
     };
-    e.max_heat_flux_w_m2 = flux_at(x0, y0);
+    e.max_heat_flux_w_m2 = flux_at(first);
     let step = spec.resolution_m() / 4.0;
     for pair in poses.windows(2) {
-        let ((ax, ay), (bx, by)) = (pair[0], pair[1]);
-        let len = (bx - ax).hypot(by - ay);
+        let (a, b) = (pair[0], pair[1]);
+        let len = (b.x - a.x).hypot(b.y - a.y);
         if !len.is_finite() {
             continue;
         }
@@ -50,13 +51,13 @@ pub fn along_poses(
         let dl = len / n as f64;
         for k in 0..n {
             let t = (k as f64 + 0.5) / n as f64;
-            let q = flux_at(ax + t * (bx - ax), ay + t * (by - ay));
+            let q = flux_at(a + (b - a) * t);
             e.max_heat_flux_w_m2 = e.max_heat_flux_w_m2.max(q);
             if speed_m_s > 0.0 {
                 e.heat_dose_j_m2 += q * dl / speed_m_s;
             }
         }
-        e.max_heat_flux_w_m2 = e.max_heat_flux_w_m2.max(flux_at(bx, by));
+        e.max_heat_flux_w_m2 = e.max_heat_flux_w_m2.max(flux_at(b));
     }
     if speed_m_s > 0.0 {
         e.duration_s = e.length_m / speed_m_s;
@@ -72,7 +73,12 @@ mod tests {
     fn uniform_flux_gives_flux_times_time() {
         let spec = GridSpec::new(100, 10, 0.1, 0.0, 0.0).unwrap();
         let flux = vec![1000.0f32; spec.len()];
-        let e = along_poses(&spec, &flux, &[(0.05, 0.5), (5.05, 0.5)], 0.5);
+        let e = along_poses(
+            &spec,
+            &flux,
+            &[Point2::new(0.05, 0.5), Point2::new(5.05, 0.5)],
+            0.5,
+        );
         assert!((e.length_m - 5.0).abs() < 1e-12);
         assert!((e.duration_s - 10.0).abs() < 1e-12);
         assert!((e.heat_dose_j_m2 - 10_000.0).abs() < 1e-6);
@@ -84,7 +90,12 @@ mod tests {
         let spec = GridSpec::new(100, 1, 0.1, 0.0, 0.0).unwrap();
         let mut flux = vec![0.0f32; spec.len()];
         flux[50] = 3000.0;
-        let e = along_poses(&spec, &flux, &[(0.05, 0.05), (9.95, 0.05)], 1.0);
+        let e = along_poses(
+            &spec,
+            &flux,
+            &[Point2::new(0.05, 0.05), Point2::new(9.95, 0.05)],
+            1.0,
+        );
         assert_eq!(e.max_heat_flux_w_m2, 3000.0);
         // 0.1 m of the path at 3 kW/m² and 1 m/s.
         assert!(

@@ -1,6 +1,7 @@
 //! The fire model of docs/method.md: a hemisphere radiating by the Stefan–Boltzmann law, its
 //! heat flux falling with the inverse square of the distance, and the danger threshold.
 
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 /// Stefan–Boltzmann constant σ, W m⁻² K⁻⁴ (CODATA 2018, exact in SI since 2019).
@@ -160,6 +161,12 @@ impl Fire {
             power_w,
             extent_m: None,
         })
+    }
+
+    /// The fire's centre on the map, m.
+    #[must_use]
+    pub fn xy_m(&self) -> Point2<f64> {
+        Point2::new(self.x_m, self.y_m)
     }
 
     /// The fire's [`FluxKernel`]: its heat flux at any point, as every heat flux of the crate

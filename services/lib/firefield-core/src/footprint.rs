@@ -178,7 +178,7 @@ pub fn visibility_into(
     fire: &Fire,
     visible: &mut Vec<bool>,
 ) {
-    let source = (fire.x_m, fire.y_m);
+    let source = fire.xy_m();
     let own = own_obstacle_cells(spec, obstacle, fire);
     if own.is_empty() {
         occluders.visibility_into(source, visible);
@@ -192,20 +192,17 @@ pub fn visibility_into(
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::Point2;
+
     use super::*;
     use crate::field::{LineOfSight, heat_flux};
 
     /// A 10 m map at 0.1 m centred on the origin, with a solid box of obstacle cells over
-    /// `[x0, x1] × [y0, y1]` (cell centres inside).
-    fn with_box(
-        spec: &GridSpec,
-        obstacle: &mut [bool],
-        (x0, y0): (f64, f64),
-        (x1, y1): (f64, f64),
-    ) {
+    /// `[lo.x, hi.x] × [lo.y, hi.y]` (cell centres inside).
+    fn with_box(spec: &GridSpec, obstacle: &mut [bool], lo: Point2<f64>, hi: Point2<f64>) {
         for (i, o) in obstacle.iter_mut().enumerate() {
-            let (x, y) = spec.centre(spec.cell(i));
-            if (x0..=x1).contains(&x) && (y0..=y1).contains(&y) {
+            let c = spec.centre(spec.cell(i));
+            if (lo.x..=hi.x).contains(&c.x) && (lo.y..=hi.y).contains(&c.y) {
                 *o = true;
             }
         }
@@ -224,9 +221,12 @@ mod tests {
         // corner ones (their nearest corner is 0.2·√2 ≈ 0.283 m away).
         assert_eq!(cells.len(), 32);
         for i in 0..spec.len() {
-            let (x, y) = spec.centre(spec.cell(i));
-            let near = (x.abs() - 0.05).max(0.0).hypot((y.abs() - 0.05).max(0.0)) <= 0.25;
-            assert_eq!(cells.contains(&i), near, "cell at ({x}, {y})");
+            let centre = spec.centre(spec.cell(i));
+            let near = (centre.x.abs() - 0.05)
+                .max(0.0)
+                .hypot((centre.y.abs() - 0.05).max(0.0))
+                <= 0.25;
+            assert_eq!(cells.contains(&i), near, "cell at {centre}");
         }
     }
 
@@ -235,7 +235,12 @@ mod tests {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
         // A 1 × 1 m burning box at the origin: the fire fit of its hot cluster.
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, 0.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(0.5, 0.5),
+        );
         let fire = Fire::from_radius(0.0, 0.0, 2f64.sqrt() / 2.0).unwrap();
         let (open, _) = heat_flux(&spec, &vec![false; spec.len()], &[fire], LineOfSight::None);
         for mode in [LineOfSight::Bresenham, LineOfSight::Linear] {
@@ -253,9 +258,19 @@ mod tests {
     fn a_wall_beyond_a_burning_box_still_casts_its_shadow() {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, 0.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(0.5, 0.5),
+        );
         // A wall 2 m east of the box, 3 m long.
-        with_box(&spec, &mut obstacle, (2.0, -1.5), (2.2, 1.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(2.0, -1.5),
+            Point2::new(2.2, 1.5),
+        );
         let fire = Fire::from_radius(0.0, 0.0, 2f64.sqrt() / 2.0).unwrap();
         for mode in [LineOfSight::Bresenham, LineOfSight::Linear] {
             let (flux, _) = heat_flux(&spec, &obstacle, &[fire], mode);
@@ -270,7 +285,12 @@ mod tests {
     fn a_burning_object_still_shades_another_fire() {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, 0.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(0.5, 0.5),
+        );
         let burning = Fire::from_radius(0.0, 0.0, 2f64.sqrt() / 2.0).unwrap();
         let other = Fire::from_radius(-3.0, 0.05, 0.3).unwrap();
         let (alone, _) = heat_flux(&spec, &obstacle, &[other], LineOfSight::Bresenham);
@@ -285,7 +305,12 @@ mod tests {
     fn a_fire_beside_a_wall_is_shaded_by_it_as_the_paper_has_it() {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
-        with_box(&spec, &mut obstacle, (2.0, -1.5), (2.2, 1.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(2.0, -1.5),
+            Point2::new(2.2, 1.5),
+        );
         // Its disc reaches into the wall, but its centre is in the open: the wall is not the
         // burning object, and every obstacle shades as in Algorithm 1.
         for fire in [
@@ -305,10 +330,25 @@ mod tests {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
         // A box touching a wall; the fire on the box.
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, 0.5));
-        with_box(&spec, &mut obstacle, (0.5, -3.0), (0.7, 3.0));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(0.5, 0.5),
+        );
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(0.5, -3.0),
+            Point2::new(0.7, 3.0),
+        );
         // A crate inside the disc but apart from the box.
-        with_box(&spec, &mut obstacle, (-0.5, -1.0), (-0.3, -0.8));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -1.0),
+            Point2::new(-0.3, -0.8),
+        );
         let fire = Fire::from_radius(0.0, 0.0, 2f64.sqrt() / 2.0 + 0.05).unwrap();
         let own = own_obstacle_cells(&spec, &obstacle, &fire);
         let seen = obstacles_seen_by(&spec, &obstacle, &fire);
@@ -318,13 +358,13 @@ mod tests {
             .collect();
         assert_eq!(cleared, own);
         for (i, &o) in obstacle.iter().enumerate() {
-            let (x, y) = spec.centre(spec.cell(i));
-            let in_box = x.abs() < 0.5 && y.abs() < 0.5;
+            let centre = spec.centre(spec.cell(i));
+            let in_box = centre.x.abs() < 0.5 && centre.y.abs() < 0.5;
             let in_disc = meets_disc(&spec, spec.cell(i), &fire);
-            let wall = (0.5..0.7).contains(&x) && y.abs() < 3.0;
+            let wall = (0.5..0.7).contains(&centre.x) && centre.y.abs() < 3.0;
             // The box, and the wall it touches as far as the disc reaches; not the crate.
             let want = o && in_disc && (in_box || wall);
-            assert_eq!(own.contains(&i), want, "cell at ({x:.2}, {y:.2})");
+            assert_eq!(own.contains(&i), want, "cell at {centre:.2}");
         }
     }
 
@@ -333,8 +373,18 @@ mod tests {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
         // What a LiDAR sees of a 1 m box from its south-west: two faces; the inside unseen.
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (0.5, -0.4));
-        with_box(&spec, &mut obstacle, (-0.5, -0.5), (-0.4, 0.5));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(0.5, -0.4),
+        );
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(-0.5, -0.5),
+            Point2::new(-0.4, 0.5),
+        );
         let extent = crate::fire::Extent {
             min_xy_m: [-0.5, -0.5],
             max_xy_m: [0.5, 0.5],
@@ -357,7 +407,12 @@ mod tests {
     fn a_flame_beside_a_wall_its_disc_reaches_is_shaded_by_it() {
         let spec = map();
         let mut obstacle = vec![false; spec.len()];
-        with_box(&spec, &mut obstacle, (0.45, -2.0), (0.6, 2.0));
+        with_box(
+            &spec,
+            &mut obstacle,
+            Point2::new(0.45, -2.0),
+            Point2::new(0.6, 2.0),
+        );
         // A flame 0.6 × 0.4 m whose circumscribed disc reaches into the wall; its hot points are
         // not on the wall.
         let extent = crate::fire::Extent {

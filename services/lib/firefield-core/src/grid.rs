@@ -2,6 +2,7 @@
 //! corner of cell (0, 0); cell `(row, col)` covers `x ∈ [origin_x + col·res, origin_x +
 //! (col+1)·res)` and likewise `y` with `row`; rows go up in `y`; data is row-major.
 
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 /// Largest grid accepted, in cells (5000 × 5000: a 500 m map at 0.1 m). Guards every
@@ -78,7 +79,7 @@ impl GridSpec {
     pub fn square(
         size_m: f64,
         resolution_m: f64,
-        origin: Option<(f64, f64)>,
+        origin: Option<Point2<f64>>,
     ) -> Result<Self, GridError> {
         if !(size_m.is_finite() && size_m > 0.0) {
             return Err(GridError::BadSize(size_m));
@@ -101,8 +102,8 @@ impl GridSpec {
             });
         }
         let n = cells as usize;
-        let (ox, oy) = origin.unwrap_or((-size_m / 2.0, -size_m / 2.0));
-        Self::new(n, n, resolution_m, ox, oy)
+        let origin = origin.unwrap_or(Point2::new(-size_m / 2.0, -size_m / 2.0));
+        Self::new(n, n, resolution_m, origin.x, origin.y)
     }
 
     #[must_use]
@@ -159,8 +160,8 @@ impl GridSpec {
 
     /// Map coordinates of the centre of cell `(row, col)`.
     #[must_use]
-    pub fn centre(&self, (row, col): Cell) -> (f64, f64) {
-        (
+    pub fn centre(&self, (row, col): Cell) -> Point2<f64> {
+        Point2::new(
             self.origin_x_m + (col as f64 + 0.5) * self.resolution_m,
             self.origin_y_m + (row as f64 + 0.5) * self.resolution_m,
         )
@@ -213,13 +214,13 @@ mod tests {
         assert_eq!(g.cell_of(f64::NAN, 0.0), None);
         // Rows go up in y.
         assert_eq!(g.cell_of(-9.95, 9.95), Some((199, 0)));
-        let (x, y) = g.centre((199, 0));
-        assert!((x + 9.95).abs() < 1e-12 && (y - 9.95).abs() < 1e-12);
+        let c = g.centre((199, 0));
+        assert!((c.x + 9.95).abs() < 1e-12 && (c.y - 9.95).abs() < 1e-12);
     }
 
     #[test]
     fn the_conformance_robot_lands_in_its_cell() {
-        let g = GridSpec::square(20.0, 0.1, Some((-10.0, -10.0))).unwrap();
+        let g = GridSpec::square(20.0, 0.1, Some(Point2::new(-10.0, -10.0))).unwrap();
         assert_eq!(
             g.cell_of(-7.852_593_326_197_369, -8.688_338_736_708_477),
             Some((13, 21))

@@ -24,7 +24,7 @@
 //! The result equals [`Field::compute`] on the same inputs, cell for cell and bit for bit
 //! (tested on random scans, robot moves and fire moves).
 
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 use crate::body;
 use crate::field::{
@@ -98,7 +98,7 @@ impl Changed {
 #[derive(Debug, Clone)]
 pub struct IncrementalField {
     heights: HeightGrid,
-    robot_xy_m: (f64, f64),
+    robot_xy_m: Point2<f64>,
     mode: LineOfSight,
     field: Field,
     /// The runs of `field.obstacle` (none without line of sight).
@@ -118,7 +118,7 @@ impl IncrementalField {
     #[must_use]
     pub fn new(
         mut heights: HeightGrid,
-        robot_xy_m: (f64, f64),
+        robot_xy_m: Point2<f64>,
         fires: &[Fire],
         params: FieldParams,
         mode: LineOfSight,
@@ -207,7 +207,7 @@ impl IncrementalField {
 
     /// Moves the robot: only the local ground depends on it (in local ground mode, only the
     /// ground reported for it: no obstacle does).
-    pub fn set_robot(&mut self, robot_xy_m: (f64, f64)) -> FieldUpdate {
+    pub fn set_robot(&mut self, robot_xy_m: Point2<f64>) -> FieldUpdate {
         self.robot_xy_m = robot_xy_m;
         if let Some(local) = &self.local {
             self.field.ground_m = local.at(&self.field.spec, robot_xy_m);
@@ -358,7 +358,7 @@ impl IncrementalField {
                 if !owned && footprint::own_obstacle_cells(&spec, obstacle, fire).is_empty() {
                     // No flipped cell is in the footprint: the fire sees the obstacles as they
                     // are, and only the flipped cells' shadow cones change.
-                    dirty.extend(occluders.update_visibility((fire.x_m, fire.y_m), mask, flipped));
+                    dirty.extend(occluders.update_visibility(fire.xy_m(), mask, flipped));
                 } else {
                     // A burning object's cells: its sweep again, on its own obstacles.
                     let before = mask.clone();
@@ -400,8 +400,8 @@ impl IncrementalField {
         let kernels: Vec<FluxKernel> = self.field.fires.iter().map(Fire::flux_kernel).collect();
         for &i in cells {
             let (row, col) = spec.cell(i);
-            let (x, _) = spec.centre((0, col));
-            let (_, y) = spec.centre((row, 0));
+            let x = spec.centre((0, col)).x;
+            let y = spec.centre((row, 0)).y;
             let mut sum = 0.0f64;
             let mut inside = false;
             for (kernel, mask) in kernels.iter().zip(&self.visible) {
@@ -479,9 +479,7 @@ impl IncrementalField {
                     .fires
                     .iter()
                     .zip(&old_own)
-                    .position(|(old, old_own)| {
-                        (old.x_m, old.y_m) == (fire.x_m, fire.y_m) && *old_own == fire_own
-                    })
+                    .position(|(old, old_own)| old.xy_m() == fire.xy_m() && *old_own == fire_own)
             })
             .collect();
         let mut old = std::mem::take(&mut self.visible);
@@ -557,7 +555,7 @@ mod tests {
     use crate::fire::Caution;
     use crate::rng::SplitMix64;
 
-    fn assert_same(state: &IncrementalField, robot: (f64, f64), mode: LineOfSight, what: &str) {
+    fn assert_same(state: &IncrementalField, robot: Point2<f64>, mode: LineOfSight, what: &str) {
         let want = Field::compute(
             state.heights(),
             robot,
@@ -694,7 +692,7 @@ mod tests {
                 let heights = ground(&mut rng, w, h);
                 let spec = *heights.spec();
                 let mut fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
-                let mut robot = (0.0, 0.0);
+                let mut robot = Point2::origin();
                 let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
                 assert_same(&state, robot, mode, "new");
                 assert_eq!(state.take_changed(), Changed::Everything);
@@ -722,7 +720,7 @@ mod tests {
                             fires.push(fire);
                         }
                         3 => {
-                            robot = (rng.range(-0.5, 0.5), rng.range(-0.5, 0.5));
+                            robot = Point2::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5));
                             state.set_robot(robot);
                         }
                         _ => {
@@ -764,7 +762,7 @@ mod tests {
                 let heights = ground(&mut rng, w, h);
                 let spec = *heights.spec();
                 let mut fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
-                let mut robot = (0.0, 0.0);
+                let mut robot = Point2::origin();
                 let mut state = IncrementalField::new(heights, robot, &fires, params, mode);
                 assert!(state.heights().returns().is_some());
                 assert_same(&state, robot, mode, "new");
@@ -779,7 +777,7 @@ mod tests {
                             fires[0] = fire;
                         }
                         1 => {
-                            robot = (rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
+                            robot = Point2::new(rng.range(-3.0, 3.0), rng.range(-3.0, 3.0));
                             state.set_robot(robot);
                         }
                         2 => {
@@ -822,8 +820,13 @@ mod tests {
         let spec = *heights.spec();
         let fires = [random_fire(&mut rng, &spec)];
         let paper = FieldParams::default();
-        let mut state =
-            IncrementalField::new(heights, (0.0, 0.0), &fires, paper, LineOfSight::Linear);
+        let mut state = IncrementalField::new(
+            heights,
+            Point2::origin(),
+            &fires,
+            paper,
+            LineOfSight::Linear,
+        );
         assert!(state.heights().returns().is_none());
         for params in [paper.with_local_ground(), paper, paper.with_local_ground()] {
             assert_eq!(state.set_params(params), FieldUpdate::Full);
@@ -831,7 +834,7 @@ mod tests {
             state.insert_scan_from(Point3::new(0.0, 0.0, 0.5), &points);
             assert_same(
                 &state,
-                (0.0, 0.0),
+                Point2::origin(),
                 LineOfSight::Linear,
                 &format!("{params:?}"),
             );
@@ -847,13 +850,13 @@ mod tests {
             let spec = GridSpec::new(200, 160, 0.1, -10.0, -8.0).unwrap();
             let floor: Vec<Point3<f64>> = (0..spec.len())
                 .map(|i| {
-                    let (x, y) = spec.centre(spec.cell(i));
-                    Point3::new(x, y, 0.0)
+                    let centre = spec.centre(spec.cell(i));
+                    Point3::new(centre.x, centre.y, 0.0)
                 })
                 .collect();
             let mut heights = HeightGrid::new(spec);
             heights.insert(&floor);
-            let robot = (0.0, 0.0);
+            let robot = Point2::origin();
             // A fire on the box the scans raise, and another beside it that the box shades.
             let burning = Fire::from_radius(3.0, 2.0, 0.8).unwrap();
             let fires = vec![burning, Fire::from_radius(-1.0, 2.0, 0.4).unwrap()];
@@ -900,8 +903,13 @@ mod tests {
         let spec = *heights.spec();
         let fires: Vec<Fire> = (0..3).map(|_| random_fire(&mut rng, &spec)).collect();
         let mode = LineOfSight::Linear;
-        let mut state =
-            IncrementalField::new(heights, (0.0, 0.0), &fires, FieldParams::default(), mode);
+        let mut state = IncrementalField::new(
+            heights,
+            Point2::origin(),
+            &fires,
+            FieldParams::default(),
+            mode,
+        );
         for (caution, h_robot_m, radius_m, step) in [
             (2.0, 0.5, 0.0, 0.0),
             (1.0, 0.3, 0.3, 0.0),
@@ -911,7 +919,7 @@ mod tests {
             let params = params.unwrap().with_ground_step_m(step).unwrap();
             assert_eq!(state.set_params(params), FieldUpdate::Full);
             assert_eq!(state.set_params(params), FieldUpdate::Unchanged);
-            assert_same(&state, (0.0, 0.0), mode, &format!("{params:?}"));
+            assert_same(&state, Point2::origin(), mode, &format!("{params:?}"));
             // And the incremental paths on top of the recomputed buffers.
             let fire = random_fire(&mut rng, &spec);
             state.move_fire(1, fire);
@@ -919,7 +927,7 @@ mod tests {
             state.insert_scan(&points);
             assert_same(
                 &state,
-                (0.0, 0.0),
+                Point2::origin(),
                 mode,
                 &format!("{params:?}, then a fire, a scan"),
             );
@@ -940,24 +948,35 @@ mod tests {
         let mode = LineOfSight::Linear;
         let exact = FieldParams::default();
         let stepped = exact.with_ground_step_m(0.01).unwrap();
-        let before = exact.local_ground_m(&heights, (0.0, 0.0));
+        let before = exact.local_ground_m(&heights, Point2::origin());
         let mut after = heights.clone();
         after.insert(&floor);
-        let moved = exact.local_ground_m(&after, (0.0, 0.0));
+        let moved = exact.local_ground_m(&after, Point2::origin());
         assert_ne!(before, moved, "the scan must move the exact ground");
         assert_eq!(
-            stepped.local_ground_m(&heights, (0.0, 0.0)),
-            stepped.local_ground_m(&after, (0.0, 0.0)),
+            stepped.local_ground_m(&heights, Point2::origin()),
+            stepped.local_ground_m(&after, Point2::origin()),
             "... and not the stepped one"
         );
-        let mut state = IncrementalField::new(heights.clone(), (0.0, 0.0), &fires, exact, mode);
+        let mut state =
+            IncrementalField::new(heights.clone(), Point2::origin(), &fires, exact, mode);
         assert_eq!(state.insert_scan(&floor).1, FieldUpdate::Full);
-        let mut state = IncrementalField::new(heights, (0.0, 0.0), &fires, stepped, mode);
+        let mut state = IncrementalField::new(heights, Point2::origin(), &fires, stepped, mode);
         assert_ne!(state.insert_scan(&floor).1, FieldUpdate::Full);
-        assert_same(&state, (0.0, 0.0), mode, "stepped ground, a floor scan");
+        assert_same(
+            &state,
+            Point2::origin(),
+            mode,
+            "stepped ground, a floor scan",
+        );
         // The robot moving a little: the same.
-        assert_ne!(state.set_robot((0.3, -0.2)), FieldUpdate::Full);
-        assert_same(&state, (0.3, -0.2), mode, "stepped ground, the robot moved");
+        assert_ne!(state.set_robot(Point2::new(0.3, -0.2)), FieldUpdate::Full);
+        assert_same(
+            &state,
+            Point2::new(0.3, -0.2),
+            mode,
+            "stepped ground, the robot moved",
+        );
     }
 
     #[test]
@@ -968,7 +987,7 @@ mod tests {
         let fires = [random_fire(&mut rng, &spec)];
         let mut state = IncrementalField::new(
             heights,
-            (0.0, 0.0),
+            Point2::origin(),
             &fires,
             FieldParams::default(),
             LineOfSight::Linear,

@@ -47,7 +47,7 @@ use firefield_core::footprint;
 use firefield_core::grid::{Cell, GridSpec};
 use firefield_core::plan::{CostMap, DEFAULT_BETA, Plan, PlanError};
 use firefield_core::rng::SplitMix64;
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3, Vector2};
 
 /// Worlds run when `FIREFIELD_WORLDS` is not set.
 const DEFAULT_WORLDS: u64 = 200;
@@ -70,8 +70,8 @@ const QUERIES_SALT: u64 = 0x005e_ed0f_9a75;
 /// (a range of the fraction along the wall), if any.
 #[derive(Debug, Clone)]
 struct Wall {
-    from: (f64, f64),
-    to: (f64, f64),
+    from: Point2<f64>,
+    to: Point2<f64>,
     height_m: f64,
     door: Option<(f64, f64)>,
 }
@@ -79,8 +79,8 @@ struct Wall {
 /// An axis-aligned box, its top at `height_m`, points over all of it.
 #[derive(Debug, Clone)]
 struct Block {
-    centre: (f64, f64),
-    half_m: (f64, f64),
+    centre: Point2<f64>,
+    half_m: Vector2<f64>,
     height_m: f64,
 }
 
@@ -109,7 +109,7 @@ impl World {
         let (x0, y0) = (rng.range(-10.0, 5.0), rng.range(-10.0, 5.0));
         let spec = GridSpec::new(w, h, RESOLUTION_M, x0, y0).unwrap();
         let (x1, y1) = (x0 + w as f64 * RESOLUTION_M, y0 + h as f64 * RESOLUTION_M);
-        let point = |rng: &mut SplitMix64| (rng.range(x0, x1), rng.range(y0, y1));
+        let point = |rng: &mut SplitMix64| Point2::new(rng.range(x0, x1), rng.range(y0, y1));
         let walls = (0..below(&mut rng, 6))
             .map(|_| {
                 let from = point(&mut rng);
@@ -125,7 +125,7 @@ impl World {
                 });
                 Wall {
                     from,
-                    to: (from.0 + length * angle.cos(), from.1 + length * angle.sin()),
+                    to: Point2::new(from.x + length * angle.cos(), from.y + length * angle.sin()),
                     height_m: rng.range(1.0, 2.0),
                     door,
                 }
@@ -134,26 +134,25 @@ impl World {
         let blocks: Vec<Block> = (0..below(&mut rng, 4))
             .map(|_| Block {
                 centre: point(&mut rng),
-                half_m: (rng.range(0.1, 0.6), rng.range(0.1, 0.6)),
+                half_m: Vector2::new(rng.range(0.1, 0.6), rng.range(0.1, 0.6)),
                 height_m: rng.range(0.7, 1.5),
             })
             .collect();
         let fires = (0..=below(&mut rng, 3))
             .map(|_| {
-                let (x, y) = if !blocks.is_empty() && rng.unit() < 0.4 {
+                let at = if !blocks.is_empty() && rng.unit() < 0.4 {
                     // A burning box.
                     let block = &blocks[below(&mut rng, blocks.len())];
-                    let (cx, cy) = block.centre;
-                    let (hx, hy) = block.half_m;
-                    (
-                        cx + rng.range(-0.3, 0.3) * hx,
-                        cy + rng.range(-0.3, 0.3) * hy,
+                    let (c, half) = (block.centre, block.half_m);
+                    Point2::new(
+                        c.x + rng.range(-0.3, 0.3) * half.x,
+                        c.y + rng.range(-0.3, 0.3) * half.y,
                     )
                 } else {
                     point(&mut rng)
                 };
                 // 10 kW to 300 kW, log-uniform.
-                Fire::from_power(x, y, 10_000.0 * 30f64.powf(rng.unit())).unwrap()
+                Fire::from_power(at.x, at.y, 10_000.0 * 30f64.powf(rng.unit())).unwrap()
             })
             .collect();
         let caution = rng.range(0.5, 3.0);
@@ -181,39 +180,39 @@ impl World {
         let spec = &self.spec;
         let mut points = Vec::with_capacity(spec.len() * 2);
         for i in 0..spec.len() {
-            let (x, y) = spec.centre(spec.cell(i));
+            let centre = spec.centre(spec.cell(i));
             let jitter = 0.4 * RESOLUTION_M;
             points.push(Point3::new(
-                x + rng.range(-jitter, jitter),
-                y + rng.range(-jitter, jitter),
+                centre.x + rng.range(-jitter, jitter),
+                centre.y + rng.range(-jitter, jitter),
                 rng.range(0.0, 0.02),
             ));
         }
         for wall in &self.walls {
-            let (dx, dy) = (wall.to.0 - wall.from.0, wall.to.1 - wall.from.1);
-            let n = (dx.hypot(dy) / POINT_STEP_M).ceil().max(1.0) as usize;
+            let d = wall.to - wall.from;
+            let n = (d.x.hypot(d.y) / POINT_STEP_M).ceil().max(1.0) as usize;
             for k in 0..=n {
                 let t = k as f64 / n as f64;
                 if wall.door.is_some_and(|(a, b)| (a..b).contains(&t)) {
                     continue;
                 }
-                let (x, y) = (wall.from.0 + t * dx, wall.from.1 + t * dy);
+                let p = wall.from + d * t;
                 // A wall is seen at several heights; only its top counts.
-                points.push(Point3::new(x, y, 0.5 * wall.height_m));
-                points.push(Point3::new(x, y, wall.height_m));
+                points.push(Point3::new(p.x, p.y, 0.5 * wall.height_m));
+                points.push(Point3::new(p.x, p.y, wall.height_m));
             }
         }
         for block in &self.blocks {
             let (nx, ny) = (
-                (2.0 * block.half_m.0 / POINT_STEP_M).ceil() as usize,
-                (2.0 * block.half_m.1 / POINT_STEP_M).ceil() as usize,
+                (2.0 * block.half_m.x / POINT_STEP_M).ceil() as usize,
+                (2.0 * block.half_m.y / POINT_STEP_M).ceil() as usize,
             );
             for i in 0..=nx {
                 for j in 0..=ny {
-                    let x = block.centre.0 - block.half_m.0
-                        + 2.0 * block.half_m.0 * i as f64 / nx as f64;
-                    let y = block.centre.1 - block.half_m.1
-                        + 2.0 * block.half_m.1 * j as f64 / ny as f64;
+                    let x = block.centre.x - block.half_m.x
+                        + 2.0 * block.half_m.x * i as f64 / nx as f64;
+                    let y = block.centre.y - block.half_m.y
+                        + 2.0 * block.half_m.y * j as f64 / ny as f64;
                     points.push(Point3::new(x, y, block.height_m));
                 }
             }
@@ -233,7 +232,7 @@ impl World {
     /// The world's field, the robot (for the local ground) at the map's centre.
     fn field(&self, heights: &HeightGrid, mode: LineOfSight) -> Field {
         let spec = &self.spec;
-        let centre = (
+        let centre = Point2::new(
             spec.origin_x_m() + 0.5 * spec.width() as f64 * RESOLUTION_M,
             spec.origin_y_m() + 0.5 * spec.height() as f64 * RESOLUTION_M,
         );
@@ -264,8 +263,8 @@ enum StartKind {
 #[derive(Debug, Clone, Copy)]
 struct Query {
     start_kind: StartKind,
-    start: (f64, f64),
-    goal: (f64, f64),
+    start: Point2<f64>,
+    goal: Point2<f64>,
 }
 
 /// The world's queries, drawn from its field.
@@ -279,11 +278,11 @@ fn queries(world: &World, field: &Field) -> Vec<Query> {
         .collect();
     // A point of the cell, not its centre: the planner must find the cell itself.
     let point_in = |rng: &mut SplitMix64, i: usize| {
-        let (x, y) = spec.centre(spec.cell(i));
+        let centre = spec.centre(spec.cell(i));
         let jitter = 0.45 * RESOLUTION_M;
-        (
-            x + rng.range(-jitter, jitter),
-            y + rng.range(-jitter, jitter),
+        Point2::new(
+            centre.x + rng.range(-jitter, jitter),
+            centre.y + rng.range(-jitter, jitter),
         )
     };
     let pick = |rng: &mut SplitMix64, from: &[usize]| {
@@ -662,8 +661,8 @@ fn outcome_violations(
 ) -> Vec<String> {
     let view = View::new(field);
     let spec = &field.spec;
-    let start = spec.cell_of(query.start.0, query.start.1).unwrap();
-    let goal = spec.cell_of(query.goal.0, query.goal.1).unwrap();
+    let start = spec.cell_of(query.start.x, query.start.y).unwrap();
+    let goal = spec.cell_of(query.goal.x, query.goal.y).unwrap();
     if view.lethal(goal) {
         let occupancy = field.occupancy[spec.index(goal)];
         return match outcome {
@@ -738,7 +737,7 @@ impl Tally {
     fn count(&mut self, field: &Field, query: &Query, outcome: &Result<Plan, PlanError>) {
         self.queries += 1;
         self.starts_in_the_hazard += usize::from(query.start_kind == StartKind::InHazard);
-        let start = field.spec.cell_of(query.start.0, query.start.1).unwrap();
+        let start = field.spec.cell_of(query.start.x, query.start.y).unwrap();
         if field.obstacle[field.spec.index(start)] {
             self.starts_in_an_obstacle += 1;
         }
@@ -876,8 +875,8 @@ fn first_plan(wanted: impl Fn(&Field, &Plan) -> bool) -> (Field, Plan, Cell, Cel
                 continue;
             };
             if wanted(&field, &plan) {
-                let start = field.spec.cell_of(query.start.0, query.start.1).unwrap();
-                let goal = field.spec.cell_of(query.goal.0, query.goal.1).unwrap();
+                let start = field.spec.cell_of(query.start.x, query.start.y).unwrap();
+                let goal = field.spec.cell_of(query.goal.x, query.goal.y).unwrap();
                 assert!(plan_violations(&field, &plan, start, goal).is_empty());
                 return (field, plan, start, goal);
             }

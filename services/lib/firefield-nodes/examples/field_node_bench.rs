@@ -93,9 +93,8 @@ fn main() {
         .filter(|(_, h)| h.is_finite())
         .flat_map(|(i, &h)| {
             let (row, col) = spec.cell(i);
-            let (x, _) = spec.centre((0, col));
-            let (_, y) = spec.centre((row, 0));
-            let (x, y) = (x as f32, y as f32);
+            let x = spec.centre((0, col)).x as f32;
+            let y = spec.centre((row, 0)).y as f32;
             let face = (h > 0.1).then_some([[x, y, 0.0], [x, y, 0.5 * h]]);
             std::iter::once([x, y, h]).chain(face.into_iter().flatten())
         })
@@ -138,7 +137,7 @@ fn main() {
     heights.insert(&first);
     let mut field_alone = firefield_core::incremental::IncrementalField::new(
         heights,
-        (0.0, 0.0),
+        nalgebra::Point2::origin(),
         &fires,
         node.params(),
         firefield_core::field::LineOfSight::Linear,

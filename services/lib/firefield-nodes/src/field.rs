@@ -21,7 +21,7 @@ use firefield_proto::msg::{
     self, FieldConfig, Fires, FleetFire, FleetFires, GridEncoding, Header, HotClusters,
     OperatorFire, OperatorFireAction, PointCloud, Pose,
 };
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Point2, Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
@@ -135,7 +135,7 @@ pub struct FieldNode {
     /// [`FieldNode::update`] in the order they came (until then, clearing fires judges
     /// occlusion on the last field, as the field published says).
     pending: Vec<PendingScan>,
-    robot_xy: (f64, f64),
+    robot_xy_m: Point2<f64>,
     fire_map: FireMap,
     /// The fleet's fires this robot does not report itself, modelled besides `fire_map`
     /// ([`crate::fleet::modelled_fires`]).
@@ -164,7 +164,7 @@ impl FieldNode {
             mode: LineOfSight::Linear,
             fire_rule: FireRule::default(),
             pending: Vec::new(),
-            robot_xy: (
+            robot_xy_m: Point2::new(
                 spec.origin_x_m() + 0.5 * spec.width() as f64 * spec.resolution_m(),
                 spec.origin_y_m() + 0.5 * spec.height() as f64 * spec.resolution_m(),
             ),
@@ -310,7 +310,7 @@ impl FieldNode {
 
     /// The robot's pose: the local ground is taken around it.
     pub fn on_pose(&mut self, pose: &Pose) {
-        self.robot_xy = (pose.x_m, pose.y_m);
+        self.robot_xy_m = Point2::new(pose.x_m, pose.y_m);
     }
 
     /// Live parameters from `config/field`.
@@ -534,7 +534,7 @@ impl FieldNode {
         let local = self.params.ground_mode() != GroundMode::Paper;
         let state = if let Some(mut state) = self.field.take() {
             state.set_params(self.params);
-            state.set_robot(self.robot_xy);
+            state.set_robot(self.robot_xy_m);
             for scan in &scans {
                 match scan.origin {
                     Some(origin) if local => state.insert_scan_from(origin, &scan.points),
@@ -564,7 +564,7 @@ impl FieldNode {
                     }
                 }
             }
-            IncrementalField::new(heights, self.robot_xy, &fires, self.params, self.mode)
+            IncrementalField::new(heights, self.robot_xy_m, &fires, self.params, self.mode)
         };
         self.field.insert(state).take_changed()
     }

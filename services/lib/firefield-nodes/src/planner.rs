@@ -6,6 +6,7 @@ use firefield_core::grid::GridSpec;
 use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pose, Status, Stop};
+use nalgebra::Point2;
 
 use crate::NodeError;
 use crate::convert::grid_spec;
@@ -94,7 +95,7 @@ pub struct PlannerNode {
     obstacles: Option<(GridSpec, Vec<bool>)>,
     /// The robot's recent poses by stamp (at most [`POSE_HISTORY`]): a plan starts at the
     /// robot's pose at the stamp of the input that asked for it, as a transform lookup does.
-    poses: std::collections::VecDeque<(u64, (f64, f64))>,
+    poses: std::collections::VecDeque<(u64, Point2<f64>)>,
     state: Option<PlanState>,
     last_cells: Vec<(usize, usize)>,
     /// The last path published for the current goal: sent again by [`PlannerNode::refresh`].
@@ -269,7 +270,8 @@ impl PlannerNode {
         let first = self.poses.is_empty();
         // In stamp order (a pose out of order goes where it belongs), the oldest dropped.
         let at = self.poses.partition_point(|(t, _)| *t <= pose.stamp_ns);
-        self.poses.insert(at, (pose.stamp_ns, (pose.x_m, pose.y_m)));
+        self.poses
+            .insert(at, (pose.stamp_ns, Point2::new(pose.x_m, pose.y_m)));
         if self.poses.len() > POSE_HISTORY {
             self.poses.pop_front();
         }
@@ -353,7 +355,7 @@ impl PlannerNode {
 
     /// The robot's last pose stamped no later than `stamp_ns` (the oldest kept when all are
     /// later).
-    fn pose_at(&self, stamp_ns: u64) -> Option<(f64, f64)> {
+    fn pose_at(&self, stamp_ns: u64) -> Option<Point2<f64>> {
         let after = self.poses.partition_point(|(t, _)| *t <= stamp_ns);
         self.poses.get(after.saturating_sub(1)).map(|(_, xy)| *xy)
     }
@@ -365,11 +367,11 @@ impl PlannerNode {
         &self,
         spec: &GridSpec,
         occupancy: &[f32],
-        start: (f64, f64),
+        start: Point2<f64>,
     ) -> Result<CostMap, PlanError> {
         let map = CostMap::new(*spec, occupancy.to_vec(), self.beta)?;
         let escape = spec
-            .cell_of(start.0, start.1)
+            .cell_of(start.x, start.y)
             .is_some_and(|cell| map.is_lethal(cell));
         match (&self.obstacles, &self.heat_flux) {
             (Some((ospec, obstacle)), Some((fspec, flux)))
@@ -407,7 +409,7 @@ impl PlannerNode {
                 );
             }
         };
-        match map.plan(start, (goal.x_m, goal.y_m)) {
+        match map.plan(start, Point2::new(goal.x_m, goal.y_m)) {
             Ok(plan) => {
                 let mut poses = plan.poses(spec);
                 // The path starts at the robot and ends at the goal itself, not at cell centres.
@@ -415,7 +417,7 @@ impl PlannerNode {
                     *first = start;
                 }
                 if let Some(last) = poses.last_mut() {
-                    *last = (goal.x_m, goal.y_m);
+                    *last = Point2::new(goal.x_m, goal.y_m);
                 }
                 // The exposure needs the heat flux of the same grid; the length does not.
                 let e = match &self.heat_flux {
@@ -425,7 +427,7 @@ impl PlannerNode {
                     _ => exposure::Exposure {
                         length_m: poses
                             .windows(2)
-                            .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+                            .map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y))
                             .sum(),
                         ..exposure::Exposure::default()
                     },
@@ -441,7 +443,7 @@ impl PlannerNode {
                     frame_id: h.frame_id,
                     robot_id: h.robot_id,
                     goal_id: goal.goal_id.clone(),
-                    poses: poses.iter().map(|&(x, y)| [x, y]).collect(),
+                    poses: poses.iter().map(|p| [p.x, p.y]).collect(),
                     length_m: e.length_m,
                     cost: plan.cost,
                     max_heat_flux_w_m2: e.max_heat_flux_w_m2,

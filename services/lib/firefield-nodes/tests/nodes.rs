@@ -12,7 +12,7 @@ use firefield_proto::msg::{
     FieldConfig, Goal, Grid, Header, HotCluster, HotClusters, Intrinsics, OperatorFire,
     OperatorFireAction, PlanState, PointCloud, Pose, Stop, ThermalView,
 };
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point2, Translation3, UnitQuaternion, Vector3};
 
 fn robot() -> RobotId {
     RobotId::new("spot1").unwrap()
@@ -423,7 +423,7 @@ fn field_node_grids_equal_the_full_computation_bit_for_bit() {
     let spec = spec();
     let mut node = FieldNode::new(robot(), spec, FieldParams::default());
     let mut heights = HeightGrid::new(spec);
-    let mut robot_xy = (0.0, 0.0);
+    let mut robot_xy = Point2::origin();
     // The node's parameters: its ground step included.
     let mut params = node.params();
     assert_eq!(
@@ -519,11 +519,11 @@ fn field_node_grids_equal_the_full_computation_bit_for_bit() {
                     .unwrap();
             }
             2 => {
-                robot_xy = (t * 0.2 - 2.0, 1.0 - t * 0.1);
+                robot_xy = Point2::new(t * 0.2 - 2.0, 1.0 - t * 0.1);
                 node.on_pose(&Pose::new(
                     Header::map(stamp, &robot()),
-                    robot_xy.0,
-                    robot_xy.1,
+                    robot_xy.x,
+                    robot_xy.y,
                     0.0,
                     0.0,
                 ));

@@ -287,13 +287,13 @@ mod tests {
         let l = layout(&s, 3);
         for i in 0..s.len() {
             let (row, col) = s.cell(i);
-            let (x, y) = s.centre((row, col));
-            let Some((px, py)) = l.pixel_at(x, y) else {
+            let centre = s.centre((row, col));
+            let Some((px, py)) = l.pixel_at(centre.x, centre.y) else {
                 panic!("cell {i} off the picture")
             };
             assert_eq!(px, l.map_left + col as u32 * 3 + 1);
             assert_eq!(py, l.map_top + (4 - row as u32) * 3 + 1);
-            let (fx, fy) = l.pixel_of(x, y);
+            let (fx, fy) = l.pixel_of(centre.x, centre.y);
             assert_eq!((fx.floor() as u32, fy.floor() as u32), (px, py));
         }
         assert_eq!(l.pixel_at(100.0, 0.0), None);
@@ -310,8 +310,11 @@ mod tests {
         assert!(l.width <= MAX_IMAGE_SIDE_PX && l.height <= MAX_IMAGE_SIDE_PX);
         // The last, partial block still holds its cells.
         let s = spec(9000, 20);
-        let (x, y) = s.centre((19, 8999));
-        assert_eq!(l.pixel_at(x, y), Some((l.map_left + 2999, l.map_top)));
+        let centre = s.centre((19, 8999));
+        assert_eq!(
+            l.pixel_at(centre.x, centre.y),
+            Some((l.map_left + 2999, l.map_top))
+        );
     }
 
     #[test]

@@ -13,6 +13,7 @@ use firefield_render::{
     FIRE, FREE, GOAL, Layout, MAX_IMAGE_SIDE_PX, MAX_MAP_SIDE_PX, MapLayers, OBSTACLE, PATH, ROBOT,
     RenderError, Rgb, RgbImage, SAFE_RING, START, default_px_per_cell, encode_png, render_map,
 };
+use nalgebra::Point2;
 
 fn spec(w: usize, h: usize, res: f64) -> GridSpec {
     GridSpec::new(w, h, res, -1.0, -1.0).unwrap()
@@ -87,15 +88,15 @@ fn obstacle_cells_are_black_and_free_cells_white() {
     let s = Small::new();
     let img = render_map(&s.layers(), 5).unwrap();
     let layout = Layout::new(&s.spec, 5, false).unwrap();
-    let (x, y) = s.spec.centre((20, 5));
-    assert_eq!(pixel_at(&img, &layout, x, y), OBSTACLE);
-    let (x, y) = s.spec.centre((3, 30));
-    assert_eq!(pixel_at(&img, &layout, x, y), FREE);
+    let wall = s.spec.centre((20, 5));
+    assert_eq!(pixel_at(&img, &layout, wall.x, wall.y), OBSTACLE);
+    let free = s.spec.centre((3, 30));
+    assert_eq!(pixel_at(&img, &layout, free.x, free.y), FREE);
     // Every pixel of the obstacle cell's 5 × 5 block, and nothing next to it.
-    let (px, py) = layout.pixel_at(x, y).unwrap();
+    let (px, py) = layout.pixel_at(free.x, free.y).unwrap();
     assert_eq!(img.pixel(px, py), Some(FREE));
-    let (x0, y0) = s.spec.centre((20, 5));
-    let (cx, cy) = layout.pixel_at(x0, y0).unwrap();
+    let centre = s.spec.centre((20, 5));
+    let (cx, cy) = layout.pixel_at(centre.x, centre.y).unwrap();
     for dy in -2..=2_i32 {
         for dx in -2..=2_i32 {
             let p = img.pixel(cx.wrapping_add_signed(dx), cy.wrapping_add_signed(dy));
@@ -168,8 +169,8 @@ fn fires_and_heat_are_coloured_weak_heat_is_not() {
     let fire = Fire::from_power(2.0, 2.0, 78_500.0).unwrap();
     let flux: Vec<f32> = (0..spec.len())
         .map(|i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            fire.flux_at_w_m2(x, y) as f32
+            let centre = spec.centre(spec.cell(i));
+            fire.flux_at_w_m2(centre.x, centre.y) as f32
         })
         .collect();
     let occupancy_of =
@@ -192,8 +193,8 @@ fn fires_and_heat_are_coloured_weak_heat_is_not() {
     let d = fire.safe_distance_m(2500.0);
     let c = pixel_of(&img, &layout, 2.0, 2.0 - d - 0.15);
     assert!(c[0] > c[2] + 40, "not a warm colour: {c:?}");
-    let (x, y) = spec.centre(far_cell);
-    let c = pixel_at(&img, &layout, x, y);
+    let centre = spec.centre(far_cell);
+    let c = pixel_at(&img, &layout, centre.x, centre.y);
     assert!(c[0] > 200 && c[1] > 200 && c[2] < 235 && c != FREE, "{c:?}");
     let mut no_heat = far_flux.clone();
     no_heat[spec.index(far_cell)] = 5.0;
@@ -205,7 +206,7 @@ fn fires_and_heat_are_coloured_weak_heat_is_not() {
     };
     let img = render_map(&layers, 6).unwrap();
     // 0.2 % of q_danger: below the 1 % cut, left uncoloured (the occupancy there is ~0).
-    let c = pixel_at(&img, &layout, x, y);
+    let c = pixel_at(&img, &layout, centre.x, centre.y);
     assert_eq!(c, FREE);
 }
 
@@ -215,8 +216,8 @@ fn the_safe_distance_ring_is_dashed_at_the_safe_distance() {
     let fire = Fire::from_power(2.0, 2.0, 78_500.0).unwrap();
     let flux: Vec<f32> = (0..spec.len())
         .map(|i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            fire.flux_at_w_m2(x, y) as f32
+            let centre = spec.centre(spec.cell(i));
+            fire.flux_at_w_m2(centre.x, centre.y) as f32
         })
         .collect();
     let occupancy: Vec<f32> = flux.iter().map(|&q| (q / 2500.0).min(1.0)).collect();
@@ -314,8 +315,8 @@ fn a_huge_grid_is_downsampled_within_the_cap_keeping_the_worst_cell() {
     assert_eq!(layout.cells_per_px, 3);
     assert_eq!((img.width, img.height), (layout.width, layout.height));
     // The one lethal cell survives as its block's pixel; its neighbours' blocks are free.
-    let (x, y) = spec.centre(lethal);
-    let (px, py) = layout.pixel_at(x, y).unwrap();
+    let centre = spec.centre(lethal);
+    let (px, py) = layout.pixel_at(centre.x, centre.y).unwrap();
     assert_eq!(img.pixel(px, py), Some(firefield_render::LETHAL));
     assert_eq!(img.pixel(px + 1, py), Some(FREE));
     assert_eq!(img.pixel(px, py + 1), Some(FREE));
@@ -433,11 +434,12 @@ fn a_realistic_scene_renders_and_can_be_looked_at() {
     let spec = GridSpec::square(20.0, 0.1, None).unwrap();
     let mut obstacle = vec![false; spec.len()];
     for (i, o) in obstacle.iter_mut().enumerate() {
-        let (x, y) = spec.centre(spec.cell(i));
-        let wall_a =
-            (-6.0..6.0).contains(&x) && (3.0..3.3).contains(&y) && !(-1.0..0.5).contains(&x);
-        let wall_b = (4.0..4.3).contains(&x) && (-8.0..-1.0).contains(&y);
-        let pillar = (x + 5.0).hypot(y + 4.0) < 0.6;
+        let centre = spec.centre(spec.cell(i));
+        let wall_a = (-6.0..6.0).contains(&centre.x)
+            && (3.0..3.3).contains(&centre.y)
+            && !(-1.0..0.5).contains(&centre.x);
+        let wall_b = (4.0..4.3).contains(&centre.x) && (-8.0..-1.0).contains(&centre.y);
+        let pillar = (centre.x + 5.0).hypot(centre.y + 4.0) < 0.6;
         *o = wall_a || wall_b || pillar;
     }
     let fires = [
@@ -449,7 +451,13 @@ fn a_realistic_scene_renders_and_can_be_looked_at() {
     let cost = CostMap::new(spec, occupancy.clone(), 10.0).unwrap();
     let start = (-7.5, -7.5);
     let goal = (6.0, 7.0);
-    let path = cost.plan(start, goal).unwrap().poses(&spec);
+    let path: Vec<(f64, f64)> = cost
+        .plan(Point2::new(start.0, start.1), Point2::new(goal.0, goal.1))
+        .unwrap()
+        .poses(&spec)
+        .iter()
+        .map(|p| (p.x, p.y))
+        .collect();
     let robot = path[path.len() / 3];
     let next = path[path.len() / 3 + 1];
     let yaw = (next.1 - robot.1).atan2(next.0 - robot.0);

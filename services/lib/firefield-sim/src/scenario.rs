@@ -11,6 +11,7 @@ use firefield_core::fire::Caution;
 use firefield_core::grid::GridSpec;
 use firefield_proto::RobotId;
 use firefield_proto::msg::{FieldConfig, Goal, Header};
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 /// Why a scenario was refused.
@@ -137,7 +138,7 @@ impl MapSettings {
         GridSpec::square(
             self.size_m,
             self.resolution_m,
-            self.origin.map(|[x, y]| (x, y)),
+            self.origin.map(Point2::from),
         )
         .map_err(|e| invalid("map", e.to_string()))
     }

@@ -450,11 +450,13 @@ mod tests {
         .unwrap();
         let rays = pixel_rays(&k, THERMAL_WIDTH, THERMAL_HEIGHT);
         for (i, ray) in rays.iter().enumerate() {
-            let (u, v) = cam.project(&Point3::from(*ray * 3.0)).unwrap();
+            let uv = cam.project(&Point3::from(*ray * 3.0)).unwrap();
             let (col, row) = ((i % 160) as f64, (i / 160) as f64);
             assert!(
-                (u - col).abs() < 1e-6 && (v - row).abs() < 1e-6,
-                "{i}: {u} {v}"
+                (uv.x - col).abs() < 1e-6 && (uv.y - row).abs() < 1e-6,
+                "{i}: {} {}",
+                uv.x,
+                uv.y
             );
         }
     }

@@ -65,7 +65,7 @@ pub fn heat_flux(
     let sight_of = |(k, fire): (usize, &Fire)| match (mode, &occluders) {
         (LineOfSight::Bresenham, _) => {
             let obstacle = seen.get(k).map_or(obstacle, |seen| &**seen);
-            Sight::Rays(los::Rays::new(spec, obstacle, (fire.x_m, fire.y_m)))
+            Sight::Rays(los::Rays::new(spec, obstacle, fire.xy_m()))
         }
         (LineOfSight::Linear, Some(occluders)) => {
             let mut visible = Vec::new();
@@ -81,11 +81,11 @@ pub fn heat_flux(
     };
     let kernels: Vec<FluxKernel> = fires.iter().map(Fire::flux_kernel).collect();
     // Cell-centre abscissae, as `spec.centre` computes them.
-    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
+    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).x).collect();
     let row_pass = |row: usize, flux: &mut [f32], inside: &mut [bool], sum: &mut Vec<f64>| {
         sum.clear();
         sum.resize(w, 0.0);
-        let (_, y) = spec.centre((row, 0));
+        let y = spec.centre((row, 0)).y;
         for (kernel, sight) in kernels.iter().zip(&sights) {
             let cells = sum.iter_mut().zip(&xs).zip(inside.iter_mut());
             // Branch-free, so that it vectorises; adding +0.0 leaves a sum (never -0.0, as it
@@ -156,7 +156,7 @@ pub(crate) fn flux_and_blend_into(field: &mut Field, masks: &[Option<&[bool]>]) 
     let (spec, fires, inflated) = (&*spec, fires.as_slice(), inflated.as_slice());
     let q_danger_w_m2 = params.q_danger_w_m2();
     let w = spec.width();
-    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).0).collect();
+    let xs: Vec<f64> = (0..w).map(|col| spec.centre((0, col)).x).collect();
     // Every value is written below.
     fit(flux, spec.len(), 0.0);
     fit(inside, spec.len(), false);
@@ -263,7 +263,7 @@ pub(crate) fn flux_row(
     sum.clear();
     sum.resize(w, 0.0);
     inside.fill(false);
-    let (_, y) = spec.centre((row, 0));
+    let y = spec.centre((row, 0)).y;
     for (k, fire) in fires.iter().enumerate() {
         let kernel = fire.flux_kernel();
         let q = |x: f64| kernel.at_w_m2(x, y);

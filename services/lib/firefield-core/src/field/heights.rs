@@ -290,8 +290,8 @@ impl HeightGrid {
                 if !h.is_finite() {
                     continue;
                 }
-                let (x, y) = spec.centre((row, col));
-                let (dx, dy) = (x - robot_x_m, y - robot_y_m);
+                let c = spec.centre((row, col));
+                let (dx, dy) = (c.x - robot_x_m, c.y - robot_y_m);
                 if dx * dx + dy * dy <= r2 {
                     local.push(f64::from(*h));
                 }

@@ -2,6 +2,8 @@
 //! local ground, obstacles, line of sight, heat-flux field, blended occupancy, and the robot
 //! footprint's obstacle inflation (docs/method.md, "The robot's body").
 
+use nalgebra::Point2;
+
 use crate::body;
 use crate::fire::Fire;
 use crate::grid::{Cell, GridError, GridSpec};
@@ -72,7 +74,7 @@ impl Field {
     #[must_use]
     pub fn compute(
         heights: &HeightGrid,
-        robot_xy_m: (f64, f64),
+        robot_xy_m: Point2<f64>,
         fires: &[Fire],
         params: FieldParams,
         mode: LineOfSight,
@@ -113,7 +115,7 @@ impl Field {
         &mut self,
         workspace: &mut FieldWorkspace,
         heights: &HeightGrid,
-        robot_xy_m: (f64, f64),
+        robot_xy_m: Point2<f64>,
         fires: &[Fire],
         params: FieldParams,
         mode: LineOfSight,
@@ -160,7 +162,7 @@ impl Field {
 
     /// The local ground, the obstacles and their inflation of `heights` into `self` (for its
     /// spec and parameters), buffers reused.
-    pub(crate) fn geometry_into(&mut self, heights: &HeightGrid, robot_xy_m: (f64, f64)) {
+    pub(crate) fn geometry_into(&mut self, heights: &HeightGrid, robot_xy_m: Point2<f64>) {
         self.geometry_with_into(heights, robot_xy_m, None);
     }
 
@@ -169,7 +171,7 @@ impl Field {
     pub(crate) fn geometry_with_into(
         &mut self,
         heights: &HeightGrid,
-        robot_xy_m: (f64, f64),
+        robot_xy_m: Point2<f64>,
         local: Option<&LocalGround>,
     ) {
         let computed;

@@ -1,5 +1,6 @@
 //! [`FieldParams`]: the field's parameters, validated on construction.
 
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use super::{FieldError, HeightGrid};
@@ -102,12 +103,12 @@ impl FieldParams {
     /// to the ground step.
     /// In local mode, the ground of the robot's block ([`LocalGround::at`]), computed afresh.
     #[must_use]
-    pub fn local_ground_m(&self, heights: &HeightGrid, robot_xy_m: (f64, f64)) -> Option<f64> {
+    pub fn local_ground_m(&self, heights: &HeightGrid, robot_xy_m: Point2<f64>) -> Option<f64> {
         if let GroundMode::Local { .. } = self.ground {
             return LocalGround::compute(heights, self.ground_step_m)
                 .at(heights.spec(), robot_xy_m);
         }
-        let ground = heights.local_ground_m(robot_xy_m.0, robot_xy_m.1)?;
+        let ground = heights.local_ground_m(robot_xy_m.x, robot_xy_m.y)?;
         let step = self.ground_step_m;
         Some(if step > 0.0 {
             (ground / step).round() * step

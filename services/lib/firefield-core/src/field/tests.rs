@@ -1,6 +1,6 @@
 //! Algorithm 1's tests: the field's parts and the whole.
 
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 use super::*;
 use crate::fire::Caution;
@@ -127,8 +127,8 @@ fn the_field_is_the_fires_flux_kernel_at_each_cell_centre() {
     let fire = Fire::from_power(0.4, 0.3, 78_500.0).unwrap();
     let want: Vec<u32> = (0..spec.len())
         .map(|i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            (fire.flux_at_w_m2(x, y) as f32).to_bits()
+            let centre = spec.centre(spec.cell(i));
+            (fire.flux_at_w_m2(centre.x, centre.y) as f32).to_bits()
         })
         .collect();
     let bits = |flux: &[f32]| flux.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
@@ -140,7 +140,13 @@ fn the_field_is_the_fires_flux_kernel_at_each_cell_centre() {
     ] {
         let (flux, _) = heat_flux(&spec, &obstacle, &[fire], mode);
         assert_eq!(bits(&flux), want, "{mode:?}");
-        let field = Field::compute(&heights, (0.0, 0.0), &[fire], FieldParams::default(), mode);
+        let field = Field::compute(
+            &heights,
+            Point2::origin(),
+            &[fire],
+            FieldParams::default(),
+            mode,
+        );
         assert_eq!(bits(&field.heat_flux_w_m2), want, "{mode:?}");
     }
 }
@@ -172,11 +178,11 @@ fn sequential_heat_flux(
     for fire in fires {
         // A burning object's own cells do not shade it.
         let seen = footprint::obstacles_seen_by(spec, obstacle, fire);
-        let rays = los::Rays::new(spec, &seen, (fire.x_m, fire.y_m));
+        let rays = los::Rays::new(spec, &seen, fire.xy_m());
         let kernel = fire.flux_kernel();
         for i in 0..spec.len() {
-            let (x, y) = spec.centre(spec.cell(i));
-            let d2 = kernel.d2_m2(x, y);
+            let centre = spec.centre(spec.cell(i));
+            let d2 = kernel.d2_m2(centre.x, centre.y);
             if kernel.is_inside(d2) {
                 inside[i] = true;
             }
@@ -194,8 +200,8 @@ fn heights_of(spec: GridSpec, obstacle: &[bool]) -> HeightGrid {
     let mut heights = HeightGrid::new(spec);
     let points: Vec<Point3<f64>> = (0..spec.len())
         .map(|i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            Point3::new(x, y, if obstacle[i] { 2.0 } else { 0.0 })
+            let centre = spec.centre(spec.cell(i));
+            Point3::new(centre.x, centre.y, if obstacle[i] { 2.0 } else { 0.0 })
         })
         .collect();
     heights.insert(&points);
@@ -306,7 +312,7 @@ fn the_fused_full_update_equals_its_stages_bit_for_bit() {
         for radius_m in [0.0, 0.25] {
             let params = FieldParams::new(Caution::default(), 0.5, radius_m).unwrap();
             for mode in [LineOfSight::Linear, LineOfSight::None] {
-                let field = Field::compute(&heights, (0.0, 0.0), &fires, params, mode);
+                let field = Field::compute(&heights, Point2::origin(), &fires, params, mode);
                 assert_eq!(field.obstacle, obstacle);
                 let inflated = inflate(&spec, &obstacle, radius_m);
                 let (flux, inside) = heat_flux(&spec, &obstacle, &fires, mode);
@@ -357,9 +363,16 @@ fn a_field_computed_into_reused_buffers_equals_a_fresh_one_bit_for_bit() {
         let heights = heights_of(spec, &obstacle);
         let caution = Caution::new(0.5 + case as f64 * 0.3).unwrap();
         let params = FieldParams::new(caution, 0.5, radius_m).unwrap();
-        let want = Field::compute(&heights, (0.0, 0.0), &fires, params, mode);
+        let want = Field::compute(&heights, Point2::origin(), &fires, params, mode);
         let got = field.get_or_insert_with(|| want.clone());
-        got.compute_into(&mut workspace, &heights, (0.0, 0.0), &fires, params, mode);
+        got.compute_into(
+            &mut workspace,
+            &heights,
+            Point2::origin(),
+            &fires,
+            params,
+            mode,
+        );
         let what = format!("case {case}: {w}x{h} {mode:?}");
         assert_eq!(
             bits(&got.heat_flux_w_m2),
@@ -465,23 +478,23 @@ fn the_local_ground_takes_exactly_the_cells_within_ten_metres() {
         .collect();
     heights.insert(&points);
     for robot in [
-        (0.0, 0.0),
-        (-11.9, -8.9),
-        (17.5, 16.5),
-        (-25.0, 0.0),
-        (40.0, 40.0),
+        Point2::origin(),
+        Point2::new(-11.9, -8.9),
+        Point2::new(17.5, 16.5),
+        Point2::new(-25.0, 0.0),
+        Point2::new(40.0, 40.0),
     ] {
         let mut local: Vec<f64> = (0..spec.len())
             .filter(|&i| heights.heights_m()[i].is_finite())
             .filter(|&i| {
-                let (x, y) = spec.centre(spec.cell(i));
-                (x - robot.0).powi(2) + (y - robot.1).powi(2) <= 100.0
+                let centre = spec.centre(spec.cell(i));
+                (centre.x - robot.x).powi(2) + (centre.y - robot.y).powi(2) <= 100.0
             })
             .map(|i| f64::from(heights.heights_m()[i]))
             .collect();
         let want = percentile_linear(&mut local, GROUND_PERCENTILE);
         assert_eq!(
-            heights.local_ground_m(robot.0, robot.1),
+            heights.local_ground_m(robot.x, robot.y),
             want,
             "robot {robot:?}"
         );

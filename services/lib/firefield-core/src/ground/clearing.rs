@@ -68,8 +68,8 @@ pub(crate) fn clear_beams<'a>(
                 return true;
             };
             // The beam's height over the cell centre's projection onto it.
-            let (x, y) = spec.centre((row, col));
-            let t = (((x - origin.x) * dx + (y - origin.y) * dy) / len2).clamp(0.0, 1.0);
+            let c = spec.centre((row, col));
+            let t = (((c.x - origin.x) * dx + (c.y - origin.y) * dy) / len2).clamp(0.0, 1.0);
             let z = origin.z + t * (p.z - origin.z);
             let above = z - height_of(floor_q);
             if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {

@@ -1,5 +1,6 @@
 //! [`LocalGround`]: the ground of every block of the map from its neighbourhood's floors.
 
+use nalgebra::Point2;
 use rayon::prelude::*;
 
 use super::{GROUND_BLOCK_M, floor, height_of, single};
@@ -142,7 +143,7 @@ impl LocalGround {
     }
 
     /// Block `b`'s centre: the middle of its cells' centres.
-    pub(super) fn centre(&self, b: usize) -> (f64, f64) {
+    pub(super) fn centre(&self, b: usize) -> Point2<f64> {
         let bc = self.block_cells;
         let middle = |start: usize, n: usize| {
             let end = (start + bc).min(n).max(start + 1);
@@ -150,7 +151,7 @@ impl LocalGround {
         };
         let (br, bcol) = (b / self.blocks_wide, b % self.blocks_wide);
         let res = self.spec.resolution_m();
-        (
+        Point2::new(
             self.spec.origin_x_m() + middle(bcol * bc, self.spec.width()) * res,
             self.spec.origin_y_m() + middle(br * bc, self.spec.height()) * res,
         )
@@ -158,9 +159,8 @@ impl LocalGround {
 
     /// Whether block `n`'s centre lies within [`GROUND_RADIUS_M`] of block `b`'s.
     pub(super) fn within_reach(&self, b: usize, n: usize) -> bool {
-        let (x, y) = self.centre(b);
-        let (nx, ny) = self.centre(n);
-        (nx - x).powi(2) + (ny - y).powi(2) <= GROUND_RADIUS_M * GROUND_RADIUS_M
+        let (c, nc) = (self.centre(b), self.centre(n));
+        (nc.x - c.x).powi(2) + (nc.y - c.y).powi(2) <= GROUND_RADIUS_M * GROUND_RADIUS_M
     }
 
     /// Block `b`'s ground: the percentile of the floors of the blocks within reach, rounded.
@@ -198,8 +198,8 @@ impl LocalGround {
 
     /// The ground at a map point: its block's; `None` outside the grid.
     #[must_use]
-    pub fn at(&self, spec: &GridSpec, xy_m: (f64, f64)) -> Option<f64> {
-        let cell = spec.cell_of(xy_m.0, xy_m.1)?;
+    pub fn at(&self, spec: &GridSpec, xy_m: Point2<f64>) -> Option<f64> {
+        let cell = spec.cell_of(xy_m.x, xy_m.y)?;
         self.of_cell(spec.width(), spec.index(cell))
     }
 }

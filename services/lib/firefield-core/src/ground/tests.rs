@@ -1,4 +1,4 @@
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 use super::*;
 use crate::field::GROUND_PERCENTILE;
@@ -52,11 +52,23 @@ fn under_a_ceiling_local_mode_finds_the_floor_and_the_walls() {
     let mut heights = HeightGrid::with_returns(spec);
     heights.insert(&points);
     let fires = [];
-    let paper = Field::compute(&heights, (0.0, 0.0), &fires, paper(0.5), LineOfSight::None);
+    let paper = Field::compute(
+        &heights,
+        Point2::origin(),
+        &fires,
+        paper(0.5),
+        LineOfSight::None,
+    );
     // The paper's defect: the ground is the ceiling, and no wall is left.
     assert!((paper.ground_m.unwrap() - 2.6).abs() < 1e-6, "{paper:?}");
     assert_eq!(paper.n_obstacle_cells(), 0);
-    let field = Field::compute(&heights, (0.0, 0.0), &fires, local(0.5), LineOfSight::None);
+    let field = Field::compute(
+        &heights,
+        Point2::origin(),
+        &fires,
+        local(0.5),
+        LineOfSight::None,
+    );
     assert!(field.ground_m.unwrap().abs() < 0.01, "{:?}", field.ground_m);
     for t in [-3.5, -1.0, 0.0, 2.2, 3.9] {
         for (x, y) in [(t, -4.0), (t, 4.0), (-4.0, t), (4.0, t)] {
@@ -69,9 +81,9 @@ fn under_a_ceiling_local_mode_finds_the_floor_and_the_walls() {
     // Exactly the wall cells: four sides of 81 cells, the corners shared.
     let n_wall = (0..spec.len())
         .filter(|&i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            ((x.abs() - 4.05).abs() < 0.06 && y.abs() < 4.1)
-                || ((y.abs() - 4.05).abs() < 0.06 && x.abs() < 4.1)
+            let centre = spec.centre(spec.cell(i));
+            ((centre.x.abs() - 4.05).abs() < 0.06 && centre.y.abs() < 4.1)
+                || ((centre.y.abs() - 4.05).abs() < 0.06 && centre.x.abs() < 4.1)
         })
         .count();
     assert!(field.n_obstacle_cells() <= n_wall + 40, "{}", n_wall);
@@ -82,8 +94,8 @@ fn under_a_ceiling_local_mode_finds_the_floor_and_the_walls() {
 fn floor(spec: &GridSpec, z: impl Fn(f64, f64) -> f64) -> Vec<Point3<f64>> {
     (0..spec.len())
         .map(|i| {
-            let (x, y) = spec.centre(spec.cell(i));
-            Point3::new(x, y, z(x, y))
+            let centre = spec.centre(spec.cell(i));
+            Point3::new(centre.x, centre.y, z(centre.x, centre.y))
         })
         .collect()
 }
@@ -99,7 +111,7 @@ fn a_person_who_walked_away_is_cleared_by_the_beams_through_their_cell() {
         .map(|k| Point3::new(3.05, 0.05, f64::from(k) * 0.05))
         .collect();
     heights.insert_scan_from(sensor, &person, 2.0);
-    let robot = (0.0, 0.0);
+    let robot = Point2::origin();
     for params in [paper(0.5), local(0.5)] {
         let field = Field::compute(&heights, robot, &[], params, LineOfSight::None);
         assert!(obstacle_at(&field, 3.05, 0.05), "{params:?}");
@@ -238,14 +250,14 @@ fn a_ramp_and_a_step_are_ground_in_local_mode() {
     let ramp = floor(&spec, |x, _| (x * 0.1).clamp(0.0, 1.0));
     // Flat at 0, a 0.3 m step up at x = 10.
     let step = floor(&spec, |x, _| if x >= 10.0 { 0.3 } else { 0.0 });
-    let robot = (-8.0, 0.0);
+    let robot = Point2::new(-8.0, 0.0);
     // The upper level from where less than a fifth of the 10 m around its blocks is lower.
     for (what, points, h_robot_m, upper_x) in [("ramp", ramp, 0.5, 12.0), ("step", step, 0.2, 16.0)]
     {
         let mut heights = HeightGrid::with_returns(spec);
         heights.insert(&points);
         let upper: Vec<usize> = (0..spec.len())
-            .filter(|&i| spec.centre(spec.cell(i)).0 > upper_x)
+            .filter(|&i| spec.centre(spec.cell(i)).x > upper_x)
             .collect();
         let field = Field::compute(&heights, robot, &[], paper(h_robot_m), LineOfSight::None);
         assert!(upper.iter().all(|&i| field.obstacle[i]), "{what}: paper");
@@ -255,7 +267,7 @@ fn a_ramp_and_a_step_are_ground_in_local_mode() {
         // Nothing below on the lower level either.
         assert!(
             (0..spec.len())
-                .filter(|&i| spec.centre(spec.cell(i)).0 < -1.0)
+                .filter(|&i| spec.centre(spec.cell(i)).x < -1.0)
                 .all(|i| !field.obstacle[i]),
             "{what}"
         );
@@ -274,10 +286,22 @@ fn a_hanging_lamp_above_the_obstacle_height_is_not_an_obstacle() {
     }
     let mut heights = HeightGrid::new(spec);
     heights.insert(&points);
-    let field = Field::compute(&heights, (0.0, 0.0), &[], local(0.5), LineOfSight::None);
+    let field = Field::compute(
+        &heights,
+        Point2::origin(),
+        &[],
+        local(0.5),
+        LineOfSight::None,
+    );
     assert!(!obstacle_at(&field, 1.05, 1.05));
     assert!(obstacle_at(&field, -1.95, 1.05));
-    let field = Field::compute(&heights, (0.0, 0.0), &[], paper(0.5), LineOfSight::None);
+    let field = Field::compute(
+        &heights,
+        Point2::origin(),
+        &[],
+        paper(0.5),
+        LineOfSight::None,
+    );
     assert!(obstacle_at(&field, 1.05, 1.05), "the paper's lamp");
 }
 

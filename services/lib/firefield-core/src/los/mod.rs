@@ -3,6 +3,8 @@
 //! cells; and [`visibility`], a sweep that decides line of sight from one source to every cell in
 //! time linear in the cells, equal to the Bresenham definition except along shadow edges.
 
+use nalgebra::Point2;
+
 use crate::grid::{Cell, GridSpec};
 
 mod shadow;
@@ -71,10 +73,10 @@ pub fn clear(spec: &GridSpec, obstacle: &[bool], from: Cell, to: Cell) -> bool {
 /// The (signed) cell `(row, col)` holding map point `source_xy_m`, which may lie off the grid;
 /// `None` when it lies more than four map sizes away (or is not finite): such a source is taken
 /// as visible from every cell.
-fn source_cell(spec: &GridSpec, source_xy_m: (f64, f64)) -> Option<(i64, i64)> {
+fn source_cell(spec: &GridSpec, source_xy_m: Point2<f64>) -> Option<(i64, i64)> {
     let res = spec.resolution_m();
-    let col = ((source_xy_m.0 - spec.origin_x_m()) / res).floor();
-    let row = ((source_xy_m.1 - spec.origin_y_m()) / res).floor();
+    let col = ((source_xy_m.x - spec.origin_x_m()) / res).floor();
+    let row = ((source_xy_m.y - spec.origin_y_m()) / res).floor();
     let span = 4.0 * spec.width().max(spec.height()) as f64;
     (col.abs() <= span && row.abs() <= span).then_some((row as i64, col as i64))
 }
@@ -87,7 +89,7 @@ fn source_cell(spec: &GridSpec, source_xy_m: (f64, f64)) -> Option<(i64, i64)> {
 ///
 /// For several sources over the same obstacles, build [`Occluders`] once.
 #[must_use]
-pub fn visibility(spec: &GridSpec, obstacle: &[bool], source_xy_m: (f64, f64)) -> Vec<bool> {
+pub fn visibility(spec: &GridSpec, obstacle: &[bool], source_xy_m: Point2<f64>) -> Vec<bool> {
     Occluders::new(spec, obstacle).visibility(source_xy_m)
 }
 
@@ -115,7 +117,7 @@ impl<'a> Rays<'a> {
     /// Rays from the cell holding map point `source_xy_m`, which may lie off the grid (then
     /// traced from its virtual cell; more than four map sizes away it is taken as visible).
     #[must_use]
-    pub fn new(spec: &GridSpec, obstacle: &'a [bool], source_xy_m: (f64, f64)) -> Self {
+    pub fn new(spec: &GridSpec, obstacle: &'a [bool], source_xy_m: Point2<f64>) -> Self {
         let source = source_cell(spec, source_xy_m);
         let far = source.is_none();
         let (w, h) = (spec.width(), spec.height());

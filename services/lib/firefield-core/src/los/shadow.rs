@@ -1,5 +1,7 @@
 //! Exact shadow casting ([`Occluders`]): line of sight from one source to every cell, linear in the cells, equal to the Bresenham definition.
 
+use nalgebra::Point2;
+
 use super::{PARALLEL_MIN_CELLS, source_cell};
 use crate::grid::GridSpec;
 
@@ -97,7 +99,7 @@ impl Occluders {
     /// [`PARALLEL_MIN_CELLS`] cells the two sides of the source's row are swept on two threads;
     /// the result does not depend on it.
     #[must_use]
-    pub fn visibility(&self, source_xy_m: (f64, f64)) -> Vec<bool> {
+    pub fn visibility(&self, source_xy_m: Point2<f64>) -> Vec<bool> {
         let mut visible = Vec::new();
         self.visibility_into(source_xy_m, &mut visible);
         visible
@@ -105,7 +107,7 @@ impl Occluders {
 
     /// [`Self::visibility`] into `visible`, whose allocation is reused (a full field update
     /// that repeats does not fault in fresh pages for its masks).
-    pub fn visibility_into(&self, source_xy_m: (f64, f64), visible: &mut Vec<bool>) {
+    pub fn visibility_into(&self, source_xy_m: Point2<f64>, visible: &mut Vec<bool>) {
         self.visibility_from_cell(source_cell(&self.spec, source_xy_m), visible);
     }
 
@@ -344,7 +346,7 @@ impl Occluders {
     /// (a change next to the source has a cone of nearly everything).
     pub fn update_visibility(
         &self,
-        source_xy_m: (f64, f64),
+        source_xy_m: Point2<f64>,
         visible: &mut [bool],
         changed: &[usize],
     ) -> Vec<usize> {

@@ -1,5 +1,7 @@
 //! The tests of `los`.
 
+use nalgebra::Point2;
+
 use super::*;
 use crate::rng::SplitMix64;
 
@@ -64,7 +66,7 @@ proptest::proptest! {
     ) {
         let spec = GridSpec::new(w, h, 1.0, 0.0, 0.0).unwrap();
         let obstacle = &cells[..w * h];
-        let rays = Rays::new(&spec, obstacle, (sx, sy));
+        let rays = Rays::new(&spec, obstacle, Point2::new(sx, sy));
         let from = (sy.floor() as i64, sx.floor() as i64);
         // Beyond four map sizes a source is visible by definition.
         let far = from.0.abs().max(from.1.abs()) > 4 * w.max(h) as i64;
@@ -117,7 +119,7 @@ fn walled_map(rng: &mut SplitMix64, w: usize, h: usize, n_walls: usize) -> Vec<b
 }
 
 /// Cells where the linear sweep and the per-cell Bresenham rays disagree.
-fn n_differing(spec: &GridSpec, obstacle: &[bool], source_xy_m: (f64, f64)) -> usize {
+fn n_differing(spec: &GridSpec, obstacle: &[bool], source_xy_m: Point2<f64>) -> usize {
     let rays = Rays::new(spec, obstacle, source_xy_m);
     let swept = visibility(spec, obstacle, source_xy_m);
     (0..spec.len())
@@ -138,7 +140,7 @@ fn the_linear_sweep_equals_bresenham_on_walled_maps() {
                 // Fires on the grid, and now and then beyond its edge.
                 let x = rng.range(-0.2, 1.2) * w as f64 * 0.1;
                 let y = rng.range(-0.2, 1.2) * h as f64 * 0.1;
-                let differing = n_differing(&spec, &obstacle, (x, y));
+                let differing = n_differing(&spec, &obstacle, Point2::new(x, y));
                 assert_eq!(differing, 0, "{w}x{h}, fire at ({x}, {y})");
             }
         }
@@ -151,7 +153,7 @@ fn the_linear_sweep_equals_bresenham_on_a_2000_by_2000_map() {
     let spec = GridSpec::new(2000, 2000, 0.1, -100.0, -100.0).unwrap();
     let obstacle = walled_map(&mut rng, 2000, 2000, 40);
     assert!(obstacle.iter().filter(|&&o| o).count() > 20_000);
-    assert_eq!(n_differing(&spec, &obstacle, (10.0, 5.0)), 0);
+    assert_eq!(n_differing(&spec, &obstacle, Point2::new(10.0, 5.0)), 0);
 }
 
 #[test]
@@ -159,7 +161,12 @@ fn the_linear_sweep_is_right_in_the_open_and_along_rows_and_columns() {
     let spec = GridSpec::new(23, 17, 1.0, 0.0, 0.0).unwrap();
     let mut obstacle = vec![false; spec.len()];
     // No obstacle: every cell sees the source, wherever it is.
-    for source in [(11.5, 8.5), (0.5, 0.5), (-3.0, 30.0), (1e9, 0.0)] {
+    for source in [
+        Point2::new(11.5, 8.5),
+        Point2::new(0.5, 0.5),
+        Point2::new(-3.0, 30.0),
+        Point2::new(1e9, 0.0),
+    ] {
         assert!(visibility(&spec, &obstacle, source).iter().all(|&v| v));
     }
     // An obstacle on the source's row and one on its column shadow exactly what lies behind
@@ -167,7 +174,7 @@ fn the_linear_sweep_is_right_in_the_open_and_along_rows_and_columns() {
     obstacle[spec.index((8, 15))] = true;
     obstacle[spec.index((3, 11))] = true;
     obstacle[spec.index((8, 11))] = true;
-    let seen = visibility(&spec, &obstacle, (11.5, 8.5));
+    let seen = visibility(&spec, &obstacle, Point2::new(11.5, 8.5));
     for col in 0..23 {
         assert_eq!(seen[spec.index((8, col))], col <= 15, "row 8, col {col}");
     }
@@ -176,8 +183,12 @@ fn the_linear_sweep_is_right_in_the_open_and_along_rows_and_columns() {
     }
     // Beyond four map sizes the source is visible everywhere, as for the rays.
     obstacle.fill(true);
-    assert!(visibility(&spec, &obstacle, (1e4, 0.0)).iter().all(|&v| v));
-    assert!(!visibility(&spec, &obstacle, (11.5, 8.5))[spec.index((8, 13))]);
+    assert!(
+        visibility(&spec, &obstacle, Point2::new(1e4, 0.0))
+            .iter()
+            .all(|&v| v)
+    );
+    assert!(!visibility(&spec, &obstacle, Point2::new(11.5, 8.5))[spec.index((8, 13))]);
 }
 
 proptest::proptest! {
@@ -191,7 +202,7 @@ proptest::proptest! {
     ) {
         let spec = GridSpec::new(w, h, 1.0, 0.0, 0.0).unwrap();
         let obstacle = &cells[..w * h];
-        let seen = visibility(&spec, obstacle, (sx, sy));
+        let seen = visibility(&spec, obstacle, Point2::new(sx, sy));
         let from = (sy.floor() as i64, sx.floor() as i64);
         let far = from.0.abs().max(from.1.abs()) > 4 * w.max(h) as i64;
         for (i, &got) in seen.iter().enumerate() {
@@ -206,9 +217,9 @@ proptest::proptest! {
 fn a_source_outside_the_map_is_traced_from_outside() {
     let spec = GridSpec::new(5, 1, 1.0, 0.0, 0.0).unwrap();
     let obstacle = vec![false, false, true, false, false];
-    let rays = Rays::new(&spec, &obstacle, (-3.5, 0.5));
+    let rays = Rays::new(&spec, &obstacle, Point2::new(-3.5, 0.5));
     assert!(!rays.clear((0, 4)));
     assert!(rays.clear((0, 1)));
     // Far away: taken as visible.
-    assert!(Rays::new(&spec, &obstacle, (1e9, 0.5)).clear((0, 4)));
+    assert!(Rays::new(&spec, &obstacle, Point2::new(1e9, 0.5)).clear((0, 4)));
 }

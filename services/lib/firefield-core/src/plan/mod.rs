@@ -3,6 +3,7 @@
 //! needs both cells it cuts past to be passable; the octile heuristic makes A* return Dijkstra's
 //! optimum. A start inside a hazard gets an escape plan (docs/method.md, "Escapes from a hazard").
 
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use crate::escape::{self, Hazard, HazardError};
@@ -166,30 +167,34 @@ impl CostMap {
     }
 
     /// Plans from map point `start` to map point `goal`.
-    pub fn plan(&self, start: (f64, f64), goal: (f64, f64)) -> Result<Plan, PlanError> {
-        for (what, (x_m, y_m)) in [("start", start), ("goal", goal)] {
-            if !(x_m.is_finite() && y_m.is_finite()) {
-                return Err(PlanError::NotFinite { what, x_m, y_m });
+    pub fn plan(&self, start: Point2<f64>, goal: Point2<f64>) -> Result<Plan, PlanError> {
+        for (what, p) in [("start", start), ("goal", goal)] {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                return Err(PlanError::NotFinite {
+                    what,
+                    x_m: p.x,
+                    y_m: p.y,
+                });
             }
         }
         let start_cell = self
             .spec
-            .cell_of(start.0, start.1)
+            .cell_of(start.x, start.y)
             .ok_or(PlanError::StartOutsideMap {
-                x_m: start.0,
-                y_m: start.1,
+                x_m: start.x,
+                y_m: start.y,
             })?;
         let goal_cell = self
             .spec
-            .cell_of(goal.0, goal.1)
+            .cell_of(goal.x, goal.y)
             .ok_or(PlanError::GoalOutsideMap {
-                x_m: goal.0,
-                y_m: goal.1,
+                x_m: goal.x,
+                y_m: goal.y,
             })?;
         if self.is_lethal(goal_cell) {
             return Err(PlanError::GoalInHazard {
-                x_m: goal.0,
-                y_m: goal.1,
+                x_m: goal.x,
+                y_m: goal.y,
                 row: goal_cell.0,
                 col: goal_cell.1,
                 occupancy: self.occupancy[self.spec.index(goal_cell)],
@@ -273,7 +278,7 @@ pub struct Plan {
 impl Plan {
     /// Map coordinates of the cell centres.
     #[must_use]
-    pub fn poses(&self, spec: &GridSpec) -> Vec<(f64, f64)> {
+    pub fn poses(&self, spec: &GridSpec) -> Vec<Point2<f64>> {
         self.cells.iter().map(|&c| spec.centre(c)).collect()
     }
 

@@ -1,6 +1,7 @@
 //! The tests of `plan`.
 
 use super::*;
+use nalgebra::Point2;
 use proptest::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -423,18 +424,24 @@ fn errors_have_distinct_statuses() {
     let (spec, mut occ) = free(10);
     occ[spec.index((5, 5))] = 1.0;
     let map = CostMap::new(spec, occ, 10.0).unwrap();
-    let goal_lethal = map.plan((0.05, 0.05), (0.55, 0.55)).unwrap_err();
+    let goal_lethal = map
+        .plan(Point2::new(0.05, 0.05), Point2::new(0.55, 0.55))
+        .unwrap_err();
     assert_eq!(goal_lethal.status(), "goal_in_hazard");
     assert_eq!(
-        map.plan((-1.0, 0.0), (0.05, 0.05)).unwrap_err().status(),
+        map.plan(Point2::new(-1.0, 0.0), Point2::new(0.05, 0.05))
+            .unwrap_err()
+            .status(),
         "start_outside_map"
     );
     assert_eq!(
-        map.plan((0.05, 0.05), (5.0, 0.0)).unwrap_err().status(),
+        map.plan(Point2::new(0.05, 0.05), Point2::new(5.0, 0.0))
+            .unwrap_err()
+            .status(),
         "goal_outside_map"
     );
     assert_eq!(
-        map.plan((f64::NAN, 0.0), (0.05, 0.05))
+        map.plan(Point2::new(f64::NAN, 0.0), Point2::new(0.05, 0.05))
             .unwrap_err()
             .status(),
         "invalid_input"
@@ -537,7 +544,9 @@ fn an_escape_beside_a_fire_leaves_downhill_and_goes_around() {
     // at (-1, 0) in its hazard, the goal at (1.8, 0) beyond the fire.
     let fire = crate::fire::Fire::from_power(0.0, 0.0, 78_500.0).unwrap();
     let map = fire_map(10.0, &[], &[fire], 3.0);
-    let p = map.plan((-1.0, 0.0), (1.8, 0.0)).unwrap();
+    let p = map
+        .plan(Point2::new(-1.0, 0.0), Point2::new(1.8, 0.0))
+        .unwrap();
     assert!(p.escape && !p.escape_rises);
     assert_downhill(&map, &p);
     let spec = map.spec;
@@ -545,8 +554,8 @@ fn an_escape_beside_a_fire_leaves_downhill_and_goes_around() {
         .cells
         .iter()
         .map(|&c| {
-            let (x, y) = spec.centre(c);
-            x.hypot(y)
+            let centre = spec.centre(c);
+            centre.x.hypot(centre.y)
         })
         .fold(f64::INFINITY, f64::min);
     // Never nearer the fire than where it stood (it was 0.07 m from the centre before).
@@ -566,11 +575,13 @@ fn an_escape_never_crosses_a_wall() {
     let spec = GridSpec::square(10.0, 0.1, None).unwrap();
     let mut walls = vec![false; spec.len()];
     for (i, wall) in walls.iter_mut().enumerate() {
-        let (x, y) = spec.centre(spec.cell(i));
-        *wall = (-1.4..-1.2).contains(&x) && y.abs() < 2.0;
+        let centre = spec.centre(spec.cell(i));
+        *wall = (-1.4..-1.2).contains(&centre.x) && centre.y.abs() < 2.0;
     }
     let map = fire_map(10.0, &walls, &[fire], 3.0);
-    let p = map.plan((-1.1, 0.0), (-3.0, 0.0)).unwrap();
+    let p = map
+        .plan(Point2::new(-1.1, 0.0), Point2::new(-3.0, 0.0))
+        .unwrap();
     assert!(p.escape);
     assert_downhill(&map, &p);
 }
@@ -588,13 +599,13 @@ fn between_fires_with_no_way_downhill_the_escape_takes_the_lowest_peak() {
     let map = fire_map(12.0, &[], &fires, 1.0);
     let start = map.spec.cell_of(0.0, 0.0).unwrap();
     assert!(map.is_lethal(start));
-    let p = map.plan((0.0, 0.0), (5.0, 5.0)).unwrap();
+    let p = map.plan(Point2::origin(), Point2::new(5.0, 5.0)).unwrap();
     assert!(p.escape && p.escape_rises);
     // Out between two fires, not through one: never inside a fire's hemisphere.
     for &c in &p.cells {
-        let (x, y) = map.spec.centre(c);
+        let centre = map.spec.centre(c);
         assert!(
-            fires.iter().all(|f| !f.contains(x, y)),
+            fires.iter().all(|f| !f.contains(centre.x, centre.y)),
             "inside a fire at {c:?}"
         );
     }

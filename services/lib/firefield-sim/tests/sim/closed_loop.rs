@@ -8,7 +8,7 @@ use firefield_core::firemap::{FireMap, FireMapParams, Observation};
 use firefield_core::plan::CostMap;
 use firefield_proto::msg::Path;
 use firefield_sim::{Scenario, Sim};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 use crate::common::{START_NS, at, perceive_sim};
 
@@ -82,14 +82,14 @@ pub fn run(scenario: &Scenario) -> Outcome {
         fires.observe(now, &observations(&perceived.detection), None);
         let field = Field::compute(
             &heights,
-            (x, y),
+            Point2::new(x, y),
             &fires.active(),
             params,
             LineOfSight::Bresenham,
         );
         let costs = CostMap::new(spec, field.occupancy.clone(), scenario.field.beta).unwrap();
-        if let Ok(plan) = costs.plan((x, y), (goal[0], goal[1])) {
-            let poses: Vec<[f64; 2]> = plan.poses(&spec).into_iter().map(|(a, b)| [a, b]).collect();
+        if let Ok(plan) = costs.plan(Point2::new(x, y), Point2::new(goal[0], goal[1])) {
+            let poses: Vec<[f64; 2]> = plan.poses(&spec).iter().map(|p| [p.x, p.y]).collect();
             sim.follow(&Path {
                 stamp_ns: now,
                 frame_id: "map".to_owned(),

@@ -51,8 +51,8 @@ fn the_wall_is_an_obstacle_and_the_tray_is_not() {
     let cells_in = |x0: f64, x1: f64, y0: f64, y1: f64| {
         let mut cells = Vec::new();
         for i in 0..spec.len() {
-            let (x, y) = spec.centre(spec.cell(i));
-            if (x0..=x1).contains(&x) && (y0..=y1).contains(&y) {
+            let centre = spec.centre(spec.cell(i));
+            if (x0..=x1).contains(&centre.x) && (y0..=y1).contains(&centre.y) {
                 cells.push(i);
             }
         }
@@ -91,10 +91,10 @@ fn the_wall_is_an_obstacle_and_the_tray_is_not() {
     assert!(tray.iter().all(|&i| !obstacle[i]));
     // Nothing but the wall is an obstacle (its end faces fall in the cells just past its ends).
     for (i, _) in obstacle.iter().enumerate().filter(|(_, o)| **o) {
-        let (x, y) = spec.centre(spec.cell(i));
+        let centre = spec.centre(spec.cell(i));
         assert!(
-            x.abs() < 2.1 && (0.9..1.1).contains(&y),
-            "obstacle at ({x}, {y})"
+            centre.x.abs() < 2.1 && (0.9..1.1).contains(&centre.y),
+            "obstacle at {centre}"
         );
     }
 }
