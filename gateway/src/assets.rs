@@ -8,6 +8,7 @@ use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_proto::msg::Grid;
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
+use nalgebra::Point2;
 
 use crate::http::ApiError;
 use crate::state::Robot;
@@ -54,8 +55,8 @@ pub(crate) struct MapInputs {
     heat_flux: Option<Arc<Grid>>,
     fires: Vec<Fire>,
     q_danger_w_m2: f64,
-    path: Vec<(f64, f64)>,
-    goal: Option<(f64, f64)>,
+    path: Vec<Point2<f64>>,
+    goal: Option<Point2<f64>>,
     robot: Option<(f64, f64, f64)>,
 }
 
@@ -88,9 +89,12 @@ impl MapInputs {
             path: robot
                 .path
                 .as_ref()
-                .map(|p| p.value.poses.iter().map(|q| (q[0], q[1])).collect())
+                .map(|p| p.value.poses.iter().copied().map(Point2::from).collect())
                 .unwrap_or_default(),
-            goal: robot.goal.as_ref().map(|g| (g.value.x_m, g.value.y_m)),
+            goal: robot
+                .goal
+                .as_ref()
+                .map(|g| Point2::new(g.value.x_m, g.value.y_m)),
             robot: robot
                 .pose
                 .as_ref()

@@ -197,14 +197,14 @@ pub async fn run_sim(
         sim.step(now);
         sensors.pose(&sim, now).await?;
         if let Some(trajectory) = &options.trajectory {
-            let (x, y) = sim.xy();
+            let p = sim.xy();
             if let Ok(mut t) = trajectory.lock() {
                 t.push(TrajectorySample {
                     now_ns: now,
                     t_s: sim.elapsed_s(now),
-                    x_m: x,
-                    y_m: y,
-                    true_heat_flux_w_m2: sim.true_heat_flux_w_m2(x, y, now),
+                    x_m: p.x,
+                    y_m: p.y,
+                    true_heat_flux_w_m2: sim.true_heat_flux_w_m2(p.x, p.y, now),
                 });
             }
         }

@@ -35,8 +35,8 @@ pub struct Args {
     json: bool,
 }
 
-const START: (f64, f64) = (-5.0, 1.6);
-const GOAL: (f64, f64) = (5.0, 1.6);
+const START_M: Point2<f64> = Point2::new(-5.0, 1.6);
+const GOAL_M: Point2<f64> = Point2::new(5.0, 1.6);
 
 /// LiDAR of the scene: noisy ground over the whole map and the wall.
 fn lidar(rng: &mut SplitMix64) -> Vec<Point3<f64>> {
@@ -154,19 +154,20 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let mut heights = HeightGrid::new(spec);
     heights.insert(&lidar);
     let params = FieldParams::new(Caution::new(a.caution)?, 0.5, 0.0)?;
-    let (start, goal) = (Point2::new(START.0, START.1), Point2::new(GOAL.0, GOAL.1));
-    let field = Field::compute(&heights, start, &fires, params, LineOfSight::Bresenham);
+    let field = Field::compute(&heights, START_M, &fires, params, LineOfSight::Bresenham);
     super::field::write_grids(&a.out, &spec, &heights, &field)?;
 
     let map = CostMap::new(spec, field.occupancy.clone(), DEFAULT_BETA)?;
-    let plan = map.plan(start, goal)?;
+    let plan = map.plan(START_M, GOAL_M)?;
     let poses = plan.poses(&spec);
     let exposure = exposure::along_poses(&spec, &field.heat_flux_w_m2, &poses, NOMINAL_SPEED_M_S);
-    let poses: Vec<(f64, f64)> = poses.iter().map(|p| (p.x, p.y)).collect();
+    // The JSON's positions are `[x, y]` arrays.
+    let (start_xy, goal_xy) = ((START_M.x, START_M.y), (GOAL_M.x, GOAL_M.y));
+    let poses_xy: Vec<(f64, f64)> = poses.iter().map(|p| (p.x, p.y)).collect();
     files::write(
         &a.out.join("plan.json"),
         &serde_json::to_vec_pretty(&serde_json::json!({
-            "status": "ok", "start": START, "goal": GOAL, "cells": plan.cells, "poses": poses,
+            "status": "ok", "start": start_xy, "goal": goal_xy, "cells": plan.cells, "poses": poses_xy,
             "cost": plan.cost, "length_m": plan.length_m,
             "max_heat_flux_w_m2": exposure.max_heat_flux_w_m2, "heat_dose_j_m2": exposure.heat_dose_j_m2,
         }))?,
@@ -181,8 +182,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
         fires: &fires,
         q_danger_w_m2: q_danger,
         path: &poses,
-        start: Some(START),
-        goal: Some(GOAL),
+        start: Some(START_M),
+        goal: Some(GOAL_M),
         robot: None,
         title: Some("firefield example: the wall experiment"),
     };
@@ -195,7 +196,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let min_fire_distance_m = fires.first().map(|f| {
         poses
             .iter()
-            .map(|&(x, y)| (x - f.x_m).hypot(y - f.y_m))
+            .map(|p| (p.x - f.x_m).hypot(p.y - f.y_m))
             .fold(f64::INFINITY, f64::min)
     });
     let summary = Summary {
@@ -213,8 +214,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
         n_obstacle_cells: field.n_obstacle_cells(),
         n_lethal_cells: field.n_lethal_cells(),
         q_danger_w_m2: q_danger,
-        start: START,
-        goal: GOAL,
+        start: start_xy,
+        goal: goal_xy,
         path_length_m: plan.length_m,
         path_cost: plan.cost,
         max_heat_flux_w_m2: exposure.max_heat_flux_w_m2,

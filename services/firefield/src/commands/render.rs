@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use firefield_render::{MapLayers, default_px_per_cell, encode_png, render_map};
+use nalgebra::Point2;
 use serde::Deserialize;
 
 use super::field::{SUMMARY_FILE, Summary};
@@ -88,12 +89,19 @@ pub fn run(a: &Args) -> Result<crate::output::Outcome> {
         .iter()
         .map(super::field::FireSummary::fire)
         .collect();
-    let path = plan.as_ref().map_or(&[][..], |p| &p.poses[..]);
+    let point = |(x, y): (f64, f64)| Point2::new(x, y);
+    let path: Vec<Point2<f64>> = plan
+        .as_ref()
+        .map_or_else(Vec::new, |p| p.poses.iter().copied().map(point).collect());
     let start = a
         .start
         .or_else(|| plan.as_ref().and_then(|p| p.start))
-        .or(Some(summary.robot));
-    let goal = a.goal.or_else(|| plan.as_ref().and_then(|p| p.goal));
+        .or(Some(summary.robot))
+        .map(point);
+    let goal = a
+        .goal
+        .or_else(|| plan.as_ref().and_then(|p| p.goal))
+        .map(point);
     let px = a.px_per_cell.unwrap_or_else(|| default_px_per_cell(&spec));
     let layers = MapLayers {
         spec,
@@ -102,7 +110,7 @@ pub fn run(a: &Args) -> Result<crate::output::Outcome> {
         obstacle: Some(&obstacle),
         fires: &fires,
         q_danger_w_m2: summary.q_danger_w_m2,
-        path,
+        path: &path,
         start,
         goal,
         robot: None,

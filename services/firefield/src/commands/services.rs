@@ -20,6 +20,7 @@ use firefield_services::{
     run_sim,
 };
 use firefield_sim::Scenario;
+use nalgebra::Point2;
 
 use crate::files;
 use crate::output::Outcome;
@@ -455,11 +456,16 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
                     extent_m: None,
                 })
                 .collect();
+            let trajectory: Vec<Point2<f64>> = summary
+                .trajectory
+                .iter()
+                .map(|&(x, y)| Point2::new(x, y))
+                .collect();
             let title = format!("firefield demo: {}", summary.scenario);
             let layers = MapLayers {
-                path: &summary.trajectory,
-                start: summary.trajectory.first().copied(),
-                goal: scenario.goal.map(|[x, y]| (x, y)),
+                path: &trajectory,
+                start: trajectory.first().copied(),
+                goal: scenario.goal.map(Point2::from),
                 robot: None,
                 title: Some(&title),
                 fires: &fires,

@@ -7,6 +7,8 @@
 //! inside the clip rectangle, so a shape far off the image (a fire 1 km away, a path pose at
 //! 1e12 m) costs nothing and cannot loop for long.
 
+use nalgebra::Point2;
+
 use crate::font;
 
 /// An RGB8 colour.
@@ -223,23 +225,23 @@ impl Canvas {
         }
     }
 
-    /// A line `width` pixels thick from `(x0, y0)` to `(x1, y1)`: Bresenham between the pixels
-    /// holding the two ends, stamping a `width × width` square at every step. The pixel holding
-    /// each end point is always covered.
-    pub fn line(&mut self, (x0, y0): (f64, f64), (x1, y1): (f64, f64), width: u32, colour: Rgb) {
+    /// A line `width` pixels thick from `from` to `to`: Bresenham between the pixels holding the
+    /// two ends, stamping a `width × width` square at every step. The pixel holding each end
+    /// point is always covered.
+    pub fn line(&mut self, from: Point2<f64>, to: Point2<f64>, width: u32, colour: Rgb) {
         let w = i64::from(width.max(1));
         let margin = w as f64 + 1.0;
         let clip = self.clip;
-        let Some(((ax, ay), (bx, by))) = clip_segment(
-            (x0, y0),
-            (x1, y1),
-            (clip.x0 as f64 - margin, clip.y0 as f64 - margin),
-            (clip.x1 as f64 + margin, clip.y1 as f64 + margin),
+        let Some((a, b)) = clip_segment(
+            from,
+            to,
+            Point2::new(clip.x0 as f64 - margin, clip.y0 as f64 - margin),
+            Point2::new(clip.x1 as f64 + margin, clip.y1 as f64 + margin),
         ) else {
             return;
         };
-        let (mut x, mut y) = (ax.floor() as i64, ay.floor() as i64);
-        let (xe, ye) = (bx.floor() as i64, by.floor() as i64);
+        let (mut x, mut y) = (a.x.floor() as i64, a.y.floor() as i64);
+        let (xe, ye) = (b.x.floor() as i64, b.y.floor() as i64);
         let dx = (xe - x).abs();
         let dy = -(ye - y).abs();
         let sx = if x < xe { 1 } else { -1 };
@@ -265,25 +267,25 @@ impl Canvas {
     }
 
     /// A filled triangle (either winding): the pixels whose centres lie inside or on it.
-    pub fn triangle(&mut self, a: (f64, f64), b: (f64, f64), c: (f64, f64), colour: Rgb) {
+    pub fn triangle(&mut self, a: Point2<f64>, b: Point2<f64>, c: Point2<f64>, colour: Rgb) {
         let pts = [a, b, c];
-        if pts.iter().any(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        if pts.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return;
         }
-        let edge = |p: (f64, f64), q: (f64, f64), r: (f64, f64)| {
-            (q.0 - p.0) * (r.1 - p.1) - (q.1 - p.1) * (r.0 - p.0)
+        let edge = |p: Point2<f64>, q: Point2<f64>, r: Point2<f64>| {
+            (q.x - p.x) * (r.y - p.y) - (q.y - p.y) * (r.x - p.x)
         };
         let area = edge(a, b, c);
         if area == 0.0 {
             return;
         }
-        let min_x = a.0.min(b.0).min(c.0);
-        let max_x = a.0.max(b.0).max(c.0);
-        for y in rows_between(a.1.min(b.1).min(c.1), a.1.max(b.1).max(c.1), self.clip) {
+        let min_x = a.x.min(b.x).min(c.x);
+        let max_x = a.x.max(b.x).max(c.x);
+        for y in rows_between(a.y.min(b.y).min(c.y), a.y.max(b.y).max(c.y), self.clip) {
             let first = (min_x - 0.5).ceil().max(self.clip.x0 as f64) as i64;
             let last = (max_x - 0.5).floor().min(self.clip.x1 as f64 - 1.0) as i64;
             for x in first..=last {
-                let p = (x as f64 + 0.5, y as f64 + 0.5);
+                let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
                 let (e0, e1, e2) = (edge(a, b, p), edge(b, c, p), edge(c, a, p));
                 let inside = if area > 0.0 {
                     e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0
@@ -368,22 +370,22 @@ pub fn mix(under: Rgb, over: Rgb, alpha: f64) -> Rgb {
 /// Liang–Barsky: the part of segment `p–q` inside the box `[lo, hi]`, `None` when it misses the
 /// box or an end is not finite.
 fn clip_segment(
-    p: (f64, f64),
-    q: (f64, f64),
-    lo: (f64, f64),
-    hi: (f64, f64),
-) -> Option<((f64, f64), (f64, f64))> {
-    if !(p.0.is_finite() && p.1.is_finite() && q.0.is_finite() && q.1.is_finite()) {
+    p: Point2<f64>,
+    q: Point2<f64>,
+    lo: Point2<f64>,
+    hi: Point2<f64>,
+) -> Option<(Point2<f64>, Point2<f64>)> {
+    if !(p.x.is_finite() && p.y.is_finite() && q.x.is_finite() && q.y.is_finite()) {
         return None;
     }
-    let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+    let (dx, dy) = (q.x - p.x, q.y - p.y);
     let mut t0 = 0.0_f64;
     let mut t1 = 1.0_f64;
     for (denominator, numerator) in [
-        (-dx, p.0 - lo.0),
-        (dx, hi.0 - p.0),
-        (-dy, p.1 - lo.1),
-        (dy, hi.1 - p.1),
+        (-dx, p.x - lo.x),
+        (dx, hi.x - p.x),
+        (-dy, p.y - lo.y),
+        (dy, hi.y - p.y),
     ] {
         if denominator == 0.0 {
             if numerator < 0.0 {
@@ -402,8 +404,8 @@ fn clip_segment(
         return None;
     }
     Some((
-        (p.0 + t0 * dx, p.1 + t0 * dy),
-        (p.0 + t1 * dx, p.1 + t1 * dy),
+        Point2::new(p.x + t0 * dx, p.y + t0 * dy),
+        Point2::new(p.x + t1 * dx, p.y + t1 * dy),
     ))
 }
 
@@ -455,7 +457,7 @@ mod tests {
     #[test]
     fn a_line_covers_both_ends_and_is_as_thick_as_asked() {
         let mut c = Canvas::new(40, 40, WHITE);
-        c.line((5.5, 10.5), (30.5, 10.5), 2, BLACK);
+        c.line(Point2::new(5.5, 10.5), Point2::new(30.5, 10.5), 2, BLACK);
         assert_eq!(c.get(5, 10), Some(BLACK));
         assert_eq!(c.get(30, 10), Some(BLACK));
         let column: Vec<_> = (0..40).filter(|&y| c.get(17, y) == Some(BLACK)).collect();
@@ -465,10 +467,10 @@ mod tests {
     #[test]
     fn far_away_and_broken_lines_cost_nothing() {
         let mut c = Canvas::new(20, 20, WHITE);
-        c.line((-1e15, 5.0), (1e15, 5.0), 2, BLACK);
+        c.line(Point2::new(-1e15, 5.0), Point2::new(1e15, 5.0), 2, BLACK);
         assert_eq!(c.get(10, 5), Some(BLACK));
-        c.line((f64::NAN, 0.0), (5.0, 5.0), 2, BLACK);
-        c.line((1e12, 1e12), (2e12, 2e12), 2, BLACK);
+        c.line(Point2::new(f64::NAN, 0.0), Point2::new(5.0, 5.0), 2, BLACK);
+        c.line(Point2::new(1e12, 1e12), Point2::new(2e12, 2e12), 2, BLACK);
         c.disc(1e12, 0.0, 1e13, BLACK);
         c.disc(f64::INFINITY, 0.0, 3.0, BLACK);
     }
@@ -487,9 +489,10 @@ mod tests {
 
     #[test]
     fn a_triangle_fills_either_winding() {
-        for (b, c) in [((20.0, 0.0), (0.0, 20.0)), ((0.0, 20.0), (20.0, 0.0))] {
+        let (right, down) = (Point2::new(20.0, 0.0), Point2::new(0.0, 20.0));
+        for (b, c) in [(right, down), (down, right)] {
             let mut canvas = Canvas::new(20, 20, WHITE);
-            canvas.triangle((0.0, 0.0), b, c, BLACK);
+            canvas.triangle(Point2::origin(), b, c, BLACK);
             assert_eq!(canvas.get(2, 2), Some(BLACK));
             assert_eq!(canvas.get(18, 18), Some(WHITE));
         }

@@ -5,6 +5,7 @@
 //! scale bar below it, the title (when there is one) above it.
 
 use firefield_core::grid::{Cell, GridSpec};
+use nalgebra::Point2;
 
 use crate::RenderError;
 use crate::draw::Rect;
@@ -131,15 +132,15 @@ impl Layout {
         f64::from(self.px_per_cell) / (f64::from(self.cells_per_px) * self.spec.resolution_m())
     }
 
-    /// Continuous image coordinates `(x right, y down)` of map point `(x_m, y_m)`; pixel
+    /// Continuous image coordinates (`x` right, `y` down) of map point `(x_m, y_m)`; pixel
     /// `(i, j)` covers `[i, i + 1) × [j, j + 1)`. Points off the map give coordinates off the map
     /// area; the result is not clamped.
     #[must_use]
-    pub fn pixel_of(&self, x_m: f64, y_m: f64) -> (f64, f64) {
+    pub fn pixel_of(&self, x_m: f64, y_m: f64) -> Point2<f64> {
         let k = self.px_per_m();
         let u = (x_m - self.spec.origin_x_m()) * k;
         let v = (y_m - self.spec.origin_y_m()) * k;
-        (
+        Point2::new(
             f64::from(self.map_left) + u,
             f64::from(self.map_top) + f64::from(self.map_height) - v,
         )
@@ -293,8 +294,8 @@ mod tests {
             };
             assert_eq!(px, l.map_left + col as u32 * 3 + 1);
             assert_eq!(py, l.map_top + (4 - row as u32) * 3 + 1);
-            let (fx, fy) = l.pixel_of(centre.x, centre.y);
-            assert_eq!((fx.floor() as u32, fy.floor() as u32), (px, py));
+            let f = l.pixel_of(centre.x, centre.y);
+            assert_eq!((f.x.floor() as u32, f.y.floor() as u32), (px, py));
         }
         assert_eq!(l.pixel_at(100.0, 0.0), None);
     }

@@ -39,6 +39,7 @@ pub use layout::{Layout, MAX_IMAGE_SIDE_PX, MAX_MAP_SIDE_PX, TARGET_MAP_SIDE_PX}
 
 use firefield_core::fire::{Fire, Q_DANGER_BASE_W_M2};
 use firefield_core::grid::GridSpec;
+use nalgebra::Point2;
 
 /// Why a picture could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -81,9 +82,9 @@ pub struct MapLayers<'a> {
     /// The danger threshold, W/m²: the safe-distance rings and the mark on the colour bar.
     pub q_danger_w_m2: f64,
     /// The planned path in map coordinates, a polyline.
-    pub path: &'a [(f64, f64)],
-    pub start: Option<(f64, f64)>,
-    pub goal: Option<(f64, f64)>,
+    pub path: &'a [Point2<f64>],
+    pub start: Option<Point2<f64>>,
+    pub goal: Option<Point2<f64>>,
     /// Robot `(x_m, y_m, yaw_rad)`, yaw counter-clockwise from map `+x`.
     pub robot: Option<(f64, f64, f64)>,
     pub title: Option<&'a str>,

@@ -2,6 +2,8 @@
 
 use std::fmt::Write as _;
 
+use nalgebra::{Point2, Vector2};
+
 use crate::colour::{
     self, DANGER_MARK, FIRE, FIRE_EDGE, FREE, GOAL, HeatScale, INK, OBSTACLE, OUTLINE, PATH,
     PATH_EDGE, ROBOT, SAFE_RING, START, format_number,
@@ -38,11 +40,11 @@ pub(crate) fn render(layers: &MapLayers<'_>, layout: &Layout) -> RgbImage {
     canvas.set_clip(map);
     draw_fires(&mut canvas, layout, layers);
     draw_path(&mut canvas, layout, layers.path);
-    if let Some((x, y)) = layers.goal {
-        draw_goal(&mut canvas, layout, x, y);
+    if let Some(goal) = layers.goal {
+        draw_goal(&mut canvas, layout, goal);
     }
-    if let Some((x, y)) = layers.start {
-        draw_start(&mut canvas, layout, x, y);
+    if let Some(start) = layers.start {
+        draw_start(&mut canvas, layout, start);
     }
     if let Some((x, y, yaw)) = layers.robot {
         draw_robot(&mut canvas, layout, x, y, yaw);
@@ -127,20 +129,20 @@ fn draw_fires(canvas: &mut Canvas, layout: &Layout, layers: &MapLayers<'_>) {
     };
     // Rings first, so that no ring crosses another fire's disc.
     for fire in layers.fires.iter().filter(finite) {
-        let (cx, cy) = layout.pixel_of(fire.x_m, fire.y_m);
+        let c = layout.pixel_of(fire.x_m, fire.y_m);
         let d = fire.safe_distance_m(layers.q_danger_w_m2) * k;
         if d.is_finite() && d > 0.0 {
             let half = s.max(1.0);
             let dash = Some((6.0 * s + 4.0, 4.0 * s + 3.0));
-            canvas.annulus(cx, cy, d - half - 1.0, d + half + 1.0, OUTLINE, dash);
-            canvas.annulus(cx, cy, d - half, d + half, SAFE_RING, dash);
+            canvas.annulus(c.x, c.y, d - half - 1.0, d + half + 1.0, OUTLINE, dash);
+            canvas.annulus(c.x, c.y, d - half, d + half, SAFE_RING, dash);
         }
     }
     for fire in layers.fires.iter().filter(finite) {
-        let (cx, cy) = layout.pixel_of(fire.x_m, fire.y_m);
+        let c = layout.pixel_of(fire.x_m, fire.y_m);
         let r = (fire.radius_m * k).max(2.0 * s + 1.0);
-        canvas.disc(cx, cy, r + s.max(1.5), FIRE_EDGE);
-        canvas.disc(cx, cy, r, FIRE);
+        canvas.disc(c.x, c.y, r + s.max(1.5), FIRE_EDGE);
+        canvas.disc(c.x, c.y, r, FIRE);
         // The power label sits just outside the ring (or the disc), on the right.
         let d = fire.safe_distance_m(layers.q_danger_w_m2) * k;
         let beside = if d.is_finite() {
@@ -149,8 +151,8 @@ fn draw_fires(canvas: &mut Canvas, layout: &Layout, layers: &MapLayers<'_>) {
             r
         };
         let label = format!("{} kW", format_number(fire.power_w / 1000.0));
-        let x = (cx + beside + 2.0 * s + 2.0).round() as i64;
-        let y = (cy - 3.5 * s).round() as i64;
+        let x = (c.x + beside + 2.0 * s + 2.0).round() as i64;
+        let y = (c.y - 3.5 * s).round() as i64;
         canvas.text_with_halo(x, y, &label, layout.text_scale, INK, FREE);
     }
 }
@@ -160,12 +162,12 @@ fn path_width(layout: &Layout) -> u32 {
     2 * (layout.text_scale / 2).max(1)
 }
 
-fn draw_path(canvas: &mut Canvas, layout: &Layout, path: &[(f64, f64)]) {
+fn draw_path(canvas: &mut Canvas, layout: &Layout, path: &[Point2<f64>]) {
     let w = path_width(layout);
-    let points: Vec<(f64, f64)> = path
+    let points: Vec<Point2<f64>> = path
         .iter()
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-        .map(|&(x, y)| layout.pixel_of(x, y))
+        .filter(|p| p.x.is_finite() && p.y.is_finite())
+        .map(|p| layout.pixel_of(p.x, p.y))
         .collect();
     if let [only] = points.as_slice() {
         canvas.line(*only, *only, w + 2, PATH_EDGE);
@@ -187,22 +189,25 @@ fn marker_px(layout: &Layout, metres: f64, min_px: f64) -> f64 {
     (metres * layout.px_per_m()).max(min_px)
 }
 
-fn draw_start(canvas: &mut Canvas, layout: &Layout, x: f64, y: f64) {
-    let (cx, cy) = layout.pixel_of(x, y);
+fn draw_start(canvas: &mut Canvas, layout: &Layout, start_m: Point2<f64>) {
+    let c = layout.pixel_of(start_m.x, start_m.y);
     let s = f64::from(layout.text_scale);
     let r = marker_px(layout, 0.2, 3.0 * s + 2.0).min(12.0 * s);
-    canvas.disc(cx, cy, r + 1.5, OUTLINE);
-    canvas.disc(cx, cy, r, START);
+    canvas.disc(c.x, c.y, r + 1.5, OUTLINE);
+    canvas.disc(c.x, c.y, r, START);
 }
 
-fn draw_goal(canvas: &mut Canvas, layout: &Layout, x: f64, y: f64) {
-    let (cx, cy) = layout.pixel_of(x, y);
+fn draw_goal(canvas: &mut Canvas, layout: &Layout, goal_m: Point2<f64>) {
+    let c = layout.pixel_of(goal_m.x, goal_m.y);
     let s = f64::from(layout.text_scale);
     let arm = marker_px(layout, 0.25, 4.0 * s + 2.0).min(14.0 * s);
     let w = 2 * layout.text_scale + 1;
+    // The cross's two strokes, from their centre to their lower and upper right ends.
+    let arms = [Vector2::new(arm, arm), Vector2::new(arm, -arm)];
     for (width, colour) in [(w + 2, FREE), (w, GOAL)] {
-        canvas.line((cx - arm, cy - arm), (cx + arm, cy + arm), width, colour);
-        canvas.line((cx - arm, cy + arm), (cx + arm, cy - arm), width, colour);
+        for a in arms {
+            canvas.line(c - a, c + a, width, colour);
+        }
     }
 }
 
@@ -210,7 +215,7 @@ fn draw_robot(canvas: &mut Canvas, layout: &Layout, x: f64, y: f64, yaw_rad: f64
     if !(x.is_finite() && y.is_finite() && yaw_rad.is_finite()) {
         return;
     }
-    let (cx, cy) = layout.pixel_of(x, y);
+    let c = layout.pixel_of(x, y);
     let s = f64::from(layout.text_scale);
     let length = marker_px(layout, 0.8, 8.0 * s + 6.0).min(40.0 * s);
     // Image y points down: map yaw turns counter-clockwise on the screen.
@@ -218,13 +223,13 @@ fn draw_robot(canvas: &mut Canvas, layout: &Layout, x: f64, y: f64, yaw_rad: f64
     let (nx, ny) = (-dy, dx);
     let corners = |grow: f64| {
         let l = length + grow;
-        let tip = (cx + dx * 0.6 * l, cy + dy * 0.6 * l);
-        let back = (cx - dx * 0.4 * l, cy - dy * 0.4 * l);
+        let tip = Point2::new(c.x + dx * 0.6 * l, c.y + dy * 0.6 * l);
+        let back = Point2::new(c.x - dx * 0.4 * l, c.y - dy * 0.4 * l);
         let half = 0.35 * l;
         (
             tip,
-            (back.0 + nx * half, back.1 + ny * half),
-            (back.0 - nx * half, back.1 - ny * half),
+            Point2::new(back.x + nx * half, back.y + ny * half),
+            Point2::new(back.x - nx * half, back.y - ny * half),
         )
     };
     let (a, b, c) = corners(4.0);
@@ -298,7 +303,12 @@ fn draw_legend(canvas: &mut Canvas, layout: &Layout, scale: &HeatScale) {
     let px = (bar_left - tick - 1) as f64;
     let yd = y_danger as f64;
     let p = f64::from(3 * s + 2);
-    canvas.triangle((px, yd), (px - p, yd - p), (px - p, yd + p), DANGER_MARK);
+    canvas.triangle(
+        Point2::new(px, yd),
+        Point2::new(px - p, yd - p),
+        Point2::new(px - p, yd + p),
+        DANGER_MARK,
+    );
     let label = format!("{} danger", format_number(scale.q_danger_w_m2() / 1000.0));
     canvas.text(label_x, y_danger - text_h / 2, &label, s, DANGER_MARK);
 }

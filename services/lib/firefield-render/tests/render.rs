@@ -25,8 +25,8 @@ fn pixel_at(img: &RgbImage, layout: &Layout, x: f64, y: f64) -> Rgb {
 }
 
 fn pixel_of(img: &RgbImage, layout: &Layout, x: f64, y: f64) -> Rgb {
-    let (fx, fy) = layout.pixel_of(x, y);
-    img.pixel(fx.floor() as u32, fy.floor() as u32).unwrap()
+    let f = layout.pixel_of(x, y);
+    img.pixel(f.x.floor() as u32, f.y.floor() as u32).unwrap()
 }
 
 /// A 40 × 30 grid at 0.1 m with one obstacle cell at (row 20, col 5), the rest free.
@@ -129,8 +129,8 @@ fn north_is_up_the_top_grid_row_is_the_top_of_the_map() {
         Some(FREE)
     );
     // And map y grows up the image.
-    let (_, y_low) = layout.pixel_of(0.0, 0.0);
-    let (_, y_high) = layout.pixel_of(0.0, 2.0);
+    let y_low = layout.pixel_of(0.0, 0.0).y;
+    let y_high = layout.pixel_of(0.0, 2.0).y;
     assert!(y_high < y_low);
     assert!((y_low - y_high - 2.0 * layout.px_per_m()).abs() < 1e-9);
 }
@@ -138,11 +138,15 @@ fn north_is_up_the_top_grid_row_is_the_top_of_the_map() {
 #[test]
 fn the_path_start_goal_and_robot_are_drawn_where_they_are() {
     let s = Small::new();
-    let path = [(0.0, 0.5), (1.5, 0.5), (2.0, 1.2)];
+    let path = [
+        Point2::new(0.0, 0.5),
+        Point2::new(1.5, 0.5),
+        Point2::new(2.0, 1.2),
+    ];
     let layers = MapLayers {
         path: &path,
-        start: Some((-0.5, -0.5)),
-        goal: Some((2.5, 1.5)),
+        start: Some(Point2::new(-0.5, -0.5)),
+        goal: Some(Point2::new(2.5, 1.5)),
         robot: Some((0.0, 1.2, 0.3)),
         ..s.layers()
     };
@@ -157,10 +161,10 @@ fn the_path_start_goal_and_robot_are_drawn_where_they_are() {
     assert_eq!(pixel_of(&img, &layout, 2.5, 1.5), GOAL);
     assert_eq!(pixel_of(&img, &layout, 0.0, 1.2), ROBOT);
     // The robot's triangle points along its yaw: ahead is magenta, behind is not.
-    let ahead = (0.0 + 0.2 * 0.3_f64.cos(), 1.2 + 0.2 * 0.3_f64.sin());
-    let behind = (0.0 - 0.35 * 0.3_f64.cos(), 1.2 - 0.35 * 0.3_f64.sin());
-    assert_eq!(pixel_of(&img, &layout, ahead.0, ahead.1), ROBOT);
-    assert_ne!(pixel_of(&img, &layout, behind.0, behind.1), ROBOT);
+    let ahead = Point2::new(0.0 + 0.2 * 0.3_f64.cos(), 1.2 + 0.2 * 0.3_f64.sin());
+    let behind = Point2::new(0.0 - 0.35 * 0.3_f64.cos(), 1.2 - 0.35 * 0.3_f64.sin());
+    assert_eq!(pixel_of(&img, &layout, ahead.x, ahead.y), ROBOT);
+    assert_ne!(pixel_of(&img, &layout, behind.x, behind.y), ROBOT);
 }
 
 #[test]
@@ -345,7 +349,7 @@ fn the_png_decodes_to_the_same_picture() {
     let s = Small::new();
     let layers = MapLayers {
         title: Some("round trip"),
-        start: Some((0.0, 0.0)),
+        start: Some(Point2::origin()),
         ..s.layers()
     };
     let img = render_map(&layers, 3).unwrap();
@@ -390,7 +394,12 @@ fn garbage_in_the_optional_layers_is_drawn_around_not_panicked_on() {
     occupancy[1] = 7.0;
     occupancy[2] = -3.0;
     let flux = vec![f32::INFINITY; s.spec.len()];
-    let path = [(f64::NAN, 0.0), (1e12, -1e12), (0.0, 0.0), (-1e15, 3.0)];
+    let path = [
+        Point2::new(f64::NAN, 0.0),
+        Point2::new(1e12, -1e12),
+        Point2::origin(),
+        Point2::new(-1e15, 3.0),
+    ];
     let fires = [
         Fire {
             x_m: 1e9,
@@ -413,8 +422,8 @@ fn garbage_in_the_optional_layers_is_drawn_around_not_panicked_on() {
         heat_flux_w_m2: Some(&flux),
         fires: &fires,
         path: &path,
-        start: Some((f64::INFINITY, 0.0)),
-        goal: Some((1e300, 1e300)),
+        start: Some(Point2::new(f64::INFINITY, 0.0)),
+        goal: Some(Point2::new(1e300, 1e300)),
         robot: Some((0.0, 0.0, f64::NAN)),
         title: Some(&title),
         ..s.layers()
@@ -449,18 +458,12 @@ fn a_realistic_scene_renders_and_can_be_looked_at() {
     let (flux, inside) = heat_flux(&spec, &obstacle, &fires, LineOfSight::Bresenham);
     let occupancy = blend_occupancy(&obstacle, &flux, &inside, 2500.0);
     let cost = CostMap::new(spec, occupancy.clone(), 10.0).unwrap();
-    let start = (-7.5, -7.5);
-    let goal = (6.0, 7.0);
-    let path: Vec<(f64, f64)> = cost
-        .plan(Point2::new(start.0, start.1), Point2::new(goal.0, goal.1))
-        .unwrap()
-        .poses(&spec)
-        .iter()
-        .map(|p| (p.x, p.y))
-        .collect();
+    let start = Point2::new(-7.5, -7.5);
+    let goal = Point2::new(6.0, 7.0);
+    let path = cost.plan(start, goal).unwrap().poses(&spec);
     let robot = path[path.len() / 3];
     let next = path[path.len() / 3 + 1];
-    let yaw = (next.1 - robot.1).atan2(next.0 - robot.0);
+    let yaw = (next.y - robot.y).atan2(next.x - robot.x);
     let layers = MapLayers {
         heat_flux_w_m2: Some(&flux),
         obstacle: Some(&obstacle),
@@ -468,14 +471,14 @@ fn a_realistic_scene_renders_and_can_be_looked_at() {
         path: &path,
         start: Some(start),
         goal: Some(goal),
-        robot: Some((robot.0, robot.1, yaw)),
+        robot: Some((robot.x, robot.y, yaw)),
         title: Some("spot1 - field/occupancy + heat_flux"),
         ..MapLayers::new(spec, &occupancy)
     };
     let img = render_map(&layers, default_px_per_cell(&spec)).unwrap();
     let bytes = encode_png(&img).unwrap();
     let layout = Layout::new(&spec, default_px_per_cell(&spec), true).unwrap();
-    assert_eq!(pixel_of(&img, &layout, start.0, start.1), START);
+    assert_eq!(pixel_of(&img, &layout, start.x, start.y), START);
     assert_eq!(pixel_of(&img, &layout, 1.5, 0.0), FIRE);
     if let Some(out) = std::env::var_os("FIREFIELD_RENDER_CHECK") {
         std::fs::write(out, &bytes).unwrap();

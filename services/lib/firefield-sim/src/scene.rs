@@ -2,7 +2,7 @@
 //! the ground plane `z = 0`, walls (boxes along a segment), burner trays (axis-aligned boxes)
 //! and, while a device is lit, its flames (an axis-aligned box of hot, semi-transparent gas).
 
-use nalgebra::Vector3;
+use nalgebra::{Point2, Vector2, Vector3};
 
 use crate::scenario::{Device, Scenario, Wall};
 
@@ -77,16 +77,18 @@ impl WallBox {
         }
     }
 
-    fn local_xy(&self, x: f64, y: f64) -> (f64, f64) {
+    /// Map point `(x, y)` in the wall's frame (along, across).
+    fn local_xy(&self, x: f64, y: f64) -> Point2<f64> {
         let (px, py) = (x - self.c[0], y - self.c[1]);
-        (
+        Point2::new(
             px * self.u[0] + py * self.u[1],
             px * self.n[0] + py * self.n[1],
         )
     }
 
-    fn dir_to_local(&self, dx: f64, dy: f64) -> (f64, f64) {
-        (
+    /// Map direction `(dx, dy)` in the wall's frame.
+    fn dir_to_local(&self, dx: f64, dy: f64) -> Vector2<f64> {
+        Vector2::new(
             dx * self.u[0] + dy * self.u[1],
             dx * self.n[0] + dy * self.n[1],
         )
@@ -101,25 +103,29 @@ impl WallBox {
 
     /// First hit of the ray `o + t·d` (map frame) with the wall, `t ≥ 0`.
     fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<f64> {
-        let (ox, oy) = self.local_xy(o.x, o.y);
-        let (dx, dy) = self.dir_to_local(d.x, d.y);
-        self.local_box()
-            .hit(&Vector3::new(ox, oy, o.z), &Vector3::new(dx, dy, d.z))
+        let (lo, ld) = (self.local_xy(o.x, o.y), self.dir_to_local(d.x, d.y));
+        self.local_box().hit(
+            &Vector3::new(lo.x, lo.y, o.z),
+            &Vector3::new(ld.x, ld.y, d.z),
+        )
     }
 
     /// Whether the map point lies inside the wall's footprint.
     pub fn contains_xy(&self, x: f64, y: f64) -> bool {
-        let (lx, ly) = self.local_xy(x, y);
-        lx.abs() <= self.half_length_m && ly.abs() <= self.half_thickness_m
+        let l = self.local_xy(x, y);
+        l.x.abs() <= self.half_length_m && l.y.abs() <= self.half_thickness_m
     }
 
     /// Whether the 2D segment `a → b` crosses (or touches) the wall's footprint.
-    pub fn blocks_segment(&self, a: (f64, f64), b: (f64, f64)) -> bool {
-        let (ax, ay) = self.local_xy(a.0, a.1);
-        let (dx, dy) = self.dir_to_local(b.0 - a.0, b.1 - a.1);
+    pub fn blocks_segment(&self, a: Point2<f64>, b: Point2<f64>) -> bool {
+        let la = self.local_xy(a.x, a.y);
+        let ld = self.dir_to_local(b.x - a.x, b.y - a.y);
         // A flat 2D slab test: z is a dummy axis the segment never leaves.
         self.local_box()
-            .interval(&Vector3::new(ax, ay, 0.0), &Vector3::new(dx, dy, 0.0))
+            .interval(
+                &Vector3::new(la.x, la.y, 0.0),
+                &Vector3::new(ld.x, ld.y, 0.0),
+            )
             .is_some_and(|(t_in, _)| t_in <= 1.0)
     }
 }
@@ -268,7 +274,7 @@ impl Scene {
     }
 
     /// Whether a wall tall enough to stop radiation lies across the 2D segment `a → b`.
-    pub fn heat_blocked(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+    pub fn heat_blocked(&self, a: Point2<f64>, b: Point2<f64>) -> bool {
         self.walls
             .iter()
             .filter(|w| w.height_m > WALL_BLOCKS_HEAT_ABOVE_M)
@@ -312,9 +318,10 @@ mod tests {
             height_m: 1.5,
             thickness_m: 0.1,
         });
-        assert!(w.blocks_segment((0.0, 0.0), (0.0, 2.0)));
-        assert!(!w.blocks_segment((0.0, 0.0), (0.0, 0.9)));
-        assert!(!w.blocks_segment((0.0, 0.0), (4.0, 1.5)));
+        let o = Point2::origin();
+        assert!(w.blocks_segment(o, Point2::new(0.0, 2.0)));
+        assert!(!w.blocks_segment(o, Point2::new(0.0, 0.9)));
+        assert!(!w.blocks_segment(o, Point2::new(4.0, 1.5)));
         assert!(w.contains_xy(1.9, 1.04) && !w.contains_xy(2.1, 1.0));
         let t = w
             .hit(&Vector3::new(0.0, 3.0, 1.0), &Vector3::new(0.0, -1.0, 0.0))

@@ -7,7 +7,7 @@
 
 use firefield_proto::bulk;
 use firefield_proto::msg::Intrinsics;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::frames;
 use crate::noise::FrameNoise;
@@ -179,7 +179,7 @@ pub fn robot_from_lidar() -> Isometry3<f64> {
 
 /// Normalised undistorted coordinates `(x, y)` whose plumb_bob distortion is `(xd, yd)`
 /// (OpenCV's fixed-point iteration; converges for the mild distortion of the thermal lens).
-fn undistort(xd: f64, yd: f64, [k1, k2, p1, p2, k3]: [f64; 5]) -> (f64, f64) {
+fn undistort(xd: f64, yd: f64, [k1, k2, p1, p2, k3]: [f64; 5]) -> Point2<f64> {
     let (mut x, mut y) = (xd, yd);
     for _ in 0..30 {
         let r2 = x * x + y * y;
@@ -189,7 +189,7 @@ fn undistort(xd: f64, yd: f64, [k1, k2, p1, p2, k3]: [f64; 5]) -> (f64, f64) {
         x = (xd - dx) / radial;
         y = (yd - dy) / radial;
     }
-    (x, y)
+    Point2::new(x, y)
 }
 
 /// Pixel rays of a camera, row-major, in its optical frame with `z = 1` (so a ray's parameter
@@ -200,8 +200,8 @@ fn pixel_rays(intrinsics: &Intrinsics, width: u32, height: u32) -> Vec<Vector3<f
         for col in 0..width {
             let xd = (f64::from(col) - intrinsics.cx) / intrinsics.fx;
             let yd = (f64::from(row) - intrinsics.cy) / intrinsics.fy;
-            let (x, y) = undistort(xd, yd, intrinsics.distortion);
-            rays.push(Vector3::new(x, y, 1.0));
+            let p = undistort(xd, yd, intrinsics.distortion);
+            rays.push(Vector3::new(p.x, p.y, 1.0));
         }
     }
     rays

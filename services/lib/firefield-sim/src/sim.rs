@@ -8,6 +8,7 @@ use firefield_proto::bulk;
 use firefield_proto::msg::{
     DepthImage, Header, Path, PointCloud, Pose, ThermalEncoding, ThermalImage, Transform,
 };
+use nalgebra::Point2;
 
 use crate::frames;
 use crate::motion::{self, ARRIVAL_TOLERANCE_M, LOOKAHEAD_M, MAX_YAW_RATE_RAD_S, Polyline};
@@ -192,8 +193,8 @@ impl Sim {
 
     /// Position, map frame, m.
     #[must_use]
-    pub fn xy(&self) -> (f64, f64) {
-        (self.x_m, self.y_m)
+    pub fn xy(&self) -> Point2<f64> {
+        Point2::new(self.x_m, self.y_m)
     }
 
     /// Heading, rad, in `(−π, π]`.
@@ -331,9 +332,8 @@ impl Sim {
             .iter()
             .filter(|d| d.device.is_lit(t_s))
             .filter(|d| {
-                !self
-                    .scene
-                    .heat_blocked((d.device.x_m, d.device.y_m), (x_m, y_m))
+                let device = Point2::new(d.device.x_m, d.device.y_m);
+                !self.scene.heat_blocked(device, Point2::new(x_m, y_m))
             })
             .map(|d| {
                 let r = (x_m - d.device.x_m)
@@ -346,13 +346,13 @@ impl Sim {
 
     /// Centres of the devices burning at `now_ns`.
     #[must_use]
-    pub fn lit_devices(&self, now_ns: u64) -> Vec<(f64, f64)> {
+    pub fn lit_devices(&self, now_ns: u64) -> Vec<Point2<f64>> {
         let t_s = self.elapsed_s(now_ns);
         self.scene
             .devices
             .iter()
             .filter(|d| d.device.is_lit(t_s))
-            .map(|d| (d.device.x_m, d.device.y_m))
+            .map(|d| Point2::new(d.device.x_m, d.device.y_m))
             .collect()
     }
 }

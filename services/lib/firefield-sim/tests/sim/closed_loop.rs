@@ -21,7 +21,7 @@ pub struct Outcome {
     pub reached: bool,
     pub blocked: bool,
     pub time_s: f64,
-    pub trajectory: Vec<(f64, f64)>,
+    pub trajectory: Vec<Point2<f64>>,
     /// The path planned at each tick.
     pub paths: Vec<(f64, Vec<[f64; 2]>)>,
     pub max_true_flux_w_m2: f64,
@@ -43,7 +43,7 @@ pub fn run(scenario: &Scenario) -> Outcome {
     let mut sim = Sim::new(scenario, START_NS).unwrap();
     let spec = scenario.map.spec().unwrap();
     let params = scenario.field.params().unwrap();
-    let goal = scenario.goal.unwrap();
+    let goal = Point2::from(scenario.goal.unwrap());
     let mut heights = HeightGrid::new(spec);
     let mut fires = FireMap::new(FireMapParams::default());
     let mut out = Outcome {
@@ -59,12 +59,12 @@ pub fn run(scenario: &Scenario) -> Outcome {
     while t_s <= scenario.max_time_s {
         let now = at(t_s);
         sim.step(now);
-        let (x, y) = sim.xy();
-        out.trajectory.push((x, y));
+        let here = sim.xy();
+        out.trajectory.push(here);
         out.max_true_flux_w_m2 = out
             .max_true_flux_w_m2
-            .max(sim.true_heat_flux_w_m2(x, y, now));
-        if (x - goal[0]).hypot(y - goal[1]) < 0.3 && !sim.is_following() {
+            .max(sim.true_heat_flux_w_m2(here.x, here.y, now));
+        if (here.x - goal.x).hypot(here.y - goal.y) < 0.3 && !sim.is_following() {
             out.reached = true;
             break;
         }
@@ -82,13 +82,13 @@ pub fn run(scenario: &Scenario) -> Outcome {
         fires.observe(now, &observations(&perceived.detection), None);
         let field = Field::compute(
             &heights,
-            Point2::new(x, y),
+            here,
             &fires.active(),
             params,
             LineOfSight::Bresenham,
         );
         let costs = CostMap::new(spec, field.occupancy.clone(), scenario.field.beta).unwrap();
-        if let Ok(plan) = costs.plan(Point2::new(x, y), Point2::new(goal[0], goal[1])) {
+        if let Ok(plan) = costs.plan(here, goal) {
             let poses: Vec<[f64; 2]> = plan.poses(&spec).iter().map(|p| [p.x, p.y]).collect();
             sim.follow(&Path {
                 stamp_ns: now,
@@ -114,10 +114,10 @@ pub fn run(scenario: &Scenario) -> Outcome {
     out
 }
 
-fn min_distance(trajectory: &[(f64, f64)], to: (f64, f64)) -> f64 {
+fn min_distance(trajectory: &[Point2<f64>], to: Point2<f64>) -> f64 {
     trajectory
         .iter()
-        .map(|&(x, y)| (x - to.0).hypot(y - to.1))
+        .map(|p| (p.x - to.x).hypot(p.y - to.y))
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -127,7 +127,7 @@ fn builtin(name: &str) -> Outcome {
         "{name}: reached {} in {:.1} s, min distance to (0,0) {:.2} m, max true flux {:.0} W/m², fires {:?}",
         o.reached,
         o.time_s,
-        min_distance(&o.trajectory, (0.0, 0.0)),
+        min_distance(&o.trajectory, Point2::origin()),
         o.max_true_flux_w_m2,
         o.fires
     );
@@ -139,7 +139,7 @@ fn fire_off_walks_straight_over_the_device() {
     let o = builtin("fire-off");
     assert!(o.reached && !o.blocked);
     assert!(o.fires.is_empty());
-    assert!(min_distance(&o.trajectory, (0.0, 0.0)) < 0.3);
+    assert!(min_distance(&o.trajectory, Point2::origin()) < 0.3);
     assert!(o.time_s < 12.0, "{}", o.time_s);
 }
 
@@ -158,8 +158,8 @@ fn a_wide_margin_keeps_further_from_the_fire_than_a_narrow_one() {
         );
     }
     let (d_wide, d_narrow) = (
-        min_distance(&wide.trajectory, (0.0, 0.0)),
-        min_distance(&narrow.trajectory, (0.0, 0.0)),
+        min_distance(&wide.trajectory, Point2::origin()),
+        min_distance(&narrow.trajectory, Point2::origin()),
     );
     assert!(d_wide > d_narrow + 0.3, "{d_wide} {d_narrow}");
     assert!(d_narrow > 0.6, "{d_narrow}");
@@ -177,12 +177,12 @@ fn a_wide_margin_keeps_further_from_the_fire_than_a_narrow_one() {
 }
 
 /// The `y` where a path or trajectory crosses `x`, if it does.
-fn y_at(points: impl IntoIterator<Item = (f64, f64)>, x: f64) -> Option<f64> {
-    let points: Vec<(f64, f64)> = points.into_iter().collect();
+fn y_at(points: impl IntoIterator<Item = Point2<f64>>, x: f64) -> Option<f64> {
+    let points: Vec<Point2<f64>> = points.into_iter().collect();
     points
         .windows(2)
-        .find(|w| w[0].0 < x && w[1].0 >= x)
-        .map(|w| 0.5 * (w[0].1 + w[1].1))
+        .find(|w| w[0].x < x && w[1].x >= x)
+        .map(|w| 0.5 * (w[0].y + w[1].y))
 }
 
 #[test]
@@ -198,7 +198,7 @@ fn the_wall_shelters_the_path_after_ignition() {
     // y in [0.95, 1.05]), rather than around the fire at a large distance.
     let after: Vec<_> = o.paths.iter().filter(|(t, _)| *t >= 5.5).collect();
     assert!(!after.is_empty());
-    let first = after[0].1.iter().map(|q| (q[0], q[1]));
+    let first = after[0].1.iter().copied().map(Point2::from);
     let y = y_at(first, 0.0).unwrap();
     assert!((1.05..1.6).contains(&y), "{y}");
     let walked = y_at(o.trajectory.iter().copied(), 0.0).unwrap();

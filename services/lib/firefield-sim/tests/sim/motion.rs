@@ -2,6 +2,7 @@
 
 use firefield_proto::msg::Path;
 use firefield_sim::{Scenario, Sim};
+use nalgebra::Point2;
 
 use crate::common::{START_NS, at, sim};
 
@@ -26,8 +27,8 @@ fn it_walks_a_path_at_its_speed_and_stops_at_the_end() {
     sim.follow(&path(vec![[-5.0, 0.0], [0.0, 0.0], [0.0, 3.0]]));
     assert!(sim.is_following());
     sim.step(at(2.0));
-    let (x, y) = sim.xy();
-    assert!((x + 3.0).abs() < 0.02 && y.abs() < 1e-9, "({x}, {y})");
+    let p = sim.xy();
+    assert!((p.x + 3.0).abs() < 0.02 && p.y.abs() < 1e-9, "{p}");
     assert!((sim.distance_walked_m() - 2.0).abs() < 1e-9);
     assert!(sim.yaw_rad().abs() < 1e-9);
     // Steps at 20 Hz: still 1 m/s.
@@ -37,13 +38,13 @@ fn it_walks_a_path_at_its_speed_and_stops_at_the_end() {
     assert!((sim.distance_walked_m() - 4.0).abs() < 1e-6);
     // Round the corner: it cuts it a little (the carrot is 0.4 m ahead) and turns left.
     sim.step(at(6.5));
-    let (x, y) = sim.xy();
-    assert!(x.abs() < 0.2 && (1.3..2.0).contains(&y), "({x}, {y})");
+    let p = sim.xy();
+    assert!(p.x.abs() < 0.2 && (1.3..2.0).contains(&p.y), "{p}");
     assert!((sim.yaw_rad() - std::f64::consts::FRAC_PI_2).abs() < 0.3);
     sim.step(at(20.0));
     assert!(!sim.is_following());
-    let (x, y) = sim.xy();
-    assert!(x.hypot(y - 3.0) <= 0.15 + 1e-9, "({x}, {y})");
+    let p = sim.xy();
+    assert!(p.x.hypot(p.y - 3.0) <= 0.15 + 1e-9, "{p}");
     // Path length 8 m: it walked about that, and stood still once there.
     let walked = sim.distance_walked_m();
     assert!((7.5..8.1).contains(&walked), "{walked}");
@@ -64,11 +65,8 @@ fn hold_stops_it_and_a_new_path_replaces_the_old() {
     // A new path: it joins it where it stands and heads the new way.
     sim.follow(&path(vec![[-4.0, 0.0], [-4.0, -3.0]]));
     sim.step(at(7.0));
-    let (x, y) = sim.xy();
-    assert!(
-        (x + 4.0).abs() < 0.05 && (y + 2.0).abs() < 0.1,
-        "({x}, {y})"
-    );
+    let p = sim.xy();
+    assert!((p.x + 4.0).abs() < 0.05 && (p.y + 2.0).abs() < 0.1, "{p}");
     assert!(sim.yaw_rad() < -1.0);
     // An empty path holds.
     sim.follow(&path(vec![]));
@@ -97,13 +95,13 @@ fn it_walks_over_the_tray_but_not_through_a_wall() {
     sim.follow(&path(vec![[-8.0, 0.0], [0.0, 0.0], [2.0, 0.0]]));
     sim.step(at(12.0));
     assert!(!sim.is_following() && !sim.is_blocked());
-    assert!(sim.xy().0 > 1.8);
+    assert!(sim.xy().x > 1.8);
     // Straight into the wall: it stops in front of it.
     let mut sim = crate::common::sim_at("wall-approach", 0.0, 2.0, 0.0);
     sim.follow(&path(vec![[0.0, 2.0], [0.0, 0.0]]));
     sim.step(at(3.0));
     assert!(!sim.is_following() && sim.is_blocked());
-    let (_, y) = sim.xy();
+    let y = sim.xy().y;
     assert!((1.05..1.1).contains(&y), "{y}");
 }
 
@@ -113,10 +111,10 @@ fn the_robot_waits_at_its_start_until_released() {
     let mut sim = sim("wall");
     sim.follow(&path(vec![[-5.0, 1.6], [5.0, 1.6]]));
     sim.step(at(5.9));
-    assert_eq!(sim.xy(), (-5.0, 1.6));
+    assert_eq!(sim.xy(), Point2::new(-5.0, 1.6));
     sim.step(at(8.0));
     assert!(
-        (sim.xy().0 - -3.0).abs() < 0.1,
+        (sim.xy().x - -3.0).abs() < 0.1,
         "2 s of walking at 1 m/s: {:?}",
         sim.xy()
     );

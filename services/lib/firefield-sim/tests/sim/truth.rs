@@ -1,5 +1,7 @@
 //! The simulator's truth: the heat flux the robot would really receive.
 
+use nalgebra::Point2;
+
 use crate::common::{at, sim};
 
 #[test]
@@ -15,7 +17,7 @@ fn a_lit_device_gives_its_calibrated_flux_falling_with_the_inverse_square() {
     let q_max = 6400.0 * (0.45_f64 / 0.2).powi(2);
     assert!((sim.true_heat_flux_w_m2(0.0, 0.0, now) - q_max).abs() < 1e-9);
     assert!((sim.true_heat_flux_w_m2(0.1, 0.0, now) - q_max).abs() < 1e-9);
-    assert_eq!(sim.lit_devices(now), vec![(0.0, 0.0)]);
+    assert_eq!(sim.lit_devices(now), vec![Point2::origin()]);
 }
 
 #[test]
