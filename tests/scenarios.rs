@@ -147,15 +147,11 @@ fn wall_the_plan_changes_at_ignition_and_the_robot_walks_in_the_shadow() {
     // rises to where the shadow is wider, about 2.05 m from the fire, against the open-field
     // safe distance of about 1.9 m; see docs/method.md, "The wall experiment".)
     let (spec, flux) = s.heat_flux.as_ref().expect("the last heat-flux grid");
-    let along_the_wall: Vec<_> = s
-        .trajectory
-        .iter()
-        .filter(|(x, _)| x.abs() <= 2.0)
-        .collect();
+    let along_the_wall: Vec<_> = s.trajectory.iter().filter(|p| p.x.abs() <= 2.0).collect();
     assert!(!along_the_wall.is_empty(), "{:?}", s.trajectory);
-    for &&(x, y) in &along_the_wall {
-        let cell = spec.cell_of(x, y).expect("in the map");
-        assert_eq!(flux[spec.index(cell)], 0.0, "heat at ({x}, {y})");
+    for p in &along_the_wall {
+        let cell = spec.cell_of(p.x, p.y).expect("in the map");
+        assert_eq!(flux[spec.index(cell)], 0.0, "heat at {p}");
     }
     assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
 }
@@ -246,7 +242,7 @@ fn with_spot_s_footprint_every_mission_keeps_its_body_out_of_the_danger() {
                 let closest = s
                     .trajectory
                     .iter()
-                    .map(|&(x, y)| (x - f.x_m).hypot(y - f.y_m))
+                    .map(|p| (p.x - f.x_m).hypot(p.y - f.y_m))
                     .fold(f64::INFINITY, f64::min);
                 assert!(
                     closest > f.safe_distance_m + 0.6 - 0.3,

@@ -12,6 +12,7 @@ use firefield_nodes::perception::PerceptionParams;
 use firefield_proto::keys::topic;
 use firefield_proto::msg::{Fires, Path, PlanState, Status};
 use firefield_sim::Scenario;
+use nalgebra::Point2;
 use serde::Serialize;
 
 use crate::robot::{Pace, SimOptions, TrajectorySample, run_perception, run_sim};
@@ -110,9 +111,9 @@ pub struct DemoSummary {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub robots: Vec<crate::fleet_demo::RobotSummary>,
     #[serde(skip)]
-    pub trajectory: Vec<(f64, f64)>,
+    pub trajectory: Vec<Point2<f64>>,
     #[serde(skip)]
-    pub last_path: Vec<(f64, f64)>,
+    pub last_path: Vec<Point2<f64>>,
     #[serde(skip)]
     pub occupancy: Option<(GridSpec, Vec<f32>)>,
     #[serde(skip)]
@@ -143,7 +144,7 @@ pub(crate) struct Observer {
     last_occupancy: Option<(GridSpec, Vec<f32>)>,
     final_state: Option<PlanState>,
     path_count: usize,
-    last_path: Vec<(f64, f64)>,
+    last_path: Vec<Point2<f64>>,
 }
 
 impl Observer {
@@ -199,7 +200,7 @@ impl Observer {
                 Some(p) = self.paths.recv() => {
                     if goal_id.is_none_or(|g| g == p.goal_id) {
                         self.path_count += 1;
-                        self.last_path = p.poses.iter().map(|q| (q[0], q[1])).collect();
+                        self.last_path = p.poses.iter().copied().map(Point2::from).collect();
                     }
                 }
                 Some(g) = self.fluxes.recv() => self.on_heat_flux(&g),
@@ -634,7 +635,7 @@ pub(crate) fn summarise(
             })
             .unwrap_or_default(),
         robots: Vec::new(),
-        trajectory: samples.iter().map(|s| (s.x_m, s.y_m)).collect(),
+        trajectory: samples.iter().map(|s| Point2::new(s.x_m, s.y_m)).collect(),
         last_path,
         occupancy,
         heat_flux: flux.as_ref().map(|g| g.value.clone()),

@@ -264,32 +264,32 @@ impl Face {
         let (caution, q_danger) = danger(self.fires.as_ref());
         let checked = convert::goal_position(&received.msg, &self.map_frame)
             .map_err(|e| Refusal::Frame(e.to_string()))
-            .and_then(|(x, y)| {
+            .and_then(|p| {
                 check_goal(
                     self.grid.as_ref(),
                     self.heat.as_ref(),
                     caution,
                     q_danger,
-                    x,
-                    y,
+                    p.x,
+                    p.y,
                 )
-                .map(|()| (x, y))
+                .map(|()| p)
                 .map_err(Refusal::Map)
             });
         let header = Header::map(self.clock.now_ns(), &self.robot);
         match checked {
-            Ok((x_m, y_m)) => {
+            Ok(goal_m) => {
                 let goal = Goal {
                     stamp_ns: header.stamp_ns,
                     frame_id: header.frame_id,
                     robot_id: header.robot_id,
                     goal_id: goal_id.clone(),
-                    x_m,
-                    y_m,
+                    x_m: goal_m.x,
+                    y_m: goal_m.y,
                 };
                 plan.goals.put(&goal).await?;
                 self.counts.goals_sent += 1;
-                tracing::info!(goal = %goal_id, x_m, y_m, "goal from {}", received.key);
+                tracing::info!(goal = %goal_id, x_m = goal.x_m, y_m = goal.y_m, "goal from {}", received.key);
             }
             Err(refusal) => {
                 self.counts.goals_refused += 1;

@@ -456,15 +456,10 @@ pub fn demo(a: &DemoArgs) -> Result<Outcome> {
                     extent_m: None,
                 })
                 .collect();
-            let trajectory: Vec<Point2<f64>> = summary
-                .trajectory
-                .iter()
-                .map(|&(x, y)| Point2::new(x, y))
-                .collect();
             let title = format!("firefield demo: {}", summary.scenario);
             let layers = MapLayers {
-                path: &trajectory,
-                start: trajectory.first().copied(),
+                path: &summary.trajectory,
+                start: summary.trajectory.first().copied(),
                 goal: scenario.goal.map(Point2::from),
                 robot: None,
                 title: Some(&title),

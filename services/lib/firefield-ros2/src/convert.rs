@@ -3,6 +3,7 @@
 //! `nav_msgs/Path`, and RViz2's `/goal_pose` as a goal.
 
 use firefield_proto::msg::{self as ff, GridEncoding, OCCUPANCY_LETHAL, OCCUPANCY_UNKNOWN};
+use nalgebra::Point2;
 
 use crate::msg::builtin_interfaces::{Duration, Time};
 use crate::msg::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
@@ -277,8 +278,8 @@ pub fn yaw_of(q: &Quaternion) -> Option<f64> {
     Some((2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)))
 }
 
-/// Where an RViz2 "2D Goal Pose" points, if it is in `map_frame`: `(x, y)` in metres.
-pub fn goal_position(goal: &PoseStamped, map_frame: &str) -> Result<(f64, f64), ConvertError> {
+/// Where an RViz2 "2D Goal Pose" points, if it is in `map_frame`, in metres.
+pub fn goal_position(goal: &PoseStamped, map_frame: &str) -> Result<Point2<f64>, ConvertError> {
     if goal.header.frame_id.trim_start_matches('/') != map_frame {
         return Err(ConvertError::Invalid(format!(
             "goal in frame {:?}: goals are taken in the map frame {map_frame:?}",
@@ -292,7 +293,7 @@ pub fn goal_position(goal: &PoseStamped, map_frame: &str) -> Result<(f64, f64), 
             p.x, p.y
         )));
     }
-    Ok((p.x, p.y))
+    Ok(Point2::new(p.x, p.y))
 }
 
 #[cfg(test)]
@@ -328,7 +329,7 @@ mod tests {
         let mut goal = PoseStamped::default();
         goal.header.frame_id = "/map".into();
         goal.pose.position.x = 2.0;
-        assert_eq!(goal_position(&goal, "map"), Ok((2.0, 0.0)));
+        assert_eq!(goal_position(&goal, "map"), Ok(Point2::new(2.0, 0.0)));
         goal.header.frame_id = "odom".into();
         assert!(
             goal_position(&goal, "map")

@@ -168,7 +168,7 @@ impl BagPipeline {
                     return Ok((Vec::new(), Vec::new()));
                 };
                 match convert::goal_position(&pose, &self.config.map_frame) {
-                    Ok((x, y)) => return self.goal(x, y, m.log_time_ns),
+                    Ok(goal_m) => return self.goal(goal_m.x, goal_m.y, m.log_time_ns),
                     Err(e) => {
                         self.drop_for("goal_refused");
                         tracing::warn!(topic = %m.topic, "goal dropped: {e}");
