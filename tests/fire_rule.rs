@@ -18,7 +18,7 @@ use firefield_io::{PlyCloud, PlyFormat, Precision, write_ply};
 use firefield_nodes::field::FieldNode;
 use firefield_proto::RobotId;
 use firefield_proto::msg::{HotCluster, HotClusters, MAP_FRAME};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 fn write_cloud(path: &Path, points: &[[f64; 3]], temperature: Option<&[f64]>) {
     let pts: Vec<Point3<f64>> = points
@@ -45,12 +45,16 @@ fn flat_lidar(dir: &Path) -> PathBuf {
     path
 }
 
-/// A grid of `nx × ny` hot points from `(x0, y0)`, `step_m` apart, at heights 0.2–0.4 m.
-fn grid(pts: &mut Vec<[f64; 3]>, (x0, y0): (f64, f64), (nx, ny): (u32, u32), step_m: f64) {
+/// A grid of `nx × ny` hot points from `corner`, `step_m` apart, at heights 0.2–0.4 m.
+fn grid(pts: &mut Vec<[f64; 3]>, corner: Point2<f64>, (nx, ny): (u32, u32), step_m: f64) {
     for i in 0..nx {
         for j in 0..ny {
             let z = 0.2 + 0.2 * f64::from((i + j) % 2);
-            pts.push([x0 + step_m * f64::from(i), y0 + step_m * f64::from(j), z]);
+            let (x, y) = (
+                corner.x + step_m * f64::from(i),
+                corner.y + step_m * f64::from(j),
+            );
+            pts.push([x, y, z]);
         }
     }
 }
@@ -71,7 +75,7 @@ fn two_fires_and_noise(dir: &Path) -> PathBuf {
         }
     }
     hot.extend(a);
-    grid(&mut hot, (2.53, 2.53), (5, 5), 0.05);
+    grid(&mut hot, Point2::new(2.53, 2.53), (5, 5), 0.05);
     for k in 0..3 {
         hot.push([2.5 + 0.2 * f64::from(k), -2.5, 0.5]);
     }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 use firefield_io::{PlyCloud, PlyFormat, Precision, write_ply};
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3};
 
 fn write_cloud(path: &Path, points: &[[f64; 3]], temperature: Option<f64>) {
     let pts: Vec<Point3<f64>> = points
@@ -36,9 +36,10 @@ fn floor() -> Vec<[f64; 3]> {
     pts
 }
 
-/// The surface of an axis-aligned box `[x0, x1] × [y0, y1] × [0, z1]`: its top and four sides,
-/// a point every 5 cm (what a LiDAR and a fused thermal camera see of it from all around).
-fn box_surface((x0, y0): (f64, f64), (x1, y1): (f64, f64), z1: f64) -> Vec<[f64; 3]> {
+/// The surface of an axis-aligned box `[lo.x, hi.x] × [lo.y, hi.y] × [0, z1]`: its top and four
+/// sides, a point every 5 cm (what a LiDAR and a fused thermal camera see of it from all around).
+fn box_surface(lo: Point2<f64>, hi: Point2<f64>, z1: f64) -> Vec<[f64; 3]> {
+    let (x0, y0, x1, y1) = (lo.x, lo.y, hi.x, hi.y);
     let steps = |a: f64, b: f64| {
         let n = ((b - a) / 0.05).round() as usize;
         (0..=n).map(move |k| a + (b - a) * k as f64 / n as f64)
@@ -109,7 +110,7 @@ fn open_flux(s: &serde_json::Value, x: f64, y: f64) -> f64 {
 fn a_burning_box_heats_what_stands_beside_it() {
     let dir = tempfile::tempdir().unwrap();
     // A burning 1 × 1 × 1 m box at the origin: it is the fire, and it is an obstacle.
-    let object = box_surface((-0.5, -0.5), (0.5, 0.5), 1.0);
+    let object = box_surface(Point2::new(-0.5, -0.5), Point2::new(0.5, 0.5), 1.0);
     let (s, flux) = field_of(dir.path(), &object, &object);
     assert_eq!(s["fires"].as_array().unwrap().len(), 1);
     assert!(
@@ -141,7 +142,7 @@ fn a_burning_box_heats_what_stands_beside_it() {
 fn a_burning_car_heats_what_stands_beside_it() {
     let dir = tempfile::tempdir().unwrap();
     // 4 × 2 × 1.5 m.
-    let car = box_surface((-2.0, -1.0), (2.0, 1.0), 1.5);
+    let car = box_surface(Point2::new(-2.0, -1.0), Point2::new(2.0, 1.0), 1.5);
     let (s, flux) = field_of(dir.path(), &car, &car);
     for (x, y) in [(2.3, 0.0), (0.0, 1.3), (-1.5, -1.4), (3.5, 2.0)] {
         let want = open_flux(&s, x, y);
@@ -158,9 +159,9 @@ fn a_burning_car_heats_what_stands_beside_it() {
 #[test]
 fn a_wall_beyond_a_burning_box_still_shades_its_heat() {
     let dir = tempfile::tempdir().unwrap();
-    let object = box_surface((-0.5, -0.5), (0.5, 0.5), 1.0);
+    let object = box_surface(Point2::new(-0.5, -0.5), Point2::new(0.5, 0.5), 1.0);
     // A 1.5 m wall 2 m east of the box, 4 m long, 20 cm thick.
-    let wall = box_surface((2.0, -2.0), (2.2, 2.0), 1.5);
+    let wall = box_surface(Point2::new(2.0, -2.0), Point2::new(2.2, 2.0), 1.5);
     let mut solid = object.clone();
     solid.extend_from_slice(&wall);
     let (s, flux) = field_of(dir.path(), &solid, &object);
@@ -295,7 +296,7 @@ fn an_escape_never_goes_through_a_wall() {
     let dir = tempfile::tempdir().unwrap();
     // A 1.5 m wall right behind the robot, from y = −2 to 2: the shade beyond it is the
     // nearest cool place, and only a way through the wall reaches it at once.
-    let wall = box_surface((-1.45, -2.0), (-1.3, 2.0), 1.5);
+    let wall = box_surface(Point2::new(-1.45, -2.0), Point2::new(-1.3, 2.0), 1.5);
     let field = fire_field(dir.path(), &wall);
     let p = plan(&field, "-1.15,0", "-3,0", true).assert_ok().json();
     assert_eq!(p["escape"], true);

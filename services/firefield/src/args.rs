@@ -1,5 +1,7 @@
 //! Value parsers for the command line: comma-separated tuples of finite numbers.
 
+use nalgebra::Point2;
+
 /// Parses `N` comma-separated finite numbers, e.g. `"-5,0"` or `"0.04,-0.015,0.01,0,0,0,1"`.
 fn finite_tuple<const N: usize>(s: &str) -> Result<[f64; N], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
@@ -58,8 +60,8 @@ pub fn at_least_one(s: &str) -> Result<usize, String> {
 }
 
 /// `X,Y` in metres.
-pub fn xy(s: &str) -> Result<(f64, f64), String> {
-    finite_tuple::<2>(s).map(|[x, y]| (x, y))
+pub fn xy(s: &str) -> Result<Point2<f64>, String> {
+    finite_tuple::<2>(s).map(Point2::from)
 }
 
 /// `X,Y,Z` in metres.
@@ -103,8 +105,8 @@ mod tests {
 
     #[test]
     fn tuples_parse_and_refuse_bad_numbers() {
-        assert_eq!(xy("-5,0.5"), Ok((-5.0, 0.5)));
-        assert_eq!(xy(" 1 , 2 "), Ok((1.0, 2.0)));
+        assert_eq!(xy("-5,0.5"), Ok(Point2::new(-5.0, 0.5)));
+        assert_eq!(xy(" 1 , 2 "), Ok(Point2::new(1.0, 2.0)));
         assert!(xy("1").unwrap_err().contains("expected 2"));
         assert!(xy("1,nan").unwrap_err().contains("not a finite number"));
         assert!(xy("1,inf").is_err());

@@ -167,7 +167,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
     files::write(
         &a.out.join("plan.json"),
         &serde_json::to_vec_pretty(&serde_json::json!({
-            "status": "ok", "start": start_xy, "goal": goal_xy, "cells": plan.cells, "poses": poses_xy,
+            "status": "ok", "start": start_xy, "goal": goal_xy,
+            "cells": plan.cells, "poses": poses_xy,
             "cost": plan.cost, "length_m": plan.length_m,
             "max_heat_flux_w_m2": exposure.max_heat_flux_w_m2, "heat_dose_j_m2": exposure.heat_dose_j_m2,
         }))?,

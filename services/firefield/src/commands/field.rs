@@ -44,7 +44,7 @@ pub struct Args {
     lidar_origins: Vec<(f64, f64, f64)>,
     /// Robot position X,Y: the local ground is taken within 10 m of it.
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    robot: (f64, f64),
+    robot: Point2<f64>,
     /// A fire X,Y,RADIUS_M: a hemisphere of that radius (repeatable).
     #[arg(long = "fire", value_name = "X,Y,RADIUS_M", value_parser = args::xy_positive, allow_hyphen_values = true)]
     fires: Vec<(f64, f64, f64)>,
@@ -85,7 +85,7 @@ pub struct Args {
     /// Map coordinates X,Y of the outer corner of cell (0, 0); by default the map is centred on
     /// (0, 0).
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    origin: Option<(f64, f64)>,
+    origin: Option<Point2<f64>>,
     /// How radiation is occluded: the paper's per-cell Bresenham rays; `linear`, the same cells
     /// found by shadow casting in time linear in the map; `auto`, Bresenham below 1 000 000
     /// cells and linear from there (where the rays' cost grows with cells × width); or `none`.
@@ -182,6 +182,7 @@ struct DetectionSummary {
 #[derive(Debug, Serialize, Deserialize)]
 pub struct Summary {
     pub grid: GridSummary,
+    /// `(x, y)`, not a point: `[x, y]` in field.json.
     pub robot: (f64, f64),
     /// Local ground height, or null when nothing was observed within 10 m of the robot.
     pub ground_height_m: Option<f64>,
@@ -246,8 +247,7 @@ fn ground_mode(a: &Args) -> Result<GroundMode> {
 }
 
 pub fn run(a: &Args) -> Result<Outcome> {
-    let origin = a.origin.map(|(x, y)| Point2::new(x, y));
-    let spec = GridSpec::square(a.size_m, a.resolution_m, origin)?;
+    let spec = GridSpec::square(a.size_m, a.resolution_m, a.origin)?;
     let ground = ground_mode(a)?;
     if !a.lidar_origins.is_empty() && a.lidar_origins.len() != a.lidar.len() {
         anyhow::bail!(
@@ -284,13 +284,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
     };
     let models: Vec<Fire> = fires.iter().map(|(f, _)| *f).collect();
     let field = timing.time("field", || {
-        Field::compute(
-            &heights,
-            Point2::new(a.robot.0, a.robot.1),
-            &models,
-            params,
-            mode,
-        )
+        Field::compute(&heights, a.robot, &models, params, mode)
     });
 
     write_grids(&a.out, &spec, &heights, &field)?;
@@ -302,7 +296,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             origin_x_m: spec.origin_x_m(),
             origin_y_m: spec.origin_y_m(),
         },
-        robot: a.robot,
+        robot: (a.robot.x, a.robot.y),
         ground_height_m: field.ground_m,
         ground_mode: ground.name().to_owned(),
         max_obstacle_height_m: ground.max_obstacle_height_m(),

@@ -25,13 +25,13 @@ pub struct Args {
     resolution_m: f64,
     /// Map coordinates X,Y of the outer corner of cell (0, 0).
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    origin: (f64, f64),
+    origin: Point2<f64>,
     /// Start X,Y in the map frame.
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    start: (f64, f64),
+    start: Point2<f64>,
     /// Goal X,Y in the map frame.
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    goal: (f64, f64),
+    goal: Point2<f64>,
     /// Weight β of the occupancy in the cost C = 1 + β·O.
     #[arg(long, default_value_t = DEFAULT_BETA, value_parser = args::non_negative)]
     beta: f64,
@@ -58,6 +58,7 @@ struct Summary {
     status: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
     message: Option<String>,
+    /// Positions are `(x, y)` here, not points: `[x, y]` in the JSON.
     start: (f64, f64),
     goal: (f64, f64),
     start_cell: Option<Cell>,
@@ -105,7 +106,7 @@ fn same_shape(
 
 pub fn run(a: &Args) -> Result<Outcome> {
     let (rows, cols, array) = files::read_grid_npy(&a.occupancy)?;
-    let spec = GridSpec::new(cols, rows, a.resolution_m, a.origin.0, a.origin.1)?;
+    let spec = GridSpec::new(cols, rows, a.resolution_m, a.origin.x, a.origin.y)?;
     let occupancy: Vec<f32> = match &array.data {
         NpyData::U8(v) => v
             .iter()
@@ -142,10 +143,10 @@ pub fn run(a: &Args) -> Result<Outcome> {
     let mut summary = Summary {
         status: "ok",
         message: None,
-        start: a.start,
-        goal: a.goal,
-        start_cell: spec.cell_of(a.start.0, a.start.1),
-        goal_cell: spec.cell_of(a.goal.0, a.goal.1),
+        start: (a.start.x, a.start.y),
+        goal: (a.goal.x, a.goal.y),
+        start_cell: spec.cell_of(a.start.x, a.start.y),
+        goal_cell: spec.cell_of(a.goal.x, a.goal.y),
         beta: a.beta,
         cells: Vec::new(),
         poses: Vec::new(),
@@ -161,11 +162,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
         heat_dose_j_m2: None,
         timing_ms: Timing::default(),
     };
-    let (start, goal) = (
-        Point2::new(a.start.0, a.start.1),
-        Point2::new(a.goal.0, a.goal.1),
-    );
-    let planned = timing.time("astar", || map.plan(start, goal));
+    let planned = timing.time("astar", || map.plan(a.start, a.goal));
     match planned {
         Ok(plan) => {
             summary.status = if plan.escape { "start_in_hazard" } else { "ok" };

@@ -21,10 +21,10 @@ pub struct Args {
     plan: Option<PathBuf>,
     /// Start X,Y to mark (default: the plan's start, else the field's robot).
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    start: Option<(f64, f64)>,
+    start: Option<Point2<f64>>,
     /// Goal X,Y to mark (default: the plan's goal).
     #[arg(long, value_name = "X,Y", value_parser = args::xy, allow_hyphen_values = true)]
-    goal: Option<(f64, f64)>,
+    goal: Option<Point2<f64>>,
     /// Pixels per grid cell (default: about 800 pixels across).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     px_per_cell: Option<u32>,
@@ -39,6 +39,7 @@ pub struct Args {
     json: bool,
 }
 
+/// The plan's positions as its JSON has them, `[x, y]` arrays.
 #[derive(Debug, Deserialize)]
 struct PlanFile {
     #[serde(default)]
@@ -95,13 +96,11 @@ pub fn run(a: &Args) -> Result<crate::output::Outcome> {
         .map_or_else(Vec::new, |p| p.poses.iter().copied().map(point).collect());
     let start = a
         .start
-        .or_else(|| plan.as_ref().and_then(|p| p.start))
-        .or(Some(summary.robot))
-        .map(point);
+        .or_else(|| plan.as_ref().and_then(|p| p.start).map(point))
+        .or(Some(point(summary.robot)));
     let goal = a
         .goal
-        .or_else(|| plan.as_ref().and_then(|p| p.goal))
-        .map(point);
+        .or_else(|| plan.as_ref().and_then(|p| p.goal).map(point));
     let px = a.px_per_cell.unwrap_or_else(|| default_px_per_cell(&spec));
     let layers = MapLayers {
         spec,

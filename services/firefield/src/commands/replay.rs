@@ -23,6 +23,7 @@ use firefield_proto::RobotId;
 use firefield_proto::keys::{self, Topic, topic};
 use firefield_proto::msg::Grid;
 use firefield_record::{McapWriter, Recorded, foxglove};
+use nalgebra::Point2;
 
 use super::services::NetArgs;
 use crate::output::Outcome;
@@ -55,7 +56,7 @@ pub struct ReplayArgs {
     /// A rosbag2 bag: a goal X,Y (map frame) for the planner from the bag's start (beside any
     /// `/goal_pose` in it).
     #[arg(long, value_name = "X,Y", value_parser = crate::args::xy, allow_hyphen_values = true)]
-    goal: Option<(f64, f64)>,
+    goal: Option<Point2<f64>>,
     /// A rosbag2 bag: the side of the square map, m (a firefield recording carries its map).
     #[arg(long, default_value_t = 20.0, value_parser = crate::args::positive)]
     size_m: f64,
@@ -65,7 +66,7 @@ pub struct ReplayArgs {
     /// A rosbag2 bag: map coordinates X,Y of the outer corner of cell (0, 0); by default the
     /// map is centred on the origin of the map frame.
     #[arg(long, value_name = "X,Y", value_parser = crate::args::xy, allow_hyphen_values = true)]
-    origin: Option<(f64, f64)>,
+    origin: Option<Point2<f64>>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -313,7 +314,9 @@ fn run_bag(a: &ReplayArgs, speed: Option<f64>) -> Result<Outcome> {
         Some(path) => firefield_ros2::config::Ros2Config::load(path)?,
         None => firefield_ros2::config::Ros2Config::default(),
     };
-    let (ox, oy) = a.origin.unwrap_or((-0.5 * a.size_m, -0.5 * a.size_m));
+    let origin = a
+        .origin
+        .unwrap_or(Point2::new(-0.5 * a.size_m, -0.5 * a.size_m));
     let cells = (a.size_m / a.resolution_m).round();
     if !(1.0..=20_000.0).contains(&cells) {
         bail!(
@@ -322,7 +325,13 @@ fn run_bag(a: &ReplayArgs, speed: Option<f64>) -> Result<Outcome> {
             a.resolution_m
         );
     }
-    let spec = GridSpec::new(cells as usize, cells as usize, a.resolution_m, ox, oy)?;
+    let spec = GridSpec::new(
+        cells as usize,
+        cells as usize,
+        a.resolution_m,
+        origin.x,
+        origin.y,
+    )?;
     let bus_config = a.net.config("spot1")?;
     let robot = bus_config.robot_id.clone();
     let runtime = tokio::runtime::Builder::new_multi_thread()

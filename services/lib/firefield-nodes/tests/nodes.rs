@@ -598,10 +598,10 @@ fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
     );
     assert!(walls.iter().all(|&b| b == 0 || b == 254));
     let spec = spec();
-    let start = (0.05, 0.75);
+    let start = Point2::new(0.05, 0.75);
     let cell = |x: f64, y: f64| spec.index(spec.cell_of(x, y).unwrap());
     assert_eq!(
-        occ.occupancy_u8().unwrap()[cell(start.0, start.1)],
+        occ.occupancy_u8().unwrap()[cell(start.x, start.y)],
         254,
         "in the hazard"
     );
@@ -610,7 +610,7 @@ fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
     let mut blind = PlannerNode::new(robot());
     blind.on_heat_flux(&flux).unwrap();
     blind.on_occupancy(1, &occ).unwrap();
-    blind.on_pose(1, &pose(start.0, start.1));
+    blind.on_pose(1, &pose(start.x, start.y));
     let status = blind.on_goal(2, goal(0.05, 3.0)).status.unwrap();
     assert_eq!(status.state, PlanState::NoPath);
     assert!(
@@ -623,7 +623,7 @@ fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
     p.on_heat_flux(&flux).unwrap();
     p.on_obstacles(&obstacles).unwrap();
     p.on_occupancy(1, &occ).unwrap();
-    p.on_pose(1, &pose(start.0, start.1));
+    p.on_pose(1, &pose(start.x, start.y));
     let out = p.on_goal(2, goal(0.05, 3.0));
     assert_eq!(out.status.unwrap().state, PlanState::StartInHazard);
     let path = out.path.expect("an escape");
@@ -647,7 +647,7 @@ fn an_escape_from_between_a_fire_and_a_wall_goes_around_the_wall() {
         .map(|p| p[0].hypot(p[1]))
         .fold(f64::INFINITY, f64::min);
     assert!(nearest >= 0.74, "{nearest} m from the fire");
-    assert!(path.max_heat_flux_w_m2 <= f64::from(q[cell(start.0, start.1)]) * 1.0001);
+    assert!(path.max_heat_flux_w_m2 <= f64::from(q[cell(start.x, start.y)]) * 1.0001);
 }
 
 /// A scan taken from a LiDAR at `origin`: the floor of the whole map every 0.1 m, and `extra`.

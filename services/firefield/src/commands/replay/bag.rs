@@ -23,6 +23,7 @@ use firefield_ros2::msg::geometry_msgs::PoseStamped;
 use firefield_ros2::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use firefield_ros2::msg::tf2_msgs::TFMessage;
 use firefield_ros2::msg::{self, RosMessage};
+use nalgebra::Point2;
 
 use super::{Raw, ReplayArgs, ReplayStats, progress_bar, rerun};
 
@@ -168,7 +169,7 @@ impl BagPipeline {
                     return Ok((Vec::new(), Vec::new()));
                 };
                 match convert::goal_position(&pose, &self.config.map_frame) {
-                    Ok(goal_m) => return self.goal(goal_m.x, goal_m.y, m.log_time_ns),
+                    Ok(goal_m) => return self.goal(goal_m, m.log_time_ns),
                     Err(e) => {
                         self.drop_for("goal_refused");
                         tracing::warn!(topic = %m.topic, "goal dropped: {e}");
@@ -228,8 +229,7 @@ impl BagPipeline {
     /// A goal for the planner at `now_ns` (from the bag's `/goal_pose`, or `--goal`).
     pub fn goal(
         &mut self,
-        x_m: f64,
-        y_m: f64,
+        goal_m: Point2<f64>,
         now_ns: u64,
     ) -> Result<(Vec<KeyedPayload>, Vec<KeyedPayload>), firefield_proto::ProtoError> {
         self.goal_seq += 1;
@@ -238,8 +238,8 @@ impl BagPipeline {
             frame_id: MAP_FRAME.to_owned(),
             robot_id: self.robot.to_string(),
             goal_id: format!("bag-{}", self.goal_seq),
-            x_m,
-            y_m,
+            x_m: goal_m.x,
+            y_m: goal_m.y,
         };
         self.stats.goals += 1;
         let inputs = vec![(Topic::Goal, firefield_proto::encode(&goal)?)];
@@ -322,8 +322,8 @@ pub(super) async fn replay_bag(
         }
         let mut batches = Vec::new();
         if stats.published == 0 {
-            if let Some((x, y)) = a.goal {
-                batches.push(pipeline.goal(x, y, m.log_time_ns)?);
+            if let Some(goal_m) = a.goal {
+                batches.push(pipeline.goal(goal_m, m.log_time_ns)?);
             }
         }
         batches.push(
