@@ -4,7 +4,7 @@
 //! [`IncrementalField`]: a LiDAR scan or a fire change costs what it changes, and the result
 //! is [`Field::compute`]'s on the same inputs, bit for bit. Outputs are produced only when they
 //! differ from the last ones; the wire grids are patched in place where the field may have
-//! changed (see [`crate::grids`]), each output with the window of its changed cells.
+//! changed (see [`crate::wire_grid`]), each output with the window of its changed cells.
 
 use firefield_core::detect::{Cluster, FireRule};
 use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
@@ -25,74 +25,16 @@ use nalgebra::{Point2, Point3, Vector3};
 
 use crate::NodeError;
 use crate::convert::{camera, isometry, wire_spec};
-use crate::sequence::{Cadence, Sequenced};
-use crate::wire_grid::{GridChange, WireGrid};
+use crate::sequence::Sequenced;
+use crate::wire_grid::WireGrid;
 
 /// The field node's default minimum cluster size of a fire: [`FireRule::default`]'s (see
 /// [`firefield_core::detect::DEFAULT_MIN_FIRE_POINTS`] for why).
 pub use firefield_core::detect::DEFAULT_MIN_FIRE_POINTS;
 
-/// What the field node publishes after an update; `None` where nothing changed. The grids are
-/// the node's own, patched by its next update (snapshot one to keep it).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct FieldOutput {
-    pub occupancy: Option<GridChange>,
-    pub heat_flux: Option<GridChange>,
-    /// The geometric obstacles (`field/obstacles`): what an escape must never enter.
-    pub obstacles: Option<GridChange>,
-    pub fires: Option<Fires>,
-}
+mod messages;
 
-/// An input of the field node. The field service and `firefield replay --run-edge` hand the
-/// node its inputs one at a time in the order of a [`Sequencer`] (see [`Sequenced::sequencer`]),
-/// each at its own stamp, so that the same inputs give the same outputs however they arrived.
-#[derive(Debug, Clone)]
-pub enum FieldInput {
-    Config(FieldConfig),
-    OperatorFire(OperatorFire),
-    Pose(Pose),
-    Lidar(PointCloud),
-    HotClusters(HotClusters),
-    /// The fleet's fires this robot does not report itself (`field/fleet_fires`).
-    FleetFires(FleetFires),
-}
-
-impl Sequenced for FieldInput {
-    /// The streams in rank order (at equal stamps: config, operator fires, pose, LiDAR, hot
-    /// clusters, the fleet's fires): the robot's pose and sensors and perception's clusters are
-    /// periodic, the operator's commands and the fleet's map sporadic.
-    const CADENCE: &'static [Cadence] = &[
-        Cadence::Sporadic,
-        Cadence::Sporadic,
-        Cadence::Periodic,
-        Cadence::Periodic,
-        Cadence::Periodic,
-        Cadence::Sporadic,
-    ];
-    const CAPACITY: usize = 512;
-
-    fn stream(&self) -> usize {
-        match self {
-            Self::Config(_) => 0,
-            Self::OperatorFire(_) => 1,
-            Self::Pose(_) => 2,
-            Self::Lidar(_) => 3,
-            Self::HotClusters(_) => 4,
-            Self::FleetFires(_) => 5,
-        }
-    }
-
-    fn stamp_ns(&self) -> u64 {
-        match self {
-            Self::Config(m) => m.stamp_ns,
-            Self::OperatorFire(m) => m.stamp_ns,
-            Self::Pose(m) => m.stamp_ns,
-            Self::Lidar(m) => m.stamp_ns,
-            Self::HotClusters(m) => m.stamp_ns,
-            Self::FleetFires(m) => m.stamp_ns,
-        }
-    }
-}
+pub use messages::{FieldInput, FieldOutput};
 
 /// The field node's ground step ([`FieldParams::with_ground_step_m`]): its local ground is rounded
 /// to the centimetre, so that the micrometres by which the floor's 20th percentile moves with
@@ -622,71 +564,4 @@ impl Sees for EdgeView<'_> {
 }
 
 #[cfg(test)]
-mod tests {
-    use firefield_core::fire::Fire;
-
-    use super::*;
-
-    /// A cluster of `n` points with a 2·`half_m` square footprint centred on `(x, 0)`, 0.2 m
-    /// tall.
-    fn cluster(id: u32, x: f64, n: u32, half_m: f64) -> msg::HotCluster {
-        msg::HotCluster {
-            id,
-            n_points: n,
-            centroid: [x, 0.0, 0.3],
-            min: [x - half_m, -half_m, 0.2],
-            max: [x + half_m, half_m, 0.4],
-            max_temperature_k: 465.65,
-        }
-    }
-
-    /// The fires the node models after one frame of `clusters` under `rule` (the default
-    /// without).
-    fn observed(rule: Option<FireRule>, clusters: Vec<msg::HotCluster>) -> Vec<Fire> {
-        let spec = GridSpec::square(20.0, 0.1, None).unwrap();
-        let mut node = FieldNode::new(RobotId::new("spot1").unwrap(), spec, FieldParams::default());
-        if let Some(rule) = rule {
-            node = node.with_fire_rule(rule);
-        }
-        let msg = HotClusters {
-            stamp_ns: 1,
-            frame_id: msg::MAP_FRAME.to_owned(),
-            robot_id: "spot1".to_owned(),
-            fire: Some(0),
-            n_hot: clusters.iter().map(|c| c.n_points).sum(),
-            clusters,
-            view: None,
-        };
-        node.on_hot_clusters(1, &msg).unwrap();
-        node.fire_map().active()
-    }
-
-    fn xs(fires: &[Fire]) -> Vec<f64> {
-        fires.iter().map(|f| f.x_m).collect()
-    }
-
-    #[test]
-    fn every_cluster_that_passes_the_rule_is_observed_as_a_fire() {
-        let frame = || {
-            vec![
-                cluster(0, -6.0, 400, 0.3),
-                cluster(1, -2.0, 20, 0.1),
-                cluster(2, 2.0, 19, 0.3),
-                cluster(3, 6.0, 3, 0.3),
-            ]
-        };
-        // The default rule: at least 20 points, whatever the size; not only the largest.
-        assert_eq!(xs(&observed(None, frame())), [-6.0, -2.0]);
-        // Another rule: fewer points, and a radius floor that leaves out the small fire
-        // (R = √(0.2² + 0.2²) / 2 ≈ 0.14 m; the others ≈ 0.42 m).
-        let rule = FireRule::new(3, 0.2).unwrap();
-        assert_eq!(xs(&observed(Some(rule), frame())), [-6.0, 2.0, 6.0]);
-    }
-
-    #[test]
-    fn an_observed_fire_is_the_cluster_as_detection_fits_it() {
-        let c = cluster(0, 1.0, 50, 0.25);
-        let fit = Cluster::from_box(0, 50, c.centroid, c.min, c.max, c.max_temperature_k);
-        assert_eq!(observed(None, vec![c]), [fit.fire()]);
-    }
-}
+mod tests;

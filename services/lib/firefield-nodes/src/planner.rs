@@ -26,7 +26,7 @@ pub struct PlannerOutput {
     pub status: Option<Status>,
 }
 
-/// An input of the planner node, handed to it one at a time in the order of a [`Sequencer`]
+/// An input of the planner node, handed to it one at a time in the order of a [`Sequencer`](crate::sequence::Sequencer)
 /// (see [`Sequenced::sequencer`]) and at its own stamp, as the field's are: a grid is planned
 /// from the robot's pose at the grid's stamp, however the two arrived.
 #[derive(Debug, Clone)]

@@ -6,7 +6,7 @@
 //! is everything that makes the service's outputs: the order of the inputs (a [`Sequencer`],
 //! each input held at most `max_hold_ns` after it arrived), the field's catch-up when it is
 //! behind (more than `merge_above` inputs due at one step fold into one update), the encoding
-//! of each grid in full or as a windowed update (one [`WindowEncoder`] per grid), the periodic
+//! of each grid in full or as a windowed update (one [`WindowEncoder`](firefield_proto::updates::WindowEncoder) per grid), the periodic
 //! republish of the unchanged outputs (a grid in full within its byte budget, its heartbeat
 //! otherwise), and the planner's refresh of its path and its judgement of a field gone silent.
 //! All of it runs on `now` as the caller gives it (virtual time), never on a clock of its own.
