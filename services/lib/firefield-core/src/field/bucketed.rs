@@ -50,6 +50,20 @@ struct Geometry {
     width_cells: u32,
 }
 
+impl Geometry {
+    fn of(spec: &GridSpec) -> Self {
+        Self {
+            origin_x_m: spec.origin_x_m(),
+            origin_y_m: spec.origin_y_m(),
+            resolution_m: spec.resolution_m(),
+            width: spec.width() as f64,
+            height: spec.height() as f64,
+            // Below 2^32 for the grids `pays` takes (a wider one gives other codes, unused).
+            width_cells: spec.width() as u32,
+        }
+    }
+}
+
 /// Raises `height_m` (the heights of `spec`, row-major) to each point's height, the same bits as
 /// inserting the points one at a time in their order; `spec` passes [`pays`].
 ///
@@ -59,15 +73,7 @@ struct Geometry {
 /// block, the block's heights read in order (so they come in at the memory's bandwidth, not its
 /// latency) and raised by the block's points.
 pub(super) fn insert(spec: &GridSpec, height_m: &mut [f32], points: &[Point3<f64>]) -> InsertStats {
-    let geometry = Geometry {
-        origin_x_m: spec.origin_x_m(),
-        origin_y_m: spec.origin_y_m(),
-        resolution_m: spec.resolution_m(),
-        width: spec.width() as f64,
-        height: spec.height() as f64,
-        // Below 2^32: `pays` bounds the cells.
-        width_cells: spec.width() as u32,
-    };
+    let geometry = Geometry::of(spec);
     let n_blocks = height_m.len().div_ceil(BLOCK_CELLS);
     let mut stats = InsertStats::default();
     let mut lists = Lists::new(n_blocks, points.len());
@@ -227,25 +233,36 @@ fn codes_portable(g: Geometry, points: &[Point3<f64>], codes: &mut [u32]) {
     }
 }
 
+/// The tests' grid: 1000 × 700 cells of 0.1 m, from (-50, -35) m.
+#[cfg(test)]
+pub(super) fn test_grid() -> GridSpec {
+    GridSpec::new(1000, 700, 0.1, -50.0, -35.0).unwrap()
+}
+
+/// `n` random points over [`test_grid`] and 5 m around it, heights from -1 to 3 m.
+#[cfg(test)]
+pub(super) fn scattered(n: usize, seed: u64) -> Vec<Point3<f64>> {
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    (0..n)
+        .map(|_| {
+            Point3::new(
+                rng.range(-55.0, 55.0),
+                rng.range(-40.0, 40.0),
+                rng.range(-1.0, 3.0),
+            )
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::field::lidar_cell;
-    use crate::rng::SplitMix64;
 
     #[test]
     fn the_vector_codes_are_lidar_cell_s_answer() {
-        let spec = GridSpec::new(1000, 700, 0.1, -50.0, -35.0).unwrap();
-        let mut rng = SplitMix64::new(11);
-        let mut points: Vec<Point3<f64>> = (0..5000)
-            .map(|_| {
-                Point3::new(
-                    rng.range(-55.0, 55.0),
-                    rng.range(-40.0, 40.0),
-                    rng.range(-1.0, 3.0),
-                )
-            })
-            .collect();
+        let spec = test_grid();
+        let mut points = scattered(5000, 11);
         // The edges, exact cell boundaries, signed zeros and what is dropped.
         for &(x, y) in &[
             (-50.0, -35.0),
@@ -263,14 +280,7 @@ mod tests {
             points.push(Point3::new(x, y, 1.0));
         }
         points.push(Point3::new(0.0, 0.0, f64::NAN));
-        let geometry = Geometry {
-            origin_x_m: spec.origin_x_m(),
-            origin_y_m: spec.origin_y_m(),
-            resolution_m: spec.resolution_m(),
-            width: spec.width() as f64,
-            height: spec.height() as f64,
-            width_cells: spec.width() as u32,
-        };
+        let geometry = Geometry::of(&spec);
         let mut vector = vec![0u32; points.len()];
         codes(geometry, &points, &mut vector);
         let mut portable = vec![0u32; points.len()];

@@ -406,7 +406,6 @@ pub fn percentile_linear(values: &mut [f64], q: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::SplitMix64;
 
     /// The heights one point at a time, as `insert` takes them for a small batch.
     fn one_by_one(spec: GridSpec, points: &[Point3<f64>]) -> (Vec<f32>, InsertStats) {
@@ -420,17 +419,8 @@ mod tests {
 
     #[test]
     fn bucketed_inserts_give_the_same_bits_as_one_point_at_a_time() {
-        let spec = GridSpec::new(1000, 700, 0.1, -50.0, -35.0).unwrap();
-        let mut rng = SplitMix64::new(7);
-        let mut points: Vec<Point3<f64>> = (0..200_000)
-            .map(|_| {
-                Point3::new(
-                    rng.range(-55.0, 55.0),
-                    rng.range(-40.0, 40.0),
-                    rng.range(-1.0, 3.0),
-                )
-            })
-            .collect();
+        let spec = bucketed::test_grid();
+        let mut points = bucketed::scattered(200_000, 7);
         // Many points in one cell, signed zeros, and points that are dropped.
         for k in 0..2000 {
             let z = if k % 2 == 0 { 0.0 } else { -0.0 };
