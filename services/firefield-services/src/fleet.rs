@@ -384,14 +384,7 @@ impl Edge {
             return Ok(());
         }
         let me = self.posts.me().to_owned();
-        let key = keys::claim(&robot, &me).map_err(|e| ServiceError::Setup(e.to_string()))?;
-        let token = self
-            .bus
-            .session()
-            .liveliness()
-            .declare_token(key.clone())
-            .await
-            .map_err(|e| ServiceError::Setup(format!("claim {key}: {e}")))?;
+        let token = token(&self.bus, "claim", keys::claim(&robot, &me)).await?;
         self.claimed.insert(robot.clone(), token);
         let duty = self.posts.on_claim(&robot, &me, true);
         self.act(duty, tasks).await
@@ -465,15 +458,7 @@ impl Context<'_> {
             Duty::Serve(robot) => robot,
         };
         let robot_bus = self.bus.with_robot(robot.clone());
-        let key =
-            keys::serving(&robot, self.edge_id).map_err(|e| ServiceError::Setup(e.to_string()))?;
-        let token = self
-            .bus
-            .session()
-            .liveliness()
-            .declare_token(key.clone())
-            .await
-            .map_err(|e| ServiceError::Setup(format!("serving {key}: {e}")))?;
+        let token = token(self.bus, "serving", keys::serving(&robot, self.edge_id)).await?;
         // Latched before the planner starts: its start-up query finds it.
         let goal = match self.heard.goals.get(&robot) {
             Some(goal) => {
@@ -512,3 +497,18 @@ impl Context<'_> {
 }
 
 type ServiceTasks = tokio::task::JoinSet<Result<(), ServiceError>>;
+
+/// Declares the liveliness token `key` on `bus`: a command post's claim of a robot or its
+/// serving token (`what` names it in the error).
+async fn token(
+    bus: &Bus,
+    what: &str,
+    key: Result<String, firefield_proto::ProtoError>,
+) -> Result<zenoh::liveliness::LivelinessToken, ServiceError> {
+    let key = key.map_err(|e| ServiceError::Setup(e.to_string()))?;
+    bus.session()
+        .liveliness()
+        .declare_token(key.clone())
+        .await
+        .map_err(|e| ServiceError::Setup(format!("{what} {key}: {e}")))
+}
