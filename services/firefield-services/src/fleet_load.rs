@@ -149,7 +149,7 @@ fn frames(
     let lit = Sim::new(scenario, START_NS).map_err(setup)?;
     let dark = Sim::new(&dark_scenario, START_NS).map_err(setup)?;
     let robot = scenario.robot().map_err(setup)?;
-    let perception = Perception::new(robot, PerceptionParams::default());
+    let mut perception = Perception::new(robot, PerceptionParams::default());
     let period = u64::try_from(options.frame_period.as_nanos()).unwrap_or(u64::MAX);
     let pattern = [true, false, false];
     (0..n)

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use firefield_core::camera::CameraModel;
-use firefield_core::dbscan::{DbscanParams, dbscan};
+use firefield_core::dbscan::{DbscanParams, DbscanWorkspace};
 use firefield_core::field::{Field, FieldParams, FieldWorkspace, HeightGrid, LineOfSight};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
@@ -189,7 +189,9 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
         })
         .collect();
     let params = DbscanParams::default();
-    let ms = median_ms(runs, || dbscan(&hot, params));
+    // In one workspace, as the perception service clusters frame after frame.
+    let mut workspace = DbscanWorkspace::new();
+    let ms = median_ms(runs, || workspace.run(&hot, params).map(<[i32]>::len));
     results.push(row(
         "clustering",
         "DBSCAN on 200k hot points, eps 0.5, min_samples 2",
@@ -287,12 +289,9 @@ fn cluster_shapes(runs: u32, rng: &mut SplitMix64) -> Result<Vec<Row>> {
     Ok(shapes
         .into_iter()
         .map(|(name, points, params)| {
-            row(
-                "clustering",
-                name,
-                median_ms(runs, || dbscan(points, params)),
-                20.0,
-            )
+            let mut workspace = DbscanWorkspace::new();
+            let ms = median_ms(runs, || workspace.run(points, params).map(<[i32]>::len));
+            row("clustering", name, ms, 20.0)
         })
         .collect())
 }

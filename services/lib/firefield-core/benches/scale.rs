@@ -15,7 +15,7 @@ use std::time::Duration;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use firefield_core::camera::{CameraModel, PlumbBob};
-use firefield_core::dbscan::{DbscanParams, dbscan};
+use firefield_core::dbscan::{DbscanParams, DbscanWorkspace};
 use firefield_core::field::{
     Field, FieldParams, FieldWorkspace, LineOfSight, blend_occupancy, heat_flux, inflate,
 };
@@ -210,17 +210,19 @@ fn bench_dbscan(c: &mut Criterion) {
         })
         .collect();
     let params = DbscanParams::default();
+    // One workspace, as the perception service keeps.
+    let mut ws = DbscanWorkspace::new();
     let mut g = c.benchmark_group("dbscan");
     g.sample_size(20).measurement_time(Duration::from_secs(8));
     g.bench_function("200k hot points, eps 0.5, min_samples 2", |b| {
-        b.iter(|| dbscan(black_box(&hot), params).expect("valid"));
+        b.iter(|| ws.run(black_box(&hot), params).expect("valid").len());
     });
     g.bench_function("14.5k hot points close to a fire", |b| {
-        b.iter(|| dbscan(black_box(&close), params).expect("valid"));
+        b.iter(|| ws.run(black_box(&close), params).expect("valid").len());
     });
     let params3 = DbscanParams::new(0.5, 5).expect("valid");
     g.bench_function("200k hot points, eps 0.5, min_samples 5", |b| {
-        b.iter(|| dbscan(black_box(&hot), params3).expect("valid"));
+        b.iter(|| ws.run(black_box(&hot), params3).expect("valid").len());
     });
     g.finish();
 }
@@ -233,8 +235,9 @@ fn bench_dbscan_shapes(c: &mut Criterion) {
     for (name, points) in &shapes {
         for min_samples in [2, 5, 10] {
             let params = DbscanParams::new(0.5, min_samples).expect("valid");
+            let mut ws = DbscanWorkspace::new();
             g.bench_function(format!("{name}, eps 0.5, min_samples {min_samples}"), |b| {
-                b.iter(|| dbscan(black_box(points), params).expect("valid"));
+                b.iter(|| ws.run(black_box(points), params).expect("valid").len());
             });
         }
     }

@@ -6,7 +6,7 @@
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
-use crate::dbscan::{DbscanError, DbscanParams, NOISE, dbscan};
+use crate::dbscan::{DbscanError, DbscanParams, DbscanWorkspace, NOISE};
 use crate::fire::{self, Extent, Fire};
 
 /// `T_hot = 373.15 K` (100 °C).
@@ -213,8 +213,35 @@ impl Detection {
 }
 
 /// Hot-point extraction, DBSCAN and the fire fit of every cluster. `temperature_k` is NaN for a
-/// point without a reading (not hot, still valid).
+/// point without a reading (not hot, still valid). A caller that detects frame after frame
+/// keeps a [`DetectWorkspace`] and calls [`detect_with`].
 pub fn detect(
+    points: &[Point3<f64>],
+    temperature_k: &[f64],
+    hot_k: f64,
+    params: DbscanParams,
+) -> Result<Detection, DetectError> {
+    detect_with(
+        &mut DetectWorkspace::default(),
+        points,
+        temperature_k,
+        hot_k,
+        params,
+    )
+}
+
+/// What [`detect_with`] keeps from one cloud to the next: DBSCAN's [`DbscanWorkspace`] and the
+/// hot points.
+#[derive(Debug, Default)]
+pub struct DetectWorkspace {
+    dbscan: DbscanWorkspace,
+    hot_index: Vec<usize>,
+    hot_points: Vec<Point3<f64>>,
+}
+
+/// [`detect`] in the vectors of `workspace`: the same detection.
+pub fn detect_with(
+    workspace: &mut DetectWorkspace,
     points: &[Point3<f64>],
     temperature_k: &[f64],
     hot_k: f64,
@@ -230,7 +257,8 @@ pub fn detect(
         });
     }
     let mut n_invalid = 0;
-    let mut hot_index = Vec::new();
+    let hot_index = &mut workspace.hot_index;
+    hot_index.clear();
     for (i, (p, &t)) in points.iter().zip(temperature_k).enumerate() {
         let valid = p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && !t.is_infinite();
         if !valid {
@@ -239,10 +267,12 @@ pub fn detect(
             hot_index.push(i);
         }
     }
-    let hot_points: Vec<Point3<f64>> = hot_index.iter().map(|&i| points[i]).collect();
-    let hot_labels = dbscan(&hot_points, params)?;
+    let hot_points = &mut workspace.hot_points;
+    hot_points.clear();
+    hot_points.extend(hot_index.iter().map(|&i| points[i]));
+    let hot_labels = workspace.dbscan.run(hot_points, params)?;
     let mut labels = vec![NOT_HOT; points.len()];
-    for (&i, &l) in hot_index.iter().zip(&hot_labels) {
+    for (&i, &l) in hot_index.iter().zip(hot_labels) {
         labels[i] = l;
     }
     let n_clusters = hot_labels
@@ -251,7 +281,7 @@ pub fn detect(
         .max()
         .map_or(0, |m| (m + 1) as usize);
     let mut acc = vec![Accumulator::default(); n_clusters];
-    for (&i, &l) in hot_index.iter().zip(&hot_labels) {
+    for (&i, &l) in hot_index.iter().zip(hot_labels) {
         if l >= 0 {
             acc[l as usize].add(&points[i], temperature_k[i]);
         }
@@ -378,6 +408,47 @@ mod tests {
             .is_err()
         );
         assert!(detect(&[], &[], f64::NAN, DbscanParams::default()).is_err());
+    }
+
+    #[test]
+    fn one_workspace_detects_frame_after_frame_as_a_fresh_one() {
+        // Frames of different sizes, a frame with no hot point, a bad one: each detection in the
+        // kept workspace equals a fresh one.
+        let mut workspace = DetectWorkspace::default();
+        let frame = |n: usize, blobs: usize| {
+            let (mut pts, mut t) = (Vec::new(), Vec::new());
+            for b in 0..blobs {
+                blob(&mut pts, &mut t, 12.0 * b as f64, 0.0, n, 0.2);
+                blob(&mut pts, &mut t, 12.0 * b as f64, 5.0, 1, 0.2);
+            }
+            pts.push(Point3::new(0.0, -4.0, 0.0));
+            t.push(290.0);
+            (pts, t)
+        };
+        for (n, blobs) in [(40, 5), (3, 1), (0, 0), (25, 9), (2, 2)] {
+            let (pts, t) = frame(n, blobs);
+            let fresh = detect(&pts, &t, DEFAULT_HOT_K, DbscanParams::default()).unwrap();
+            let kept = detect_with(
+                &mut workspace,
+                &pts,
+                &t,
+                DEFAULT_HOT_K,
+                DbscanParams::default(),
+            )
+            .unwrap();
+            assert_eq!(kept, fresh, "{n} points, {blobs} blobs");
+            assert_eq!(kept.clusters.len(), if n >= 2 { blobs } else { 0 });
+            assert!(
+                detect_with(
+                    &mut workspace,
+                    &pts,
+                    &t[1..],
+                    DEFAULT_HOT_K,
+                    DbscanParams::default()
+                )
+                .is_err()
+            );
+        }
     }
 
     /// `n` points along x from `x0`, spaced `step_m`, at 600 K.

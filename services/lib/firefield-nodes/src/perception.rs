@@ -70,6 +70,8 @@ pub struct Perception {
     params: PerceptionParams,
     thermal: Option<ThermalImage>,
     depth: Option<DepthImage>,
+    /// Detection's vectors, kept from frame to frame.
+    workspace: detect::DetectWorkspace,
 }
 
 impl Perception {
@@ -80,6 +82,7 @@ impl Perception {
             params,
             thermal: None,
             depth: None,
+            workspace: detect::DetectWorkspace::default(),
         }
     }
 
@@ -116,7 +119,7 @@ impl Perception {
 
     /// Registration, map transform, detection and the thermal cloud of one pair of frames.
     pub fn process(
-        &self,
+        &mut self,
         thermal: &ThermalImage,
         depth: &DepthImage,
     ) -> Result<PerceptionOutput, NodeError> {
@@ -130,7 +133,7 @@ impl Perception {
 
     /// Registration, map transform and detection of one pair of frames: the hot clusters.
     pub fn detect(
-        &self,
+        &mut self,
         thermal: &ThermalImage,
         depth: &DepthImage,
     ) -> Result<Detected, NodeError> {
@@ -151,7 +154,8 @@ impl Perception {
         )?;
         let map_from_depth = isometry(&depth.map_from_robot) * isometry(&depth.robot_from_depth);
         let in_map: Vec<Point3<f64>> = registered.points().map(|p| map_from_depth * p).collect();
-        let detection = detect::detect(
+        let detection = detect::detect_with(
+            &mut self.workspace,
             &in_map,
             &registered.temperature_k,
             self.params.hot_k,

@@ -84,77 +84,148 @@ impl Default for DbscanParams {
     }
 }
 
-/// Runs DBSCAN; returns one label per point: [`NOISE`] or a cluster id from 0.
+/// Runs DBSCAN; returns one label per point: [`NOISE`] or a cluster id from 0. A caller that
+/// clusters again and again keeps a [`DbscanWorkspace`] instead.
 pub fn dbscan(points: &[Point3<f64>], params: DbscanParams) -> Result<Vec<i32>, DbscanError> {
-    if points.len() > u32::MAX as usize {
-        return Err(DbscanError::TooMany(points.len()));
+    let mut workspace = DbscanWorkspace::new();
+    workspace.run(points, params)?;
+    Ok(workspace.labels)
+}
+
+/// What DBSCAN keeps from one run to the next: its vectors, some tens of megabytes for 200k
+/// points, and the last labels. A service that clusters every frame keeps one, so that this
+/// memory is allocated, and its pages mapped by the kernel, once rather than at every frame: a
+/// fresh vector costs a page fault per 4 KiB on first touch, and for a cloud of 200k points
+/// those faults took as long as the clustering itself (docs/performance.md).
+#[derive(Debug, Default)]
+pub struct DbscanWorkspace {
+    buffers: cluster::Buffers,
+    labels: Vec<i32>,
+}
+
+impl DbscanWorkspace {
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
     }
-    if let Some(index) = points
-        .iter()
-        .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
-    {
-        return Err(DbscanError::NotFinite { index });
-    }
-    if points.is_empty() {
-        return Ok(Vec::new());
-    }
-    let (eps, min_samples) = (params.eps_m, params.min_samples);
-    if (eps * eps).is_infinite() {
-        // Every squared distance, even an infinite one, is at most eps²: one neighbourhood.
-        let label = if points.len() >= min_samples {
-            0
+
+    /// Runs DBSCAN: one label per point, [`NOISE`] or a cluster id from 0, the same as
+    /// [`dbscan`]'s. They stay in the workspace until its next run.
+    pub fn run(
+        &mut self,
+        points: &[Point3<f64>],
+        params: DbscanParams,
+    ) -> Result<&[i32], DbscanError> {
+        self.labels.clear();
+        if points.len() > u32::MAX as usize {
+            return Err(DbscanError::TooMany(points.len()));
+        }
+        if let Some(index) = points
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+        {
+            return Err(DbscanError::NotFinite { index });
+        }
+        if points.is_empty() {
+            return Ok(&self.labels);
+        }
+        let (eps, min_samples) = (params.eps_m, params.min_samples);
+        if (eps * eps).is_infinite() {
+            // Every squared distance, even an infinite one, is at most eps²: one neighbourhood.
+            let label = if points.len() >= min_samples {
+                0
+            } else {
+                NOISE
+            };
+            self.labels.resize(points.len(), label);
+            return Ok(&self.labels);
+        }
+        let bounds = grid::Bounds::of(points.iter());
+        if bounds.range() / eps <= grid::MAX_RANGE_IN_EPS {
+            cluster::run(
+                points,
+                &bounds,
+                (eps, min_samples),
+                &mut self.buffers,
+                &mut self.labels,
+                None,
+            );
         } else {
-            NOISE
-        };
-        return Ok(vec![label; points.len()]);
+            self.labels = self.split_run(points, eps, min_samples);
+        }
+        Ok(&self.labels)
     }
-    let bounds = grid::Bounds::of(points.iter());
-    if bounds.range() / eps <= grid::MAX_RANGE_IN_EPS {
-        return Ok(cluster::run(points, &bounds, eps, min_samples, false).0);
-    }
-    // Parts with no point within eps of another part, each narrow enough: clustered alone, their
-    // clusters then numbered together by their lowest core index (within a part, the order of
-    // its clusters is the same, so a border point's lowest cluster stays the lowest).
-    let parts = split_at_gaps(points, eps);
-    let mut labels = vec![NOISE; points.len()];
-    // (lowest core index, part, local id) of every cluster.
-    let mut clusters: Vec<(u32, usize, i32)> = Vec::new();
-    let mut local: Vec<(Vec<i32>, Vec<bool>)> = Vec::with_capacity(parts.len());
-    for (k, part) in parts.iter().enumerate() {
-        let sub: Vec<Point3<f64>> = part.iter().map(|&i| points[i as usize]).collect();
-        let (part_labels, core) = if sub.len() <= SMALL_PART {
-            // (A tiny eps can leave many lone points.)
-            pairwise(&sub, eps, min_samples)
-        } else {
-            let bounds = grid::Bounds::of(sub.iter());
-            cluster::run(&sub, &bounds, eps, min_samples, true)
-        };
-        let mut seen = 0;
-        for ((&i, &l), &c) in part.iter().zip(&part_labels).zip(&core) {
-            // The parts' indices are increasing: the first core point of cluster l comes first.
-            if c && l == seen {
-                clusters.push((i, k, l));
-                seen += 1;
+
+    /// DBSCAN of a cloud too wide for one grid: parts with no point within eps of another part,
+    /// each narrow enough, clustered alone, their clusters then numbered together by their
+    /// lowest core index (within a part, the order of its clusters is the same, so a border
+    /// point's lowest cluster stays the lowest).
+    fn split_run(&mut self, points: &[Point3<f64>], eps: f64, min_samples: usize) -> Vec<i32> {
+        let parts = split_at_gaps(points, eps);
+        let mut labels = vec![NOISE; points.len()];
+        // (lowest core index, part, local id) of every cluster.
+        let mut clusters: Vec<(u32, usize, i32)> = Vec::new();
+        let mut local: Vec<(Vec<i32>, Vec<bool>)> = Vec::with_capacity(parts.len());
+        for (k, part) in parts.iter().enumerate() {
+            let sub: Vec<Point3<f64>> = part.iter().map(|&i| points[i as usize]).collect();
+            let (part_labels, core) = if sub.len() <= SMALL_PART {
+                // (A tiny eps can leave many lone points.)
+                pairwise(&sub, eps, min_samples)
+            } else {
+                let bounds = grid::Bounds::of(sub.iter());
+                let (mut part_labels, mut core) = (Vec::new(), Vec::new());
+                cluster::run(
+                    &sub,
+                    &bounds,
+                    (eps, min_samples),
+                    &mut self.buffers,
+                    &mut part_labels,
+                    Some(&mut core),
+                );
+                (part_labels, core)
+            };
+            let mut seen = 0;
+            for ((&i, &l), &c) in part.iter().zip(&part_labels).zip(&core) {
+                // The parts' indices are increasing: the first core point of cluster l comes
+                // first.
+                if c && l == seen {
+                    clusters.push((i, k, l));
+                    seen += 1;
+                }
+            }
+            local.push((part_labels, core));
+        }
+        clusters.sort_unstable();
+        let mut global: Vec<Vec<i32>> = local
+            .iter()
+            .map(|(l, _)| vec![NOISE; l.iter().copied().max().map_or(0, |m| (m + 1) as usize)])
+            .collect();
+        for (id, &(_, k, l)) in clusters.iter().enumerate() {
+            global[k][l as usize] = id as i32;
+        }
+        for ((part, (part_labels, _)), ids) in parts.iter().zip(&local).zip(&global) {
+            for (&i, &l) in part.iter().zip(part_labels) {
+                if l != NOISE {
+                    labels[i as usize] = ids[l as usize];
+                }
             }
         }
-        local.push((part_labels, core));
+        labels
     }
-    clusters.sort_unstable();
-    let mut global: Vec<Vec<i32>> = local
-        .iter()
-        .map(|(l, _)| vec![NOISE; l.iter().copied().max().map_or(0, |m| (m + 1) as usize)])
-        .collect();
-    for (id, &(_, k, l)) in clusters.iter().enumerate() {
-        global[k][l as usize] = id as i32;
-    }
-    for ((part, (part_labels, _)), ids) in parts.iter().zip(&local).zip(&global) {
-        for (&i, &l) in part.iter().zip(part_labels) {
-            if l != NOISE {
-                labels[i as usize] = ids[l as usize];
-            }
-        }
-    }
-    Ok(labels)
+}
+
+/// `buffer`'s allocation, emptied: reused, its pages stay mapped (see [`DbscanWorkspace`]).
+fn emptied<T>(buffer: &mut Vec<T>) -> Vec<T> {
+    let mut v = std::mem::take(buffer);
+    v.clear();
+    v
+}
+
+/// `buffer`'s allocation holding `len` copies of `value`.
+fn filled<T: Clone>(buffer: &mut Vec<T>, len: usize, value: T) -> Vec<T> {
+    let mut v = emptied(buffer);
+    v.resize(len, value);
+    v
 }
 
 /// Parts of a split cloud with at most this many points are clustered pair by pair.

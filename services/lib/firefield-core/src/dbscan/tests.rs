@@ -110,8 +110,55 @@ fn reference(points: &[Point3<f64>], eps: f64, min_samples: usize) -> Vec<i32> {
     labels
 }
 
+thread_local! {
+    /// One workspace per test thread, reused by every test the thread runs, in whatever order.
+    static WORKSPACE: std::cell::RefCell<DbscanWorkspace> =
+        std::cell::RefCell::new(DbscanWorkspace::new());
+}
+
+/// The labels of `dbscan`, checked against a workspace that has clustered other clouds before.
 fn run(points: &[Point3<f64>], eps: f64, min_samples: usize) -> Vec<i32> {
-    dbscan(points, DbscanParams::new(eps, min_samples).unwrap()).unwrap()
+    let params = DbscanParams::new(eps, min_samples).unwrap();
+    let fresh = dbscan(points, params).unwrap();
+    let reused = WORKSPACE.with(|w| w.borrow_mut().run(points, params).unwrap().to_vec());
+    assert_eq!(reused, fresh, "a reused workspace gave other labels");
+    fresh
+}
+
+#[test]
+fn a_workspace_gives_fresh_labels_after_any_cloud() {
+    // Large then small, dense then sparse, each row index, the split path, an error, an empty
+    // cloud: every run equals a fresh one.
+    let dense = cloud(31, 20_000, 5, 0.4, 10.0);
+    let mut spread = cloud(32, 3_000, 3, 0.4, 6.0);
+    spread.push(Point3::new(3e4, 0.0, 0.0));
+    let mut wide = cloud(33, 2_000, 2, 0.4, 6.0);
+    wide.push(Point3::new(4e7, -4e7, 4e7));
+    wide.push(Point3::new(-4e7, 4e7, -4e7));
+    let small = cloud(34, 300, 2, 0.3, 3.0);
+    let mut bad = small.clone();
+    bad[17].y = f64::NAN;
+    let mut workspace = DbscanWorkspace::new();
+    for (points, eps) in [
+        (&dense, 0.5),
+        (&small, 0.5),
+        (&spread, 0.5),
+        (&dense, 0.3),
+        (&wide, 0.5),
+        (&small, 1e-13),
+        (&dense, 0.5),
+    ] {
+        for min_samples in [2, 10, 3] {
+            let params = DbscanParams::new(eps, min_samples).unwrap();
+            let fresh = dbscan(points, params).unwrap();
+            assert_eq!(workspace.run(points, params).unwrap(), &fresh[..]);
+            assert_eq!(
+                workspace.run(&bad, params),
+                Err(DbscanError::NotFinite { index: 17 })
+            );
+            assert_eq!(workspace.run(&[], params).unwrap(), &[] as &[i32]);
+        }
+    }
 }
 
 #[test]
@@ -636,7 +683,7 @@ proptest! {
 /// Which row index the grid of a cloud uses.
 fn row_index(points: &[Point3<f64>], eps: f64) -> &'static str {
     let bounds = grid::Bounds::of(points.iter());
-    match grid::Grid::new(points, &bounds, eps).finder {
+    match grid::Grid::new(points, &bounds, eps, &mut grid::GridBuffers::default()).finder {
         grid::RowFinder::Dense { .. } => "dense",
         grid::RowFinder::Sorted64 { .. } => "sorted64",
         grid::RowFinder::Sorted128 { .. } => "sorted128",

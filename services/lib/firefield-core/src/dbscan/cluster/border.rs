@@ -9,8 +9,8 @@ impl Sweeps<'_> {
     pub(super) fn border_points(
         &self,
         found: &Pairs,
-        point_cluster: &[i32],
-        slot_cluster: &[i32],
+        (point_cluster, slot_cluster): (&[i32], &[i32]),
+        candidates: &mut Vec<(i32, u32)>,
         labels: &mut [i32],
     ) {
         let g = self.g;
@@ -33,7 +33,6 @@ impl Sweeps<'_> {
         // The others (in dense neighbourhoods): the lowest cluster among the cells holding core
         // points within reach, those of a higher cluster than the best so far skipped.
         let mut rows = Rows::new(g, &ALL_ROWS);
-        let mut candidates: Vec<(i32, u32)> = Vec::new();
         let mut next = 0;
         for j in 0..g.n_blocks() {
             let (_, b1) = self.points_of((j as u32, j as u32 + 1));
@@ -53,7 +52,7 @@ impl Sweeps<'_> {
                 next += 1;
                 let p = self.point(i);
                 let mut best = i32::MAX;
-                for &(c, b) in &candidates {
+                for &(c, b) in candidates.iter() {
                     if c < best && self.point_near_slot(p, b) {
                         best = c;
                     }

@@ -1,15 +1,20 @@
 //! Sweep 2: the sets of fine cells joined by core points within eps.
 
 use super::tables::{ADJACENT, FARTHER, REACH, reach_index};
-use super::{DisjointSets, MIXED, NONE, Sweeps};
+use super::{Buffers, DisjointSets, MIXED, NONE, Sweeps};
 use crate::dbscan::grid::{ALL_ROWS, Rows};
+use crate::dbscan::{emptied, filled};
 
 impl Sweeps<'_> {
     /// Sweep 2: the sets of slots joined by core points within eps; `pairs`: those between
     /// points of small blocks (found by sweep 1), else they are found here.
-    pub(super) fn components(&self, pairs: Option<&[(u32, u32)]>) -> DisjointSets {
+    pub(super) fn components(
+        &self,
+        pairs: Option<&[(u32, u32)]>,
+        buffers: &mut Buffers,
+    ) -> DisjointSets {
         let g = self.g;
-        let mut sets = DisjointSets::new(g.n_slots());
+        let mut sets = DisjointSets::new(g.n_slots(), buffers);
         match pairs {
             Some(pairs) => {
                 for &(p, q) in pairs {
@@ -20,16 +25,18 @@ impl Sweeps<'_> {
             }
             None => self.small_pairs(|p, q| sets.union(g.slot_of[p], g.slot_of[q])),
         }
-        let rep = self.join_within_blocks(&mut sets);
-        self.join_neighbour_blocks(&mut sets, &rep);
+        let mut rep = filled(&mut buffers.rep, g.n_blocks(), NONE);
+        self.join_within_blocks(&mut sets, &mut rep);
+        let mut root = emptied(&mut buffers.block_root);
+        self.join_neighbour_blocks(&mut sets, &rep, &mut root);
+        (buffers.rep, buffers.block_root) = (rep, root);
         sets
     }
 
     /// Joins the slots of each big block (those of small blocks are done); then, for each block,
-    /// a slot of its core slots if they are in one set, `MIXED` if not, or `NONE`.
-    fn join_within_blocks(&self, sets: &mut DisjointSets) -> Vec<u32> {
-        let n_blocks = self.g.n_blocks();
-        let mut rep = vec![NONE; n_blocks];
+    /// a slot of its core slots if they are in one set, `MIXED` if not, or `NONE`, into `rep`
+    /// (one per block).
+    fn join_within_blocks(&self, sets: &mut DisjointSets, rep: &mut [u32]) {
         for (j, rep) in rep.iter_mut().enumerate() {
             let slots = self.slots_of((j as u32, j as u32 + 1));
             let mut root = NONE;
@@ -69,25 +76,21 @@ impl Sweeps<'_> {
             }
             *rep = root;
         }
-        rep
     }
 
     /// Joins the pairs of neighbour blocks but for two small ones, from the big one: with all
     /// the small blocks around it, with the big blocks after it. `rep`: from
     /// `join_within_blocks`.
-    fn join_neighbour_blocks(&self, sets: &mut DisjointSets, rep: &[u32]) {
+    fn join_neighbour_blocks(&self, sets: &mut DisjointSets, rep: &[u32], root: &mut Vec<u32>) {
         // The root of each uniform block's set when last looked at: equal roots, then or now,
         // mean the same set.
-        let mut root: Vec<u32> = rep
-            .iter()
-            .map(|&r| {
-                if r == NONE || r == MIXED {
-                    r
-                } else {
-                    sets.find(r)
-                }
-            })
-            .collect();
+        root.extend(rep.iter().map(|&r| {
+            if r == NONE || r == MIXED {
+                r
+            } else {
+                sets.find(r)
+            }
+        }));
         let mut rows = Rows::new(self.g, &ALL_ROWS);
         for j in 0..self.g.n_blocks() {
             let rep_j = rep[j];

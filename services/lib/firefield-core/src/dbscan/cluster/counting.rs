@@ -2,8 +2,9 @@
 //! pairs of points of small blocks.
 
 use super::tables::{WINDOW, padded};
-use super::{MAX_LISTED, MERGE_GAP, MERGED_POINTS, Pairs, SMALL_BLOCK, Sweeps};
+use super::{Buffers, MAX_LISTED, MERGE_GAP, MERGED_POINTS, Pairs, SMALL_BLOCK, Sweeps};
 use crate::dbscan::grid::{ALL_ROWS, FORWARD_ROWS, Row, Rows};
+use crate::dbscan::{emptied, filled};
 
 /// The points counted at a time between two checks of the count.
 const CHUNK: usize = 16;
@@ -88,13 +89,20 @@ impl Sweeps<'_> {
     }
 
     /// Sweep 1 for `min_samples ≥ 3`: the core points, by sorted position, and pairs for the
-    /// next sweeps.
-    pub(super) fn core_points(&self, min_samples: u32) -> (Vec<bool>, Pairs) {
+    /// next sweeps, in the vectors of `buffers`.
+    pub(super) fn core_points(
+        &self,
+        min_samples: u32,
+        buffers: &mut Buffers,
+    ) -> (Vec<bool>, Pairs) {
         let g = self.g;
         let n = g.x.len();
         // Small blocks: their points' neighbours among small blocks, pair by pair.
-        let mut count = vec![1u32; n];
-        let mut found = Pairs::default();
+        let mut count = filled(&mut buffers.count, n, 1);
+        let mut found = Pairs {
+            pairs: emptied(&mut buffers.pairs),
+            search: emptied(&mut buffers.search),
+        };
         self.small_pairs(|p, q| {
             count[p] += 1;
             count[q] += 1;
@@ -102,9 +110,9 @@ impl Sweeps<'_> {
         });
         // Big blocks: the points of their sparse cells count their neighbours; the points of
         // small blocks around get their neighbours in the big block.
-        let mut core = vec![false; n];
-        let mut counts = Vec::new();
-        let mut unlisted = Vec::new();
+        let mut core = filled(&mut buffers.core, n, false);
+        let mut counts = emptied(&mut buffers.counts);
+        let mut unlisted = emptied(&mut buffers.unlisted);
         let mut rows = Rows::new(g, &ALL_ROWS);
         for j in 0..g.n_blocks() {
             let own = (j as u32, j as u32 + 1);
@@ -176,9 +184,10 @@ impl Sweeps<'_> {
         }
         found
             .search
-            .extend(unlisted.into_iter().filter(|&q| !core[q as usize]));
+            .extend(unlisted.iter().copied().filter(|&q| !core[q as usize]));
         found.search.sort_unstable();
         found.search.dedup();
+        (buffers.count, buffers.counts, buffers.unlisted) = (count, counts, unlisted);
         (core, found)
     }
 

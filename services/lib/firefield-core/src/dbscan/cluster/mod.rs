@@ -30,8 +30,8 @@ mod components;
 mod counting;
 mod tables;
 
-use super::NOISE;
-use super::grid::{Bounds, Grid};
+use super::grid::{Bounds, Grid, GridBuffers};
+use super::{NOISE, emptied, filled};
 
 /// Cells with at least this many points get a bounding box (that of a lone point is itself).
 const BOX_MIN_POINTS: usize = 2;
@@ -59,10 +59,13 @@ struct DisjointSets {
 }
 
 impl DisjointSets {
-    fn new(n: usize) -> Self {
+    /// `n` sets of one, in the vectors of `buffers`.
+    fn new(n: usize, buffers: &mut Buffers) -> Self {
+        let mut parent = emptied(&mut buffers.parent);
+        parent.extend(0..n as u32);
         Self {
-            parent: (0..n as u32).collect(),
-            size: vec![1; n],
+            parent,
+            size: filled(&mut buffers.size, n, 1),
         }
     }
 
@@ -129,6 +132,37 @@ struct Pairs {
     search: Vec<u32>,
 }
 
+/// The vectors of the grid and of the sweeps, kept between runs (see
+/// [`super::DbscanWorkspace`]): each is taken when a sweep needs it and given back at the end.
+#[derive(Debug, Default)]
+pub(super) struct Buffers {
+    grid: GridBuffers,
+    box_of: Vec<u32>,
+    boxes: Vec<Aabb>,
+    core: Vec<bool>,
+    n_core: Vec<u32>,
+    in_big: Vec<bool>,
+    /// Sweep 1's.
+    count: Vec<u32>,
+    pairs: Vec<(u32, u32)>,
+    search: Vec<u32>,
+    counts: Vec<u32>,
+    unlisted: Vec<u32>,
+    /// Sweep 2's.
+    parent: Vec<u32>,
+    size: Vec<u32>,
+    rep: Vec<u32>,
+    block_root: Vec<u32>,
+    /// Sweeps 3 and 4's.
+    root: Vec<u32>,
+    first: Vec<u32>,
+    root_at: Vec<u32>,
+    cluster_of_root: Vec<i32>,
+    slot_cluster: Vec<i32>,
+    point_cluster: Vec<i32>,
+    candidates: Vec<(i32, u32)>,
+}
+
 /// The grid and what the sweeps share.
 struct Sweeps<'g> {
     g: &'g Grid,
@@ -147,10 +181,10 @@ struct Sweeps<'g> {
 }
 
 impl<'g> Sweeps<'g> {
-    fn new(g: &'g Grid, eps: f64) -> Self {
+    fn new(g: &'g Grid, eps: f64, buffers: &mut Buffers) -> Self {
         let n_slots = g.n_slots();
-        let mut box_of = vec![NONE; n_slots];
-        let mut boxes = Vec::new();
+        let mut box_of = filled(&mut buffers.box_of, n_slots, NONE);
+        let mut boxes = emptied(&mut buffers.boxes);
         for (k, b) in box_of.iter_mut().enumerate() {
             let (p0, p1) = (g.slot_start[k] as usize, g.slot_start[k + 1] as usize);
             if p1 - p0 < BOX_MIN_POINTS {
@@ -176,10 +210,9 @@ impl<'g> Sweeps<'g> {
             *b = boxes.len() as u32;
             boxes.push(bb);
         }
-        let n_core = (0..n_slots)
-            .map(|k| g.slot_start[k + 1] - g.slot_start[k])
-            .collect();
-        let mut in_big = vec![false; g.x.len()];
+        let mut n_core = emptied(&mut buffers.n_core);
+        n_core.extend(g.slot_start.windows(2).map(|w| w[1] - w[0]));
+        let mut in_big = filled(&mut buffers.in_big, g.x.len(), false);
         for w in g.block_start.windows(2) {
             let (b0, b1) = (w[0] as usize, w[1] as usize);
             if b1 - b0 > SMALL_BLOCK {
@@ -195,6 +228,15 @@ impl<'g> Sweeps<'g> {
             n_core,
             in_big,
         }
+    }
+
+    /// Gives the sweeps' vectors back to `buffers`.
+    fn recycle(self, buffers: &mut Buffers) {
+        buffers.box_of = self.box_of;
+        buffers.boxes = self.boxes;
+        buffers.core = self.core;
+        buffers.n_core = self.n_core;
+        buffers.in_big = self.in_big;
     }
 
     #[inline]
@@ -325,34 +367,37 @@ impl<'g> Sweeps<'g> {
     }
 }
 
-/// DBSCAN of `points` (finite, at least one, at most `MAX_RANGE_IN_EPS · eps` across): the labels
-/// and, with `want_core`, which points are core points.
+/// DBSCAN of `points` (finite, at least one, at most `MAX_RANGE_IN_EPS · eps` across), with
+/// `(eps, min_samples)`, in the vectors of `buffers`: the labels into `labels` and, if given,
+/// which points are core points into `core`.
 pub(super) fn run(
     points: &[nalgebra::Point3<f64>],
     bounds: &Bounds,
-    eps: f64,
-    min_samples: usize,
-    want_core: bool,
-) -> (Vec<i32>, Vec<bool>) {
+    (eps, min_samples): (f64, usize),
+    buffers: &mut Buffers,
+    labels: &mut Vec<i32>,
+    core_out: Option<&mut Vec<bool>>,
+) {
     let n = points.len();
-    let grid = Grid::new(points, bounds, eps);
+    let grid = Grid::new(points, bounds, eps, &mut buffers.grid);
     let g = &grid;
     let min_samples = min_samples.min(u32::MAX as usize) as u32;
     let n_slots = g.n_slots();
-    let mut sweeps = Sweeps::new(g, eps);
+    let mut sweeps = Sweeps::new(g, eps, buffers);
     // Sweep 1, for min_samples ≥ 3.
     let mut found = Pairs::default();
     if min_samples >= 3 {
-        (sweeps.core, found) = sweeps.core_points(min_samples);
+        (sweeps.core, found) = sweeps.core_points(min_samples, buffers);
         for (k, n_core) in sweeps.n_core.iter_mut().enumerate() {
             let (p0, p1) = (g.slot_start[k] as usize, g.slot_start[k + 1] as usize);
             *n_core = sweeps.core[p0..p1].iter().filter(|&&c| c).count() as u32;
         }
     }
     // Sweep 2.
-    let mut sets = sweeps.components((min_samples >= 3).then_some(&found.pairs[..]));
+    let mut sets = sweeps.components((min_samples >= 3).then_some(&found.pairs[..]), buffers);
     // Each slot's set, once.
-    let root: Vec<u32> = (0..n_slots as u32).map(|k| sets.find(k)).collect();
+    let mut root = emptied(&mut buffers.root);
+    root.extend((0..n_slots as u32).map(|k| sets.find(k)));
     // For min_samples 2, the core slots are those with two points or a neighbour (a set of
     // more than one slot); for 1, all. Their points are all core points or none.
     let all_or_none = min_samples <= 2;
@@ -363,13 +408,14 @@ pub(super) fn run(
             }
         }
     }
+    (buffers.parent, buffers.size) = (sets.parent, sets.size);
     let core = &sweeps.core;
     let core_points = |k: usize| {
         let (p0, p1) = (g.slot_start[k] as usize, g.slot_start[k + 1] as usize);
         (p0..p1).filter(move |&i| all_or_none || core[i])
     };
     // Sweep 3: clusters numbered by their lowest core index.
-    let mut first = vec![u32::MAX; n_slots];
+    let mut first = filled(&mut buffers.first, n_slots, u32::MAX);
     for (k, &r) in root.iter().enumerate() {
         if sweeps.n_core[k] == 0 {
             continue;
@@ -377,25 +423,16 @@ pub(super) fn run(
         let lowest = core_points(k).map(|i| g.order[i]).min().unwrap_or(u32::MAX);
         first[r as usize] = first[r as usize].min(lowest);
     }
-    let mut root_at = vec![u32::MAX; n];
-    for (r, &f) in first.iter().enumerate() {
-        if f != u32::MAX {
-            root_at[f as usize] = r as u32;
-        }
-    }
-    drop(first);
-    let mut cluster_of_root = vec![NOISE; n_slots];
-    let mut next = 0i32;
-    for &r in &root_at {
-        if r != u32::MAX {
-            cluster_of_root[r as usize] = next;
-            next += 1;
-        }
-    }
-    drop(root_at);
-    let mut labels = vec![NOISE; n];
-    let mut slot_cluster = vec![NOISE; n_slots];
-    let mut point_cluster = vec![NOISE; if min_samples >= 3 { n } else { 0 }];
+    let cluster_of_root = number(&first, n, buffers);
+    buffers.first = first;
+    labels.clear();
+    labels.resize(n, NOISE);
+    let mut slot_cluster = filled(&mut buffers.slot_cluster, n_slots, NOISE);
+    let mut point_cluster = filled(
+        &mut buffers.point_cluster,
+        if min_samples >= 3 { n } else { 0 },
+        NOISE,
+    );
     for (k, (&r, slot_c)) in root.iter().zip(slot_cluster.iter_mut()).enumerate() {
         if sweeps.n_core[k] == 0 {
             continue;
@@ -409,13 +446,23 @@ pub(super) fn run(
             }
         }
     }
+    (buffers.root, buffers.cluster_of_root) = (root, cluster_of_root);
     // Sweep 4.
     if min_samples >= 3 {
-        sweeps.border_points(&found, &point_cluster, &slot_cluster, &mut labels);
+        let mut candidates = emptied(&mut buffers.candidates);
+        sweeps.border_points(
+            &found,
+            (&point_cluster, &slot_cluster),
+            &mut candidates,
+            labels,
+        );
+        buffers.candidates = candidates;
     }
-    let mut core = Vec::new();
-    if want_core {
-        core = vec![false; n];
+    (buffers.slot_cluster, buffers.point_cluster) = (slot_cluster, point_cluster);
+    (buffers.pairs, buffers.search) = (found.pairs, found.search);
+    if let Some(core) = core_out {
+        core.clear();
+        core.resize(n, false);
         for k in 0..n_slots {
             if sweeps.n_core[k] > 0 {
                 for i in core_points(k) {
@@ -424,5 +471,27 @@ pub(super) fn run(
             }
         }
     }
-    (labels, core)
+    sweeps.recycle(buffers);
+    grid.recycle(&mut buffers.grid);
+}
+
+/// The cluster of each set's root, from the lowest input index of its core points (`first`,
+/// `u32::MAX` for none; `n` points): numbered in that order, `NOISE` for a root without any.
+fn number(first: &[u32], n: usize, buffers: &mut Buffers) -> Vec<i32> {
+    let mut root_at = filled(&mut buffers.root_at, n, u32::MAX);
+    for (r, &f) in first.iter().enumerate() {
+        if f != u32::MAX {
+            root_at[f as usize] = r as u32;
+        }
+    }
+    let mut cluster_of_root = filled(&mut buffers.cluster_of_root, first.len(), NOISE);
+    let mut next = 0i32;
+    for &r in &root_at {
+        if r != u32::MAX {
+            cluster_of_root[r as usize] = next;
+            next += 1;
+        }
+    }
+    buffers.root_at = root_at;
+    cluster_of_root
 }

@@ -173,19 +173,68 @@ fn half_in_block(h: [u64; 3]) -> u8 {
     (((h[0] & 3) << 4) | ((h[1] & 3) << 2) | (h[2] & 3)) as u8
 }
 
+/// The vectors of the last grid and of its sort, kept for the next one (see
+/// [`super::DbscanWorkspace`]).
+#[derive(Debug, Default)]
+pub(super) struct GridBuffers {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    order: Vec<u32>,
+    slot_start: Vec<u32>,
+    slot_sub: Vec<u8>,
+    block_slot: Vec<u32>,
+    block_start: Vec<u32>,
+    slot_of: Vec<u32>,
+    half: Vec<u8>,
+    prefix: Vec<[u32; 2]>,
+    cell: Vec<u32>,
+    keys64: Vec<u64>,
+    keys128: Vec<u128>,
+    /// The sort's scratch.
+    scratch: sort::Scratch,
+}
+
 impl Grid {
     /// Sorts `points` (finite, at least one, within `bounds`, at most `MAX_RANGE_IN_EPS · eps`
-    /// across).
-    pub fn new(points: &[Point3<f64>], bounds: &Bounds, eps: f64) -> Self {
+    /// across), in the vectors of `buffers`.
+    pub fn new(
+        points: &[Point3<f64>],
+        bounds: &Bounds,
+        eps: f64,
+        buffers: &mut GridBuffers,
+    ) -> Self {
         let n = points.len();
         let geometry = Geometry::new(bounds, eps);
         let n_cells = geometry.n_cells();
         let dense = n_cells <= (DENSE_BLOCKS_PER_POINT * n as u128).max(DENSE_BLOCKS_MIN)
             && n_cells * 8 <= u128::from(u32::MAX);
         if dense {
-            Self::counting_sorted(points, &geometry)
+            Self::counting_sorted(points, &geometry, buffers)
         } else {
-            Self::radix_sorted(points, &geometry)
+            Self::radix_sorted(points, &geometry, buffers)
+        }
+    }
+
+    /// Gives the grid's vectors back to `buffers`, for the next grid.
+    pub fn recycle(self, buffers: &mut GridBuffers) {
+        buffers.x = self.x;
+        buffers.y = self.y;
+        buffers.z = self.z;
+        buffers.order = self.order;
+        buffers.slot_start = self.slot_start;
+        buffers.slot_sub = self.slot_sub;
+        buffers.block_slot = self.block_slot;
+        buffers.block_start = self.block_start;
+        buffers.slot_of = self.slot_of;
+        buffers.half = self.half;
+        match self.finder {
+            RowFinder::Dense { prefix, cell, .. } => {
+                buffers.prefix = prefix;
+                buffers.cell = cell;
+            }
+            RowFinder::Sorted64 { keys, .. } => buffers.keys64 = keys,
+            RowFinder::Sorted128 { keys, .. } => buffers.keys128 = keys,
         }
     }
 

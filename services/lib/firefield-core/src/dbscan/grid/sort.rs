@@ -2,21 +2,48 @@
 
 use nalgebra::Point3;
 
-use super::{Geometry, Grid, RowFinder, half_in_block, half_in_block32, sub_cell, sub_cell32};
+use super::{
+    Geometry, Grid, GridBuffers, RowFinder, half_in_block, half_in_block32, sub_cell, sub_cell32,
+};
+use crate::dbscan::{emptied, filled};
 
-/// LSD radix sort of `keys` (their low `bits` bits): the sorted keys and the permutation.
-fn radix_sort(mut keys: Vec<u64>, bits: u32) -> (Vec<u64>, Vec<u32>) {
+/// A point as the sort moves it: coordinates, index in the input, tag, half cell in the block.
+type Moved = (f64, f64, f64, u32, u32, u8);
+
+/// The sort's own vectors, kept between grids.
+#[derive(Debug, Default)]
+pub(super) struct Scratch {
+    slab_start: Vec<u32>,
+    fill: Vec<u32>,
+    count: Vec<u32>,
+    copy: Vec<Moved>,
+    keys: Vec<u64>,
+    keys2: Vec<u64>,
+    idx2: Vec<u32>,
+    halves: Vec<u8>,
+    block_keys: Vec<u128>,
+}
+
+/// LSD radix sort of `keys` (their low `bits` bits) into the permutation `idx` (emptied
+/// first), with the scratch vectors of `scratch`: the sorted keys and the permutation.
+fn radix_sort(
+    mut keys: Vec<u64>,
+    bits: u32,
+    mut idx: Vec<u32>,
+    scratch: &mut Scratch,
+) -> (Vec<u64>, Vec<u32>) {
     let n = keys.len();
-    let mut idx: Vec<u32> = (0..n as u32).collect();
+    idx.clear();
+    idx.extend(0..n as u32);
     if bits == 0 || n < 2 {
         return (keys, idx);
     }
     let passes = bits.div_ceil(11);
     let width = bits.div_ceil(passes);
     let mask = (1u64 << width) - 1;
-    let mut keys2 = vec![0u64; n];
-    let mut idx2 = vec![0u32; n];
-    let mut count = vec![0u32; 1 << width];
+    let mut keys2 = filled(&mut scratch.keys2, n, 0);
+    let mut idx2 = filled(&mut scratch.idx2, n, 0);
+    let mut count = filled(&mut scratch.count, 1 << width, 0);
     for pass in 0..passes {
         let shift = pass * width;
         count.fill(0);
@@ -41,6 +68,7 @@ fn radix_sort(mut keys: Vec<u64>, bits: u32) -> (Vec<u64>, Vec<u32>) {
         std::mem::swap(&mut keys, &mut keys2);
         std::mem::swap(&mut idx, &mut idx2);
     }
+    (scratch.keys2, scratch.idx2, scratch.count) = (keys2, idx2, count);
     (keys, idx)
 }
 
@@ -56,19 +84,20 @@ struct Sorted {
 }
 
 impl Sorted {
-    fn new(n: usize) -> Self {
+    /// `n` points, in the grid's vectors of `buffers`.
+    fn new(n: usize, buffers: &mut GridBuffers) -> Self {
         Self {
-            x: vec![0.0; n],
-            y: vec![0.0; n],
-            z: vec![0.0; n],
-            order: vec![0; n],
-            tag: vec![0; n],
-            half: vec![0; n],
+            x: filled(&mut buffers.x, n, 0.0),
+            y: filled(&mut buffers.y, n, 0.0),
+            z: filled(&mut buffers.z, n, 0.0),
+            order: filled(&mut buffers.order, n, 0),
+            tag: filled(&mut buffers.slot_of, n, 0),
+            half: filled(&mut buffers.half, n, 0),
         }
     }
 
     #[inline]
-    fn put(&mut self, pos: usize, (x, y, z, order, tag, half): (f64, f64, f64, u32, u32, u8)) {
+    fn put(&mut self, pos: usize, (x, y, z, order, tag, half): Moved) {
         self.x[pos] = x;
         self.y[pos] = y;
         self.z[pos] = z;
@@ -78,7 +107,7 @@ impl Sorted {
     }
 
     #[inline]
-    fn get(&self, pos: usize) -> (f64, f64, f64, u32, u32, u8) {
+    fn get(&self, pos: usize) -> Moved {
         (
             self.x[pos],
             self.y[pos],
@@ -92,7 +121,6 @@ impl Sorted {
 
 /// The slots and blocks of the points sorted by key (block × 8 + fine cell): the starts of the
 /// slots and their fine cells, of the blocks in slots and in points, and the blocks' keys.
-#[derive(Default)]
 struct Runs {
     slot_start: Vec<u32>,
     slot_sub: Vec<u8>,
@@ -102,8 +130,15 @@ struct Runs {
 }
 
 impl Runs {
-    fn of(keys: impl Iterator<Item = u128>, n: usize) -> Self {
-        let mut runs = Self::default();
+    /// The runs of `keys` (`n` of them), in the vectors of `buffers`.
+    fn of(keys: impl Iterator<Item = u128>, n: usize, buffers: &mut GridBuffers) -> Self {
+        let mut runs = Self {
+            slot_start: emptied(&mut buffers.slot_start),
+            slot_sub: emptied(&mut buffers.slot_sub),
+            block_slot: emptied(&mut buffers.block_slot),
+            block_start: emptied(&mut buffers.block_start),
+            block_keys: emptied(&mut buffers.scratch.block_keys),
+        };
         let mut previous = u128::MAX;
         for (pos, key) in keys.enumerate() {
             if key != previous {
@@ -129,10 +164,14 @@ impl Grid {
     /// row index, then each block's points sorted by fine cell. The counting sort in two steps,
     /// each writing to few places at once: the points by slab of blocks (same x), then each
     /// slab by block (through a copy of it).
-    pub(super) fn counting_sorted(points: &[Point3<f64>], geometry: &Geometry) -> Self {
-        let (slab_start, mut sorted) = by_slab(points, geometry);
-        let (prefix, cell, block_start) = by_block(&mut sorted, geometry, &slab_start);
-        let (slot_start, slot_sub, block_slot) = by_fine_cell(&mut sorted, &block_start);
+    pub(super) fn counting_sorted(
+        points: &[Point3<f64>],
+        geometry: &Geometry,
+        buffers: &mut GridBuffers,
+    ) -> Self {
+        let mut sorted = by_slab(points, geometry, buffers);
+        let (prefix, cell, block_start) = by_block(&mut sorted, geometry, buffers);
+        let (slot_start, slot_sub, block_slot) = by_fine_cell(&mut sorted, &block_start, buffers);
         let strides = geometry.strides();
         Self {
             x: sorted.x,
@@ -155,26 +194,30 @@ impl Grid {
 
     /// Many blocks in the bounding box: the points radix-sorted by key (block's linear index,
     /// fine cell), the rows found by cursors over the occupied blocks' keys.
-    pub(super) fn radix_sorted(points: &[Point3<f64>], geometry: &Geometry) -> Self {
+    pub(super) fn radix_sorted(
+        points: &[Point3<f64>],
+        geometry: &Geometry,
+        buffers: &mut GridBuffers,
+    ) -> Self {
         let n = points.len();
         let strides = geometry.strides();
         let bits = 128 - (geometry.n_cells() * 8 - 1).leading_zeros();
-        let mut halves = vec![0u8; n];
+        let mut halves = filled(&mut buffers.scratch.halves, n, 0);
         let narrow = geometry.dims.iter().all(|&d| d * 4 <= u128::from(u32::MAX));
-        let (order, mut runs) = if bits <= 64 && narrow {
+        let (order, runs) = if bits <= 64 && narrow {
             let (s0, s1) = (strides[0] as u64, strides[1] as u64);
-            let keys: Vec<u64> = points
-                .iter()
-                .zip(halves.iter_mut())
-                .map(|(p, half)| {
-                    let h = geometry.half32(p);
-                    *half = half_in_block32(h);
-                    let b = h.map(|v| u64::from(v >> 2) + 1);
-                    ((b[0] * s0 + b[1] * s1 + b[2]) << 3) | u64::from(sub_cell32(h))
-                })
-                .collect();
-            let (keys, order) = radix_sort(keys, bits);
-            (order, Runs::of(keys.iter().map(|&k| u128::from(k)), n))
+            let mut keys = emptied(&mut buffers.scratch.keys);
+            keys.extend(points.iter().zip(halves.iter_mut()).map(|(p, half)| {
+                let h = geometry.half32(p);
+                *half = half_in_block32(h);
+                let b = h.map(|v| u64::from(v >> 2) + 1);
+                ((b[0] * s0 + b[1] * s1 + b[2]) << 3) | u64::from(sub_cell32(h))
+            }));
+            let idx = std::mem::take(&mut buffers.order);
+            let (keys, order) = radix_sort(keys, bits, idx, &mut buffers.scratch);
+            let runs = Runs::of(keys.iter().map(|&k| u128::from(k)), n, buffers);
+            buffers.scratch.keys = keys;
+            (order, runs)
         } else {
             // Only for clouds millions of eps across in every direction.
             let mut pairs: Vec<(u128, u32)> = points
@@ -190,32 +233,35 @@ impl Grid {
                 })
                 .collect();
             pairs.sort_unstable();
-            let runs = Runs::of(pairs.iter().map(|&(k, _)| k), n);
+            let runs = Runs::of(pairs.iter().map(|&(k, _)| k), n, buffers);
             (pairs.into_iter().map(|(_, i)| i).collect(), runs)
         };
         // All the keys, with the rows' offsets, are below 2^61 when the cells' keys fit in u64.
         let finder = if bits <= 64 {
-            let mut keys: Vec<u64> = runs.block_keys.iter().map(|&k| k as u64).collect();
+            let mut keys = emptied(&mut buffers.keys64);
+            keys.extend(runs.block_keys.iter().map(|&k| k as u64));
             keys.push(u64::MAX);
             RowFinder::Sorted64 {
                 keys,
                 strides: strides.map(|s| s as u64),
             }
         } else {
-            let mut keys = std::mem::take(&mut runs.block_keys);
+            let mut keys = emptied(&mut buffers.keys128);
+            keys.extend_from_slice(&runs.block_keys);
             keys.push(u128::MAX);
             RowFinder::Sorted128 { keys, strides }
         };
-        let mut slot_of = vec![0u32; n];
+        buffers.scratch.block_keys = runs.block_keys;
+        let mut slot_of = filled(&mut buffers.slot_of, n, 0);
         for (k, w) in runs.slot_start.windows(2).enumerate() {
             slot_of[w[0] as usize..w[1] as usize].fill(k as u32);
         }
         let (mut x, mut y, mut z) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
+            emptied(&mut buffers.x),
+            emptied(&mut buffers.y),
+            emptied(&mut buffers.z),
         );
-        let mut half = Vec::with_capacity(n);
+        let mut half = emptied(&mut buffers.half);
         for &i in &order {
             let p = &points[i as usize];
             x.push(p.x);
@@ -223,6 +269,7 @@ impl Grid {
             z.push(p.z);
             half.push(halves[i as usize]);
         }
+        buffers.scratch.halves = halves;
         Self {
             x,
             y,
@@ -239,14 +286,14 @@ impl Grid {
     }
 }
 
-/// The points by slab of blocks (the same block x), each tagged with its key: the slabs' starts
-/// and the points. (The half cells fit in u32 with the dense index: the cells do, eight times
+/// The points by slab of blocks (the same block x), each tagged with its key (the slabs' starts
+/// in `buffers.scratch.slab_start`). (The half cells fit in u32 with the dense index: the cells do, eight times
 /// over.)
-fn by_slab(points: &[Point3<f64>], geometry: &Geometry) -> (Vec<u32>, Sorted) {
+fn by_slab(points: &[Point3<f64>], geometry: &Geometry, buffers: &mut GridBuffers) -> Sorted {
     let n = points.len();
     let n_slabs = geometry.dims[0] as usize;
     let strides = geometry.strides().map(|s| s as u32);
-    let mut slab_start = vec![0u32; n_slabs + 1];
+    let mut slab_start = filled(&mut buffers.scratch.slab_start, n_slabs + 1, 0);
     for p in points {
         slab_start[geometry.half32(p)[0] as usize >> 2] += 1;
     }
@@ -256,8 +303,9 @@ fn by_slab(points: &[Point3<f64>], geometry: &Geometry) -> (Vec<u32>, Sorted) {
         *s = total;
         total += count;
     }
-    let mut fill = slab_start.clone();
-    let mut sorted = Sorted::new(n);
+    let mut fill = emptied(&mut buffers.scratch.fill);
+    fill.extend_from_slice(&slab_start);
+    let mut sorted = Sorted::new(n, buffers);
     for (i, p) in points.iter().enumerate() {
         let h = geometry.half32(p);
         let slab = (h[0] >> 2) as usize;
@@ -272,7 +320,8 @@ fn by_slab(points: &[Point3<f64>], geometry: &Geometry) -> (Vec<u32>, Sorted) {
         );
         *at += 1;
     }
-    (slab_start, sorted)
+    (buffers.scratch.slab_start, buffers.scratch.fill) = (slab_start, fill);
+    sorted
 }
 
 /// Each slab's points by block: counts per cell, then, without a branch (the cells are occupied
@@ -282,19 +331,21 @@ fn by_slab(points: &[Point3<f64>], geometry: &Geometry) -> (Vec<u32>, Sorted) {
 fn by_block(
     sorted: &mut Sorted,
     geometry: &Geometry,
-    slab_start: &[u32],
+    buffers: &mut GridBuffers,
 ) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>) {
     let n = sorted.x.len();
     let n_cells = geometry.n_cells() as usize;
     let n_slabs = geometry.dims[0] as usize;
     let slab_cells = (geometry.dims[1] * geometry.dims[2]) as usize;
-    let mut prefix = vec![[0u32; 2]; n_cells + 1];
+    let mut prefix = filled(&mut buffers.prefix, n_cells + 1, [0; 2]);
     let cap = n.min(n_cells) + 1;
-    let mut cell = vec![0u32; cap + 1];
-    let mut block_start = vec![0u32; cap + 1];
-    let mut fill = vec![0u32; cap + 1];
-    let mut count = vec![0u32; slab_cells];
-    let mut copy = Vec::new();
+    let mut cell = filled(&mut buffers.cell, cap + 1, 0);
+    let mut block_start = filled(&mut buffers.block_start, cap + 1, 0);
+    let scratch = &mut buffers.scratch;
+    let slab_start = &scratch.slab_start;
+    let mut fill = filled(&mut scratch.fill, cap + 1, 0);
+    let mut count = filled(&mut scratch.count, slab_cells, 0);
+    let mut copy = emptied(&mut scratch.copy);
     let (mut n_blocks, mut total) = (0usize, 0u32);
     // (The padding slabs, first and last, have no points.)
     for s in 0..n_slabs - 1 {
@@ -324,6 +375,7 @@ fn by_block(
             *at += 1;
         }
     }
+    (scratch.fill, scratch.count, scratch.copy) = (fill, count, copy);
     prefix[(n_slabs - 1) * slab_cells..].fill([n_blocks as u32, total]);
     cell.truncate(n_blocks);
     block_start[n_blocks] = total;
@@ -333,13 +385,16 @@ fn by_block(
 
 /// Each block's points by fine cell (their tags), and the slots: their starts, their fine
 /// cells, the blocks' first slots; the tags become the slots.
-fn by_fine_cell(sorted: &mut Sorted, block_start: &[u32]) -> (Vec<u32>, Vec<u8>, Vec<u32>) {
+fn by_fine_cell(
+    sorted: &mut Sorted,
+    block_start: &[u32],
+    buffers: &mut GridBuffers,
+) -> (Vec<u32>, Vec<u8>, Vec<u32>) {
     let n = sorted.x.len();
-    let n_blocks = block_start.len() - 1;
-    let mut slot_start = Vec::with_capacity(n_blocks * 2);
-    let mut slot_sub = Vec::with_capacity(n_blocks * 2);
-    let mut block_slot = Vec::with_capacity(n_blocks + 1);
-    let mut copy = Vec::new();
+    let mut slot_start = emptied(&mut buffers.slot_start);
+    let mut slot_sub = emptied(&mut buffers.slot_sub);
+    let mut block_slot = emptied(&mut buffers.block_slot);
+    let mut copy = emptied(&mut buffers.scratch.copy);
     for w in block_start.windows(2) {
         block_slot.push(slot_start.len() as u32);
         let (b0, b1) = (w[0] as usize, w[1] as usize);
@@ -377,5 +432,6 @@ fn by_fine_cell(sorted: &mut Sorted, block_start: &[u32]) -> (Vec<u32>, Vec<u8>,
     }
     block_slot.push(slot_start.len() as u32);
     slot_start.push(n as u32);
+    buffers.scratch.copy = copy;
     (slot_start, slot_sub, block_slot)
 }
