@@ -22,6 +22,7 @@ pub(super) struct Scratch {
     idx2: Vec<u32>,
     halves: Vec<u8>,
     block_keys: Vec<u128>,
+    slot_id: Vec<u32>,
 }
 
 /// LSD radix sort of `keys` (their low `bits` bits) into the permutation `idx` (emptied
@@ -160,18 +161,24 @@ impl Runs {
 }
 
 impl Grid {
-    /// Few blocks in the bounding box: a counting sort by block, whose counts become the dense
-    /// row index, then each block's points sorted by fine cell. The counting sort in two steps,
-    /// each writing to few places at once: the points by slab of blocks (same x), then each
-    /// slab by block (through a copy of it).
+    /// Few blocks in the bounding box: a counting sort by block and fine cell, whose counts
+    /// become the dense row index, in two steps, each writing to few places at once: the points
+    /// by slab of blocks (same x), then each slab by block and fine cell (through a copy of
+    /// it).
     pub(super) fn counting_sorted(
         points: &[Point3<f64>],
         geometry: &Geometry,
         buffers: &mut GridBuffers,
     ) -> Self {
         let mut sorted = by_slab(points, geometry, buffers);
-        let (prefix, cell, block_start) = by_block(&mut sorted, geometry, buffers);
-        let (slot_start, slot_sub, block_slot) = by_fine_cell(&mut sorted, &block_start, buffers);
+        let Blocks {
+            prefix,
+            cell,
+            block_start,
+            slot_start,
+            slot_sub,
+            block_slot,
+        } = by_block(&mut sorted, geometry, buffers);
         let strides = geometry.strides();
         Self {
             x: sorted.x,
@@ -324,114 +331,87 @@ fn by_slab(points: &[Point3<f64>], geometry: &Geometry, buffers: &mut GridBuffer
     sorted
 }
 
-/// Each slab's points by block: counts per cell, then, without a branch (the cells are occupied
-/// at random), the numbers of occupied cells (for an occupied cell, its block index) and of
-/// points before each cell, then the points in their blocks (through a copy of the slab). The
-/// dense row index, the occupied cells and the blocks' starts; the tags become the fine cells.
-fn by_block(
-    sorted: &mut Sorted,
-    geometry: &Geometry,
-    buffers: &mut GridBuffers,
-) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>) {
+/// The dense row index, the occupied blocks and the slots of [`Grid`], from the points sorted
+/// by slab.
+struct Blocks {
+    prefix: Vec<[u32; 2]>,
+    cell: Vec<u32>,
+    block_start: Vec<u32>,
+    slot_start: Vec<u32>,
+    slot_sub: Vec<u8>,
+    block_slot: Vec<u32>,
+}
+
+/// Each slab's points by block and fine cell, in one move: counts per fine cell of the slab, then
+/// the numbers of occupied blocks and of points before each block cell (the dense row index),
+/// the blocks and slots in order, then the points at their places (through a copy of the slab).
+/// The tags become the slots.
+fn by_block(sorted: &mut Sorted, geometry: &Geometry, buffers: &mut GridBuffers) -> Blocks {
     let n = sorted.x.len();
     let n_cells = geometry.n_cells() as usize;
     let n_slabs = geometry.dims[0] as usize;
     let slab_cells = (geometry.dims[1] * geometry.dims[2]) as usize;
-    let mut prefix = filled(&mut buffers.prefix, n_cells + 1, [0; 2]);
-    let cap = n.min(n_cells) + 1;
-    let mut cell = filled(&mut buffers.cell, cap + 1, 0);
-    let mut block_start = filled(&mut buffers.block_start, cap + 1, 0);
+    let mut blocks = Blocks {
+        prefix: filled(&mut buffers.prefix, n_cells + 1, [0; 2]),
+        cell: emptied(&mut buffers.cell),
+        block_start: emptied(&mut buffers.block_start),
+        slot_start: emptied(&mut buffers.slot_start),
+        slot_sub: emptied(&mut buffers.slot_sub),
+        block_slot: emptied(&mut buffers.block_slot),
+    };
     let scratch = &mut buffers.scratch;
     let slab_start = &scratch.slab_start;
-    let mut fill = filled(&mut scratch.fill, cap + 1, 0);
-    let mut count = filled(&mut scratch.count, slab_cells, 0);
+    // Per fine cell of a slab (block cell × 8 + fine cell): its points, where its next point
+    // goes, its slot.
+    let mut count = filled(&mut scratch.count, slab_cells * 8, 0);
+    let mut fill = filled(&mut scratch.fill, slab_cells * 8, 0);
+    let mut slot_id = filled(&mut scratch.slot_id, slab_cells * 8, 0);
     let mut copy = emptied(&mut scratch.copy);
-    let (mut n_blocks, mut total) = (0usize, 0u32);
+    let mut total = 0u32;
     // (The padding slabs, first and last, have no points.)
     for s in 0..n_slabs - 1 {
         let (r0, r1) = (slab_start[s] as usize, slab_start[s + 1] as usize);
         let base = (s + 1) * slab_cells;
         for &k in &sorted.tag[r0..r1] {
-            count[(k >> 3) as usize - base] += 1;
+            count[k as usize - base * 8] += 1;
         }
-        for (c, (k, pair)) in count
+        for (c, pair) in blocks.prefix[base..base + slab_cells]
             .iter_mut()
-            .zip(&mut prefix[base..base + slab_cells])
             .enumerate()
         {
-            *pair = [n_blocks as u32, total];
-            cell[n_blocks] = (base + c) as u32;
-            block_start[n_blocks] = total;
-            fill[n_blocks] = total;
-            total += *k;
-            n_blocks += usize::from(*k > 0);
-            *k = 0;
+            *pair = [blocks.cell.len() as u32, total];
+            let fine = &mut count[c * 8..c * 8 + 8];
+            if fine.iter().all(|&k| k == 0) {
+                continue;
+            }
+            blocks.cell.push((base + c) as u32);
+            blocks.block_start.push(total);
+            blocks.block_slot.push(blocks.slot_start.len() as u32);
+            for (sub, k) in fine.iter_mut().enumerate() {
+                if *k > 0 {
+                    slot_id[c * 8 + sub] = blocks.slot_start.len() as u32;
+                    fill[c * 8 + sub] = total;
+                    blocks.slot_start.push(total);
+                    blocks.slot_sub.push(sub as u8);
+                    total += *k;
+                    *k = 0;
+                }
+            }
         }
         copy.clear();
         copy.extend((r0..r1).map(|i| sorted.get(i)));
         for &(x, y, z, o, k, h) in &copy {
-            let at = &mut fill[prefix[(k >> 3) as usize][0] as usize];
-            sorted.put(*at as usize, (x, y, z, o, k & 7, h));
+            let f = k as usize - base * 8;
+            let at = &mut fill[f];
+            sorted.put(*at as usize, (x, y, z, o, slot_id[f], h));
             *at += 1;
         }
     }
-    (scratch.fill, scratch.count, scratch.copy) = (fill, count, copy);
-    prefix[(n_slabs - 1) * slab_cells..].fill([n_blocks as u32, total]);
-    cell.truncate(n_blocks);
-    block_start[n_blocks] = total;
-    block_start.truncate(n_blocks + 1);
-    (prefix, cell, block_start)
-}
-
-/// Each block's points by fine cell (their tags), and the slots: their starts, their fine
-/// cells, the blocks' first slots; the tags become the slots.
-fn by_fine_cell(
-    sorted: &mut Sorted,
-    block_start: &[u32],
-    buffers: &mut GridBuffers,
-) -> (Vec<u32>, Vec<u8>, Vec<u32>) {
-    let n = sorted.x.len();
-    let mut slot_start = emptied(&mut buffers.slot_start);
-    let mut slot_sub = emptied(&mut buffers.slot_sub);
-    let mut block_slot = emptied(&mut buffers.block_slot);
-    let mut copy = emptied(&mut buffers.scratch.copy);
-    for w in block_start.windows(2) {
-        block_slot.push(slot_start.len() as u32);
-        let (b0, b1) = (w[0] as usize, w[1] as usize);
-        let first = sorted.tag[b0];
-        if sorted.tag[b0 + 1..b1].iter().all(|&s| s == first) {
-            sorted.tag[b0..b1].fill(slot_start.len() as u32);
-            slot_start.push(b0 as u32);
-            slot_sub.push(first as u8);
-            continue;
-        }
-        let mut count = [0u32; 8];
-        for &s in &sorted.tag[b0..b1] {
-            count[s as usize] += 1;
-        }
-        // Where the next point of each fine cell goes, and its slot.
-        let mut at = [0u32; 8];
-        let mut slot = [0u32; 8];
-        let mut running = b0 as u32;
-        for s in 0..8 {
-            at[s] = running;
-            if count[s] > 0 {
-                slot[s] = slot_start.len() as u32;
-                slot_start.push(running);
-                slot_sub.push(s as u8);
-            }
-            running += count[s];
-        }
-        copy.clear();
-        copy.extend((b0..b1).map(|i| sorted.get(i)));
-        for &(x, y, z, o, s, h) in &copy {
-            let s = s as usize;
-            sorted.put(at[s] as usize, (x, y, z, o, slot[s], h));
-            at[s] += 1;
-        }
-    }
-    block_slot.push(slot_start.len() as u32);
-    slot_start.push(n as u32);
-    buffers.scratch.copy = copy;
-    (slot_start, slot_sub, block_slot)
+    (scratch.count, scratch.fill, scratch.slot_id, scratch.copy) = (count, fill, slot_id, copy);
+    let n_blocks = blocks.cell.len() as u32;
+    blocks.prefix[(n_slabs - 1) * slab_cells..].fill([n_blocks, total]);
+    blocks.block_start.push(total);
+    blocks.block_slot.push(blocks.slot_start.len() as u32);
+    blocks.slot_start.push(n as u32);
+    blocks
 }
