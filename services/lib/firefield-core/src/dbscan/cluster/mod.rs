@@ -273,17 +273,6 @@ impl<'g> Sweeps<'g> {
         (b != NONE).then(|| &self.boxes[b as usize])
     }
 
-    /// The bounding box of slot `k`, if it has more than one point, else its point's.
-    #[inline]
-    fn slot_box(&self, k: u32) -> Aabb {
-        if let Some(b) = self.aabb(k) {
-            *b
-        } else {
-            let p = self.point(self.g.slot_start[k as usize] as usize);
-            [p[0], p[1], p[2], p[0], p[1], p[2]]
-        }
-    }
-
     #[inline]
     fn d2(&self, p: [f64; 3], i: usize) -> f64 {
         let (dx, dy, dz) = (p[0] - self.g.x[i], p[1] - self.g.y[i], p[2] - self.g.z[i]);
@@ -339,20 +328,28 @@ impl<'g> Sweeps<'g> {
 
     /// Whether a core point of slot `a` and one of slot `b` lie within eps of each other.
     fn slots_near(&self, a: u32, b: u32) -> bool {
-        let box_b = self.slot_box(b);
-        if box_box_d2(&self.slot_box(a), &box_b) > self.eps2 {
-            return false;
-        }
         let (p0, p1) = self.slot_range(a);
         let (q0, q1) = self.slot_range(b);
+        let box_b = self.aabb(b);
+        // The boxes first (a lone point is its own box; two lone points are tested below).
+        let apart = match (self.aabb(a), box_b) {
+            (Some(box_a), Some(box_b)) => box_box_d2(box_a, box_b) > self.eps2,
+            (Some(box_a), None) => point_box_d2(self.point(q0), box_a) > self.eps2,
+            (None, Some(box_b)) => point_box_d2(self.point(p0), box_b) > self.eps2,
+            (None, None) => false,
+        };
+        if apart {
+            return false;
+        }
         let (a_all, b_all) = (self.all_core(a), self.all_core(b));
-        let test_box = q1 - q0 > 2;
+        // Worth a test per point when `b` has more than two.
+        let test_box = box_b.filter(|_| q1 - q0 > 2);
         (p0..p1).any(|i| {
             if !(a_all || self.core[i]) {
                 return false;
             }
             let p = self.point(i);
-            if test_box && point_box_d2(p, &box_b) > self.eps2 {
+            if test_box.is_some_and(|bb| point_box_d2(p, bb) > self.eps2) {
                 return false;
             }
             self.any_near(p, q0, q1, b_all)

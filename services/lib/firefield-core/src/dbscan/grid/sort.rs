@@ -5,7 +5,7 @@ use nalgebra::Point3;
 use super::{
     Geometry, Grid, GridBuffers, RowFinder, half_in_block, half_in_block32, sub_cell, sub_cell32,
 };
-use crate::dbscan::{emptied, filled};
+use crate::dbscan::{emptied, filled, sized};
 
 /// A point as the sort moves it: coordinates, index in the input, tag, half cell in the block.
 type Moved = (f64, f64, f64, u32, u32, u8);
@@ -42,8 +42,9 @@ fn radix_sort(
     let passes = bits.div_ceil(11);
     let width = bits.div_ceil(passes);
     let mask = (1u64 << width) - 1;
-    let mut keys2 = filled(&mut scratch.keys2, n, 0);
-    let mut idx2 = filled(&mut scratch.idx2, n, 0);
+    // Each pass writes every element.
+    let mut keys2 = sized(&mut scratch.keys2, n, 0);
+    let mut idx2 = sized(&mut scratch.idx2, n, 0);
     let mut count = filled(&mut scratch.count, 1 << width, 0);
     for pass in 0..passes {
         let shift = pass * width;
@@ -85,15 +86,16 @@ struct Sorted {
 }
 
 impl Sorted {
-    /// `n` points, in the grid's vectors of `buffers`.
+    /// Room for `n` points, in the grid's vectors of `buffers`; every one is then put in its
+    /// place ([`by_slab`] moves each point once).
     fn new(n: usize, buffers: &mut GridBuffers) -> Self {
         Self {
-            x: filled(&mut buffers.x, n, 0.0),
-            y: filled(&mut buffers.y, n, 0.0),
-            z: filled(&mut buffers.z, n, 0.0),
-            order: filled(&mut buffers.order, n, 0),
-            tag: filled(&mut buffers.slot_of, n, 0),
-            half: filled(&mut buffers.half, n, 0),
+            x: sized(&mut buffers.x, n, 0.0),
+            y: sized(&mut buffers.y, n, 0.0),
+            z: sized(&mut buffers.z, n, 0.0),
+            order: sized(&mut buffers.order, n, 0),
+            tag: sized(&mut buffers.slot_of, n, 0),
+            half: sized(&mut buffers.half, n, 0),
         }
     }
 
@@ -352,7 +354,9 @@ fn by_block(sorted: &mut Sorted, geometry: &Geometry, buffers: &mut GridBuffers)
     let n_slabs = geometry.dims[0] as usize;
     let slab_cells = (geometry.dims[1] * geometry.dims[2]) as usize;
     let mut blocks = Blocks {
-        prefix: filled(&mut buffers.prefix, n_cells + 1, [0; 2]),
+        // Every cell's entry is written below: the first slab's (padding) here, the others' in
+        // the loop and after it.
+        prefix: sized(&mut buffers.prefix, n_cells + 1, [0; 2]),
         cell: emptied(&mut buffers.cell),
         block_start: emptied(&mut buffers.block_start),
         slot_start: emptied(&mut buffers.slot_start),
@@ -367,6 +371,7 @@ fn by_block(sorted: &mut Sorted, geometry: &Geometry, buffers: &mut GridBuffers)
     let mut fill = filled(&mut scratch.fill, slab_cells * 8, 0);
     let mut slot_id = filled(&mut scratch.slot_id, slab_cells * 8, 0);
     let mut copy = emptied(&mut scratch.copy);
+    blocks.prefix[..slab_cells].fill([0; 2]);
     let mut total = 0u32;
     // (The padding slabs, first and last, have no points.)
     for s in 0..n_slabs - 1 {
