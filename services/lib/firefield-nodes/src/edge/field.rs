@@ -5,7 +5,7 @@ use firefield_proto::keys::Topic;
 use firefield_proto::msg::Fires;
 use firefield_proto::updates::{Encoded, WindowEncoder};
 
-use super::{Held, Keyed, NS_PER_S, Namer, Out, Stepped, release, step_message};
+use super::{Held, Keyed, NS_PER_S, Namer, Out, Stepped, overdue_at, release, step_message};
 use crate::field::{FieldInput, FieldNode, FieldOutput};
 use crate::sequence::Sequenced;
 use crate::wire_grid::{GridChange, SharedGrid};
@@ -172,10 +172,7 @@ impl FieldMachine {
     /// republish), if ever: the shell's next step is due then at the latest.
     #[must_use]
     pub fn deadline(&self) -> Option<u64> {
-        let overdue = self
-            .held
-            .peek()
-            .map(|(at, _)| at.saturating_add(self.timing.max_hold_ns));
+        let overdue = overdue_at(&self.held, self.timing.max_hold_ns);
         [overdue, self.next_republish_ns]
             .into_iter()
             .flatten()

@@ -182,14 +182,18 @@ fn step_message(robot: &RobotId, seq: &mut u64, now_ns: u64, inputs: Vec<StepInp
 /// Inputs in the order of their stamps, each with when it arrived.
 type Held<T> = Sequencer<(u64, T)>;
 
+/// When the first input held in `seq` will have waited `max_hold_ns`, if one is held: the
+/// latest time the machine steps again without an input.
+fn overdue_at<T: Sequenced>(seq: &Held<T>, max_hold_ns: u64) -> Option<u64> {
+    seq.peek().map(|(at, _)| at.saturating_add(max_hold_ns))
+}
+
 /// The inputs of `seq` due at `now_ns`: in order, then any held `max_hold_ns` or longer, or all
 /// of them on `flush`.
 fn release<T: Sequenced>(seq: &mut Held<T>, now_ns: u64, max_hold_ns: u64, flush: bool) -> Vec<T> {
     let mut due: Vec<T> = std::iter::from_fn(|| seq.pop()).map(|(_, t)| t).collect();
     loop {
-        let overdue = seq
-            .peek()
-            .is_some_and(|(at, _)| flush || now_ns >= at.saturating_add(max_hold_ns));
+        let overdue = overdue_at(seq, max_hold_ns).is_some_and(|at| flush || now_ns >= at);
         if !overdue {
             break;
         }

@@ -2,7 +2,7 @@
 
 use firefield_proto::RobotId;
 
-use super::{Held, Keyed, NS_PER_S, Namer, Out, Stepped, release, step_message};
+use super::{Held, Keyed, NS_PER_S, Namer, Out, Stepped, overdue_at, release, step_message};
 use crate::planner::{PlannerInput, PlannerNode, PlannerOutput};
 use crate::sequence::Sequenced;
 
@@ -75,10 +75,7 @@ impl PlannerMachine {
     /// path's refresh), if ever.
     #[must_use]
     pub fn deadline(&self) -> Option<u64> {
-        let overdue = self
-            .held
-            .peek()
-            .map(|(at, _)| at.saturating_add(self.timing.max_hold_ns));
+        let overdue = overdue_at(&self.held, self.timing.max_hold_ns);
         [overdue, self.next_refresh_ns].into_iter().flatten().min()
     }
 
