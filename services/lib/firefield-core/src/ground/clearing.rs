@@ -1,6 +1,8 @@
 //! Free-space clearing: the cells a beam passed through before its return.
 
-use super::{CLEAR_ABOVE_FLOOR_M, MAX_CLEAR_RANGE_M, Returns, Slot, clear, floor, height_of};
+use super::{
+    CLEAR_ABOVE_FLOOR_M, MAX_CLEAR_RANGE_M, Returns, Slot, clear, clearable, floor, height_of,
+};
 use crate::grid::GridSpec;
 use crate::los;
 use nalgebra::Point3;
@@ -67,6 +69,11 @@ pub(crate) fn clear_beams<'a>(
             let Some(floor_q) = floor(slot) else {
                 return true;
             };
+            // Most cells a beam crosses hold their floor alone: nothing to clear, no height to
+            // work out.
+            if !clearable(slot, floor_q) {
+                return true;
+            }
             // The beam's height over the cell centre's projection onto it.
             let c = spec.centre((row, col));
             let t = (((c.x - origin.x) * dx + (c.y - origin.y) * dy) / len2).clamp(0.0, 1.0);

@@ -187,6 +187,16 @@ pub(super) fn add(slot: &mut [i16; RETURNS_PER_CELL], q: i16) -> bool {
     true
 }
 
+/// Whether [`clear`] would change a cell of floor `floor_q`: it holds a return above the floor's
+/// band (the returns ascend, so the top one tells).
+#[inline]
+pub(super) fn clearable(slot: &Slot, floor_q: i16) -> bool {
+    let band = (CLEAR_ABOVE_FLOOR_M / HEIGHT_QUANTUM_M).round() as i32;
+    values(slot)
+        .last()
+        .is_some_and(|&top| i32::from(top) - i32::from(floor_q) >= band)
+}
+
 /// Drops every return of a cell but its floor; whether it changed.
 pub(super) fn clear(slot: &mut Slot) -> bool {
     let Some(floor_q) = floor(slot) else {

@@ -395,3 +395,28 @@ fn a_full_cell_keeps_its_floor_and_top_and_merges_the_nearest() {
         Some(2.0)
     );
 }
+
+#[test]
+fn a_cell_is_clearable_exactly_when_clearing_changes_it() {
+    // Random sets of returns (up to the cap, so some merge), tested against `clear` itself:
+    // the shortcut the beams take must skip only cells that clearing leaves as they are.
+    let mut rng = crate::rng::SplitMix64::new(41);
+    let mut seen = [false; 2];
+    for _ in 0..20_000 {
+        let mut slot = EMPTY_SLOT;
+        let base = rng.range(-2.0, 2.0);
+        for _ in 0..(rng.next_u64() % 12) {
+            // Mostly near the floor, where the band decides.
+            let z = base + rng.range(0.0, 1.0).powi(3) * 2.5;
+            add(&mut slot, quantise(z));
+        }
+        let Some(floor_q) = returns::floor(&slot) else {
+            continue;
+        };
+        let mut after = slot;
+        let changed = clear(&mut after);
+        assert_eq!(clearable(&slot, floor_q), changed, "{slot:?}");
+        seen[usize::from(changed)] = true;
+    }
+    assert_eq!(seen, [true, true]);
+}
