@@ -53,6 +53,13 @@ pub(crate) fn clear_beams<'a>(
         let Some(to) = signed_cell(spec, origin.x + dx * scale, origin.y + dy * scale) else {
             continue;
         };
+        let beam = Beam {
+            origin,
+            to: *p,
+            dx,
+            dy,
+            len2,
+        };
         los::bresenham(from, to, |row, col| {
             if (row, col) == from || (row, col) == to || row < 0 || col < 0 || row >= h || col >= w
             {
@@ -60,9 +67,6 @@ pub(crate) fn clear_beams<'a>(
             }
             let (row, col) = (row as usize, col as usize);
             let i = spec.index((row, col));
-            if is_protected(i) {
-                return true;
-            }
             let Some(slot) = returns.slot_mut(i) else {
                 return true;
             };
@@ -71,23 +75,62 @@ pub(crate) fn clear_beams<'a>(
             };
             // Most cells a beam crosses hold their floor alone: nothing to clear, no height to
             // work out.
-            if !clearable(slot, floor_q) {
+            if !clearable(slot, floor_q) || is_protected(i) {
                 return true;
             }
-            // The beam's height over the cell centre's projection onto it.
-            let c = spec.centre((row, col));
-            let t = (((c.x - origin.x) * dx + (c.y - origin.y) * dy) / len2).clamp(0.0, 1.0);
-            let z = origin.z + t * (p.z - origin.z);
-            let above = z - height_of(floor_q);
-            if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {
-                let before = *slot;
-                // Once cleared, a cell has nothing more to drop: each is pushed once.
-                if clear(slot) {
+            beam.cross(
+                spec,
+                (row, col),
+                slot,
+                floor_q,
+                max_obstacle_height_m,
+                |before| {
                     cleared.push((i, before));
-                }
-            }
+                },
+            );
             true
         });
+    }
+}
+
+/// A beam from `origin` to its return `to`, `(dx, dy)` apart in the plane (`len2` = dx² + dy²).
+struct Beam {
+    origin: Point3<f64>,
+    to: Point3<f64>,
+    dx: f64,
+    dy: f64,
+    len2: f64,
+}
+
+impl Beam {
+    /// Clears the cell `(row, col)` of returns `slot` (floor `floor_q`, something to clear) if
+    /// the beam crosses it between [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` over its
+    /// floor; `changed` gets its returns before. Out of line, so that the walk's loop stays
+    /// small.
+    #[inline(never)]
+    fn cross(
+        &self,
+        spec: &GridSpec,
+        (row, col): (usize, usize),
+        slot: &mut Slot,
+        floor_q: i16,
+        max_obstacle_height_m: f64,
+        changed: impl FnOnce(Slot),
+    ) {
+        let (origin, p) = (self.origin, self.to);
+        // The beam's height over the cell centre's projection onto it.
+        let c = spec.centre((row, col));
+        let t =
+            (((c.x - origin.x) * self.dx + (c.y - origin.y) * self.dy) / self.len2).clamp(0.0, 1.0);
+        let z = origin.z + t * (p.z - origin.z);
+        let above = z - height_of(floor_q);
+        if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {
+            let before = *slot;
+            // Once cleared, a cell has nothing more to drop: each is pushed once.
+            if clear(slot) {
+                changed(before);
+            }
+        }
     }
 }
 

@@ -73,6 +73,7 @@ impl Returns {
     }
 
     /// Cell `index`'s returns (`None` outside the grid).
+    #[inline]
     pub(crate) fn slot(&self, index: usize) -> Option<&Slot> {
         if index >= self.len {
             return None;
@@ -87,6 +88,7 @@ impl Returns {
 
     /// Cell `index`'s returns to change, if its chunk is stored (a cell with no return has
     /// nothing to clear).
+    #[inline]
     pub(super) fn slot_mut(&mut self, index: usize) -> Option<&mut Slot> {
         if index >= self.len {
             return None;
@@ -140,6 +142,7 @@ pub(super) fn single(h: f32) -> [i16; RETURNS_PER_CELL] {
     slot
 }
 
+#[inline]
 pub(super) fn values(slot: &[i16; RETURNS_PER_CELL]) -> &[i16] {
     let len = slot
         .iter()
@@ -148,6 +151,7 @@ pub(super) fn values(slot: &[i16; RETURNS_PER_CELL]) -> &[i16] {
     slot.get(..len).unwrap_or(&[])
 }
 
+#[inline]
 pub(super) fn floor(slot: &[i16; RETURNS_PER_CELL]) -> Option<i16> {
     slot.first().copied().filter(|&v| v != EMPTY)
 }
