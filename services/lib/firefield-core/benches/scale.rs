@@ -17,7 +17,8 @@ use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use firefield_core::camera::{CameraModel, PlumbBob};
 use firefield_core::dbscan::{DbscanParams, DbscanWorkspace};
 use firefield_core::field::{
-    Field, FieldParams, FieldWorkspace, LineOfSight, blend_occupancy, heat_flux, inflate,
+    Field, FieldParams, FieldWorkspace, HeightGrid, LineOfSight, blend_occupancy, heat_flux,
+    inflate,
 };
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
@@ -157,6 +158,23 @@ fn bench_incremental(c: &mut Criterion) {
             },
             BatchSize::LargeInput,
         );
+    });
+    g.finish();
+}
+
+/// One LiDAR revolution with free-space clearing, as the field service takes each scan: 16
+/// rings of 1800 beams from 0.5 m over a floor, walls at 8 m, on a 60 m map at 0.1 m with local
+/// ground, the same scan again and again (the steady state: nothing left to clear).
+fn bench_clearing(c: &mut Criterion) {
+    let spec = GridSpec::square(60.0, 0.1, None).expect("valid grid");
+    let scan = workload::ring_scan(0.5, 1800, 8.0, 20.0);
+    let origin = Point3::new(0.0, 0.0, 0.5);
+    let mut grid = HeightGrid::with_returns(spec);
+    grid.insert_scan_from(origin, &scan, 2.0);
+    let mut g = c.benchmark_group("clearing");
+    g.sample_size(20);
+    g.bench_function(format!("{} points, 60 m map at 0.1 m", scan.len()), |b| {
+        b.iter(|| grid.insert_scan_from(origin, black_box(&scan), 2.0).1.len());
     });
     g.finish();
 }
@@ -316,6 +334,7 @@ fn bench_register(c: &mut Criterion) {
 criterion_group!(
     benches,
     bench_field,
+    bench_clearing,
     bench_incremental,
     bench_plan,
     bench_dbscan,

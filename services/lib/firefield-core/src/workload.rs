@@ -187,6 +187,42 @@ pub fn sparse_scatter(n: usize, side_m: f64, rng: &mut SplitMix64) -> Vec<Point3
         .collect()
 }
 
+/// One revolution of a spinning LiDAR `height_m` above a flat floor at z = 0, as a robot carries
+/// it: 16 rings from −15° to +15° in steps of 2°, `azimuths` beams a ring. Beams that point
+/// down hit the floor out to `max_range_m`; every other sector of 30° is closed by a wall of
+/// 1.5 m at `wall_m`, which stops the floor beams beyond it and takes the level beams' returns.
+/// In the sensor's order (ring by ring) and relative to it in x and y; the origin is
+/// `(0, 0, height_m)`.
+#[must_use]
+pub fn ring_scan(
+    height_m: f64,
+    azimuths: usize,
+    wall_m: f64,
+    max_range_m: f64,
+) -> Vec<Point3<f64>> {
+    let mut points = Vec::new();
+    for ring in 0..16 {
+        let elevation = (-15.0 + 2.0 * f64::from(ring)).to_radians();
+        for a in 0..azimuths {
+            let azimuth = std::f64::consts::TAU * a as f64 / azimuths as f64;
+            let (c, s) = (azimuth.cos(), azimuth.sin());
+            let wall = (azimuth.to_degrees() / 30.0) as usize % 2 == 0;
+            if elevation < 0.0 {
+                let r = height_m / (-elevation).tan();
+                if r < max_range_m && !(wall && r > wall_m) {
+                    points.push(Point3::new(r * c, r * s, 0.0));
+                    continue;
+                }
+            }
+            let z = height_m + wall_m * elevation.tan();
+            if wall && (0.0..=1.5).contains(&z) {
+                points.push(Point3::new(wall_m * c, wall_m * s, z));
+            }
+        }
+    }
+    points
+}
+
 /// The points in a random order (Fisher–Yates), as no sensor delivers them sorted by cluster.
 pub fn shuffle(points: &mut [Point3<f64>], rng: &mut SplitMix64) {
     for i in (1..points.len()).rev() {
