@@ -60,9 +60,15 @@ pub(crate) fn clear_beams<'a>(
             dy,
             len2,
         };
+        // A Bresenham line moves monotonically along both axes: once it has left the grid it
+        // stays out, and the walk ends there.
+        let mut entered = false;
         los::bresenham(from, to, |row, col| {
-            if (row, col) == from || (row, col) == to || row < 0 || col < 0 || row >= h || col >= w
-            {
+            if row < 0 || col < 0 || row >= h || col >= w {
+                return !entered;
+            }
+            entered = true;
+            if (row, col) == from || (row, col) == to {
                 return true;
             }
             let (row, col) = (row as usize, col as usize);

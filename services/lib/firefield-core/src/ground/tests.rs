@@ -132,6 +132,40 @@ fn a_person_who_walked_away_is_cleared_by_the_beams_through_their_cell() {
 }
 
 #[test]
+fn beams_that_leave_the_map_clear_the_cells_they_crossed_on_it() {
+    // The robot near the map's east edge; a crate in front of it, then the room beyond the map
+    // (returns off the grid). The beams to those returns clear the crate's cells on the map, and
+    // those from a robot off the map that cross it clear them too.
+    let spec = GridSpec::square(10.0, 0.1, None).unwrap();
+    let crate_at = |heights: &mut HeightGrid| {
+        let column: Vec<Point3<f64>> = (0..=16)
+            .flat_map(|k| {
+                let z = f64::from(k) * 0.05;
+                [Point3::new(2.05, 0.05, z), Point3::new(2.05, 0.15, z)]
+            })
+            .collect();
+        heights.insert_scan_from(Point3::new(4.55, 0.05, 0.6), &column, 2.0);
+    };
+    let far: Vec<Point3<f64>> = (0..=10)
+        .map(|k| Point3::new(-9.0, 0.05 + f64::from(k - 5) * 0.01, 0.6))
+        .collect();
+    for sensor in [Point3::new(4.55, 0.05, 0.6), Point3::new(7.0, 0.1, 0.6)] {
+        let mut heights = HeightGrid::with_returns(spec);
+        heights.insert_scan_from(sensor, &floor(&spec, |_, _| 0.0), 2.0);
+        crate_at(&mut heights);
+        let cell = spec.index(spec.cell_of(2.05, 0.05).unwrap());
+        assert!(heights.returns().unwrap().heights_m(cell).len() > 1);
+        let (_, changed) = heights.insert_scan_from(sensor, &far, 2.0);
+        assert!(changed.contains(&cell), "{sensor:?}");
+        assert_eq!(
+            heights.returns().unwrap().heights_m(cell),
+            vec![0.0],
+            "{sensor:?}"
+        );
+    }
+}
+
+#[test]
 fn clearing_keeps_the_floor_s_noise_and_a_scan_seen_again_changes_nothing() {
     let spec = GridSpec::square(20.0, 0.1, None).unwrap();
     let sensor = Point3::new(0.05, 0.05, 0.6);
