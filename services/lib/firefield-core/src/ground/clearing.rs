@@ -32,13 +32,16 @@ pub(crate) fn clear_beams<'a>(
     let Some(from) = signed_cell(spec, origin.x, origin.y) else {
         return;
     };
-    let (w, h) = (spec.width() as i64, spec.height() as i64);
     let protected = protected_cells(spec, returns, points.clone());
     let is_protected = |i: usize| {
         protected
             .get(i / 64)
             .is_some_and(|word| word & (1u64 << (i % 64)) != 0)
     };
+    // Consecutive beams that end in the same cell (a ring's neighbouring beams near the robot,
+    // the rings' returns on one wall) cross the same cells: their line is walked once.
+    let mut group: Vec<Beam> = Vec::new();
+    let mut group_to = None;
     for p in points {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             continue;
@@ -53,13 +56,69 @@ pub(crate) fn clear_beams<'a>(
         let Some(to) = signed_cell(spec, origin.x + dx * scale, origin.y + dy * scale) else {
             continue;
         };
-        let beam = Beam {
+        if group_to != Some(to) {
+            if let Some(end) = group_to {
+                let line = Line {
+                    spec,
+                    from,
+                    to: end,
+                };
+                line.walk(
+                    &group,
+                    returns,
+                    &is_protected,
+                    max_obstacle_height_m,
+                    cleared,
+                );
+            }
+            group.clear();
+            group_to = Some(to);
+        }
+        group.push(Beam {
             origin,
             to: *p,
             dx,
             dy,
             len2,
+        });
+    }
+    if let Some(end) = group_to {
+        let line = Line {
+            spec,
+            from,
+            to: end,
         };
+        line.walk(
+            &group,
+            returns,
+            &is_protected,
+            max_obstacle_height_m,
+            cleared,
+        );
+    }
+}
+
+/// The cells of a Bresenham line from the beams' origin cell `from` to their end cell `to`.
+struct Line<'s> {
+    spec: &'s GridSpec,
+    from: (i64, i64),
+    to: (i64, i64),
+}
+
+impl Line<'_> {
+    /// Clears the cells strictly between the ends that one of `beams` (all ending in `to`)
+    /// crosses between [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` over their floor, but
+    /// the protected ones; pushes each cell changed onto `cleared` with its returns before.
+    fn walk(
+        &self,
+        beams: &[Beam],
+        returns: &mut Returns,
+        is_protected: &impl Fn(usize) -> bool,
+        max_obstacle_height_m: f64,
+        cleared: &mut Vec<(usize, Slot)>,
+    ) {
+        let (spec, from, to) = (self.spec, self.from, self.to);
+        let (w, h) = (spec.width() as i64, spec.height() as i64);
         // A Bresenham line moves monotonically along both axes: once it has left the grid it
         // stays out, and the walk ends there.
         let mut entered = false;
@@ -84,16 +143,17 @@ pub(crate) fn clear_beams<'a>(
             if !clearable(slot, floor_q) || is_protected(i) {
                 return true;
             }
-            beam.cross(
-                spec,
-                (row, col),
-                slot,
-                floor_q,
-                max_obstacle_height_m,
-                |before| {
+            let band = (CLEAR_ABOVE_FLOOR_M, max_obstacle_height_m);
+            if beams
+                .iter()
+                .any(|beam| beam.sees_free(spec, (row, col), floor_q, band))
+            {
+                let before = *slot;
+                // Once cleared, a cell has nothing more to drop: each is pushed once.
+                if clear(slot) {
                     cleared.push((i, before));
-                },
-            );
+                }
+            }
             true
         });
     }
@@ -109,20 +169,17 @@ struct Beam {
 }
 
 impl Beam {
-    /// Clears the cell `(row, col)` of returns `slot` (floor `floor_q`, something to clear) if
-    /// the beam crosses it between [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` over its
-    /// floor; `changed` gets its returns before. Out of line, so that the walk's loop stays
-    /// small.
+    /// Whether the beam crosses the cell `(row, col)`, of floor `floor_q`, within `band` (m,
+    /// lowest and highest) over its floor: free space where an obstacle would stand. Out of
+    /// line, so that the walk's loop stays small.
     #[inline(never)]
-    fn cross(
+    fn sees_free(
         &self,
         spec: &GridSpec,
         (row, col): (usize, usize),
-        slot: &mut Slot,
         floor_q: i16,
-        max_obstacle_height_m: f64,
-        changed: impl FnOnce(Slot),
-    ) {
+        (lowest, highest): (f64, f64),
+    ) -> bool {
         let (origin, p) = (self.origin, self.to);
         // The beam's height over the cell centre's projection onto it.
         let c = spec.centre((row, col));
@@ -130,13 +187,7 @@ impl Beam {
             (((c.x - origin.x) * self.dx + (c.y - origin.y) * self.dy) / self.len2).clamp(0.0, 1.0);
         let z = origin.z + t * (p.z - origin.z);
         let above = z - height_of(floor_q);
-        if above >= CLEAR_ABOVE_FLOOR_M && above <= max_obstacle_height_m {
-            let before = *slot;
-            // Once cleared, a cell has nothing more to drop: each is pushed once.
-            if clear(slot) {
-                changed(before);
-            }
-        }
+        above >= lowest && above <= highest
     }
 }
 

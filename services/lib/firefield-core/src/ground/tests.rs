@@ -454,3 +454,49 @@ fn a_cell_is_clearable_exactly_when_clearing_changes_it() {
     }
     assert_eq!(seen, [true, true]);
 }
+
+#[test]
+fn the_order_of_a_scan_s_beams_changes_nothing_it_clears() {
+    // Beams in a row that end in one cell walk their line once; shuffled, every beam walks its
+    // own. A map with clutter to clear (boxes and posts up to 3 m) must come out the same either
+    // way, cell for cell: in the sensor's order (ring by ring: neighbouring beams of a ring end
+    // together) and azimuth by azimuth with the rings downwards (the rings' returns on a wall
+    // end together, the highest first, which a low obstacle cap keeps from clearing).
+    let spec = GridSpec::square(30.0, 0.1, None).unwrap();
+    let sensor = Point3::new(0.3, -0.2, 0.5);
+    let mut rng = crate::rng::SplitMix64::new(7);
+    let mut clutter: Vec<Point3<f64>> = Vec::new();
+    for _ in 0..300 {
+        let (x, y) = (rng.range(-14.0, 14.0), rng.range(-14.0, 14.0));
+        let top = rng.range(0.1, 3.0);
+        clutter.extend((0..8).map(|k| Point3::new(x, y, top * f64::from(k) / 7.0)));
+    }
+    let rings: Vec<Point3<f64>> = crate::workload::ring_scan(0.5, 900, 6.0, 20.0)
+        .into_iter()
+        .map(|p| p + sensor.coords - nalgebra::Vector3::new(0.0, 0.0, 0.5))
+        .collect();
+    let mut by_azimuth = rings.clone();
+    let azimuth = |p: &Point3<f64>| ((p.y - sensor.y).atan2(p.x - sensor.x) * 1e6).round();
+    by_azimuth.sort_by(|a, b| azimuth(a).total_cmp(&azimuth(b)).then(b.z.total_cmp(&a.z)));
+    let mut shuffled = rings.clone();
+    crate::workload::shuffle(&mut shuffled, &mut rng);
+    let mut before = HeightGrid::with_returns(spec);
+    before.insert_scan_from(sensor, &floor(&spec, |_, _| 0.0), 2.0);
+    before.insert(&clutter);
+    for max_obstacle_height_m in [2.0, 0.6] {
+        let clear = |scan: &[Point3<f64>]| {
+            let mut heights = before.clone();
+            let (_, mut changed) = heights.insert_scan_from(sensor, scan, max_obstacle_height_m);
+            changed.sort_unstable();
+            (heights, changed)
+        };
+        let (expected, changed) = clear(&shuffled);
+        assert!(changed.len() > 100, "{} cells changed", changed.len());
+        assert_ne!(expected, before);
+        for scan in [&rings, &by_azimuth] {
+            let (heights, changed_too) = clear(scan);
+            assert_eq!(changed_too, changed, "cap {max_obstacle_height_m}");
+            assert_eq!(heights, expected, "cap {max_obstacle_height_m}");
+        }
+    }
+}
