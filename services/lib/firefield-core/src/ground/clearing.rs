@@ -40,6 +40,16 @@ pub(crate) fn clear_beams<'a>(
     };
     // Consecutive beams that end in the same cell (a ring's neighbouring beams near the robot,
     // the rings' returns on one wall) cross the same cells: their line is walked once.
+    let walk = |to, beams: &[Beam], returns: &mut Returns, cleared: &mut Vec<(usize, Slot)>| {
+        let line = Line { spec, from, to };
+        line.walk(
+            beams,
+            returns,
+            &is_protected,
+            max_obstacle_height_m,
+            cleared,
+        );
+    };
     let mut group: Vec<Beam> = Vec::new();
     let mut group_to = None;
     for p in points {
@@ -58,18 +68,7 @@ pub(crate) fn clear_beams<'a>(
         };
         if group_to != Some(to) {
             if let Some(end) = group_to {
-                let line = Line {
-                    spec,
-                    from,
-                    to: end,
-                };
-                line.walk(
-                    &group,
-                    returns,
-                    &is_protected,
-                    max_obstacle_height_m,
-                    cleared,
-                );
+                walk(end, &group, returns, cleared);
             }
             group.clear();
             group_to = Some(to);
@@ -83,18 +82,7 @@ pub(crate) fn clear_beams<'a>(
         });
     }
     if let Some(end) = group_to {
-        let line = Line {
-            spec,
-            from,
-            to: end,
-        };
-        line.walk(
-            &group,
-            returns,
-            &is_protected,
-            max_obstacle_height_m,
-            cleared,
-        );
+        walk(end, &group, returns, cleared);
     }
 }
 
