@@ -57,8 +57,12 @@ fn run_scenario_with(
     ros2: Option<firefield_services::Ros2Options>,
 ) -> DemoSummary {
     let name = scenario.name.clone();
+    // The simulated clock does not wait for the services: when they fall behind, the robot
+    // walks on an older plan. At 5 the wall-approach robot once passed 2.0 m from the fire
+    // instead of hugging the wall, in a full CI run on a slow day; 2.5 leaves the services
+    // twice the headroom, and the binary still takes about 40 s here.
     let options = DemoOptions {
-        speedup: 5.0,
+        speedup: 2.5,
         timeout: Duration::from_secs(150),
         start_ns: 1_765_000_000_000_000_000,
         ros2,
