@@ -92,11 +92,11 @@ pub fn dbscan(points: &[Point3<f64>], params: DbscanParams) -> Result<Vec<i32>, 
     Ok(workspace.labels)
 }
 
-/// What DBSCAN keeps from one run to the next: its vectors, some tens of megabytes for 200k
-/// points, and the last labels. A service that clusters every frame keeps one, so that this
-/// memory is allocated, and its pages mapped by the kernel, once rather than at every frame: a
-/// fresh vector costs a page fault per 4 KiB on first touch, and for a cloud of 200k points
-/// those faults took as long as the clustering itself (docs/performance.md).
+/// What DBSCAN keeps from one run to the next: its vectors (13–27 MB for 200k points) and the
+/// last labels. A service that clusters every frame keeps one, so that this memory is
+/// allocated, and its pages mapped by the kernel, once rather than at every frame: a fresh
+/// vector costs a page fault per 4 KiB on first touch, and on the sparse scatter of 200k points
+/// those faults took about 12 ms of a 30 ms call (docs/performance.md).
 #[derive(Debug, Default)]
 pub struct DbscanWorkspace {
     buffers: cluster::Buffers,
