@@ -34,7 +34,10 @@ pub async fn run_perception(
             Ok(Some(detected)) => {
                 // The clusters first: the field waits for them, nobody waits for the cloud.
                 hot.put(&detected.hot_clusters).await?;
-                match node.thermal_cloud(&detected) {
+                let thermal_cloud = node.thermal_cloud(&detected);
+                // Its vectors serve the next frame.
+                node.recycle(detected);
+                match thermal_cloud {
                     Ok(points) => cloud.put(&points).await?,
                     Err(e) => tracing::warn!(error = %e, "thermal cloud dropped"),
                 }

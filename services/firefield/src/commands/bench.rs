@@ -11,7 +11,7 @@ use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::IncrementalField;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
-use firefield_core::registration::{ThermalImage, register};
+use firefield_core::registration::{RegistrationWorkspace, ThermalImage};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
 use firefield_services::latency::{self, EndToEndOptions};
@@ -150,12 +150,8 @@ pub fn run(a: &Args) -> Result<Outcome> {
     )
 }
 
-/// Each workload of the targets, measured.
-fn workloads(runs: u32) -> Result<Vec<Row>> {
-    let mut rng = SplitMix64::new(2026);
-    let mut results = Vec::new();
-
-    // Registration: 500 k depth points into a 640 × 512 thermal image.
+/// Registration: 500 k depth points into a 640 × 512 thermal image.
+fn registration(runs: u32, rng: &mut SplitMix64) -> Result<Row> {
     let camera = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5)?;
     let image = ThermalImage::from_kelvin(640, 512, vec![300.0; 640 * 512])?;
     let cloud: Vec<Point3<f64>> = (0..500_000)
@@ -167,15 +163,31 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
             )
         })
         .collect();
+    // In one workspace, as the perception service registers frame after frame.
+    let mut workspace = RegistrationWorkspace::new();
     let ms = median_ms(runs, || {
-        register(&cloud, &Isometry3::identity(), &camera, &image, 373.15)
+        let registered =
+            workspace.register(&cloud, &Isometry3::identity(), &camera, &image, 373.15);
+        registered.map(|r| {
+            let n_hot = r.stats.n_hot;
+            workspace.recycle(r.temperature_k);
+            n_hot
+        })
     });
-    results.push(row(
+    Ok(row(
         "registration",
         "500k depth points into a 640×512 thermal image",
         ms,
         3.0,
-    ));
+    ))
+}
+
+/// Each workload of the targets, measured.
+fn workloads(runs: u32) -> Result<Vec<Row>> {
+    let mut rng = SplitMix64::new(2026);
+    let mut results = Vec::new();
+
+    results.push(registration(runs, &mut rng)?);
 
     // Clustering: 200 k hot points in flames of a large fire scene, eps 0.5, min_samples 2.
     let hot: Vec<Point3<f64>> = (0..200_000)

@@ -25,7 +25,7 @@ use firefield_core::grid::GridSpec;
 use firefield_core::incremental::{FieldUpdate, IncrementalField};
 use firefield_core::los;
 use firefield_core::plan::{CostMap, DEFAULT_BETA};
-use firefield_core::registration::{ThermalImage, register};
+use firefield_core::registration::{RegistrationWorkspace, ThermalImage};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion};
@@ -277,16 +277,20 @@ fn bench_register(c: &mut Criterion) {
         .collect();
     let mut g = c.benchmark_group("registration");
     g.sample_size(30);
+    // In one workspace, as the perception service registers frame after frame.
+    let mut ws = RegistrationWorkspace::new();
     g.bench_function("500k depth points, 640x512 thermal", |b| {
         b.iter(|| {
-            register(
-                black_box(&cloud),
-                &Isometry3::identity(),
-                &camera,
-                &image,
-                373.15,
-            )
-            .expect("valid")
+            let r = ws
+                .register(
+                    black_box(&cloud),
+                    &Isometry3::identity(),
+                    &camera,
+                    &image,
+                    373.15,
+                )
+                .expect("valid");
+            ws.recycle(black_box(r).temperature_k);
         });
     });
     // The general case at the same size: a distorted thermal camera, a real extrinsic, and
@@ -317,14 +321,16 @@ fn bench_register(c: &mut Criterion) {
         "500k depth points, 640x512 thermal, distortion, extrinsic, 10% without depth",
         |b| {
             b.iter(|| {
-                register(
-                    black_box(&with_holes),
-                    &thermal_from_depth,
-                    &distorted,
-                    &image,
-                    373.15,
-                )
-                .expect("valid")
+                let r = ws
+                    .register(
+                        black_box(&with_holes),
+                        &thermal_from_depth,
+                        &distorted,
+                        &image,
+                        373.15,
+                    )
+                    .expect("valid");
+                ws.recycle(black_box(r).temperature_k);
             });
         },
     );

@@ -29,5 +29,6 @@ pub mod incremental;
 pub mod los;
 pub mod plan;
 pub mod registration;
+mod reuse;
 pub mod rng;
 pub mod workload;

@@ -7,7 +7,7 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 use firefield_core::dbscan::DbscanParams;
 use firefield_core::detect::{self, DEFAULT_HOT_K};
-use firefield_core::registration::{self, ThermalImage as CoreThermal};
+use firefield_core::registration::{self, RegistrationWorkspace, ThermalImage as CoreThermal};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
     DepthImage, Header, HotCluster, HotClusters, PointCloud, ThermalImage, ThermalView,
@@ -72,6 +72,12 @@ pub struct Perception {
     depth: Option<DepthImage>,
     /// Detection's vectors, kept from frame to frame.
     workspace: detect::DetectWorkspace,
+    /// Registration's, and the vector of temperatures given back by [`Self::recycle`].
+    registration: RegistrationWorkspace,
+    /// The depth frame's points, depth optical frame.
+    depth_points: Vec<Point3<f64>>,
+    /// A map-frame vector given back by [`Self::recycle`]: the next frame's.
+    in_map: Vec<Point3<f64>>,
 }
 
 impl Perception {
@@ -83,6 +89,9 @@ impl Perception {
             thermal: None,
             depth: None,
             workspace: detect::DetectWorkspace::default(),
+            registration: RegistrationWorkspace::new(),
+            depth_points: Vec::new(),
+            in_map: Vec::new(),
         }
     }
 
@@ -124,11 +133,32 @@ impl Perception {
         depth: &DepthImage,
     ) -> Result<PerceptionOutput, NodeError> {
         let detected = self.detect(thermal, depth)?;
-        let thermal_cloud = self.thermal_cloud(&detected)?;
+        let thermal_cloud = self.thermal_cloud(&detected);
+        let Detected {
+            hot_clusters,
+            points,
+            temperature_k,
+        } = detected;
+        self.keep(points, temperature_k);
         Ok(PerceptionOutput {
-            hot_clusters: detected.hot_clusters,
-            thermal_cloud,
+            hot_clusters,
+            thermal_cloud: thermal_cloud?,
         })
+    }
+
+    /// Gives back a detected frame's vectors (its points and temperatures, 32 bytes a depth
+    /// pixel), once its clusters and cloud are sent, for the next frame to fill: a node that
+    /// recycles every frame allocates them once, and their pages stay mapped.
+    pub fn recycle(&mut self, detected: Detected) {
+        self.keep(detected.points, detected.temperature_k);
+    }
+
+    /// Keeps a frame's map-frame points and temperatures for the next frame.
+    fn keep(&mut self, points: Vec<Point3<f64>>, temperature_k: Vec<f64>) {
+        self.registration.recycle(temperature_k);
+        if points.capacity() > self.in_map.capacity() {
+            self.in_map = points;
+        }
     }
 
     /// Registration, map transform and detection of one pair of frames: the hot clusters.
@@ -140,27 +170,51 @@ impl Perception {
         let thermal_camera = camera(&thermal.intrinsics, thermal.width, thermal.height)?;
         let image = CoreThermal::from_kelvin(thermal.width, thermal.height, thermal.kelvin()?)?;
         let depth_camera = camera(&depth.intrinsics, depth.width, depth.height)?;
-        let points = registration::depth_image_points(
+        // The depth points' vector is kept from frame to frame, and put back whatever happens.
+        let mut points = std::mem::take(&mut self.depth_points);
+        let registered = registration::depth_image_points_into(
             &depth.depth_counts()?,
             &depth_camera,
             depth.depth_scale_m,
-        )?;
-        let registered = registration::register(
-            &points,
-            &isometry(&depth.thermal_from_depth),
-            &thermal_camera,
-            &image,
-            self.params.hot_k,
-        )?;
-        let map_from_depth = isometry(&depth.map_from_robot) * isometry(&depth.robot_from_depth);
-        let in_map: Vec<Point3<f64>> = registered.points().map(|p| map_from_depth * p).collect();
-        let detection = detect::detect_with(
+            &mut points,
+        )
+        .and_then(|()| {
+            self.registration.register(
+                &points,
+                &isometry(&depth.thermal_from_depth),
+                &thermal_camera,
+                &image,
+                self.params.hot_k,
+            )
+        });
+        let (in_map, temperature_k) = match registered {
+            Ok(registered) => {
+                let map_from_depth =
+                    isometry(&depth.map_from_robot) * isometry(&depth.robot_from_depth);
+                let mut in_map = std::mem::take(&mut self.in_map);
+                in_map.clear();
+                in_map.extend(registered.points().map(|p| map_from_depth * p));
+                (in_map, registered.temperature_k)
+            }
+            Err(e) => {
+                self.depth_points = points;
+                return Err(e.into());
+            }
+        };
+        self.depth_points = points;
+        let detection = match detect::detect_with(
             &mut self.workspace,
             &in_map,
-            &registered.temperature_k,
+            &temperature_k,
             self.params.hot_k,
             self.params.dbscan,
-        )?;
+        ) {
+            Ok(detection) => detection,
+            Err(e) => {
+                self.keep(in_map, temperature_k);
+                return Err(e.into());
+            }
+        };
         let map_from_thermal =
             isometry(&thermal.map_from_robot) * isometry(&thermal.robot_from_thermal);
         let stamp = thermal.stamp_ns.max(depth.stamp_ns);
@@ -194,7 +248,7 @@ impl Perception {
         Ok(Detected {
             hot_clusters,
             points: in_map,
-            temperature_k: registered.temperature_k,
+            temperature_k,
         })
     }
 

@@ -209,7 +209,9 @@ impl BagPipeline {
                 self.stats.frames_registered += 1;
                 let hot = &detected.hot_clusters;
                 inputs.push((Topic::HotClusters, firefield_proto::encode(hot)?));
-                match self.perception.thermal_cloud(&detected) {
+                let thermal_cloud = self.perception.thermal_cloud(&detected);
+                self.perception.recycle(detected);
+                match thermal_cloud {
                     Ok(cloud) => {
                         inputs.push((Topic::ThermalCloud, firefield_proto::encode(&cloud)?));
                     }

@@ -214,30 +214,6 @@ impl DbscanWorkspace {
     }
 }
 
-/// `buffer`'s allocation, emptied: reused, its pages stay mapped (see [`DbscanWorkspace`]).
-fn emptied<T>(buffer: &mut Vec<T>) -> Vec<T> {
-    let mut v = std::mem::take(buffer);
-    v.clear();
-    v
-}
-
-/// `buffer`'s allocation holding `len` copies of `value`.
-fn filled<T: Clone>(buffer: &mut Vec<T>, len: usize, value: T) -> Vec<T> {
-    let mut v = emptied(buffer);
-    v.resize(len, value);
-    v
-}
-
-/// `buffer`'s allocation holding `len` values, for a vector whose every element is written
-/// before it is read: what the last run left in it stays (fresh elements are `value`), so the
-/// vector is not written twice.
-fn sized<T: Clone>(buffer: &mut Vec<T>, len: usize, value: T) -> Vec<T> {
-    let mut v = std::mem::take(buffer);
-    v.truncate(len);
-    v.resize(len, value);
-    v
-}
-
 /// Parts of a split cloud with at most this many points are clustered pair by pair.
 const SMALL_PART: usize = 32;
 

@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
 use crate::camera::CameraModel;
+use crate::reuse::{emptied, filled, sized};
 
 /// Default scale of 16-bit thermal counts: 0.1 K per count (decikelvin, as on Spot CAM+IR).
 pub const DEFAULT_SCALE_K_PER_COUNT: f64 = 0.1;
@@ -271,7 +272,8 @@ pub enum Occlusion {
 }
 
 /// [`register`] with the occlusion rule chosen: [`Occlusion::Paper`] gives every point in view
-/// its pixel's reading, as the paper does (no point is then counted occluded).
+/// its pixel's reading, as the paper does (no point is then counted occluded). A caller that
+/// registers frame after frame keeps a [`RegistrationWorkspace`] instead.
 pub fn register_with<'a>(
     points: &'a [Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
@@ -280,88 +282,174 @@ pub fn register_with<'a>(
     hot_k: f64,
     occlusion: Occlusion,
 ) -> Result<Registered<'a>, RegistrationError> {
-    if (image.width, image.height) != (camera.width(), camera.height()) {
-        return Err(RegistrationError::CameraMismatch {
-            image_width: image.width,
-            image_height: image.height,
-            camera_width: camera.width(),
-            camera_height: camera.height(),
-        });
+    RegistrationWorkspace::new().register_with(
+        points,
+        thermal_from_depth,
+        camera,
+        image,
+        hot_k,
+        occlusion,
+    )
+}
+
+/// What registration keeps from one frame to the next: the z-buffer and the pixels' table of
+/// the thermal image (4 MB at 640 × 512, twice the z-buffer on two threads), and the
+/// temperature vector of a result given back with [`Self::recycle`] (8 bytes a point). A
+/// service that registers every frame keeps one, so that these are allocated, and their pages
+/// mapped by the kernel, once: fresh, the 500k-point frame of `firefield bench` took about 1,900
+/// page faults a call, and in a scratch loop that doubled its time (docs/performance.md).
+#[derive(Debug, Default)]
+pub struct RegistrationWorkspace {
+    /// The nearest depths of each half of the cloud ([`Projected::nearest`]).
+    nearest: [Vec<u32>; 2],
+    /// [`seen_pixels`]'s table.
+    pixels: Vec<u64>,
+    /// The records of the second half, on two threads.
+    second_records: Vec<f64>,
+    /// A result's temperature vector, given back: the next result's.
+    temperatures: Vec<f64>,
+}
+
+impl RegistrationWorkspace {
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
     }
-    // A record holds a pixel index in 32 bits, below the two markers.
-    let n_pixels = image.kelvin.len();
-    if n_pixels > INVALID_POINT as usize {
-        return Err(RegistrationError::ImageTooLarge {
-            width: image.width,
-            height: image.height,
-        });
+
+    /// [`register`], in this workspace: the same result.
+    pub fn register<'a>(
+        &mut self,
+        points: &'a [Point3<f64>],
+        thermal_from_depth: &Isometry3<f64>,
+        camera: &CameraModel,
+        image: &ThermalImage,
+        hot_k: f64,
+    ) -> Result<Registered<'a>, RegistrationError> {
+        self.register_with(
+            points,
+            thermal_from_depth,
+            camera,
+            image,
+            hot_k,
+            Occlusion::ZBuffer,
+        )
     }
-    let project = |part_points: &[Point3<f64>], capacity: usize| {
-        let mut part = Projected {
-            records: Vec::with_capacity(capacity),
-            nearest: vec![FAR; n_pixels],
-            stats: RegistrationStats::default(),
+
+    /// Gives back a result's temperature vector (`Registered::temperature_k`, or the vector
+    /// taken from it) for the next result to use. Any `Vec<f64>` will do: its contents are not
+    /// read.
+    pub fn recycle(&mut self, temperature_k: Vec<f64>) {
+        if temperature_k.capacity() > self.temperatures.capacity() {
+            self.temperatures = temperature_k;
+        }
+    }
+
+    /// [`register_with`], in this workspace: the same result.
+    pub fn register_with<'a>(
+        &mut self,
+        points: &'a [Point3<f64>],
+        thermal_from_depth: &Isometry3<f64>,
+        camera: &CameraModel,
+        image: &ThermalImage,
+        hot_k: f64,
+        occlusion: Occlusion,
+    ) -> Result<Registered<'a>, RegistrationError> {
+        if (image.width, image.height) != (camera.width(), camera.height()) {
+            return Err(RegistrationError::CameraMismatch {
+                image_width: image.width,
+                image_height: image.height,
+                camera_width: camera.width(),
+                camera_height: camera.height(),
+            });
+        }
+        // A record holds a pixel index in 32 bits, below the two markers.
+        let n_pixels = image.kelvin.len();
+        if n_pixels > INVALID_POINT as usize {
+            return Err(RegistrationError::ImageTooLarge {
+                width: image.width,
+                height: image.height,
+            });
+        }
+        let project = |part_points: &[Point3<f64>], mut records: Vec<f64>, nearest: Vec<u32>| {
+            records.reserve(part_points.len());
+            let mut part = Projected {
+                records,
+                nearest,
+                stats: RegistrationStats::default(),
+            };
+            // Scratch for every block, filled once.
+            let mut in_view = [0u64; BLOCK_POINTS];
+            let mut moved = Moved::default();
+            for block in part_points.chunks(BLOCK_POINTS) {
+                project_block(
+                    block,
+                    thermal_from_depth,
+                    camera,
+                    (&mut in_view, &mut moved),
+                    &mut part,
+                );
+            }
+            part
         };
-        // Scratch for every block, filled once.
-        let mut in_view = [0u64; BLOCK_POINTS];
-        let mut moved = Moved::default();
-        for block in part_points.chunks(BLOCK_POINTS) {
-            project_block(
-                block,
-                thermal_from_depth,
-                camera,
-                (&mut in_view, &mut moved),
-                &mut part,
+        let parallel = points.len() >= PARALLEL_MIN_POINTS && rayon::current_num_threads() > 1;
+        let [first_nearest, second_nearest] = &mut self.nearest;
+        let mut records = emptied(&mut self.temperatures);
+        let mut whole = if parallel {
+            // Two halves, joined in order: the same records, depths and counts as one pass.
+            let (first, second) = points.split_at(points.len() / 2);
+            // The first half's vector has room for both, so the second is copied once.
+            records.reserve(points.len());
+            let (mut a, b) = rayon::join(
+                || project(first, records, filled(first_nearest, n_pixels, FAR)),
+                || {
+                    project(
+                        second,
+                        emptied(&mut self.second_records),
+                        filled(second_nearest, n_pixels, FAR),
+                    )
+                },
             );
+            a.records.extend_from_slice(&b.records);
+            a.stats += b.stats;
+            for (nearest, &other) in a.nearest.iter_mut().zip(&b.nearest) {
+                *nearest = (*nearest).min(other);
+            }
+            self.second_records = b.records;
+            *second_nearest = b.nearest;
+            a
+        } else {
+            project(points, records, filled(first_nearest, n_pixels, FAR))
+        };
+        if occlusion == Occlusion::Paper {
+            // No pixel has a nearest point: its limit is infinite, and every point takes it.
+            whole.nearest.fill(FAR);
         }
-        part
-    };
-    let parallel = points.len() >= PARALLEL_MIN_POINTS && rayon::current_num_threads() > 1;
-    let mut whole = if parallel {
-        // Two halves, joined in order: the same records, depths and counts as one pass.
-        let (first, second) = points.split_at(points.len() / 2);
-        // The first half's vector has room for both, so the second is copied once.
-        let (mut a, b) = rayon::join(
-            || project(first, points.len()),
-            || project(second, second.len()),
-        );
-        a.records.extend_from_slice(&b.records);
-        a.stats += b.stats;
-        for (nearest, &other) in a.nearest.iter_mut().zip(&b.nearest) {
-            *nearest = (*nearest).min(other);
-        }
-        a
-    } else {
-        project(points, points.len())
-    };
-    if occlusion == Occlusion::Paper {
-        // No pixel has a nearest point: its limit is infinite, and every point takes it.
-        whole.nearest.fill(FAR);
+        // What each pixel tells the second sweep, in one read: every entry is written.
+        let mut pixels = sized(&mut self.pixels, n_pixels, 0);
+        seen_pixels(&whole.nearest, &image.kelvin, &mut pixels);
+        *first_nearest = whole.nearest;
+        let table = &pixels[..];
+        whole.stats += if parallel {
+            let half = whole.records.len() / 2;
+            let (a, b) = whole.records.split_at_mut(half);
+            let (a, b) = rayon::join(
+                || temperatures(a, table, hot_k),
+                || temperatures(b, table, hot_k),
+            );
+            let mut both = a;
+            both += b;
+            both
+        } else {
+            temperatures(&mut whole.records, table, hot_k)
+        };
+        self.pixels = pixels;
+        whole.stats.n_points_in = points.len();
+        Ok(Registered {
+            input: points,
+            temperature_k: whole.records,
+            stats: whole.stats,
+        })
     }
-    // What each pixel tells the second sweep, in one read.
-    let mut pixels = vec![0; n_pixels];
-    seen_pixels(&whole.nearest, &image.kelvin, &mut pixels);
-    drop(whole.nearest);
-    let pixels = &pixels[..];
-    whole.stats += if parallel {
-        let half = whole.records.len() / 2;
-        let (a, b) = whole.records.split_at_mut(half);
-        let (a, b) = rayon::join(
-            || temperatures(a, pixels, hot_k),
-            || temperatures(b, pixels, hot_k),
-        );
-        let mut both = a;
-        both += b;
-        both
-    } else {
-        temperatures(&mut whole.records, pixels, hot_k)
-    };
-    whole.stats.n_points_in = points.len();
-    Ok(Registered {
-        input: points,
-        temperature_k: whole.records,
-        stats: whole.stats,
-    })
 }
 
 mod kernel;
@@ -381,6 +469,20 @@ pub fn depth_image_points(
     camera: &CameraModel,
     depth_scale_m: f64,
 ) -> Result<Vec<Point3<f64>>, RegistrationError> {
+    let mut points = Vec::new();
+    depth_image_points_into(depth, camera, depth_scale_m, &mut points)?;
+    Ok(points)
+}
+
+/// [`depth_image_points`] into `points` (cleared first, and left empty on an error): a caller
+/// that back-projects frame after frame keeps the vector, whose pages then stay mapped.
+pub fn depth_image_points_into(
+    depth: &[u16],
+    camera: &CameraModel,
+    depth_scale_m: f64,
+    points: &mut Vec<Point3<f64>>,
+) -> Result<(), RegistrationError> {
+    points.clear();
     if !(depth_scale_m.is_finite() && depth_scale_m > 0.0) {
         return Err(RegistrationError::BadDepthScale(depth_scale_m));
     }
@@ -392,17 +494,14 @@ pub fn depth_image_points(
             height: h,
         });
     }
-    Ok(depth
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            let (u, v) = ((i % w as usize) as f64, (i / w as usize) as f64);
-            let z = f64::from(d) * depth_scale_m;
-            if d == 0 {
-                Point3::new(0.0, 0.0, 0.0)
-            } else {
-                camera.unproject_rectified(u, v, z)
-            }
-        })
-        .collect())
+    points.extend(depth.iter().enumerate().map(|(i, &d)| {
+        let (u, v) = ((i % w as usize) as f64, (i / w as usize) as f64);
+        let z = f64::from(d) * depth_scale_m;
+        if d == 0 {
+            Point3::new(0.0, 0.0, 0.0)
+        } else {
+            camera.unproject_rectified(u, v, z)
+        }
+    }));
+    Ok(())
 }

@@ -27,6 +27,58 @@ fn coded_image() -> ThermalImage {
     ThermalImage::from_kelvin(160, 120, kelvin).unwrap()
 }
 
+thread_local! {
+    /// One workspace per test thread, reused by every test the thread runs, in whatever order.
+    static WORKSPACE: std::cell::RefCell<RegistrationWorkspace> =
+        std::cell::RefCell::new(RegistrationWorkspace::new());
+}
+
+/// The bits of a result: its points, temperatures and counts (NaN equal to NaN), or its error.
+fn bits_of(
+    r: &Result<Registered<'_>, RegistrationError>,
+) -> Result<RegisteredBits, RegistrationError> {
+    r.as_ref()
+        .map(|r| RegisteredBits {
+            points: r.points().copied().collect(),
+            temperature_bits: r.temperature_k.iter().map(|t| t.to_bits()).collect(),
+            stats: r.stats,
+        })
+        .map_err(Clone::clone)
+}
+
+#[derive(Debug, PartialEq)]
+struct RegisteredBits {
+    points: Vec<Point3<f64>>,
+    temperature_bits: Vec<u64>,
+    stats: RegistrationStats,
+}
+
+/// [`super::register`] (every test here calls this one), checked against this thread's
+/// workspace, which has registered other clouds into other images before: the same points,
+/// temperatures to the bit, counts and errors. The result goes back into the workspace.
+fn register<'a>(
+    points: &'a [Point3<f64>],
+    thermal_from_depth: &Isometry3<f64>,
+    camera: &CameraModel,
+    image: &ThermalImage,
+    hot_k: f64,
+) -> Result<Registered<'a>, RegistrationError> {
+    let fresh = super::register(points, thermal_from_depth, camera, image, hot_k);
+    WORKSPACE.with(|w| {
+        let mut w = w.borrow_mut();
+        let reused = w.register(points, thermal_from_depth, camera, image, hot_k);
+        assert_eq!(
+            bits_of(&reused),
+            bits_of(&fresh),
+            "a reused workspace differs"
+        );
+        if let Ok(r) = reused {
+            w.recycle(r.temperature_k);
+        }
+    });
+    fresh
+}
+
 /// What [`reference_register`] gives: the kept points copied.
 struct Reference {
     points: Vec<Point3<f64>>,
@@ -581,5 +633,97 @@ proptest! {
         let cloud = [in_depth];
         let r = register(&cloud, &thermal_from_depth, &cam, &img, 373.15).unwrap();
         prop_assert_eq!(r.temperature_k[0], f64::from(img.at(col, row).unwrap()));
+    }
+}
+
+/// A frame of [`a_workspace_registers_like_a_fresh_one_after_any_frame`].
+type Frame<'a> = (
+    &'a [Point3<f64>],
+    &'a CameraModel,
+    &'a ThermalImage,
+    Occlusion,
+    usize,
+);
+
+#[test]
+fn a_workspace_registers_like_a_fresh_one_after_any_frame() {
+    // Large then small images, one thread and two, both occlusion rules, an error, an empty
+    // cloud, and a recycled vector of another length full of other numbers: every result
+    // equals a fresh one.
+    let mut rng = crate::rng::SplitMix64::new(77);
+    let cloud = |n: usize, rng: &mut crate::rng::SplitMix64| -> Vec<Point3<f64>> {
+        (0..n)
+            .map(|i| {
+                if i % 31 == 0 {
+                    Point3::new(0.0, 0.0, 0.0)
+                } else {
+                    Point3::new(
+                        rng.range(-3.0, 3.0),
+                        rng.range(-2.0, 2.0),
+                        rng.range(0.3, 8.0),
+                    )
+                }
+            })
+            .collect()
+    };
+    let big_camera = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap();
+    let big_image = ThermalImage::from_kelvin(
+        640,
+        512,
+        (0..640 * 512)
+            .map(|i| 290.0 + (i % 997) as f32 * 0.1)
+            .collect(),
+    )
+    .unwrap();
+    let iso = Isometry3::from_parts(
+        Translation3::new(0.02, -0.01, 0.03),
+        UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+    );
+    let large = cloud(PARALLEL_MIN_POINTS * 2 + 7, &mut rng);
+    let small = cloud(5_000, &mut rng);
+    // The cloud, the camera and its image, the rule, the threads.
+    let frames: [Frame<'_>; 8] = [
+        (&large, &big_camera, &big_image, Occlusion::ZBuffer, 2),
+        (&small, &camera(), &coded_image(), Occlusion::ZBuffer, 1),
+        (&large, &camera(), &coded_image(), Occlusion::Paper, 2),
+        (&large, &big_camera, &big_image, Occlusion::ZBuffer, 1),
+        (&small, &big_camera, &coded_image(), Occlusion::ZBuffer, 1),
+        (&[], &big_camera, &big_image, Occlusion::ZBuffer, 1),
+        (&small, &big_camera, &big_image, Occlusion::Paper, 2),
+        (&large, &camera(), &coded_image(), Occlusion::ZBuffer, 2),
+    ];
+    let mut workspace = RegistrationWorkspace::new();
+    for (round, &(points, cam, img, occlusion, threads)) in frames.iter().enumerate() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let fresh = pool.install(|| register_with(points, &iso, cam, img, 305.0, occlusion));
+        let reused =
+            pool.install(|| workspace.register_with(points, &iso, cam, img, 305.0, occlusion));
+        assert_eq!(bits_of(&reused), bits_of(&fresh), "frame {round}");
+        assert_eq!(
+            fresh.is_err(),
+            round == 4,
+            "frame {round}: only the mismatched image fails"
+        );
+        // Given back, the vector is the next result's; a longer one of other numbers, too.
+        let given = match reused {
+            Ok(r) if round % 3 == 2 => vec![-1.5; r.temperature_k.len() + 1000],
+            Ok(r) => r.temperature_k,
+            Err(_) => continue,
+        };
+        let at = given.as_ptr();
+        let fits = given.capacity() >= points.len();
+        workspace.recycle(given);
+        if fits {
+            let again = workspace.register(points, &iso, cam, img, 305.0).unwrap();
+            assert_eq!(
+                again.temperature_k.as_ptr(),
+                at,
+                "frame {round}: not reused"
+            );
+            workspace.recycle(again.temperature_k);
+        }
     }
 }

@@ -3,7 +3,7 @@
 use super::tables::{ADJACENT, FARTHER, REACH, reach_index};
 use super::{Buffers, DisjointSets, MIXED, NONE, Sweeps};
 use crate::dbscan::grid::{ALL_ROWS, Rows};
-use crate::dbscan::{emptied, filled};
+use crate::reuse::{emptied, filled};
 
 impl Sweeps<'_> {
     /// Sweep 2: the sets of slots joined by core points within eps; `pairs`: those between

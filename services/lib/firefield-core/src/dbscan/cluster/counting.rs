@@ -4,7 +4,7 @@
 use super::tables::{WINDOW, padded};
 use super::{Buffers, MAX_LISTED, MERGE_GAP, MERGED_POINTS, Pairs, SMALL_BLOCK, Sweeps};
 use crate::dbscan::grid::{ALL_ROWS, FORWARD_ROWS, Row, Rows};
-use crate::dbscan::{emptied, filled};
+use crate::reuse::{emptied, filled};
 
 /// The points counted at a time between two checks of the count.
 const CHUNK: usize = 16;

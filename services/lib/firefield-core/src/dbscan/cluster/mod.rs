@@ -30,8 +30,9 @@ mod components;
 mod counting;
 mod tables;
 
+use super::NOISE;
 use super::grid::{Bounds, Grid, GridBuffers};
-use super::{NOISE, emptied, filled};
+use crate::reuse::{emptied, filled};
 
 /// Cells with at least this many points get a bounding box (that of a lone point is itself).
 const BOX_MIN_POINTS: usize = 2;

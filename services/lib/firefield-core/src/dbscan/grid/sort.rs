@@ -5,7 +5,7 @@ use nalgebra::Point3;
 use super::{
     Geometry, Grid, GridBuffers, RowFinder, half_in_block, half_in_block32, sub_cell, sub_cell32,
 };
-use crate::dbscan::{emptied, filled, sized};
+use crate::reuse::{emptied, filled, sized};
 
 /// A point as the sort moves it: coordinates, index in the input, tag, half cell in the block.
 type Moved = (f64, f64, f64, u32, u32, u8);
