@@ -98,7 +98,7 @@ pub fn round_ties_even(x: f64) -> f64 {
     }
 }
 
-/// What [`CameraModel::pixel_code`] gives a point with no pixel. No pixel index reaches it (an
+/// What [`CameraModel::pixel_code_of`] gives a point with no pixel. No pixel index reaches it (an
 /// image has fewer than `u32::MAX²` pixels).
 pub(crate) const NO_PIXEL: u64 = u64::MAX;
 
@@ -287,17 +287,30 @@ impl CameraModel {
         }
     }
 
+    /// Whether the camera has no distortion (every coefficient zero, as a rectified image's
+    /// `camera_info` says): then `pixel_code_of::<false>` gives `pixel_code_of::<true>`'s codes.
+    #[must_use]
+    pub(crate) fn is_undistorted(&self) -> bool {
+        self.distortion == PlumbBob::default()
+    }
+
     /// [`Self::pixel`] of a point `(px, py, pz)` in the optical frame as a row-major pixel index,
     /// `row · width + col`, or [`NO_PIXEL`]: the same decision on the same arithmetic, written
     /// without a branch so that a loop over points vectorises and never mispredicts (points fall
     /// in and out of view at random).
+    ///
+    /// `DISTORTED = false` leaves the distortion polynomial out, for an
+    /// [`Self::is_undistorted`] camera only: with every coefficient zero the polynomial gives
+    /// each finite coordinate back unchanged (but for the sign of a zero, which no pixel index
+    /// sees) and turns an infinite one into NaN, which fails the image test as the infinity
+    /// does, so the codes are the same.
     #[must_use]
     // `&` between the tests is deliberate: evaluating them all is what keeps it free of
     // branches. Always inlined, so that a loop compiled for a CPU of its own (registration's
     // `pixel_codes`) computes it with that CPU's instructions.
     #[allow(clippy::needless_bitwise_bool, clippy::inline_always)]
     #[inline(always)]
-    pub(crate) fn pixel_code(&self, px: f64, py: f64, pz: f64) -> u64 {
+    pub(crate) fn pixel_code_of<const DISTORTED: bool>(&self, px: f64, py: f64, pz: f64) -> u64 {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         // Every test is evaluated and combined with `&`; where one fails, the values computed
         // past it may be meaningless (infinite, NaN) but are not used.
@@ -305,7 +318,11 @@ impl CameraModel {
         let x = px / pz;
         let y = py / pz;
         let in_model = !(x * x + y * y > self.max_r2);
-        let d = self.distortion.distort(x, y);
+        let d = if DISTORTED {
+            self.distortion.distort(x, y)
+        } else {
+            Point2::new(x, y)
+        };
         let u = self.fx * d.x + self.skew * d.y + self.cx;
         let v = self.fy * d.y + self.cy;
         let col = round_to_integer(u);
@@ -410,7 +427,18 @@ mod tests {
         )
         .unwrap();
         let pinhole = CameraModel::pinhole(640, 512, 500.0, 500.0, 319.5, 255.5).unwrap();
-        for cam in [camera(), folding, pinhole] {
+        // Undistorted, with skew and the principal point at the image's corner: -0.0 and +0.0
+        // coordinates land on the first column and row.
+        let skewed = CameraModel::new(
+            64,
+            48,
+            [40.0, 0.5, 0.0, 0.0, 41.0, 0.0, 0.0, 0.0, 1.0],
+            PlumbBob::default(),
+        )
+        .unwrap();
+        assert!(pinhole.is_undistorted() && skewed.is_undistorted());
+        assert!(!camera().is_undistorted() && !folding.is_undistorted());
+        for cam in [camera(), folding, pinhole, skewed] {
             let (w, h) = (f64::from(cam.width()), f64::from(cam.height()));
             let mut points = vec![
                 Point3::new(0.0, 0.0, 0.0),
@@ -435,10 +463,23 @@ mod tests {
                     rng.range(-5.0, 10.0),
                 ));
             }
+            points.extend([
+                Point3::new(-0.0, -0.0, 1.0),
+                Point3::new(-0.0, 0.0, 2.0),
+                Point3::new(0.0, -0.0, 3.0),
+                Point3::new(f64::INFINITY, 0.0, 1.0),
+                Point3::new(1.0, 1.0, f64::MIN_POSITIVE),
+            ]);
             let got: Vec<u64> = points
                 .iter()
-                .map(|p| cam.pixel_code(p.x, p.y, p.z))
+                .map(|p| cam.pixel_code_of::<true>(p.x, p.y, p.z))
                 .collect();
+            if cam.is_undistorted() {
+                // Without the polynomial: the same codes.
+                for (p, &index) in points.iter().zip(&got) {
+                    assert_eq!(cam.pixel_code_of::<false>(p.x, p.y, p.z), index, "{p:?}");
+                }
+            }
             for (p, &index) in points.iter().zip(&got) {
                 let want = cam.pixel(p).map_or(NO_PIXEL, |(col, row)| {
                     u64::from(row) * u64::from(cam.width()) + u64::from(col)

@@ -113,7 +113,8 @@ pub(super) fn pixel_codes(
 /// [`pixel_codes`] without a branch, block by block ([`BLOCK_POINTS`]) in two loops: the
 /// extrinsic by nalgebra's arithmetic for `isometry * point` (the unit quaternion's
 /// `t = 2 q×p`, `p + w t + q×t`, then the translation), written out so that it vectorises, into
-/// `moved`; then [`CameraModel::pixel_code`] of the moved points, and their records. In one
+/// `moved`; then [`CameraModel::pixel_code_of`] of the moved points (without the distortion
+/// polynomial for an undistorted camera), and their records. In one
 /// loop the two sets of constants (quaternion and translation; intrinsics, distortion and image
 /// size) did not fit the vector registers together and were reloaded at every step: two loops
 /// are 5–10 % faster, with the same arithmetic.
@@ -133,6 +134,7 @@ pub(super) fn pixel_codes_portable(
     let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
     let t = thermal_from_depth.translation.vector;
     let (tx, ty, tz) = (t.x, t.y, t.z);
+    let undistorted = camera.is_undistorted();
     for (points, records) in points
         .chunks(BLOCK_POINTS)
         .zip(records.chunks_mut(BLOCK_POINTS))
@@ -152,13 +154,25 @@ pub(super) fn pixel_codes_portable(
             *y = uy * qw + cy + py + ty;
             *z = uz * qw + cz + pz + tz;
         }
-        let from = moved.x.iter().zip(&moved.y).zip(&moved.z).zip(&moved.valid);
-        for (record, (((&x, &y), &z), &valid)) in records.iter_mut().zip(from) {
-            // An index in the image fits 32 bits (see above); `NO_PIXEL` becomes `OUT_OF_VIEW`.
-            let pixel = camera.pixel_code(x, y, z) as u32;
-            let pixel = if valid { pixel } else { INVALID_POINT };
-            *record = f64::from_bits(self::record(pixel, z as f32));
+        if undistorted {
+            codes::<false>(camera, moved, records);
+        } else {
+            codes::<true>(camera, moved, records);
         }
+    }
+}
+
+/// The [`record`] of each moved point of a block ([`pixel_codes_portable`]'s second loop), by
+/// [`CameraModel::pixel_code_of`].
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn codes<const DISTORTED: bool>(camera: &CameraModel, moved: &Moved, records: &mut [f64]) {
+    let from = moved.x.iter().zip(&moved.y).zip(&moved.z).zip(&moved.valid);
+    for (record, (((&x, &y), &z), &valid)) in records.iter_mut().zip(from) {
+        // An index in the image fits 32 bits (see above); `NO_PIXEL` becomes `OUT_OF_VIEW`.
+        let pixel = camera.pixel_code_of::<DISTORTED>(x, y, z) as u32;
+        let pixel = if valid { pixel } else { INVALID_POINT };
+        *record = f64::from_bits(self::record(pixel, z as f32));
     }
 }
 

@@ -247,7 +247,15 @@ fn a_large_cloud_registers_the_same_in_parallel_as_in_one_pass() {
 
 #[test]
 fn registration_equals_the_reference_on_one_thread_and_on_two() {
-    let cam = camera();
+    // The distorted camera, and one without distortion (whose projection leaves the
+    // polynomial out).
+    let pinhole = CameraModel::pinhole(160, 120, 150.0, 140.0, 80.5, 59.5).unwrap();
+    for cam in [camera(), pinhole] {
+        equals_the_reference_on_one_thread_and_on_two(&cam);
+    }
+}
+
+fn equals_the_reference_on_one_thread_and_on_two(cam: &CameraModel) {
     // Pixels without a reading here and there.
     let mut kelvin: Vec<f32> = (0..160 * 120).map(|i| 300.0 + i as f32 * 0.01).collect();
     for k in kelvin.iter_mut().step_by(13) {
@@ -273,7 +281,7 @@ fn registration_equals_the_reference_on_one_thread_and_on_two() {
                 }
             })
             .collect();
-        let want = reference_register(&points, &iso, &cam, &img, 305.0);
+        let want = reference_register(&points, &iso, cam, &img, 305.0);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -281,7 +289,7 @@ fn registration_equals_the_reference_on_one_thread_and_on_two() {
                 .build()
                 .unwrap();
             let got = pool
-                .install(|| register(&points, &iso, &cam, &img, 305.0))
+                .install(|| register(&points, &iso, cam, &img, 305.0))
                 .unwrap();
             let got_points: Vec<Point3<f64>> = got.points().copied().collect();
             assert_eq!(got_points, want.points, "{n} points, {threads} threads");
