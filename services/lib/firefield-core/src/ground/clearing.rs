@@ -110,40 +110,47 @@ impl Line<'_> {
         // A Bresenham line moves monotonically along both axes: once it has left the grid it
         // stays out, and the walk ends there.
         let mut entered = false;
-        los::bresenham(from, to, |row, col| {
-            if row < 0 || col < 0 || row >= h || col >= w {
-                return !entered;
-            }
-            entered = true;
-            if (row, col) == from || (row, col) == to {
-                return true;
-            }
-            let (row, col) = (row as usize, col as usize);
-            let i = spec.index((row, col));
-            let Some(slot) = returns.slot_mut(i) else {
-                return true;
-            };
-            let Some(floor_q) = floor(slot) else {
-                return true;
-            };
-            // Most cells a beam crosses hold their floor alone: nothing to clear, no height to
-            // work out.
-            if !clearable(slot, floor_q) || is_protected(i) {
-                return true;
-            }
-            let band = (CLEAR_ABOVE_FLOOR_M, max_obstacle_height_m);
-            if beams
-                .iter()
-                .any(|beam| beam.sees_free(spec, (row, col), floor_q, band))
-            {
-                let before = *slot;
-                // Once cleared, a cell has nothing more to drop: each is pushed once.
-                if clear(slot) {
-                    cleared.push((i, before));
+        // The visit is inlined into the line's loop: called, it took 15 % more instructions
+        // (callgrind), in pushes, pops and moves of its captures at every cell.
+        los::bresenham(
+            from,
+            to,
+            #[inline(always)]
+            |row, col| {
+                if row < 0 || col < 0 || row >= h || col >= w {
+                    return !entered;
                 }
-            }
-            true
-        });
+                entered = true;
+                if (row, col) == from || (row, col) == to {
+                    return true;
+                }
+                let (row, col) = (row as usize, col as usize);
+                let i = spec.index((row, col));
+                let Some(slot) = returns.slot_mut(i) else {
+                    return true;
+                };
+                let Some(floor_q) = floor(slot) else {
+                    return true;
+                };
+                // Most cells a beam crosses hold their floor alone: nothing to clear, no height to
+                // work out.
+                if !clearable(slot, floor_q) || is_protected(i) {
+                    return true;
+                }
+                let band = (CLEAR_ABOVE_FLOOR_M, max_obstacle_height_m);
+                if beams
+                    .iter()
+                    .any(|beam| beam.sees_free(spec, (row, col), floor_q, band))
+                {
+                    let before = *slot;
+                    // Once cleared, a cell has nothing more to drop: each is pushed once.
+                    if clear(slot) {
+                        cleared.push((i, before));
+                    }
+                }
+                true
+            },
+        );
     }
 }
 
