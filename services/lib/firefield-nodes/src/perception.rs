@@ -5,12 +5,13 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
+use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::DbscanParams;
 use firefield_core::detect::{self, DEFAULT_HOT_K};
 use firefield_core::registration::{self, RegistrationWorkspace, ThermalImage as CoreThermal};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
-    DepthImage, Header, HotCluster, HotClusters, PointCloud, ThermalImage, ThermalView,
+    DepthImage, Header, HotCluster, HotClusters, Intrinsics, PointCloud, ThermalImage, ThermalView,
 };
 use nalgebra::Point3;
 
@@ -78,6 +79,46 @@ pub struct Perception {
     depth_points: Vec<Point3<f64>>,
     /// A map-frame vector given back by [`Self::recycle`]: the next frame's.
     in_map: Vec<Point3<f64>>,
+    /// The thermal and the depth camera's models, kept while their intrinsics stay the same.
+    thermal_camera: CameraCache,
+    depth_camera: CameraCache,
+}
+
+/// A camera model, built again only when the intrinsics or the image size change (to the bit):
+/// building one scans the distortion's radius of validity in 40,000 steps
+/// ([`firefield_core::camera::PlumbBob::monotonic_r2`]), which took about as long as
+/// registering the simulated Spot's frame.
+#[derive(Debug, Default)]
+struct CameraCache(Option<(CameraKey, CameraModel)>);
+
+/// The bits of a camera's intrinsics and its image size.
+type CameraKey = ([u64; 9], u32, u32);
+
+impl CameraCache {
+    fn get(
+        &mut self,
+        intrinsics: &Intrinsics,
+        width: u32,
+        height: u32,
+    ) -> Result<&CameraModel, NodeError> {
+        let Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion: [k1, k2, p1, p2, k3],
+        } = *intrinsics;
+        let key = (
+            [fx, fy, cx, cy, k1, k2, p1, p2, k3].map(f64::to_bits),
+            width,
+            height,
+        );
+        let kept = match self.0.take() {
+            Some((k, model)) if k == key => (k, model),
+            _ => (key, camera(intrinsics, width, height)?),
+        };
+        Ok(&self.0.insert(kept).1)
+    }
 }
 
 impl Perception {
@@ -92,6 +133,8 @@ impl Perception {
             registration: RegistrationWorkspace::new(),
             depth_points: Vec::new(),
             in_map: Vec::new(),
+            thermal_camera: CameraCache::default(),
+            depth_camera: CameraCache::default(),
         }
     }
 
@@ -167,14 +210,18 @@ impl Perception {
         thermal: &ThermalImage,
         depth: &DepthImage,
     ) -> Result<Detected, NodeError> {
-        let thermal_camera = camera(&thermal.intrinsics, thermal.width, thermal.height)?;
+        let thermal_camera =
+            self.thermal_camera
+                .get(&thermal.intrinsics, thermal.width, thermal.height)?;
         let image = CoreThermal::from_kelvin(thermal.width, thermal.height, thermal.kelvin()?)?;
-        let depth_camera = camera(&depth.intrinsics, depth.width, depth.height)?;
+        let depth_camera = self
+            .depth_camera
+            .get(&depth.intrinsics, depth.width, depth.height)?;
         // The depth points' vector is kept from frame to frame, and put back whatever happens.
         let mut points = std::mem::take(&mut self.depth_points);
         let registered = registration::depth_image_points_into(
             &depth.depth_counts()?,
-            &depth_camera,
+            depth_camera,
             depth.depth_scale_m,
             &mut points,
         )
@@ -182,7 +229,7 @@ impl Perception {
             self.registration.register(
                 &points,
                 &isometry(&depth.thermal_from_depth),
-                &thermal_camera,
+                thermal_camera,
                 &image,
                 self.params.hot_k,
             )

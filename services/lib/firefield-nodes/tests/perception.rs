@@ -1,5 +1,6 @@
 //! The perception node over the simulated Spot's frames: a node that keeps its vectors from
-//! frame to frame (and gets them back with `recycle`) sends what a fresh node sends.
+//! frame to frame (and gets them back with `recycle`), and its camera models, sends what a fresh
+//! node sends.
 
 #![allow(clippy::unwrap_used)]
 
@@ -32,7 +33,13 @@ fn a_node_that_recycles_its_vectors_sends_what_a_fresh_node_sends() {
     let params = PerceptionParams::default();
     let mut kept = Perception::new(robot.clone(), params);
     let mut with_clusters = 0;
-    for (i, (thermal, depth)) in frames().iter().enumerate() {
+    for (i, (thermal, depth)) in frames().iter_mut().enumerate() {
+        // Now and then other intrinsics (a recalibration): the node's camera models follow.
+        if i % 3 == 1 {
+            thermal.intrinsics.fx *= 1.1;
+            depth.intrinsics.cx += 3.0;
+        }
+        let (thermal, depth) = (&*thermal, &*depth);
         let want = Perception::new(robot.clone(), params)
             .process(thermal, depth)
             .unwrap();
