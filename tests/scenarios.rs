@@ -52,9 +52,21 @@ fn run_scenario(scenario: &Scenario) -> DemoSummary {
     run_scenario_with(scenario, None)
 }
 
+/// The instant the missions start at, ns since the Unix epoch. The simulated sensors draw their
+/// noise from the frames' stamps, so another start is another noisy world.
+const START_NS: u64 = 1_765_000_000_000_000_000;
+
 fn run_scenario_with(
     scenario: &Scenario,
     ros2: Option<firefield_services::Ros2Options>,
+) -> DemoSummary {
+    run_scenario_at(scenario, ros2, START_NS)
+}
+
+fn run_scenario_at(
+    scenario: &Scenario,
+    ros2: Option<firefield_services::Ros2Options>,
+    start_ns: u64,
 ) -> DemoSummary {
     let name = scenario.name.clone();
     // The simulated clock does not wait for the services: when they fall behind, the robot
@@ -64,7 +76,7 @@ fn run_scenario_with(
     let options = DemoOptions {
         speedup: 2.5,
         timeout: Duration::from_secs(150),
-        start_ns: 1_765_000_000_000_000_000,
+        start_ns,
         ros2,
         ..DemoOptions::default()
     };
@@ -185,6 +197,26 @@ fn wall_approach_the_robot_hugs_the_wall_inside_the_open_field_safe_distance() {
         s.fires[0].safe_distance_m
     );
     assert!(s.max_true_heat_flux_w_m2 < s.q_danger_w_m2);
+}
+
+/// The wall-approach test above holds for the noise of its own stamps. From the release demo,
+/// which starts at the wall clock's time, the closest pass spread from 1.15 to 1.55 m over 14
+/// runs (safe distance about 1.7 m): the experiment's point, as the issue states it, is that
+/// every mission passes inside the open-field safe distance, safely, whatever the noise.
+#[test]
+fn wall_approach_with_other_noise_still_passes_inside_the_safe_distance() {
+    let scenario = Scenario::builtin("wall-approach").unwrap();
+    for start_ns in [START_NS + 7_777_000_000_003, START_NS + 31_415_926_535_897] {
+        let s = run_scenario_at(&scenario, None, start_ns);
+        assert_safe_and_exposed(&s);
+        assert_eq!(s.fires.len(), 1, "start {start_ns}: {:?}", s.fires);
+        let closest = s.min_fire_distance_m.unwrap();
+        assert!(
+            closest < s.fires[0].safe_distance_m,
+            "start {start_ns}: passes at {closest} m, safe distance {} m",
+            s.fires[0].safe_distance_m
+        );
+    }
 }
 
 #[test]
