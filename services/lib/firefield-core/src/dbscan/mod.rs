@@ -10,12 +10,12 @@
 //! neighbours' clusters, created first, i.e. holding the lowest-indexed core point. Cluster ids
 //! are numbered in that same order, so the labels equal scikit-learn's, not only as a partition.
 //!
-//! [`grid`] sorts the points into fine cells of side `eps / √3` (all the points of one are
+//! `grid` sorts the points into fine cells of side `eps / √3` (all the points of one are
 //! within eps of each other), grouped in blocks of 2 × 2 × 2 cells (the neighbours of a point lie
-//! in the 27 blocks around its own); [`cluster`] finds the core points, joins their cells with
+//! in the 27 blocks around its own); `cluster` finds the core points, joins their cells with
 //! union-find, numbers the clusters and labels the border points. A cloud too wide for the
 //! precision of the cell assignment (more than 10¹² eps across) is first split at its gaps wider
-//! than `2 eps` ([`split_at_gaps`]), and each part is clustered alone.
+//! than `2 eps` (`split_at_gaps`), and each part is clustered alone.
 //!
 //! The labels are exactly the brute force's for every eps whose square is a normal number (from
 //! about 10⁻¹⁵⁴ to 10¹⁵⁴); an infinite eps² makes every pair neighbours. Below, where the squares

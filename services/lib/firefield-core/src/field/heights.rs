@@ -75,6 +75,8 @@ pub fn lidar_cell(spec: &GridSpec, p: &Point3<f64>) -> Result<usize, DroppedPoin
 
 /// The maximum height seen in every cell, `-inf` where nothing was observed; and, when it keeps
 /// them, each cell's returns ([`Returns`]) that [`GroundMode::Local`] judges.
+///
+/// [`GroundMode::Local`]: crate::ground::GroundMode::Local
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeightGrid {
     spec: GridSpec,
@@ -95,6 +97,8 @@ impl HeightGrid {
 
     /// A grid that keeps each cell's returns too (16 more bytes a cell), for
     /// [`GroundMode::Local`]: its floor under a ceiling, free-space clearing.
+    ///
+    /// [`GroundMode::Local`]: crate::ground::GroundMode::Local
     #[must_use]
     pub fn with_returns(spec: GridSpec) -> Self {
         Self {
@@ -132,7 +136,7 @@ impl HeightGrid {
     /// drops are only counted.
     ///
     /// A large batch into a large grid that keeps no returns (the paper's, a whole LiDAR cloud)
-    /// is partitioned by block of cells first ([`bucketed`](super::bucketed)): the same heights,
+    /// is partitioned by block of cells first (`bucketed`): the same heights,
     /// bit for bit, without a cache miss per point.
     pub fn insert(&mut self, points: &[Point3<f64>]) -> InsertStats {
         if self.returns.is_none() && bucketed::pays(self.spec.len(), points.len()) {

@@ -10,6 +10,8 @@ use crate::los;
 
 /// The ground of every block of the map ([`GroundMode::Local`]), and the floors it is made of
 /// (so that a scan recomputes only the blocks it can have moved: [`LocalGround::update`]).
+///
+/// [`GroundMode::Local`]: super::GroundMode::Local
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalGround {
     pub(super) spec: GridSpec,

@@ -16,7 +16,7 @@ const NO_CHUNK: u32 = u32::MAX;
 pub(super) const EMPTY_SLOT: Slot = [EMPTY; RETURNS_PER_CELL];
 
 /// Per cell, up to [`RETURNS_PER_CELL`] distinct quantised heights, ascending (the module's
-/// description): 16 bytes a cell for the cells of the chunks of [`CHUNK_CELLS`] that hold a
+/// description): 16 bytes a cell for the cells of the chunks of `CHUNK_CELLS` that hold a
 /// return, and 4 bytes per chunk. Memory follows what the LiDAR has seen, not the map: a
 /// 2000 × 2000 map keeps 0.25 MB for its chunks until the robot has seen it.
 #[derive(Debug, Clone)]

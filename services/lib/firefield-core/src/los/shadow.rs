@@ -5,8 +5,8 @@ use nalgebra::Point2;
 use super::{PARALLEL_MIN_CELLS, source_cell};
 use crate::grid::GridSpec;
 
-/// The obstacle cells of a grid as runs along every row and every column, for [`visibility`]
-/// from any number of sources.
+/// The obstacle cells of a grid as runs along every row and every column, for
+/// [`visibility`](Self::visibility) from any number of sources.
 ///
 /// Shadow casting, made exact for skimage's line: in an octant, with `k` the distance along the
 /// major axis and `j` along the minor one, the line to a cell of slope `m = j / k` passes at
@@ -95,7 +95,7 @@ impl Occluders {
         }
     }
 
-    /// [`visibility`] from the cell holding map point `source_xy_m`. Above
+    /// [`visibility`](super::visibility) from the cell holding map point `source_xy_m`. Above
     /// [`PARALLEL_MIN_CELLS`] cells the two sides of the source's row are swept on two threads;
     /// the result does not depend on it.
     #[must_use]

@@ -232,14 +232,14 @@ pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
 /// others are occluded (NaN, counted in [`RegistrationStats::n_occluded`]).
 ///
 /// Two sweeps over the points and one over the pixels, in time linear in both. The first
-/// sweep goes block by block ([`BLOCK_POINTS`] points, whose buffers stay in L1): the pixel and
-/// the thermal-frame depth of every point (arithmetic on the points alone, [`pixel_codes`]),
+/// sweep goes block by block (`BLOCK_POINTS` points, whose buffers stay in L1): the pixel and
+/// the thermal-frame depth of every point (arithmetic on the points alone, `pixel_codes`),
 /// the point's record, kept in the temperature vector itself; then each point in view lowers
-/// its pixel's nearest depth ([`nearest_depths`]). Once every point has voted, each pixel's
-/// deepest depth still seen and its reading are put side by side ([`seen_pixels`]), and the
+/// its pixel's nearest depth (`nearest_depths`). Once every point has voted, each pixel's
+/// deepest depth still seen and its reading are put side by side (`seen_pixels`), and the
 /// second sweep reads each point's pixel (one read, which lands anywhere in the image and
 /// mostly misses the cache; in a loop of their own the reads overlap) and replaces the record
-/// with the temperature or NaN ([`temperatures`]). Clouds of at least [`PARALLEL_MIN_POINTS`]
+/// with the temperature or NaN (`temperatures`). Clouds of at least [`PARALLEL_MIN_POINTS`]
 /// points are split in two halves, one per thread, when rayon has more than one (the halves'
 /// nearest depths are merged between the sweeps); the result does not depend on it.
 pub fn register<'a>(
