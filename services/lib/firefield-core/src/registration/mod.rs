@@ -296,8 +296,9 @@ pub fn register_with<'a>(
 /// the thermal image (4 MB at 640 × 512, twice the z-buffer on two threads), and the
 /// temperature vector of a result given back with [`Self::recycle`] (8 bytes a point). A
 /// service that registers every frame keeps one, so that these are allocated, and their pages
-/// mapped by the kernel, once: fresh, the 500k-point frame of `firefield bench` took about 1,900
-/// page faults a call, and in a scratch loop that doubled its time (docs/performance.md).
+/// mapped by the kernel, once. Fresh, they may come back from the kernel at every call,
+/// depending on the allocator's state: in a scratch loop of the bench's 500k-point frame, 1,904
+/// page faults a call and nearly twice the time (docs/performance.md).
 #[derive(Debug, Default)]
 pub struct RegistrationWorkspace {
     /// The nearest depths of each half of the cloud ([`Projected::nearest`]).
