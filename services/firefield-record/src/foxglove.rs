@@ -145,7 +145,7 @@ pub fn derive(key: &str, payload: &[u8]) -> Vec<Derived> {
     }
 }
 
-/// [`derive`] with the grids assembled: a full grid is kept per key, and a windowed update
+/// [`derive()`] with the grids assembled: a full grid is kept per key, and a windowed update
 /// gives the Foxglove grid of the full grid it assembles on top of it.
 #[derive(Debug, Default)]
 pub struct GridFrames {
@@ -154,7 +154,7 @@ pub struct GridFrames {
 }
 
 impl GridFrames {
-    /// The Foxglove messages showing `payload` received on `key` (see [`derive`]).
+    /// The Foxglove messages showing `payload` received on `key` (see [`derive()`]).
     pub fn derive(&mut self, key: &str, payload: &[u8]) -> Vec<Derived> {
         let Some(parsed) = keys::parse(key) else {
             return Vec::new();
