@@ -13,6 +13,8 @@ use crate::camera::CameraModel;
 pub const PARALLEL_MIN_POINTS: usize = 1 << 16;
 /// Points per block of the first sweep of [`register`]: a block's buffers stay in L1.
 pub(super) const BLOCK_POINTS: usize = 512;
+/// Before a block is projected, the points this many blocks later are read ([`read_ahead`]).
+pub(super) const READ_AHEAD_BLOCKS: usize = 2;
 /// The pixel of a valid point's record ([`record`]) when the point is behind the thermal camera
 /// or outside its image (`NO_PIXEL` cut to 32 bits).
 pub(super) const OUT_OF_VIEW: u32 = u32::MAX;
@@ -316,20 +318,39 @@ pub(super) fn temperatures_portable(
     }
 }
 
-/// One block of the first sweep of [`register`] (at most [`BLOCK_POINTS`] points): the
-/// records of its valid points appended to `out.records` (written there directly, then the
-/// invalid points' packed away), their depths in `out.nearest`, the counts of invalid points and
-/// points out of view added; `scratch` holds the records of the block's points in view and its
-/// moved points.
+/// Reads a coordinate of every other point of `points` (one in each 48 bytes: every cache line)
+/// and discards it: [`project_block`] reads the block [`READ_AHEAD_BLOCKS`] ahead of its own, so
+/// that its cache lines are on their way while the blocks before it are computed. The hardware
+/// prefetcher alone left the first loop of [`pixel_codes`] waiting on memory at every block:
+/// on the bench's 500k points, perf put 36 % of the samples in [`pixel_codes`] before, 18 %
+/// after and 15 % here, and the call took about a fifth less (docs/performance.md). Safe Rust
+/// has no prefetch instruction (the workspace forbids `unsafe`): these are plain loads, all
+/// independent, so that many are in flight at once.
+pub(super) fn read_ahead(points: &[Point3<f64>]) {
+    let mut bits = 0u64;
+    for p in points.iter().step_by(2) {
+        bits ^= p.x.to_bits();
+    }
+    std::hint::black_box(bits);
+}
+
+/// One block of the first sweep of [`register`], the first [`BLOCK_POINTS`] points of `rest`
+/// (the cloud from the block on, whose later points are read ahead): the records of its valid
+/// points appended to `out.records` (written there directly, then the invalid points' packed
+/// away), their depths in `out.nearest`, the counts of invalid points and points out of view
+/// added; `scratch` holds the records of the block's points in view and its moved points.
 pub(super) fn project_block(
-    points: &[Point3<f64>],
+    rest: &[Point3<f64>],
     thermal_from_depth: &Isometry3<f64>,
     camera: &CameraModel,
     scratch: (&mut [u64; BLOCK_POINTS], &mut Moved),
     out: &mut Projected,
 ) {
-    let n = points.len().min(BLOCK_POINTS);
-    let points = &points[..n];
+    let n = rest.len().min(BLOCK_POINTS);
+    let points = &rest[..n];
+    if let Some(ahead) = rest.get(READ_AHEAD_BLOCKS * BLOCK_POINTS..) {
+        read_ahead(&ahead[..ahead.len().min(BLOCK_POINTS)]);
+    }
     let (in_view, moved) = scratch;
     let start = out.records.len();
     out.records.resize(start + n, 0.0);

@@ -381,9 +381,9 @@ impl RegistrationWorkspace {
             // Scratch for every block, filled once.
             let mut in_view = [0u64; BLOCK_POINTS];
             let mut moved = Moved::default();
-            for block in part_points.chunks(BLOCK_POINTS) {
+            for start in (0..part_points.len()).step_by(BLOCK_POINTS) {
                 project_block(
-                    block,
+                    &part_points[start..],
                     thermal_from_depth,
                     camera,
                     (&mut in_view, &mut moved),
