@@ -852,3 +852,34 @@ fn ros2_settings_are_checked_before_anything_starts() {
     firefield(&["edge", "--ros2", "--ros2-domain", "233"]).assert_error(1, "0 to 232");
     firefield(&["run", "field", "--ros2-domain", "3"]).assert_error(2, "--ros2");
 }
+
+/// `scripts/wall-route` (docs/method.md, "The wall experiment") on this build: the `wall`
+/// scenario's cheapest route passes 2.05 m from a fire of the paper's 78.5 kW, outside its
+/// 1.62 m safe distance, and the same route is inside the safe distance of a 300 kW fire.
+#[test]
+fn wall_route_passes_outside_the_paper_fire_s_safe_distance() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/wall-route");
+    let out = std::process::Command::new("bash")
+        .arg(&script)
+        .env("FIREFIELD", env!("CARGO_BIN_EXE_firefield"))
+        .env("POWERS_KW", "78.5 300")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 2, "{stdout}");
+    assert!(
+        lines[0].contains("78.5 kW: route passes 2.05 m")
+            && lines[0].contains("safe distance 1.62 m (outside)"),
+        "{stdout}"
+    );
+    assert!(
+        lines[1].contains("300.0 kW: route passes 2.05 m") && lines[1].contains("(inside)"),
+        "{stdout}"
+    );
+}
