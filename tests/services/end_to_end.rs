@@ -45,6 +45,7 @@ fn end_to_end_a_fire_lit_or_gone_out_gives_a_new_path_timed_from_the_sensor_fram
             }
         }
         assert_eq!(measured.paths(), 6);
+        assert_eq!(measured.missing_paths(), 0);
         let p50 = measured.path_p50_ms().unwrap();
         eprintln!("end to end (debug build): path p50 {p50:.1} ms, {measured:?}");
     });

@@ -109,6 +109,26 @@ impl EndToEnd {
     pub fn paths(&self) -> usize {
         self.frames.iter().filter(|f| f.path_ms.is_some()).count()
     }
+
+    /// Frames that should have changed the plan (a fire lit or gone out) and gave no path. On a
+    /// loaded machine a frame sent on a schedule can lose its path: a live put drops a message
+    /// when its queue is full (docs/protocol.md), and a service behind folds inputs due at once
+    /// into one update, stamped with the last of them.
+    #[must_use]
+    pub fn missing_paths(&self) -> usize {
+        self.frames
+            .iter()
+            .enumerate()
+            .filter(|(k, f)| expected_path(*k).is_some() && f.path_ms.is_none())
+            .count()
+    }
+}
+
+/// Whether measured frame `k` should give a path, and one around the fire: none for the first
+/// dark frame of a cycle (the fire is kept), a straight one for the second (it is cleared), one
+/// around the fire for the lit frame.
+fn expected_path(k: usize) -> Option<bool> {
+    [None, Some(false), Some(true)][k % 3]
 }
 
 /// What the observer saw at one stamp.
@@ -392,9 +412,7 @@ async fn measure(
     clock_steps.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     // The lit frames start the cycles: the fire the warm-up found goes out first.
     let pattern = [false, false, true];
-    // The path each frame should give: none for the first dark frame (the fire is kept), a
-    // straight one for the second (it is cleared), one around the fire for a lit frame.
-    let path_of = |k: usize| [None, Some(false), Some(true)][k % 3];
+    let path_of = expected_path;
     let frames = 3 * options.cycles as usize;
     let mut next = 0;
     // After the last frame, one more period for its outputs (open loop).
@@ -473,4 +491,31 @@ async fn measure(
         })
         .collect();
     Ok(EndToEnd { frames })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_paths_counts_the_frames_that_should_have_changed_the_plan() {
+        let frame = |path: bool| FrameLatency {
+            path_ms: path.then_some(5.0),
+            ..FrameLatency::default()
+        };
+        // Two cycles: dark (no path due), dark (straight), lit (around the fire).
+        let measured = EndToEnd {
+            frames: vec![
+                frame(false),
+                frame(true),
+                frame(true),
+                frame(true),
+                frame(true),
+                frame(false),
+            ],
+        };
+        assert_eq!(measured.paths(), 4);
+        // The lit frame of the second cycle; the first dark frame's path was not due.
+        assert_eq!(measured.missing_paths(), 1);
+    }
 }

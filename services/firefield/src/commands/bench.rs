@@ -67,12 +67,26 @@ struct Row {
     meets_target: bool,
 }
 
+/// The end-to-end run's frames and their new paths.
+#[derive(Debug, Serialize)]
+struct EndToEndPaths {
+    frames: usize,
+    /// Frames that gave a new path.
+    paths: usize,
+    /// Frames that should have changed the plan (a fire lit or gone out) and gave no path (see
+    /// `EndToEnd::missing_paths`: on a loaded machine a message dropped or inputs folded into
+    /// one update); the figures are of the others.
+    missing_paths: usize,
+}
+
 #[derive(Debug, Serialize)]
 struct Summary {
     runs: u32,
     /// Worker threads (`--threads`; 1 by default, as the targets are stated).
     threads: u32,
     results: Vec<Row>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    end_to_end: Option<EndToEndPaths>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     fleet: Vec<FleetRow>,
 }
@@ -131,8 +145,11 @@ pub fn run(a: &Args) -> Result<Outcome> {
         .num_threads(a.threads as usize)
         .build()?;
     let mut results = pool.install(|| workloads(a.runs))?;
+    let mut paths = None;
     if !a.no_end_to_end {
-        results.extend(end_to_end(a.runs)?);
+        let (rows, counts) = end_to_end(a.runs)?;
+        results.extend(rows);
+        paths = Some(counts);
     }
     let fleet = a
         .fleet
@@ -144,6 +161,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             runs: a.runs,
             threads: a.threads,
             results,
+            end_to_end: paths,
             fleet,
         },
         a.json,
@@ -420,7 +438,7 @@ fn incremental(
 /// [`firefield_services::latency`]): `runs` cycles of a fire lit and going out, two new paths
 /// each (at least 5 cycles). Its services run on a tokio runtime of two workers and use the
 /// global rayon pool, not `--threads`.
-fn end_to_end(runs: u32) -> Result<Vec<Row>> {
+fn end_to_end(runs: u32) -> Result<(Vec<Row>, EndToEndPaths)> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -432,18 +450,24 @@ fn end_to_end(runs: u32) -> Result<Vec<Row>> {
     let measured = runtime.block_on(latency::end_to_end(options))?;
     let frames = measured.frames.len();
     let paths = measured.paths();
-    // A fire lit or gone out must change the plan: fewer paths than that means the run measured
-    // something else.
-    if paths < frames * 2 / 3 {
+    // A fire lit or gone out must change the plan, two frames in three. A frame may lose its
+    // path to a dropped message (counted in `missing_paths`); far fewer paths than that means
+    // the run measured something else.
+    let expected = frames * 2 / 3;
+    if paths * 10 < expected * 9 {
         anyhow::bail!(
-            "the end-to-end run gave {paths} new paths for {frames} frames (expected {})",
-            frames * 2 / 3
+            "the end-to-end run gave {paths} new paths for {frames} frames (expected {expected})"
         );
     }
+    let counts = EndToEndPaths {
+        frames,
+        paths,
+        missing_paths: measured.missing_paths(),
+    };
     let p50 = |stage: fn(&latency::FrameLatency) -> Option<f64>| {
         measured.median_ms(stage).unwrap_or(f64::NAN)
     };
-    Ok(vec![
+    let rows = vec![
         row(
             "end to end",
             "200×200: sensor frame in → hot clusters out (perception)",
@@ -462,7 +486,8 @@ fn end_to_end(runs: u32) -> Result<Vec<Row>> {
             p50(|f| f.path_ms),
             10.0,
         ),
-    ])
+    ];
+    Ok((rows, counts))
 }
 
 /// `robots` robots on one edge for 9 s of frames (see [`firefield_services::fleet_load`]), on a
