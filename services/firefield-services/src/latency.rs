@@ -412,7 +412,6 @@ async fn measure(
     clock_steps.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     // The lit frames start the cycles: the fire the warm-up found goes out first.
     let pattern = [false, false, true];
-    let path_of = expected_path;
     let frames = 3 * options.cycles as usize;
     let mut next = 0;
     // After the last frame, one more period for its outputs (open loop).
@@ -449,7 +448,7 @@ async fn measure(
                 let (now_ns, is_lit) = (stamps.next(), pattern[next % 3]);
                 let at = rig.sensors.put(&frame(if is_lit { &rig.lit } else { &rig.dark }, now_ns)).await?;
                 put_at.push((now_ns, is_lit, at));
-                awaited = Some((now_ns, path_of(next)));
+                awaited = Some((now_ns, expected_path(next)));
                 deadline = Instant::now() + FRAME_TIMEOUT;
                 next += 1;
             }
