@@ -145,11 +145,11 @@ pub fn run(a: &Args) -> Result<Outcome> {
         .num_threads(a.threads as usize)
         .build()?;
     let mut results = pool.install(|| workloads(a.runs))?;
-    let mut paths = None;
+    let mut end_to_end_paths = None;
     if !a.no_end_to_end {
         let (rows, counts) = end_to_end(a.runs)?;
         results.extend(rows);
-        paths = Some(counts);
+        end_to_end_paths = Some(counts);
     }
     let fleet = a
         .fleet
@@ -161,7 +161,7 @@ pub fn run(a: &Args) -> Result<Outcome> {
             runs: a.runs,
             threads: a.threads,
             results,
-            end_to_end: paths,
+            end_to_end: end_to_end_paths,
             fleet,
         },
         a.json,

@@ -232,8 +232,9 @@ pub fn is_valid_depth_point(p: &Point3<f64>) -> bool {
 /// others are occluded (NaN, counted in [`RegistrationStats::n_occluded`]).
 ///
 /// Two sweeps over the points and one over the pixels, in time linear in both. The first
-/// sweep goes block by block (`BLOCK_POINTS` points, whose buffers stay in L1): the pixel and
-/// the thermal-frame depth of every point (arithmetic on the points alone, `pixel_codes`),
+/// sweep goes block by block (`BLOCK_POINTS` points, whose buffers stay in L1; each block first
+/// reads the points two blocks on, so that they arrive in time, `read_ahead`): the pixel and the
+/// thermal-frame depth of every point (arithmetic on the points alone, `pixel_codes`),
 /// the point's record, kept in the temperature vector itself; then each point in view lowers
 /// its pixel's nearest depth (`nearest_depths`). Once every point has voted, each pixel's
 /// deepest depth still seen and its reading are put side by side (`seen_pixels`), and the
