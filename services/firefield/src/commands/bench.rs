@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::Result;
 use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::{DbscanParams, DbscanWorkspace};
-use firefield_core::field::{Field, FieldParams, FieldWorkspace, HeightGrid, LineOfSight};
+use firefield_core::field::{
+    Field, FieldParams, FieldWorkspace, HeightGrid, InsertWorkspace, LineOfSight,
+};
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::IncrementalField;
@@ -336,10 +338,16 @@ fn from_a_cloud(
     rng: &mut SplitMix64,
 ) -> Vec<Row> {
     let cloud = workload::lidar_cloud(200.0, 2_160_000, 40, rng);
+    // A fresh grid a call, the partition in one workspace kept between calls (the steady state;
+    // docs/performance.md says what a fresh process pays more).
+    let mut inserts = InsertWorkspace::new();
     let ms = median_ms_from(
         runs,
         || HeightGrid::new(spec),
-        |mut grid| grid.insert(&cloud),
+        |mut grid| {
+            let stats = grid.insert_in(&mut inserts, &cloud);
+            (grid, stats)
+        },
     );
     let mut rows = vec![row(
         "height grid",
@@ -355,7 +363,7 @@ fn from_a_cloud(
         runs,
         || HeightGrid::new(spec),
         |mut grid| {
-            grid.insert(&cloud);
+            grid.insert_in(&mut inserts, &cloud);
             field.compute_into(
                 &mut workspace,
                 &grid,
@@ -364,6 +372,7 @@ fn from_a_cloud(
                 params,
                 LineOfSight::Linear,
             );
+            grid
         },
     );
     rows.push(row(

@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use firefield_core::detect::{DEFAULT_MIN_FIRE_POINTS, DEFAULT_MIN_FIRE_RADIUS_M, FireRule};
-use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
+use firefield_core::field::{
+    Field, FieldParams, HeightGrid, InsertStats, InsertWorkspace, LineOfSight,
+};
 use firefield_core::fire::{Caution, Fire};
 use firefield_core::grid::GridSpec;
 use firefield_core::ground::{DEFAULT_MAX_OBSTACLE_HEIGHT_M, GroundMode};
@@ -359,6 +361,8 @@ fn height_grid(
     };
     let stats = timing.time("height_grid", || {
         let mut stats = InsertStats::default();
+        // One partition for every large scan.
+        let mut workspace = InsertWorkspace::new();
         for (k, points) in scans.iter().enumerate() {
             stats += match (a.lidar_origins.get(k), ground.max_obstacle_height_m()) {
                 (Some(&(x, y, z)), Some(max_obstacle_height_m)) => {
@@ -367,7 +371,7 @@ fn height_grid(
                         .insert_scan_from(origin, points, max_obstacle_height_m)
                         .0
                 }
-                _ => heights.insert(points),
+                _ => heights.insert_in(&mut workspace, points),
             };
         }
         stats

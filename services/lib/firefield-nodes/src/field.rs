@@ -7,7 +7,9 @@
 //! changed (see [`crate::wire_grid`]), each output with the window of its changed cells.
 
 use firefield_core::detect::{Cluster, FireRule};
-use firefield_core::field::{Field, FieldParams, HeightGrid, InsertStats, LineOfSight};
+use firefield_core::field::{
+    Field, FieldParams, HeightGrid, InsertStats, InsertWorkspace, LineOfSight,
+};
 use firefield_core::fire::Caution;
 use firefield_core::firemap::{
     FireMap, FireMapChange, FireMapParams, FireSource, Observation, Sees, ThermalView,
@@ -496,13 +498,15 @@ impl FieldNode {
                 .ground_mode()
                 .max_obstacle_height_m()
                 .unwrap_or(firefield_core::ground::DEFAULT_MAX_OBSTACLE_HEIGHT_M);
+            // One partition for every large scan of the first build.
+            let mut inserts = InsertWorkspace::new();
             for scan in &scans {
                 match scan.origin {
                     Some(origin) if local => {
                         heights.insert_scan_from(origin, &scan.points, max_obstacle_height_m);
                     }
                     _ => {
-                        heights.insert(&scan.points);
+                        heights.insert_in(&mut inserts, &scan.points);
                     }
                 }
             }

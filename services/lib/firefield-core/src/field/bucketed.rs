@@ -12,6 +12,7 @@ use nalgebra::Point3;
 
 use super::InsertStats;
 use crate::grid::GridSpec;
+use crate::reuse::{emptied, filled};
 
 /// Cells per block of heights: 64 KiB, which stays in the L2 cache while its points are applied.
 const BLOCK_CELLS: usize = 1 << BLOCK_SHIFT;
@@ -72,11 +73,16 @@ impl Geometry {
 /// order, so each cell sees its points in order and `max` gives the same bits); then, block by
 /// block, the block's heights read in order (so they come in at the memory's bandwidth, not its
 /// latency) and raised by the block's points.
-pub(super) fn insert(spec: &GridSpec, height_m: &mut [f32], points: &[Point3<f64>]) -> InsertStats {
+pub(super) fn insert(
+    spec: &GridSpec,
+    height_m: &mut [f32],
+    points: &[Point3<f64>],
+    workspace: &mut InsertWorkspace,
+) -> InsertStats {
     let geometry = Geometry::of(spec);
     let n_blocks = height_m.len().div_ceil(BLOCK_CELLS);
     let mut stats = InsertStats::default();
-    let mut lists = Lists::new(n_blocks, points.len());
+    let mut lists = Lists::new(n_blocks, points.len(), workspace);
     let mut codes_of_sweep = [0u32; SWEEP_POINTS];
     for sweep in points.chunks(SWEEP_POINTS) {
         let codes_of_sweep = &mut codes_of_sweep[..sweep.len()];
@@ -113,7 +119,30 @@ pub(super) fn insert(spec: &GridSpec, height_m: &mut [f32], points: &[Point3<f64
             }
         }
     }
+    lists.recycle(workspace);
     stats
+}
+
+/// What a large insert ([`HeightGrid::insert_in`](super::HeightGrid::insert_in)) keeps from one
+/// call to the next: the partition of the points by block of cells, 8 bytes a point of the
+/// largest batch so far (17 MB for 2.16 M points) and a few bytes a block. A caller that inserts
+/// cloud after cloud keeps one, so that this memory is mapped by the kernel once: allocated
+/// afresh it may come back from the kernel at every call, depending on the allocator's state,
+/// and then costs a page fault every 4 KiB (4,709 a call for the bench's 2.16 M points).
+#[derive(Debug, Default)]
+pub struct InsertWorkspace {
+    pool: Vec<(u32, f32)>,
+    next: Vec<u32>,
+    first: Vec<u32>,
+    last: Vec<u32>,
+    filled: Vec<u16>,
+}
+
+impl InsertWorkspace {
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
 }
 
 /// Each block's points, in chunks of [`CHUNK_POINTS`] taken from one pool as they fill: every
@@ -133,17 +162,34 @@ struct Lists {
 }
 
 impl Lists {
-    fn new(n_blocks: usize, n_points: usize) -> Self {
+    /// Empty lists in the vectors of `workspace`.
+    fn new(n_blocks: usize, n_points: usize, workspace: &mut InsertWorkspace) -> Self {
         // Every chunk but each block's last is full.
         let chunks = n_points / CHUNK_POINTS + n_blocks.min(n_points);
-        Self {
-            // Zeroed memory: the pages of chunks never taken are never touched.
-            pool: vec![(0, 0.0); chunks * CHUNK_POINTS],
-            next: Vec::with_capacity(chunks),
-            first: vec![NONE; n_blocks],
-            last: vec![NONE; n_blocks],
-            filled: vec![0; n_blocks],
+        let mut pool = std::mem::take(&mut workspace.pool);
+        if pool.len() < chunks * CHUNK_POINTS {
+            // Zeroed memory: the pages of chunks never taken are never touched. A pool large
+            // enough is kept as it is: only the entries written by `push` are ever read.
+            pool = vec![(0, 0.0); chunks * CHUNK_POINTS];
         }
+        let mut next = emptied(&mut workspace.next);
+        next.reserve(chunks);
+        Self {
+            pool,
+            next,
+            first: filled(&mut workspace.first, n_blocks, NONE),
+            last: filled(&mut workspace.last, n_blocks, NONE),
+            filled: filled(&mut workspace.filled, n_blocks, 0),
+        }
+    }
+
+    /// Gives the vectors back to `workspace`.
+    fn recycle(self, workspace: &mut InsertWorkspace) {
+        workspace.pool = self.pool;
+        workspace.next = self.next;
+        workspace.first = self.first;
+        workspace.last = self.last;
+        workspace.filled = self.filled;
     }
 
     /// Appends a point of cell `cell` (a row-major index of the grid) at height `z`.

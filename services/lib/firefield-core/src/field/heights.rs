@@ -5,7 +5,8 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{GROUND_PERCENTILE, GROUND_RADIUS_M, bucketed};
+use super::bucketed::{self, InsertWorkspace};
+use super::{GROUND_PERCENTILE, GROUND_RADIUS_M};
 use crate::grid::GridSpec;
 use crate::ground::{self, Returns};
 use crate::los;
@@ -137,10 +138,20 @@ impl HeightGrid {
     ///
     /// A large batch into a large grid that keeps no returns (the paper's, a whole LiDAR cloud)
     /// is partitioned by block of cells first (`bucketed`): the same heights,
-    /// bit for bit, without a cache miss per point.
+    /// bit for bit, without a cache miss per point. A caller that inserts large batches again
+    /// and again keeps an [`InsertWorkspace`] for that partition ([`Self::insert_in`]).
     pub fn insert(&mut self, points: &[Point3<f64>]) -> InsertStats {
+        self.insert_in(&mut InsertWorkspace::new(), points)
+    }
+
+    /// [`Self::insert`], with the partition of a large batch in `workspace`: the same heights.
+    pub fn insert_in(
+        &mut self,
+        workspace: &mut InsertWorkspace,
+        points: &[Point3<f64>],
+    ) -> InsertStats {
         if self.returns.is_none() && bucketed::pays(self.spec.len(), points.len()) {
-            return bucketed::insert(&self.spec, &mut self.height_m, points);
+            return bucketed::insert(&self.spec, &mut self.height_m, points, workspace);
         }
         let mut stats = InsertStats::default();
         for p in points {
@@ -449,5 +460,27 @@ mod tests {
             .zip(&plain)
             .all(|(a, b)| a.to_bits() == b.to_bits());
         assert!(same, "the bucketed heights differ from one-at-a-time's");
+    }
+
+    #[test]
+    fn a_kept_workspace_gives_the_heights_of_a_fresh_one() {
+        let spec = bucketed::test_grid();
+        let mut workspace = InsertWorkspace::new();
+        // Large, then smaller (the pool keeps the first batch's entries), then larger again.
+        for (n, seed) in [(300_000, 1), (120_000, 2), (400_000, 3)] {
+            let points = bucketed::scattered(n, seed);
+            assert!(bucketed::pays(spec.len(), points.len()));
+            let mut kept = HeightGrid::new(spec);
+            let kept_stats = kept.insert_in(&mut workspace, &points);
+            let mut fresh = HeightGrid::new(spec);
+            let fresh_stats = fresh.insert(&points);
+            assert_eq!(kept_stats, fresh_stats);
+            let same = kept
+                .height_m
+                .iter()
+                .zip(&fresh.height_m)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "batch of {n}: the kept workspace's heights differ");
+        }
     }
 }

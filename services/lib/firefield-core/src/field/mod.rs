@@ -17,6 +17,7 @@ mod params;
 #[cfg(test)]
 mod tests;
 
+pub use bucketed::InsertWorkspace;
 pub use flux::*;
 pub use heights::*;
 pub use inflate::*;
