@@ -12,7 +12,7 @@ use firefield_core::field::{
 use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::IncrementalField;
-use firefield_core::plan::{CostMap, DEFAULT_BETA};
+use firefield_core::plan::{CostMap, DEFAULT_BETA, SearchWorkspace};
 use firefield_core::registration::{RegistrationWorkspace, ThermalImage};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
@@ -267,8 +267,14 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     // Planning on that field, corner to corner, and on the paper's 200 × 200.
     let field = Field::compute(&grid, robot, &fires, field_params, LineOfSight::Linear);
     let map = CostMap::new(big, field.occupancy, DEFAULT_BETA)?;
+    // In one workspace, as the planner node plans.
+    let mut search = SearchWorkspace::new();
     let ms = median_ms(runs, || {
-        map.plan(Point2::new(-99.95, -99.95), Point2::new(99.95, 99.95))
+        map.plan_in(
+            &mut search,
+            Point2::new(-99.95, -99.95),
+            Point2::new(99.95, 99.95),
+        )
     });
     results.push(row(
         "planning",
@@ -288,7 +294,11 @@ fn workloads(runs: u32) -> Result<Vec<Row>> {
     );
     let small_map = CostMap::new(small, small_field.occupancy, DEFAULT_BETA)?;
     let ms = median_ms(runs, || {
-        small_map.plan(Point2::new(-9.95, -9.95), Point2::new(9.95, 9.95))
+        small_map.plan_in(
+            &mut search,
+            Point2::new(-9.95, -9.95),
+            Point2::new(9.95, 9.95),
+        )
     });
     results.push(row("planning", "A* on the paper's 200×200", ms, 2.0));
 

@@ -3,7 +3,7 @@
 
 use firefield_core::exposure::{self, NOMINAL_SPEED_M_S};
 use firefield_core::grid::GridSpec;
-use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError};
+use firefield_core::plan::{CostMap, DEFAULT_BETA, PlanError, SearchWorkspace};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{FieldConfig, Goal, Grid, Header, Path, PlanState, Pose, Status, Stop};
 use nalgebra::Point2;
@@ -101,6 +101,8 @@ pub struct PlannerNode {
     /// The last path published for the current goal: sent again by [`PlannerNode::refresh`].
     last_path: Option<Path>,
     replans: u32,
+    /// A*'s vectors, kept from one plan to the next ([`SearchWorkspace`]).
+    search: SearchWorkspace,
 }
 
 impl PlannerNode {
@@ -121,6 +123,7 @@ impl PlannerNode {
             last_cells: Vec::new(),
             last_path: None,
             replans: 0,
+            search: SearchWorkspace::new(),
         }
     }
 
@@ -409,7 +412,7 @@ impl PlannerNode {
                 );
             }
         };
-        match map.plan(start, Point2::new(goal.x_m, goal.y_m)) {
+        match map.plan_in(&mut self.search, start, Point2::new(goal.x_m, goal.y_m)) {
             Ok(plan) => {
                 let mut poses = plan.poses(spec);
                 // The path starts at the robot and ends at the goal itself, not at cell centres.

@@ -129,13 +129,22 @@ pub(super) fn insert(
 /// cloud after cloud keeps one, so that this memory is mapped by the kernel once: allocated
 /// afresh it may come back from the kernel at every call, depending on the allocator's state,
 /// and then costs a page fault every 4 KiB (4,709 a call for the bench's 2.16 M points).
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct InsertWorkspace {
     pool: Vec<(u32, f32)>,
     next: Vec<u32>,
     first: Vec<u32>,
     last: Vec<u32>,
     filled: Vec<u16>,
+}
+
+/// The pool's size, not its millions of entries.
+impl std::fmt::Debug for InsertWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("InsertWorkspace")
+            .field("pool_points", &self.pool.len())
+            .finish_non_exhaustive()
+    }
 }
 
 impl InsertWorkspace {

@@ -166,8 +166,19 @@ impl CostMap {
         self.cost[self.spec.index(cell)].is_infinite()
     }
 
-    /// Plans from map point `start` to map point `goal`.
+    /// Plans from map point `start` to map point `goal`. A caller that plans again and again
+    /// keeps a [`SearchWorkspace`] ([`Self::plan_in`]).
     pub fn plan(&self, start: Point2<f64>, goal: Point2<f64>) -> Result<Plan, PlanError> {
+        self.plan_in(&mut SearchWorkspace::new(), start, goal)
+    }
+
+    /// [`Self::plan`], with the search's vectors in `workspace`: the same plan.
+    pub fn plan_in(
+        &self,
+        workspace: &mut SearchWorkspace,
+        start: Point2<f64>,
+        goal: Point2<f64>,
+    ) -> Result<Plan, PlanError> {
         for (what, p) in [("start", start), ("goal", goal)] {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 return Err(PlanError::NotFinite {
@@ -200,15 +211,25 @@ impl CostMap {
                 occupancy: self.occupancy[self.spec.index(goal_cell)],
             });
         }
-        self.plan_cells(start_cell, goal_cell)
+        self.plan_cells_in(workspace, start_cell, goal_cell)
     }
 
     /// Plans between two cells of the grid (the goal must not be lethal). From a lethal start
     /// the plan is an escape ([`crate::escape`]) and then A* from the first cell out of the
     /// hazard; the escape's moves into the hazard cost `1 + β` per metre, the highest finite cost.
     pub fn plan_cells(&self, start: Cell, goal: Cell) -> Result<Plan, PlanError> {
+        self.plan_cells_in(&mut SearchWorkspace::new(), start, goal)
+    }
+
+    /// [`Self::plan_cells`], with the search's vectors in `workspace`: the same plan.
+    pub fn plan_cells_in(
+        &self,
+        workspace: &mut SearchWorkspace,
+        start: Cell,
+        goal: Cell,
+    ) -> Result<Plan, PlanError> {
         if !self.is_lethal(start) {
-            return astar(&self.spec, &self.cost, start, goal, false);
+            return astar(&self.spec, &self.cost, start, goal, false, workspace);
         }
         let hazard = self
             .hazard
@@ -218,7 +239,7 @@ impl CostMap {
         let out = escape::escape(&self.spec, lethal, hazard, start)
             .ok_or(PlanError::NoEscape { start })?;
         let exit = out.cells.last().copied().unwrap_or(start);
-        let on = astar(&self.spec, &self.cost, exit, goal, true)?;
+        let on = astar(&self.spec, &self.cost, exit, goal, true, workspace)?;
         // The escape's own cost: each move its length times the cost of the cell entered.
         let escape_cost: f64 = out
             .cells
@@ -348,13 +369,24 @@ struct OpenList {
     filled: u64,
 }
 
-impl OpenList {
-    fn new() -> Self {
+impl Default for OpenList {
+    fn default() -> Self {
         Self {
             last: 0,
             buckets: std::array::from_fn(|_| Vec::new()),
             filled: 0,
         }
+    }
+}
+
+impl OpenList {
+    /// Empties the list, keeping its buckets' allocations.
+    fn clear(&mut self) {
+        for bucket in &mut self.buckets {
+            bucket.clear();
+        }
+        self.last = 0;
+        self.filled = 0;
     }
 
     fn bucket(&self, key: u64) -> usize {
@@ -455,6 +487,7 @@ fn astar(
     start: Cell,
     goal: Cell,
     escape: bool,
+    workspace: &mut SearchWorkspace,
 ) -> Result<Plan, PlanError> {
     let res = spec.resolution_m();
     let diagonal = res * std::f64::consts::SQRT_2;
@@ -465,18 +498,23 @@ fn astar(
         let dc = c.abs_diff(goal.1) as f64;
         res * (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc))
     };
-    // `g` per cell, stored as its bits xor those of +inf, so that the zeroed allocation (pages
-    // the search never reaches are never even touched) means "not reached"; a closed cell has its
-    // sign bit set, which makes every candidate compare as no better than it, so one load
-    // decides both. The move into each cell is only read along the path, where it is set.
-    let mut g_store = vec![0u64; n];
-    let mut came_by = vec![0u8; n];
+    // `g` per cell, stored as its bits xor those of +inf, so that zero means "not reached" (a
+    // fresh workspace's zeroed allocation: pages the search never reaches are never even
+    // touched); a closed cell has its sign bit set, which makes every candidate compare as no
+    // better than it, so one load decides both. The move into each cell is only read along the
+    // path, where it is set.
+    let SearchWorkspace {
+        g_store,
+        came_by,
+        written,
+        open,
+    } = workspace.ready(n);
     let decode = |bits: u64| f64::from_bits(bits ^ INFINITY_BITS);
     let encode = |g: f64| g.to_bits() ^ INFINITY_BITS;
-    let mut open = OpenList::new();
     let start_index = spec.index(start);
     let goal_index = spec.index(goal);
     g_store[start_index] = encode(0.0);
+    written[start_index >> WRITTEN_SHIFT] = true;
     // Grids hold at most MAX_CELLS (25 million) cells: indices and rows fit in u32.
     open.push(
         heuristic(start.0, start.1),
@@ -492,6 +530,7 @@ fn astar(
             // Closed already (from an entry of lower f).
             continue;
         }
+        // Its page is marked already: the cell was reached.
         g_store[index] = encode(-g_here);
         expanded += 1;
         if index == goal_index {
@@ -512,6 +551,7 @@ fn astar(
                     if candidate < decode(g_store[j]) {
                         let nr = $nr;
                         g_store[j] = encode(candidate);
+                        written[j >> WRITTEN_SHIFT] = true;
                         came_by[j] = $by;
                         open.push(candidate + heuristic(nr, $nc), j as u32, nr as u32);
                     }
@@ -544,7 +584,7 @@ fn astar(
     if !reached {
         return Err(PlanError::NoPath { start, goal });
     }
-    let (cells, length_m) = trace_back(spec, &came_by, start, goal);
+    let (cells, length_m) = trace_back(spec, came_by, start, goal);
     Ok(Plan {
         cells,
         cost: -decode(g_store[goal_index]),
@@ -579,3 +619,66 @@ fn side_costs(
 
 /// The bits of `f64::INFINITY`, the `g` of a cell not reached.
 const INFINITY_BITS: u64 = 0x7ff0_0000_0000_0000;
+
+/// Cells of `g` per page of [`SearchWorkspace`]'s record of what a search wrote: 4 KiB of `g`.
+const WRITTEN_SHIFT: u32 = 9;
+
+/// What A* keeps from one plan to the next ([`CostMap::plan_in`]): each cell's `g` (8 bytes a
+/// cell: 32 MB at 2000 × 2000) and the move into it (1 byte), the open list's buckets, and which
+/// 4 KiB pages of `g` the last search wrote. A caller that plans again and again keeps one (the
+/// planner node does), so that these pages are mapped by the kernel once: allocated afresh at
+/// each plan, they may come back from the kernel a page fault per 4 KiB the search touches
+/// (7,813 a plan corner to corner at 2000 × 2000). Between searches only the pages written are
+/// zeroed again; a plan on a grid of another size starts from fresh vectors.
+#[derive(Default)]
+pub struct SearchWorkspace {
+    g_store: Vec<u64>,
+    came_by: Vec<u8>,
+    /// Per page of `g_store`: written since it was last all zero.
+    written: Vec<bool>,
+    open: OpenList,
+}
+
+/// The vectors' sizes, not their millions of entries.
+impl std::fmt::Debug for SearchWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SearchWorkspace")
+            .field("cells", &self.g_store.len())
+            .field(
+                "pages_written",
+                &self.written.iter().filter(|&&w| w).count(),
+            )
+            .finish_non_exhaustive()
+    }
+}
+
+impl SearchWorkspace {
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The workspace for a search of a grid of `n` cells: `g_store` all zero, `written` all
+    /// false, the open list empty.
+    fn ready(&mut self, n: usize) -> &mut Self {
+        if self.g_store.len() == n {
+            for (page, written) in self.written.iter_mut().enumerate() {
+                if std::mem::take(written) {
+                    let start = page << WRITTEN_SHIFT;
+                    let end = (start + (1 << WRITTEN_SHIFT)).min(n);
+                    if let Some(g) = self.g_store.get_mut(start..end) {
+                        g.fill(0);
+                    }
+                }
+            }
+        } else {
+            // Zeroed allocations: pages never reached are never touched. `came_by` is only read
+            // where this search writes it.
+            self.g_store = vec![0; n];
+            self.came_by = vec![0; n];
+            self.written = vec![false; n.div_ceil(1 << WRITTEN_SHIFT)];
+        }
+        self.open.clear();
+        self
+    }
+}

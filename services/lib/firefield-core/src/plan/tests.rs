@@ -312,6 +312,9 @@ fn assert_equally_good(
 
 #[test]
 fn the_faster_astar_returns_plans_as_good_as_the_reference_and_always_the_same() {
+    // One workspace for every search, through grids of four sizes: each plan is also the one a
+    // fresh workspace gives.
+    let mut kept = SearchWorkspace::new();
     for (seed, w, h) in [(1, 200, 200), (2, 120, 80), (3, 57, 91), (4, 300, 40)] {
         let (spec, mut cost) = walled_costs(seed, w, h);
         let corners = [
@@ -325,19 +328,20 @@ fn the_faster_astar_returns_plans_as_good_as_the_reference_and_always_the_same()
             for &t in &corners {
                 cost[spec.index(s)] = 1.0;
                 cost[spec.index(t)] = 1.0;
-                let got = astar(&spec, &cost, s, t, false);
+                let got = astar(&spec, &cost, s, t, false, &mut kept);
                 let want = reference_astar(&spec, &cost, s, t, false);
                 let what = format!("seed {seed}, {s:?} -> {t:?}");
                 assert_equally_good(&spec, &cost, &got, &want, &what);
-                // Deterministic: the very same plan again.
-                assert_eq!(got, astar(&spec, &cost, s, t, false), "{what}");
+                // Deterministic: the very same plan again, from a fresh workspace.
+                let fresh = astar(&spec, &cost, s, t, false, &mut SearchWorkspace::new());
+                assert_eq!(got, fresh, "{what}");
             }
         }
     }
     // Uniform cost: a plateau of ties everywhere.
     let spec = GridSpec::new(64, 48, 0.1, 0.0, 0.0).unwrap();
     let cost = vec![1.0; spec.len()];
-    let got = astar(&spec, &cost, (0, 0), (47, 63), false);
+    let got = astar(&spec, &cost, (0, 0), (47, 63), false, &mut kept);
     let want = reference_astar(&spec, &cost, (0, 0), (47, 63), false);
     assert_equally_good(&spec, &cost, &got, &want, "uniform");
     // Deeper entries first among ties: the plateau is crossed without flooding it.
