@@ -1,6 +1,7 @@
-//! Vectors kept from one call to the next (`DbscanWorkspace`, `RegistrationWorkspace`): a fresh
-//! multi-megabyte vector costs a page fault per 4 KiB on first touch, about 2.8 µs each on the
-//! machine of docs/performance.md, while a kept one stays mapped.
+//! Vectors kept from one call to the next (`DbscanWorkspace`, `RegistrationWorkspace`,
+//! `InsertWorkspace`, `SearchWorkspace`): a fresh multi-megabyte vector costs a page fault per
+//! 4 KiB on first touch, about 2.8 µs each on the machine of docs/performance.md, while a kept
+//! one stays mapped.
 
 /// `buffer`'s allocation, emptied: reused, its pages stay mapped.
 pub(crate) fn emptied<T>(buffer: &mut Vec<T>) -> Vec<T> {
