@@ -265,18 +265,19 @@ impl Grid {
         for (k, w) in runs.slot_start.windows(2).enumerate() {
             slot_of[w[0] as usize..w[1] as usize].fill(k as u32);
         }
+        // Every element written, in place: a loop of a few instructions keeps many of its reads
+        // of `points` (in input order: mostly cache misses) in flight at once.
         let (mut x, mut y, mut z) = (
-            emptied(&mut buffers.x),
-            emptied(&mut buffers.y),
-            emptied(&mut buffers.z),
+            sized(&mut buffers.x, n, 0.0),
+            sized(&mut buffers.y, n, 0.0),
+            sized(&mut buffers.z, n, 0.0),
         );
-        let mut half = emptied(&mut buffers.half);
-        for &i in &order {
+        let mut half = sized(&mut buffers.half, n, 0);
+        let into = x.iter_mut().zip(&mut y).zip(&mut z).zip(&mut half);
+        for (&i, (((x, y), z), half)) in order.iter().zip(into) {
             let p = &points[i as usize];
-            x.push(p.x);
-            y.push(p.y);
-            z.push(p.z);
-            half.push(halves[i as usize]);
+            (*x, *y, *z) = (p.x, p.y, p.z);
+            *half = halves[i as usize];
         }
         buffers.scratch.halves = halves;
         Self {
