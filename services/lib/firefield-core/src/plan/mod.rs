@@ -352,9 +352,10 @@ struct Open {
 /// pushed is at least the last one popped; bucket `i > 0` holds the keys that first differ from
 /// the last popped key at bit `i − 1`, bucket 0 the keys equal to it. A push appends to a bucket;
 /// a pop takes from bucket 0, refilling it, when empty, from the lowest non-empty bucket (its
-/// minimum becomes the last key and its entries move to lower buckets). Every operation touches
-/// a few contiguous vectors, where a binary heap of this size (hundreds of thousands of entries
-/// at 2000 × 2000) missed the cache at each of its twenty levels.
+/// minimum becomes the last key and its entries move to lower buckets; those of cells closed
+/// since they were pushed are dropped instead, see [`Self::pop`]). Every operation touches a few
+/// contiguous vectors, where a binary heap of this size (hundreds of thousands of entries at
+/// 2000 × 2000) missed the cache at each of its twenty levels.
 ///
 /// Rounding can make a child's `f` a few ulps smaller than its parent's (`h` drops by exactly the
 /// step's length in real numbers): such a key is raised to the last popped key, which only puts
@@ -408,35 +409,45 @@ impl OpenList {
         }
     }
 
-    fn pop(&mut self) -> Option<Open> {
-        if let Some(entry) = self.buckets[0].pop() {
-            return Some(entry);
-        }
-        // The lowest non-empty bucket: its minimum is the new last key, and its entries all go
-        // to lower buckets (they now agree with it on every bit above their first difference).
-        if self.filled == 0 {
-            return None;
-        }
-        let i = self.filled.trailing_zeros() as usize + 1;
-        let refill = self.buckets.get_mut(i)?;
-        if refill.len() == 1 {
-            // Its one entry would go to bucket 0 and straight off again.
+    /// The entry of least key (of those pushed last among equal keys), but for entries of
+    /// cells that are `closed` met on the way: an entry of a closed cell would come off only
+    /// to be skipped, and is dropped instead of moved when its bucket is refilled (on the
+    /// paper's grid half the entries are such, and each moved several times). The entries of
+    /// open cells come off in the same order either way.
+    fn pop(&mut self, closed: impl Fn(u32) -> bool) -> Option<Open> {
+        loop {
+            if let Some(entry) = self.buckets[0].pop() {
+                return Some(entry);
+            }
+            // The lowest non-empty bucket: its least key of an open cell is the new last key,
+            // and those entries all go to lower buckets (they now agree with it on every bit
+            // above their first difference).
+            if self.filled == 0 {
+                return None;
+            }
+            let i = self.filled.trailing_zeros() as usize + 1;
             self.filled &= !(1 << (i - 1));
-            let entry = refill.pop()?;
-            self.last = entry.key;
-            return Some(entry);
+            let refill = self.buckets.get_mut(i)?;
+            if refill.len() == 1 {
+                // Its one entry would go to bucket 0 and straight off again.
+                let entry = refill.pop()?;
+                self.last = entry.key;
+                return Some(entry);
+            }
+            let mut moving = std::mem::take(refill);
+            moving.retain(|e| !closed(e.index));
+            if let Some(least) = moving.iter().map(|e| e.key).min() {
+                self.last = least;
+                for &e in &moving {
+                    self.put(e);
+                }
+            }
+            // Keep the emptied vector's allocation for the next time this bucket fills.
+            moving.clear();
+            if let Some(bucket) = self.buckets.get_mut(i) {
+                *bucket = moving;
+            }
         }
-        let mut moving = std::mem::take(refill);
-        self.filled &= !(1 << (i - 1));
-        self.last = moving.iter().map(|e| e.key).min()?;
-        for e in moving.drain(..) {
-            self.put(e);
-        }
-        // Keep the emptied vector's allocation for the next time this bucket fills.
-        if let Some(bucket) = self.buckets.get_mut(i) {
-            *bucket = moving;
-        }
-        self.buckets[0].pop()
     }
 }
 
@@ -523,7 +534,11 @@ fn astar(
     );
     let mut expanded = 0usize;
     let mut reached = false;
-    while let Some(entry) = open.pop() {
+    while let Some(entry) = open.pop(|index| {
+        g_store
+            .get(index as usize)
+            .is_some_and(|&g| decode(g).is_sign_negative())
+    }) {
         let index = entry.index as usize;
         let g_here = decode(g_store[index]);
         if g_here.is_sign_negative() {

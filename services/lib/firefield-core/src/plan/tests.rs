@@ -348,6 +348,90 @@ fn the_faster_astar_returns_plans_as_good_as_the_reference_and_always_the_same()
     assert!(got.unwrap().expanded <= want.unwrap().expanded * 2);
 }
 
+/// The open list as A* uses it, against a plain list of every entry: each pop takes the least
+/// key (pushed keys raised to the last popped one), the last pushed among equal keys, and an
+/// entry of a closed cell is skipped by the caller. The open list drops such entries when it
+/// meets them in a refill; the entries of open cells must come off in the same order (so plans
+/// stay the same to the cell), whatever the keys' spread and ties.
+#[test]
+fn the_open_list_drops_closed_cells_without_changing_the_order() {
+    let mut rng = crate::rng::SplitMix64::new(17);
+    for round in 0..300 {
+        let cells = 8 + (rng.next_u64() % 200) as usize;
+        let mut list = OpenList::default();
+        // (key, order pushed, cell) of every entry pushed and not taken off.
+        let mut plain: Vec<(u64, usize, u32)> = Vec::new();
+        let mut closed = vec![false; cells];
+        let (mut pushed, mut last) = (0usize, 0u64);
+        let mut push = |list: &mut OpenList,
+                        plain: &mut Vec<(u64, usize, u32)>,
+                        f: f64,
+                        cell: u32,
+                        last: u64| {
+            list.push(f, cell, 0);
+            plain.push((order_key(f).max(last), pushed, cell));
+            pushed += 1;
+        };
+        push(&mut list, &mut plain, 1.0, 0, last);
+        let mut live_pops = 0;
+        loop {
+            let mut got = list.pop(|index| closed[index as usize]);
+            // The plain list's next live entry: least key, then last pushed.
+            let want = loop {
+                let Some(at) = (0..plain.len()).min_by(|&a, &b| {
+                    plain[a]
+                        .0
+                        .cmp(&plain[b].0)
+                        .then(plain[b].1.cmp(&plain[a].1))
+                }) else {
+                    break None;
+                };
+                let entry = plain.swap_remove(at);
+                if !closed[entry.2 as usize] {
+                    break Some(entry);
+                }
+            };
+            // The caller skips what a pop from bucket 0 may still give of a closed cell.
+            while got.is_some_and(|e| closed[e.index as usize]) {
+                got = list.pop(|index| closed[index as usize]);
+            }
+            assert_eq!(
+                got.map(|e| (e.key, e.index)),
+                want.map(|(key, _, cell)| (key, cell)),
+                "round {round}, live pop {live_pops}"
+            );
+            let Some((key, _, cell)) = want else {
+                break;
+            };
+            live_pops += 1;
+            closed[cell as usize] = true;
+            last = key;
+            // Children: ties, near ties (a few ulps below, raised), small and large steps.
+            for _ in 0..(rng.next_u64() % 6) {
+                let child = (rng.next_u64() % cells as u64) as u32;
+                if closed[child as usize] {
+                    continue;
+                }
+                let parent_f = order_key_inverse(key);
+                let f = match rng.next_u64() % 5 {
+                    0 => parent_f,
+                    1 => f64::from_bits(parent_f.to_bits() - rng.next_u64() % 4),
+                    2 => parent_f + 0.1,
+                    3 => parent_f + 0.1 * std::f64::consts::SQRT_2,
+                    _ => parent_f + rng.range(0.0, 5.0),
+                };
+                push(&mut list, &mut plain, f, child, last);
+            }
+        }
+        assert!(live_pops >= 1, "round {round}");
+    }
+}
+
+/// The `f64` of an [`order_key`] of a positive number.
+fn order_key_inverse(key: u64) -> f64 {
+    f64::from_bits(key ^ (1 << 63))
+}
+
 #[test]
 fn plans_from_the_occupancy_are_as_good_as_the_reference_on_the_costs() {
     let mut rng = crate::rng::SplitMix64::new(99);
