@@ -24,7 +24,7 @@ use firefield_core::fire::Fire;
 use firefield_core::grid::GridSpec;
 use firefield_core::incremental::{FieldUpdate, IncrementalField};
 use firefield_core::los;
-use firefield_core::plan::{CostMap, DEFAULT_BETA};
+use firefield_core::plan::{CostMap, DEFAULT_BETA, SearchWorkspace};
 use firefield_core::registration::{RegistrationWorkspace, ThermalImage};
 use firefield_core::rng::SplitMix64;
 use firefield_core::workload::{self, three_fires, walled_ground};
@@ -201,6 +201,21 @@ fn bench_plan(c: &mut Criterion) {
             .expect("a path")
         });
     });
+    // As the planner node plans: in one workspace, whose pages stay mapped between plans.
+    let mut search = SearchWorkspace::new();
+    g.bench_function(
+        "A* 2000x2000 corner to corner, heat field, workspace kept",
+        |b| {
+            b.iter(|| {
+                map.plan_in(
+                    &mut search,
+                    black_box(Point2::new(-99.95, -99.95)),
+                    Point2::new(99.95, 99.95),
+                )
+                .expect("a path")
+            });
+        },
+    );
     g.finish();
 }
 
