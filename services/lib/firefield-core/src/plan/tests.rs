@@ -356,6 +356,8 @@ fn the_faster_astar_returns_plans_as_good_as_the_reference_and_always_the_same()
 #[test]
 fn the_open_list_drops_closed_cells_without_changing_the_order() {
     let mut rng = crate::rng::SplitMix64::new(17);
+    // Entries of closed cells met in the plain list: what the open list may drop.
+    let mut stale = 0;
     for round in 0..300 {
         let cells = 8 + (rng.next_u64() % 200) as usize;
         let mut list = OpenList::default();
@@ -390,6 +392,7 @@ fn the_open_list_drops_closed_cells_without_changing_the_order() {
                 if !closed[entry.2 as usize] {
                     break Some(entry);
                 }
+                stale += 1;
             };
             // The caller skips what a pop from bucket 0 may still give of a closed cell.
             while got.is_some_and(|e| closed[e.index as usize]) {
@@ -423,8 +426,9 @@ fn the_open_list_drops_closed_cells_without_changing_the_order() {
                 push(&mut list, &mut plain, f, child, last);
             }
         }
-        assert!(live_pops >= 1, "round {round}");
     }
+    // The rounds gave the open list entries of closed cells to drop, as A* does.
+    assert!(stale > 1000, "{stale} entries of closed cells");
 }
 
 /// The `f64` of an [`order_key`] of a positive number.
