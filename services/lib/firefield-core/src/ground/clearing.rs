@@ -1,5 +1,6 @@
 //! Free-space clearing: the cells a beam passed through before its return.
 
+use super::returns::CHUNK_CELLS;
 use super::{
     CLEAR_ABOVE_FLOOR_M, MAX_CLEAR_RANGE_M, Returns, Slot, clear, clearable, floor, height_of,
 };
@@ -32,23 +33,16 @@ pub(crate) fn clear_beams<'a>(
     let Some(from) = signed_cell(spec, origin.x, origin.y) else {
         return;
     };
-    let protected = protected_cells(spec, returns, points.clone());
-    let is_protected = |i: usize| {
-        protected
-            .get(i / 64)
-            .is_some_and(|word| word & (1u64 << (i % 64)) != 0)
+    let (protected, span) = protected_cells(spec, returns, from, points.clone());
+    let Some(candidates) = Candidates::new(spec, returns, &protected, span) else {
+        // No cell the scan's lines cross has anything a beam could clear.
+        return;
     };
     // Consecutive beams that end in the same cell (a ring's neighbouring beams near the robot,
     // the rings' returns on one wall) cross the same cells: their line is walked once.
     let walk = |to, beams: &[Beam], returns: &mut Returns, cleared: &mut Vec<(usize, Slot)>| {
         let line = Line { spec, from, to };
-        line.walk(
-            beams,
-            returns,
-            &is_protected,
-            max_obstacle_height_m,
-            cleared,
-        );
+        line.walk(beams, returns, &candidates, max_obstacle_height_m, cleared);
     };
     let mut group: Vec<Beam> = Vec::new();
     let mut group_to = None;
@@ -86,6 +80,61 @@ pub(crate) fn clear_beams<'a>(
     }
 }
 
+/// The rows and the columns (first and last) of the grid that a scan's lines may cross.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    rows: (usize, usize),
+    cols: (usize, usize),
+}
+
+/// The cells a beam of the scan may clear, a bit per cell (bit `i % 64` of word `i / 64`, as
+/// the chunks of the returns' storage): those of the scan's [`Span`] with a floor and
+/// something above its band ([`clearable`]) that are not protected. Most cells a beam crosses
+/// hold their floor alone; with these bits a walk costs a bit test a cell, not a search of its
+/// returns.
+struct Candidates {
+    words: Vec<u64>,
+}
+
+// A chunk's cells are the bits of one word.
+const _: () = assert!(CHUNK_CELLS == u64::BITS as usize);
+
+impl Candidates {
+    /// The candidates among the cells of `span` (none outside it, where no line goes); `None`
+    /// when there is none at all.
+    fn new(
+        spec: &GridSpec,
+        returns: &Returns,
+        protected: &[u64],
+        span: Option<Span>,
+    ) -> Option<Self> {
+        let span = span?;
+        let w = spec.width();
+        let mut words = vec![0u64; protected.len()];
+        let mut any = 0;
+        for row in span.rows.0..=span.rows.1 {
+            let first = (row * w + span.cols.0) / CHUNK_CELLS;
+            let last = (row * w + span.cols.1) / CHUNK_CELLS;
+            for k in first..=last {
+                if let (Some(word), Some(&shut)) = (words.get_mut(k), protected.get(k)) {
+                    *word = returns.clearable_bits(k) & !shut;
+                    any |= *word;
+                }
+            }
+        }
+        (any != 0).then_some(Self { words })
+    }
+
+    /// Whether cell `i` was a candidate when the scan began. A cell cleared since still is;
+    /// the walk tests the cell itself.
+    #[inline]
+    fn contains(&self, i: usize) -> bool {
+        self.words
+            .get(i / CHUNK_CELLS)
+            .is_some_and(|word| word & (1 << (i % CHUNK_CELLS)) != 0)
+    }
+}
+
 /// The cells of a Bresenham line from the beams' origin cell `from` to their end cell `to`.
 struct Line<'s> {
     spec: &'s GridSpec,
@@ -95,47 +144,40 @@ struct Line<'s> {
 
 impl Line<'_> {
     /// Clears the cells strictly between the ends that one of `beams` (all ending in `to`)
-    /// crosses between [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` over their floor, but
-    /// the protected ones; pushes each cell changed onto `cleared` with its returns before.
+    /// crosses between [`CLEAR_ABOVE_FLOOR_M`] and `max_obstacle_height_m` over their floor,
+    /// among `candidates`; pushes each cell changed onto `cleared` with its returns before.
     fn walk(
         &self,
         beams: &[Beam],
         returns: &mut Returns,
-        is_protected: &impl Fn(usize) -> bool,
+        candidates: &Candidates,
         max_obstacle_height_m: f64,
         cleared: &mut Vec<(usize, Slot)>,
     ) {
         let (spec, from, to) = (self.spec, self.from, self.to);
-        let (w, h) = (spec.width() as i64, spec.height() as i64);
-        // A Bresenham line moves monotonically along both axes: once it has left the grid it
-        // stays out, and the walk ends there.
-        let mut entered = false;
         // The visit is inlined into the line's loop: called, it took 15 % more instructions
         // (callgrind), in pushes, pops and moves of its captures at every cell.
-        los::bresenham(
+        los::interior_in_grid(
             from,
             to,
+            (spec.width(), spec.height()),
             #[inline(always)]
             |row, col| {
-                if row < 0 || col < 0 || row >= h || col >= w {
-                    return !entered;
-                }
-                entered = true;
-                if (row, col) == from || (row, col) == to {
-                    return true;
-                }
-                let (row, col) = (row as usize, col as usize);
                 let i = spec.index((row, col));
-                let Some(slot) = returns.slot_mut(i) else {
-                    return true;
-                };
-                let Some(floor_q) = floor(slot) else {
-                    return true;
-                };
                 // Most cells a beam crosses hold their floor alone: nothing to clear, no height to
                 // work out.
-                if !clearable(slot, floor_q) || is_protected(i) {
-                    return true;
+                if !candidates.contains(i) {
+                    return;
+                }
+                let Some(slot) = returns.slot_mut(i) else {
+                    return;
+                };
+                let Some(floor_q) = floor(slot) else {
+                    return;
+                };
+                // Cleared by an earlier line of the scan: nothing left to clear.
+                if !clearable(slot, floor_q) {
+                    return;
                 }
                 let band = (CLEAR_ABOVE_FLOOR_M, max_obstacle_height_m);
                 if beams
@@ -148,7 +190,6 @@ impl Line<'_> {
                         cleared.push((i, before));
                     }
                 }
-                true
             },
         );
     }
@@ -186,20 +227,36 @@ impl Beam {
     }
 }
 
-/// The cells no beam of a scan may clear (the module's description), a bit per cell: those
-/// within one cell of a return of the scan standing [`CLEAR_ABOVE_FLOOR_M`] or more above its
-/// cell's floor before the scan, or in a cell with no floor yet.
+/// The cells no beam of a scan from cell `from` may clear (the module's description), a bit
+/// per cell: those within one cell of a return of the scan standing [`CLEAR_ABOVE_FLOOR_M`] or
+/// more above its cell's floor before the scan, or in a cell with no floor yet. And the
+/// [`Span`] of the grid the scan's lines may cross (`None` when they miss it): a line ends on
+/// the segment from the origin to its return, out to [`MAX_CLEAR_RANGE_M`], so its cells lie in
+/// the box of `from` and the return's cell, and in range of `from`.
 fn protected_cells<'a>(
     spec: &GridSpec,
     returns: &Returns,
+    from: (i64, i64),
     points: impl IntoIterator<Item = &'a Point3<f64>>,
-) -> Vec<u64> {
+) -> (Vec<u64>, Option<Span>) {
     let mut bits = vec![0u64; spec.len().div_ceil(64)];
     let (w, h) = (spec.width(), spec.height());
+    // The returns' cells as `signed_cell` finds them, before its `floor`: the box of these
+    // floors is the floor of their box.
+    let (mut low, mut high) = (
+        (from.0 as f64, from.1 as f64),
+        (from.0 as f64, from.1 as f64),
+    );
     for p in points {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             continue;
         }
+        let row = (p.y - spec.origin_y_m()) / spec.resolution_m();
+        let col = (p.x - spec.origin_x_m()) / spec.resolution_m();
+        (low, high) = (
+            (low.0.min(row), low.1.min(col)),
+            (high.0.max(row), high.1.max(col)),
+        );
         let Some((row, col)) = spec.cell_of(p.x, p.y) else {
             continue;
         };
@@ -220,5 +277,20 @@ fn protected_cells<'a>(
             }
         }
     }
-    bits
+    // A cell more on each side: a line's end is worked out from the origin and a fraction of
+    // the way to its return, which may round past the return by an ulp. Two more cells than the
+    // range: the range's ends round either way too.
+    let reach = (MAX_CLEAR_RANGE_M / spec.resolution_m()).ceil() + 2.0;
+    let rows = (from.0 as f64 - reach, from.0 as f64 + reach);
+    let cols = (from.1 as f64 - reach, from.1 as f64 + reach);
+    let clip = |(a, b): (f64, f64), (near, far): (f64, f64), n: usize| {
+        // `max` and `min` first: an infinite quotient (a return far off the map) is clamped.
+        let a = (a.floor() - 1.0).max(near).max(0.0);
+        let b = (b.floor() + 1.0).min(far).min(n as f64 - 1.0);
+        (a <= b).then_some((a as usize, b as usize))
+    };
+    let span = clip((low.0, high.0), rows, h)
+        .zip(clip((low.1, high.1), cols, w))
+        .map(|(rows, cols)| Span { rows, cols });
+    (bits, span)
 }

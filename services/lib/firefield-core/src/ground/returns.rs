@@ -119,6 +119,32 @@ impl Returns {
         self.slots.get_mut(c * CHUNK_CELLS + index % CHUNK_CELLS)
     }
 
+    /// Which cells of chunk `k` (cells `k · CHUNK_CELLS ..`, one bit each, bit `i % 64` for cell
+    /// `i`) have a floor and are [`clearable`]: the chunk's 64 slots tested at once, without a
+    /// branch, where testing each cell alone takes a search for its last return. 0 for a chunk
+    /// with no storage (or past the grid).
+    pub(super) fn clearable_bits(&self, k: usize) -> u64 {
+        let stored = match self.chunk.get(k) {
+            Some(&NO_CHUNK) | None => None,
+            Some(&c) => {
+                let start = c as usize * CHUNK_CELLS;
+                self.slots.get(start..start + CHUNK_CELLS)
+            }
+        };
+        let Some(slots) = stored else {
+            return 0;
+        };
+        let band = i32::from(clear_band());
+        slots.iter().enumerate().fold(0, |bits, (j, slot)| {
+            // The returns ascend and `EMPTY` is below every height: the top one is the largest.
+            // A cell with no floor has only `EMPTY`s, and its top is not above its floor.
+            let floor_q = slot[0];
+            let top = slot.iter().copied().max().unwrap_or(EMPTY);
+            let yes = floor_q != EMPTY && i32::from(top) - i32::from(floor_q) >= band;
+            bits | (u64::from(yes) << j)
+        })
+    }
+
     /// Adds a return at `z_m` to cell `index`; whether the cell's returns changed.
     pub(crate) fn add(&mut self, index: usize, z_m: f64) -> bool {
         let q = quantise(z_m);
@@ -191,11 +217,16 @@ pub(super) fn add(slot: &mut [i16; RETURNS_PER_CELL], q: i16) -> bool {
     true
 }
 
+/// [`CLEAR_ABOVE_FLOOR_M`] in quanta: the floor's own band, which [`clear`] keeps.
+fn clear_band() -> i16 {
+    (CLEAR_ABOVE_FLOOR_M / HEIGHT_QUANTUM_M).round() as i16
+}
+
 /// Whether [`clear`] would change a cell of floor `floor_q`: it holds a return above the floor's
 /// band (the returns ascend, so the top one tells).
 #[inline]
 pub(super) fn clearable(slot: &Slot, floor_q: i16) -> bool {
-    let band = (CLEAR_ABOVE_FLOOR_M / HEIGHT_QUANTUM_M).round() as i32;
+    let band = i32::from(clear_band());
     values(slot)
         .last()
         .is_some_and(|&top| i32::from(top) - i32::from(floor_q) >= band)
@@ -208,7 +239,7 @@ pub(super) fn clear(slot: &mut Slot) -> bool {
     };
     // The floor's own band (its noise) stays: a beam above it says nothing of it, and dropping
     // it would have the next scan put it back, a change of the cell every scan.
-    let band = (CLEAR_ABOVE_FLOOR_M / HEIGHT_QUANTUM_M).round() as i32;
+    let band = i32::from(clear_band());
     let kept = values(slot)
         .iter()
         .take_while(|&&v| i32::from(v) - i32::from(floor_q) < band)

@@ -500,3 +500,210 @@ fn the_order_of_a_scan_s_beams_changes_nothing_it_clears() {
         }
     }
 }
+
+#[test]
+fn clearable_bits_are_the_cells_clearable_one_by_one() {
+    // The walk's bit per cell against the cell's own test, on chunks of random returns (some
+    // cells empty, some full and merged), on a grid whose width is not a multiple of a chunk.
+    let spec = GridSpec::new(203, 7, 0.1, 0.0, 0.0).unwrap();
+    let mut rng = crate::rng::SplitMix64::new(43);
+    let mut returns = Returns::new(spec.len());
+    for i in 0..spec.len() {
+        if rng.next_u64() % 5 == 0 {
+            continue;
+        }
+        let base = rng.range(-2.0, 2.0);
+        for _ in 0..(rng.next_u64() % 12) {
+            returns.add(i, base + rng.range(0.0, 1.0).powi(3) * 2.5);
+        }
+    }
+    let mut seen = [0; 2];
+    for k in 0..spec.len().div_ceil(returns::CHUNK_CELLS) + 2 {
+        let bits = returns.clearable_bits(k);
+        for j in 0..returns::CHUNK_CELLS {
+            let i = k * returns::CHUNK_CELLS + j;
+            let one_by_one = returns
+                .slot(i)
+                .and_then(|slot| returns::floor(slot).map(|f| clearable(slot, f)))
+                .unwrap_or(false);
+            assert_eq!(bits >> j & 1 == 1, one_by_one, "cell {i}");
+            seen[usize::from(one_by_one)] += 1;
+        }
+    }
+    assert!(seen[0] > 200 && seen[1] > 200, "{seen:?}");
+}
+
+/// Free-space clearing as the module describes it, beam by beam and cell by cell along each
+/// beam's whole Bresenham line, without the walk's shortcuts (grouped lines, the span, the
+/// candidates' bits, the early end): the cells it changed, sorted.
+fn clear_naively(
+    spec: &GridSpec,
+    returns: &mut Returns,
+    origin: Point3<f64>,
+    points: &[Point3<f64>],
+    max_obstacle_height_m: f64,
+) -> Vec<usize> {
+    let (w, h) = (spec.width() as i64, spec.height() as i64);
+    let mut protected = vec![false; spec.len()];
+    for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+        let Some((row, col)) = spec.cell_of(p.x, p.y) else {
+            continue;
+        };
+        let floor_m = returns.floor_m(spec.index((row, col)));
+        if floor_m.is_some_and(|f| p.z - f < CLEAR_ABOVE_FLOOR_M) {
+            continue;
+        }
+        for (r, c) in (-1..=1).flat_map(|dr| (-1..=1).map(move |dc| (dr, dc))) {
+            let (r, c) = (row as i64 + r, col as i64 + c);
+            if (0..h).contains(&r) && (0..w).contains(&c) {
+                protected[(r * w + c) as usize] = true;
+            }
+        }
+    }
+    let from = clearing::signed_cell(spec, origin.x, origin.y).unwrap();
+    let mut changed = Vec::new();
+    for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+        let (dx, dy) = (p.x - origin.x, p.y - origin.y);
+        let len2 = dx * dx + dy * dy;
+        if len2 == 0.0 {
+            continue;
+        }
+        let scale = (MAX_CLEAR_RANGE_M / len2.sqrt()).min(1.0);
+        let to = clearing::signed_cell(spec, origin.x + dx * scale, origin.y + dy * scale).unwrap();
+        los::bresenham(from, to, |r, c| {
+            if (r, c) == from || (r, c) == to || !(0..h).contains(&r) || !(0..w).contains(&c) {
+                return true;
+            }
+            let i = (r * w + c) as usize;
+            let Some(floor_m) = returns.floor_m(i) else {
+                return true;
+            };
+            let centre = spec.centre((r as usize, c as usize));
+            let t =
+                (((centre.x - origin.x) * dx + (centre.y - origin.y) * dy) / len2).clamp(0.0, 1.0);
+            let above = origin.z + t * (p.z - origin.z) - floor_m;
+            let sees_free = (CLEAR_ABOVE_FLOOR_M..=max_obstacle_height_m).contains(&above);
+            if !protected[i] && sees_free && returns.slot_mut(i).is_some_and(clear) {
+                changed.push(i);
+            }
+            true
+        });
+    }
+    changed.sort_unstable();
+    changed
+}
+
+#[test]
+fn clearing_is_the_naive_walk_of_every_beam() {
+    // Clutter to clear (boxes and posts up to 3 m) on a floor, scanned from sensors in the map,
+    // at its edge and off it, with scans that reach past the map and past the clearing range
+    // (and a point that is not finite): the walk clears exactly the cells the naive walk does.
+    let spec = GridSpec::new(300, 200, 0.1, -15.0, -10.0).unwrap();
+    let mut rng = crate::rng::SplitMix64::new(11);
+    let mut clutter: Vec<Point3<f64>> = Vec::new();
+    for _ in 0..400 {
+        let (x, y) = (rng.range(-15.0, 15.0), rng.range(-10.0, 10.0));
+        let top = rng.range(0.1, 3.0);
+        clutter.extend((0..8).map(|k| Point3::new(x, y, top * f64::from(k) / 7.0)));
+    }
+    let mut before = HeightGrid::with_returns(spec);
+    before.insert(&floor(&spec, |x, y| 0.01 * ((x * 3.0).sin() + y.cos())));
+    before.insert(&clutter);
+    let mut total = 0;
+    for sensor in [
+        Point3::new(0.3, -0.2, 0.5),
+        Point3::new(14.93, 9.97, 1.2),
+        Point3::new(-19.0, 3.0, 0.8),
+    ] {
+        let mut scan: Vec<Point3<f64>> = crate::workload::ring_scan(0.5, 600, 9.0, 25.0)
+            .into_iter()
+            .map(|p| p + sensor.coords - nalgebra::Vector3::new(0.0, 0.0, 0.5))
+            .collect();
+        scan.extend((0..500).map(|_| {
+            let (a, r) = (rng.range(0.0, std::f64::consts::TAU), rng.range(0.5, 60.0));
+            Point3::new(
+                sensor.x + r * a.cos(),
+                sensor.y + r * a.sin(),
+                rng.range(0.0, 2.5),
+            )
+        }));
+        scan.push(Point3::new(f64::NAN, 0.0, 0.0));
+        for max_obstacle_height_m in [2.0, 0.6] {
+            let mut expected = before.returns().unwrap().clone();
+            let naive = clear_naively(&spec, &mut expected, sensor, &scan, max_obstacle_height_m);
+            let mut returns = before.returns().unwrap().clone();
+            let mut cleared = Vec::new();
+            clear_beams(
+                &spec,
+                &mut returns,
+                sensor,
+                &scan,
+                max_obstacle_height_m,
+                &mut cleared,
+            );
+            let mut walked: Vec<usize> = cleared.iter().map(|&(i, _)| i).collect();
+            walked.sort_unstable();
+            assert_eq!(walked, naive, "{sensor:?}, cap {max_obstacle_height_m}");
+            assert!(
+                returns == expected,
+                "{sensor:?}, cap {max_obstacle_height_m}"
+            );
+            total += naive.len();
+            assert!(
+                naive.len() > 40 || max_obstacle_height_m < 1.0,
+                "{sensor:?}"
+            );
+        }
+    }
+    assert!(total > 500, "{total} cells cleared");
+}
+
+#[test]
+fn clearing_reaches_the_first_and_last_rows_and_columns_of_a_short_scan() {
+    // Scans of floor returns a few metres off (they protect nothing), all two rows (or two
+    // columns) from the sensor's: the lines' cells span a small box of the map, and boxes stand
+    // in its first and last rows (or columns), which the lines' first and last steps cross.
+    let spec = GridSpec::square(20.0, 0.1, None).unwrap();
+    let sensor = Point3::new(0.05, 0.05, 1.5);
+    let steps = |a: f64, b: f64| {
+        (0..=(((b - a) / 0.1).round() as i32)).map(move |k| a + 0.1 * f64::from(k))
+    };
+    for across in [false, true] {
+        // (along, across) to (x, y): the scan along x, or along y.
+        let at = |along: f64, off: f64| if across { (off, along) } else { (along, off) };
+        let boxes: Vec<(f64, f64)> = steps(0.55, 0.85)
+            .map(|a| at(a, 0.05))
+            .chain(steps(2.55, 2.95).map(|a| at(a, 0.25)))
+            .collect();
+        let mut before = HeightGrid::with_returns(spec);
+        before.insert(&floor(&spec, |_, _| 0.0));
+        for &(x, y) in &boxes {
+            before.insert(&[Point3::new(x, y, 0.0), Point3::new(x, y, 0.3)]);
+        }
+        let scan: Vec<Point3<f64>> = steps(3.05, 4.55)
+            .map(|a| {
+                let (x, y) = at(a, 0.25);
+                Point3::new(x, y, 0.0)
+            })
+            .collect();
+        let mut expected = before.returns().unwrap().clone();
+        let naive = clear_naively(&spec, &mut expected, sensor, &scan, 2.0);
+        for (row_of_sensor, boxes) in [(true, &boxes[..4]), (false, &boxes[4..])] {
+            let cleared = boxes
+                .iter()
+                .filter(|&&(x, y)| naive.contains(&spec.index(spec.cell_of(x, y).unwrap())))
+                .count();
+            assert!(
+                cleared > 0,
+                "across {across}, the sensor's {row_of_sensor}: {naive:?}"
+            );
+        }
+        let mut returns = before.returns().unwrap().clone();
+        let mut cleared = Vec::new();
+        clear_beams(&spec, &mut returns, sensor, &scan, 2.0, &mut cleared);
+        let mut walked: Vec<usize> = cleared.iter().map(|&(i, _)| i).collect();
+        walked.sort_unstable();
+        assert_eq!(walked, naive, "across {across}");
+        assert!(returns == expected, "across {across}");
+    }
+}

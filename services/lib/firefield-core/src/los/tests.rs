@@ -223,3 +223,42 @@ fn a_source_outside_the_map_is_traced_from_outside() {
     // Far away: taken as visible.
     assert!(Rays::new(&spec, &obstacle, Point2::new(1e9, 0.5)).clear((0, 4)));
 }
+
+#[test]
+fn interior_in_grid_visits_the_lines_cells() {
+    // Against the Bresenham line itself: its cells but the two ends, those on the grid, in
+    // order. A line is monotonic on both axes and the grid is convex, so those form one run and
+    // the walk may end where the line leaves the grid. Ends on the grid, around it and far off,
+    // every octant, and lines that only graze a corner.
+    let mut rng = SplitMix64::new(2027);
+    let (width, height) = (23_usize, 17_usize);
+    let mut cut_short = 0;
+    for k in 0..20_000 {
+        let spread = if k % 4 == 0 { 200.0 } else { 40.0 };
+        let mut end = || {
+            (
+                rng.range(-spread, spread + 17.0).floor() as i64,
+                rng.range(-spread, spread + 23.0).floor() as i64,
+            )
+        };
+        let (from, to) = (end(), end());
+        let full = line(from, to);
+        let expected: Vec<(usize, usize)> = full[1..full.len().saturating_sub(1).max(1)]
+            .iter()
+            .filter(|&&(r, c)| (0..height as i64).contains(&r) && (0..width as i64).contains(&c))
+            .map(|&(r, c)| (r as usize, c as usize))
+            .collect();
+        let mut visited = Vec::new();
+        interior_in_grid(from, to, (width, height), |r, c| visited.push((r, c)));
+        assert_eq!(visited, expected, "{from:?} -> {to:?}");
+        cut_short += usize::from(
+            full.len() > 2
+                && !expected.is_empty()
+                && full.last().is_some_and(|&(r, c)| {
+                    !(0..height as i64).contains(&r) || !(0..width as i64).contains(&c)
+                }),
+        );
+    }
+    // Enough lines that leave the grid before their end.
+    assert!(cut_short > 1000, "{cut_short}");
+}
