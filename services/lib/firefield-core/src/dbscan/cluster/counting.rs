@@ -263,25 +263,153 @@ impl Sweeps<'_> {
             }
             all
         };
-        for (t, c) in counts.iter_mut().enumerate() {
-            if *c >= min_samples {
-                continue;
-            }
-            let p = self.point(p0 + t);
-            let mut n = 0;
-            'ranges: for &(lo, hi) in &ranges {
-                // By chunks, to stop soon after `min_samples`.
-                let mut at = lo;
-                while at < hi {
-                    let end = (at + CHUNK).min(hi);
-                    n += self.count_near(p, at, end);
-                    if n >= min_samples {
-                        break 'ranges;
-                    }
-                    at = end;
-                }
-            }
-            *c = n;
+        let g = self.g;
+        reach_counts(
+            (&g.x, &g.y, &g.z),
+            p0,
+            &ranges,
+            (min_samples, self.eps2),
+            counts,
+        );
+    }
+}
+
+/// [`Sweeps::slot_reaches`]' counts: for each point `p0 + t` whose `counts[t]` is below
+/// `min_samples`, its neighbours within `eps2` (squared) among the points of `ranges`, in
+/// chunks of [`CHUNK`] until they reach `min_samples`. [`reach_counts_portable`] compiled for
+/// AVX-512, for AVX2 and for the baseline (SSE2), the first the CPU has, as
+/// `registration::kernel::pixel_codes`: a chunk is then one or two vector steps instead of four.
+/// The counts are the same on every instruction set: a subtraction, products, sums and a
+/// comparison, each correctly rounded, nothing fused
+/// (`reach_counts_are_the_same_on_every_instruction_set`).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn reach_counts(
+    points: (&[f64], &[f64], &[f64]),
+    p0: usize,
+    ranges: &[(usize, usize); 11],
+    params: (u32, f64),
+    counts: &mut [u32],
+) {
+    reach_counts_portable(points, p0, ranges, params, counts);
+}
+
+/// [`reach_counts`] (always inlined: in a build for a CPU of its own, a call would run this
+/// baseline one instead).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn reach_counts_portable(
+    (xs, ys, zs): (&[f64], &[f64], &[f64]),
+    p0: usize,
+    ranges: &[(usize, usize); 11],
+    (min_samples, eps2): (u32, f64),
+    counts: &mut [u32],
+) {
+    for (t, c) in counts.iter_mut().enumerate() {
+        if *c >= min_samples {
+            continue;
         }
+        let i = p0 + t;
+        let (Some(&x), Some(&y), Some(&z)) = (xs.get(i), ys.get(i), zs.get(i)) else {
+            continue;
+        };
+        let mut n = 0;
+        'ranges: for &(lo, hi) in ranges {
+            // By chunks, to stop soon after `min_samples`.
+            let mut at = lo;
+            while at < hi {
+                let end = (at + CHUNK).min(hi);
+                let (Some(cx), Some(cy), Some(cz)) =
+                    (xs.get(at..end), ys.get(at..end), zs.get(at..end))
+                else {
+                    break 'ranges;
+                };
+                for ((&qx, &qy), &qz) in cx.iter().zip(cy).zip(cz) {
+                    let (dx, dy, dz) = (x - qx, y - qy, z - qz);
+                    n += u32::from(dx * dx + dy * dy + dz * dz <= eps2);
+                }
+                if n >= min_samples {
+                    break 'ranges;
+                }
+                at = end;
+            }
+        }
+        *c = n;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reach_counts_are_the_same_on_every_instruction_set() {
+        // The counts of the build the CPU chose (AVX-512 or AVX2 where there is one), of AVX2
+        // and of the baseline, on points at random and points whose distance is eps to the ulp
+        // (where a fused multiply-add, or another order of the sums, would round the other way).
+        #[multiversion::multiversion(targets("x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"))]
+        fn reach_counts_avx2(
+            points: (&[f64], &[f64], &[f64]),
+            p0: usize,
+            ranges: &[(usize, usize); 11],
+            params: (u32, f64),
+            counts: &mut [u32],
+        ) {
+            reach_counts_portable(points, p0, ranges, params, counts);
+        }
+        let mut rng = crate::rng::SplitMix64::new(5);
+        let eps = 0.5_f64;
+        let n = 3000;
+        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..n {
+            let (x, y, z) = (
+                rng.range(0.0, 1.5),
+                rng.range(0.0, 1.5),
+                rng.range(0.0, 1.5),
+            );
+            xs.push(x);
+            ys.push(y);
+            zs.push(z);
+            if k % 3 == 0 {
+                // A point at eps from the last along a random direction, to the last bits.
+                let (a, b) = (rng.range(0.0, 6.3), rng.range(-1.5, 1.5));
+                xs.push(x + eps * a.cos() * b.cos());
+                ys.push(y + eps * a.sin() * b.cos());
+                zs.push(z + eps * b.sin());
+            }
+        }
+        let len = xs.len();
+        let ranges: [(usize, usize); 11] =
+            std::array::from_fn(|k| (k * len / 11, ((k + 1) * len / 11).min(len)));
+        let points = (&xs[..], &ys[..], &zs[..]);
+        let mut differ = 0;
+        for min_samples in [3, 10, 40, 5000] {
+            let start = vec![0u32; len];
+            let mut chosen = start.clone();
+            reach_counts(points, 0, &ranges, (min_samples, eps * eps), &mut chosen);
+            let mut avx2 = start.clone();
+            reach_counts_avx2(points, 0, &ranges, (min_samples, eps * eps), &mut avx2);
+            let mut baseline = start;
+            reach_counts_portable(points, 0, &ranges, (min_samples, eps * eps), &mut baseline);
+            assert_eq!(chosen, baseline, "min_samples {min_samples}");
+            assert_eq!(avx2, baseline, "min_samples {min_samples}");
+            // The counts stop at min_samples, and are all the neighbours below it.
+            for (i, &c) in baseline.iter().enumerate() {
+                let all = (0..len)
+                    .filter(|&j| {
+                        let (dx, dy, dz) = (xs[i] - xs[j], ys[i] - ys[j], zs[i] - zs[j]);
+                        dx * dx + dy * dy + dz * dz <= eps * eps
+                    })
+                    .count() as u32;
+                assert!(
+                    c == all || (c >= min_samples && c <= all),
+                    "{i}: {c} of {all}"
+                );
+                differ += usize::from(c != all);
+            }
+        }
+        assert!(differ > 1000, "{differ} counts stopped early");
     }
 }
