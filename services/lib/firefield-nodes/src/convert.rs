@@ -29,6 +29,44 @@ pub fn transform(iso: &Isometry3<f64>) -> Transform {
     }
 }
 
+/// A camera model, built again only when the intrinsics or the image size change (to the bit):
+/// building one scans the distortion's radius of validity in 40,000 steps
+/// ([`firefield_core::camera::PlumbBob::monotonic_r2`]), which took about as long as
+/// registering the simulated Spot's frame (perception keeps its cameras' models; the field node
+/// the model of the thermal view that comes with the hot clusters).
+#[derive(Debug, Default)]
+pub(crate) struct CameraCache(Option<(CameraKey, CameraModel)>);
+
+/// The bits of a camera's intrinsics and its image size.
+type CameraKey = ([u64; 9], u32, u32);
+
+impl CameraCache {
+    pub(crate) fn get(
+        &mut self,
+        intrinsics: &Intrinsics,
+        width: u32,
+        height: u32,
+    ) -> Result<&CameraModel, NodeError> {
+        let Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion: [k1, k2, p1, p2, k3],
+        } = *intrinsics;
+        let key = (
+            [fx, fy, cx, cy, k1, k2, p1, p2, k3].map(f64::to_bits),
+            width,
+            height,
+        );
+        let kept = match self.0.take() {
+            Some((k, model)) if k == key => (k, model),
+            _ => (key, camera(intrinsics, width, height)?),
+        };
+        Ok(&self.0.insert(kept).1)
+    }
+}
+
 /// The camera model of wire intrinsics.
 pub fn camera(intrinsics: &Intrinsics, width: u32, height: u32) -> Result<CameraModel, NodeError> {
     let [k1, k2, p1, p2, k3] = intrinsics.distortion;
@@ -86,6 +124,38 @@ mod tests {
         }
         for (a, b) in t.rotation_xyzw.iter().zip(&back.rotation_xyzw) {
             assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_kept_camera_model_is_the_model_of_the_latest_intrinsics() {
+        // Each of the nine numbers and the image size, changed in turn, gives the model built
+        // afresh; the same intrinsics again give the kept one (equal to a fresh one too).
+        let base = Intrinsics {
+            fx: 172.0,
+            fy: 171.0,
+            cx: 80.5,
+            cy: 60.5,
+            distortion: [-0.1, 0.02, 0.001, -0.002, 0.003],
+        };
+        let mut cache = CameraCache::default();
+        let mut variants = vec![(base, 160, 120), (base, 161, 120), (base, 160, 121)];
+        for k in 0..9 {
+            let mut v = base;
+            let field = match k {
+                0 => &mut v.fx,
+                1 => &mut v.fy,
+                2 => &mut v.cx,
+                3 => &mut v.cy,
+                _ => &mut v.distortion[k - 4],
+            };
+            *field += 0.25;
+            variants.push((v, 160, 120));
+        }
+        for (intrinsics, width, height) in variants.iter().chain(variants.iter().rev()) {
+            let fresh = camera(intrinsics, *width, *height).unwrap();
+            assert_eq!(cache.get(intrinsics, *width, *height).unwrap(), &fresh);
+            assert_eq!(cache.get(intrinsics, *width, *height).unwrap(), &fresh);
         }
     }
 }

@@ -26,7 +26,7 @@ use firefield_proto::msg::{
 use nalgebra::{Point2, Point3, Vector3};
 
 use crate::NodeError;
-use crate::convert::{camera, isometry, wire_spec};
+use crate::convert::{CameraCache, isometry, wire_spec};
 use crate::sequence::Sequenced;
 use crate::wire_grid::WireGrid;
 
@@ -95,6 +95,9 @@ pub struct FieldNode {
     obstacles: WireGrid,
     heat_flux: WireGrid,
     last_fires: Option<(Vec<msg::Fire>, f64)>,
+    /// The model of the thermal camera whose view comes with the hot clusters, kept while it
+    /// stays the same.
+    view_camera: CameraCache,
 }
 
 impl FieldNode {
@@ -127,6 +130,7 @@ impl FieldNode {
             obstacles: WireGrid::default(),
             heat_flux: WireGrid::default(),
             last_fires: None,
+            view_camera: CameraCache::default(),
         }
     }
 
@@ -310,7 +314,9 @@ impl FieldNode {
             Some(v) => Some(EdgeView {
                 view: ThermalView::frustum(
                     isometry(&v.map_from_thermal),
-                    camera(&v.intrinsics, v.width, v.height)?,
+                    self.view_camera
+                        .get(&v.intrinsics, v.width, v.height)?
+                        .clone(),
                     v.max_range_m,
                 ),
                 obstacles: self

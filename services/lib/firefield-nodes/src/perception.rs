@@ -5,18 +5,17 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
-use firefield_core::camera::CameraModel;
 use firefield_core::dbscan::DbscanParams;
 use firefield_core::detect::{self, DEFAULT_HOT_K};
 use firefield_core::registration::{self, RegistrationWorkspace, ThermalImage as CoreThermal};
 use firefield_proto::RobotId;
 use firefield_proto::msg::{
-    DepthImage, Header, HotCluster, HotClusters, Intrinsics, PointCloud, ThermalImage, ThermalView,
+    DepthImage, Header, HotCluster, HotClusters, PointCloud, ThermalImage, ThermalView,
 };
 use nalgebra::Point3;
 
 use crate::NodeError;
-use crate::convert::{camera, isometry, transform};
+use crate::convert::{CameraCache, isometry, transform};
 
 /// Perception's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,43 +81,6 @@ pub struct Perception {
     /// The thermal and the depth camera's models, kept while their intrinsics stay the same.
     thermal_camera: CameraCache,
     depth_camera: CameraCache,
-}
-
-/// A camera model, built again only when the intrinsics or the image size change (to the bit):
-/// building one scans the distortion's radius of validity in 40,000 steps
-/// ([`firefield_core::camera::PlumbBob::monotonic_r2`]), which took about as long as
-/// registering the simulated Spot's frame.
-#[derive(Debug, Default)]
-struct CameraCache(Option<(CameraKey, CameraModel)>);
-
-/// The bits of a camera's intrinsics and its image size.
-type CameraKey = ([u64; 9], u32, u32);
-
-impl CameraCache {
-    fn get(
-        &mut self,
-        intrinsics: &Intrinsics,
-        width: u32,
-        height: u32,
-    ) -> Result<&CameraModel, NodeError> {
-        let Intrinsics {
-            fx,
-            fy,
-            cx,
-            cy,
-            distortion: [k1, k2, p1, p2, k3],
-        } = *intrinsics;
-        let key = (
-            [fx, fy, cx, cy, k1, k2, p1, p2, k3].map(f64::to_bits),
-            width,
-            height,
-        );
-        let kept = match self.0.take() {
-            Some((k, model)) if k == key => (k, model),
-            _ => (key, camera(intrinsics, width, height)?),
-        };
-        Ok(&self.0.insert(kept).1)
-    }
 }
 
 impl Perception {
