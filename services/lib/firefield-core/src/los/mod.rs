@@ -50,30 +50,21 @@ pub fn bresenham(
     visit(r1, c1)
 }
 
-/// Visits the cells strictly between `from` and `to` on their [`bresenham`] line that lie in a
-/// grid of `(width, height)` cells, in order, as `visit(row, col)`; the visits end where the
-/// line leaves the grid after it has been in it (`from` counts): a Bresenham line moves
-/// monotonically along both axes and does not come back. The same cells as [`bresenham`]
-/// (`interior_in_grid_visits_the_lines_cells`), stepped without a call or a branch on the
-/// minor axis.
-// Always inlined, with `visit` (a free-space clearing's walk): called, a walk's captures were
-// pushed and popped at every cell.
+/// Visits the cells strictly between `from` and `to` on their [`bresenham`] line, in order, as
+/// `visit(row, col)`, until it returns `false`; returns `false` when it was stopped. The same
+/// cells as [`bresenham`] but the ends (`interior_in_grid_visits_the_lines_cells`), stepped
+/// without a call or a branch on the minor axis.
+// Always inlined, with `visit`: called, a walk's captures were pushed and popped at every cell.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-pub(crate) fn interior_in_grid(
-    from: (i64, i64),
-    to: (i64, i64),
-    (width, height): (usize, usize),
-    mut visit: impl FnMut(usize, usize),
-) {
+fn interior(from: (i64, i64), to: (i64, i64), mut visit: impl FnMut(i64, i64) -> bool) -> bool {
     let (r0, c0) = from;
     let (r1, c1) = to;
-    let in_grid = |r: i64, c: i64| (r as u64) < height as u64 && (c as u64) < width as u64;
     let dr = (r1 - r0).abs();
     let dc = (c1 - c0).abs();
     let sr = if r1 - r0 > 0 { 1 } else { -1 };
     let sc = if c1 - c0 > 0 { 1 } else { -1 };
-    // `bresenham`'s loop: emit, move along the minor axis while d ≥ 0 (at most once, as
+    // skimage's loop: emit, move along the minor axis while d ≥ 0 (at most once, as
     // d < 2 · minor ≤ 2 · major before), then one major step. After k steps it is at the k-th
     // cell; the interior is k = 1 .. major − 1.
     let (major, minor, s_major, s_minor, steep) = if dr > dc {
@@ -83,20 +74,47 @@ pub(crate) fn interior_in_grid(
     };
     let (mut a, mut b) = if steep { (r0, c0) } else { (c0, r0) };
     let mut d = 2 * minor - major;
-    let mut entered = in_grid(r0, c0);
     for _ in 1..major {
         let up = i64::from(d >= 0);
         b += up * s_minor;
         d += 2 * minor - up * 2 * major;
         a += s_major;
         let (r, c) = if steep { (a, b) } else { (b, a) };
-        if in_grid(r, c) {
-            entered = true;
-            visit(r as usize, c as usize);
-        } else if entered {
-            return;
+        if !visit(r, c) {
+            return false;
         }
     }
+    true
+}
+
+/// Visits the cells strictly between `from` and `to` on their [`bresenham`] line that lie in a
+/// grid of `(width, height)` cells, in order, as `visit(row, col)`; the visits end where the
+/// line leaves the grid after it has been in it (`from` counts): a Bresenham line moves
+/// monotonically along both axes and does not come back.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+pub(crate) fn interior_in_grid(
+    from: (i64, i64),
+    to: (i64, i64),
+    (width, height): (usize, usize),
+    mut visit: impl FnMut(usize, usize),
+) {
+    let in_grid = |r: i64, c: i64| (r as u64) < height as u64 && (c as u64) < width as u64;
+    let mut entered = in_grid(from.0, from.1);
+    interior(
+        from,
+        to,
+        #[inline(always)]
+        |r, c| {
+            if in_grid(r, c) {
+                entered = true;
+                visit(r as usize, c as usize);
+                true
+            } else {
+                !entered
+            }
+        },
+    );
 }
 
 /// Whether no obstacle cell lies strictly between `from` and `to` on the Bresenham line from
@@ -221,31 +239,6 @@ impl<'a> Rays<'a> {
         if in_box == ends {
             return true;
         }
-        let dr = (r1 - r0).abs();
-        let dc = (c1 - c0).abs();
-        let sr = if r1 - r0 > 0 { 1 } else { -1 };
-        let sc = if c1 - c0 > 0 { 1 } else { -1 };
-        // skimage's loop: emit, then move along the minor axis while d ≥ 0, then one major step.
-        // Point k is the state after k steps; the interior is k = 1 .. major − 1.
-        let (major, minor, s_major, s_minor, steep) = if dr > dc {
-            (dr, dc, sr, sc, true)
-        } else {
-            (dc, dr, sc, sr, false)
-        };
-        let (mut a, mut b) = if steep { (r0, c0) } else { (c0, r0) };
-        let mut d = 2 * minor - major;
-        for _ in 1..major {
-            while d >= 0 {
-                b += s_minor;
-                d -= 2 * major;
-            }
-            a += s_major;
-            d += 2 * minor;
-            let (r, c) = if steep { (a, b) } else { (b, a) };
-            if self.is_obstacle(r, c) {
-                return false;
-            }
-        }
-        true
+        interior(self.from, (r1, c1), |r, c| !self.is_obstacle(r, c))
     }
 }
