@@ -120,8 +120,7 @@ impl Returns {
     }
 
     /// Which cells of chunk `k` (cells `k · CHUNK_CELLS ..`, one bit each, bit `i % 64` for cell
-    /// `i`) have a floor and are [`clearable`]: the chunk's 64 slots tested at once, without a
-    /// branch, where testing each cell alone takes a search for its last return. 0 for a chunk
+    /// `i`) have a floor and are [`clearable`], the chunk's 64 slots tested in one loop. 0 for a chunk
     /// with no storage (or past the grid).
     pub(super) fn clearable_bits(&self, k: usize) -> u64 {
         let stored = match self.chunk.get(k) {
@@ -134,13 +133,8 @@ impl Returns {
         let Some(slots) = stored else {
             return 0;
         };
-        let band = i32::from(clear_band());
         slots.iter().enumerate().fold(0, |bits, (j, slot)| {
-            // The returns ascend and `EMPTY` is below every height: the top one is the largest.
-            // A cell with no floor has only `EMPTY`s, and its top is not above its floor.
-            let floor_q = slot[0];
-            let top = slot.iter().copied().max().unwrap_or(EMPTY);
-            let yes = floor_q != EMPTY && i32::from(top) - i32::from(floor_q) >= band;
+            let yes = floor(slot).is_some_and(|floor_q| clearable(slot, floor_q));
             bits | (u64::from(yes) << j)
         })
     }
@@ -223,13 +217,13 @@ fn clear_band() -> i16 {
 }
 
 /// Whether [`clear`] would change a cell of floor `floor_q`: it holds a return above the floor's
-/// band (the returns ascend, so the top one tells).
+/// band. The returns ascend and `EMPTY` is below every height, so the top one is the largest (an
+/// empty slot's is `EMPTY`, above no floor): a maximum, without a branch, where a search for the
+/// last return took one per cell.
 #[inline]
 pub(super) fn clearable(slot: &Slot, floor_q: i16) -> bool {
-    let band = i32::from(clear_band());
-    values(slot)
-        .last()
-        .is_some_and(|&top| i32::from(top) - i32::from(floor_q) >= band)
+    let top = slot.iter().copied().max().unwrap_or(EMPTY);
+    i32::from(top) - i32::from(floor_q) >= i32::from(clear_band())
 }
 
 /// Drops every return of a cell but its floor; whether it changed.
