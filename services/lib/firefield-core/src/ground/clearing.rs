@@ -34,7 +34,7 @@ pub(crate) fn clear_beams<'a>(
         return;
     };
     let (protected, span) = protected_cells(spec, returns, from, points.clone());
-    let Some(candidates) = Candidates::new(spec, returns, &protected, span) else {
+    let Some(candidates) = Candidates::new(spec, returns, protected, span) else {
         // No cell the scan's lines cross has anything a beam could clear.
         return;
     };
@@ -100,27 +100,38 @@ struct Candidates {
 const _: () = assert!(CHUNK_CELLS == u64::BITS as usize);
 
 impl Candidates {
-    /// The candidates among the cells of `span` (none outside it, where no line goes); `None`
-    /// when there is none at all.
+    /// The candidates among the cells of `span` (none outside it, where no line goes), in the
+    /// words of `protected` (its bits, a word at a time, become the candidates'); `None` when
+    /// there is none at all.
     fn new(
         spec: &GridSpec,
         returns: &Returns,
-        protected: &[u64],
+        protected: Vec<u64>,
         span: Option<Span>,
     ) -> Option<Self> {
         let span = span?;
         let w = spec.width();
-        let mut words = vec![0u64; protected.len()];
+        let mut words = protected;
         let mut any = 0;
+        // The words before `next` are done: a chunk that spans two rows of the span is turned
+        // once.
+        let mut next = 0;
         for row in span.rows.0..=span.rows.1 {
             let first = (row * w + span.cols.0) / CHUNK_CELLS;
             let last = (row * w + span.cols.1) / CHUNK_CELLS;
-            for k in first..=last {
-                if let (Some(word), Some(&shut)) = (words.get_mut(k), protected.get(k)) {
-                    *word = returns.clearable_bits(k) & !shut;
+            if let Some(outside) = words.get_mut(next..first) {
+                outside.fill(0);
+            }
+            for k in first.max(next)..=last {
+                if let Some(word) = words.get_mut(k) {
+                    *word = returns.clearable_bits(k) & !*word;
                     any |= *word;
                 }
             }
+            next = next.max(last + 1);
+        }
+        if let Some(outside) = words.get_mut(next..) {
+            outside.fill(0);
         }
         (any != 0).then_some(Self { words })
     }
