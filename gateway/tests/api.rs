@@ -16,12 +16,15 @@ use std::time::Duration;
 
 use axum::http::{Method, StatusCode};
 use common::{
-    Harness, OPERATOR, STAMP_NS, VIEWER, fires_message, observed_fire, recv, status_message,
+    Harness, OPERATOR, STAMP_NS, VIEWER, config_message, fires_message, observed_fire, recv,
+    status_message,
 };
-use firefield_bus::{Bus, BusConfig, SimClock};
+use firefield_bus::{Bus, BusConfig, SimClock, Subscriber};
 use firefield_gateway::{Gateway, GatewayOptions, ROUTES};
 use firefield_proto::keys::topic;
-use firefield_proto::msg::{Fire, FireSource, Goal, Header, OperatorFireAction, PlanState};
+use firefield_proto::msg::{
+    FieldConfig, Fire, FireSource, Goal, Header, OperatorFireAction, PlanState,
+};
 use http_body_util::BodyExt as _;
 use serde_json::{Value, json};
 
@@ -426,8 +429,6 @@ async fn config_changes_only_what_is_given() {
         .await;
     assert_eq!(status, StatusCode::CONFLICT, "no config seen yet: {v}");
     h.publish_state().await;
-    // The robot's session hears its own config first; skip it.
-    let _ = recv(&mut h.robot.configs).await;
 
     let (status, v) = h
         .json(Method::PUT, uri, None, Some(r#"{"caution": 3}"#))
@@ -437,7 +438,7 @@ async fn config_changes_only_what_is_given() {
     assert_eq!(v["beta"], 10.0);
     assert_eq!(v["h_robot_m"], 0.42, "kept from the config in force");
     assert!((v["q_danger_w_m2"].as_f64().unwrap() - 2500.0 / 3.0).abs() < 1e-9);
-    let sent = recv(&mut h.robot.configs).await;
+    let sent = sent_by_the_gateway(&mut h.robot.configs).await;
     assert_eq!(
         (sent.caution, sent.beta, sent.h_robot_m, sent.robot_radius_m),
         (3.0, 10.0, 0.42, 0.0)
@@ -452,7 +453,7 @@ async fn config_changes_only_what_is_given() {
         )
         .await;
     assert_eq!(status, StatusCode::OK, "{v}");
-    let sent = recv(&mut h.robot.configs).await;
+    let sent = sent_by_the_gateway(&mut h.robot.configs).await;
     assert_eq!(
         (sent.caution, sent.beta, sent.robot_radius_m),
         (3.0, 2.5, 0.3)
@@ -474,10 +475,23 @@ async fn config_changes_only_what_is_given() {
             "{body}: {v}"
         );
     }
-    assert!(
-        h.robot.configs.try_recv().is_none(),
-        "nothing refused went out"
-    );
+    let own = config_message(STAMP_NS);
+    while let Some(config) = h.robot.configs.try_recv() {
+        assert_eq!(config, own, "nothing refused went out");
+    }
+}
+
+/// The next config on `configs` that the robot did not put itself. The robot's session hears
+/// its own config (`config_message`), once for each round of `publish_state`: on a loaded
+/// machine it takes more than one, and a config of a later round may come after the gateway's.
+async fn sent_by_the_gateway(configs: &mut Subscriber<FieldConfig>) -> FieldConfig {
+    let own = config_message(STAMP_NS);
+    loop {
+        let config = recv(configs).await;
+        if config != own {
+            return config;
+        }
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

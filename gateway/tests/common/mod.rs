@@ -256,34 +256,47 @@ impl Harness {
 
     /// Publishes a pose, the grids, fires and the config, and waits until the gateway has them.
     ///
-    /// Puts them again every second until then, as the field service republishes its state:
-    /// Zenoh drops a put whose link queue is full (congestion control `Drop`, its default for
-    /// data), which a loaded machine can cause with grids of 40 and 160 KB put back to back.
+    /// Puts again every second what has not arrived by then, as the field service republishes
+    /// its state: Zenoh drops a put whose link queue is full (congestion control `Drop`, its
+    /// default for data), which a loaded machine can cause with grids of 40 and 160 KB put back
+    /// to back. What has arrived is not put again: a copy still on its way when this returns
+    /// would come after what a test puts next (a config of the robot's after the gateway's).
     pub async fn publish_state(&self) {
         let (occupancy, flux) = grids(STAMP_NS);
         let header = Header::map(STAMP_NS, &spot());
         let deadline = tokio::time::Instant::now() + WAIT;
+        let mut s = Value::Null;
         loop {
-            self.robot
-                .pose
-                .put(&Pose::new(header.clone(), -5.0, 1.0, 0.0, 0.5))
-                .await
-                .unwrap();
-            self.robot.heat_flux.put(&flux).await.unwrap();
-            self.robot.occupancy.put(&occupancy).await.unwrap();
-            self.robot
-                .fires
-                .put(&fires_message(STAMP_NS, vec![observed_fire(3)]))
-                .await
-                .unwrap();
-            self.robot
-                .config
-                .put(&config_message(STAMP_NS))
-                .await
-                .unwrap();
+            if s["pose"].is_null() {
+                self.robot
+                    .pose
+                    .put(&Pose::new(header.clone(), -5.0, 1.0, 0.0, 0.5))
+                    .await
+                    .unwrap();
+            }
+            if s["grid"]["heat_flux_age_s"].is_null() {
+                self.robot.heat_flux.put(&flux).await.unwrap();
+            }
+            if s["grid"].is_null() {
+                self.robot.occupancy.put(&occupancy).await.unwrap();
+            }
+            if s["fires"].is_null() {
+                self.robot
+                    .fires
+                    .put(&fires_message(STAMP_NS, vec![observed_fire(3)]))
+                    .await
+                    .unwrap();
+            }
+            if s["config"].is_null() {
+                self.robot
+                    .config
+                    .put(&config_message(STAMP_NS))
+                    .await
+                    .unwrap();
+            }
             let round = tokio::time::Instant::now() + Duration::from_secs(1);
             loop {
-                let (_, s) = self.get("/api/v1/robots/spot1/state", Some(OPERATOR)).await;
+                (_, s) = self.get("/api/v1/robots/spot1/state", Some(OPERATOR)).await;
                 let complete = !s["pose"].is_null()
                     && !s["grid"].is_null()
                     && !s["grid"]["heat_flux_age_s"].is_null()
